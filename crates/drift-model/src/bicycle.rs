@@ -1,0 +1,427 @@
+//! The paper's bicycle model with combined-slip tire forces and load transfer.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::integrate::Rk4;
+use crate::params::VehicleParams;
+use crate::state::{Actuation, BodyVelocity, StateDerivative, VehicleState};
+use crate::tire::TireModel;
+
+/// A validated vehicle: the model's equations over [`VehicleParams`].
+///
+/// Kinetics (world frame; f_f· in the front-wheel frame, f_r· in the body frame):
+///
+/// ```text
+/// m ẍ   = f_fx cos(ψ+δ) − f_fy sin(ψ+δ) + f_rx cos ψ − f_ry sin ψ
+/// m ÿ   = f_fx sin(ψ+δ) + f_fy cos(ψ+δ) + f_rx sin ψ + f_ry cos ψ
+/// I_z ψ̈ = (f_fy cos δ + f_fx sin δ) l_f − f_ry l_r
+/// ```
+///
+/// Contact-point velocities, with u = V cos β and v = V sin β the body-frame velocity:
+///
+/// ```text
+/// v_fx = V cos(β − δ) + ψ̇ l_f sin δ     v_fy = V sin(β − δ) + ψ̇ l_f cos δ
+/// v_rx = V cos β                          v_ry = V sin β − ψ̇ l_r
+/// ```
+///
+/// Slips s_ix = (v_ix − ω r_i)/(ω r_i), s_iy = v_iy/(ω r_i), s_i = |(s_ix, s_iy)|; friction
+/// coefficients μ_ij = −(s_ij/s_i)·|μ(s_i)| ([`TireModel`]); forces f_ij = μ_ij f_iz with the
+/// normal forces of the paper's load transfer:
+///
+/// ```text
+/// den  = l_f + l_r + h (μ_fx cos δ − μ_fy sin δ − μ_rx)
+/// f_fz = (l_r − μ_rx h) m g / den,   f_rz = (l_f + (μ_fx cos δ − μ_fy sin δ) h) m g / den
+/// ```
+///
+/// Where the paper is undefined we take its limits: zero force at zero slip, and a floor on
+/// |ω r| in the slip denominators ([`VehicleParams::slip_speed_floor`]), so that every finite
+/// state and input (V = 0, ω = 0, ω < 0) gives a finite derivative.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vehicle {
+    params: VehicleParams,
+}
+
+/// Everything about one axle that the derivative computes, for telemetry.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct AxleKinetics {
+    /// Contact-point velocity along the wheel [m/s] (front: wheel frame; rear: body frame).
+    pub contact_vx: f64,
+    /// Contact-point velocity across the wheel, positive left [m/s].
+    pub contact_vy: f64,
+    /// Longitudinal slip s_x [-].
+    pub slip_x: f64,
+    /// Lateral slip s_y [-].
+    pub slip_y: f64,
+    /// Combined slip s = |(s_x, s_y)| [-].
+    pub slip: f64,
+    /// Longitudinal friction coefficient μ_x [-].
+    pub mu_x: f64,
+    /// Lateral friction coefficient μ_y [-].
+    pub mu_y: f64,
+    /// Normal force f_z [N].
+    pub normal_force: f64,
+    /// Longitudinal force f_x [N].
+    pub force_x: f64,
+    /// Lateral force f_y [N].
+    pub force_y: f64,
+}
+
+/// The extended quantities of one model evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Kinetics {
+    /// Speed V [m/s].
+    pub speed: f64,
+    /// Sideslip β ∈ (−π, π] [rad].
+    pub sideslip: f64,
+    /// Front axle (forces in the front-wheel frame).
+    pub front: AxleKinetics,
+    /// Rear axle (forces in the body frame).
+    pub rear: AxleKinetics,
+    /// Net force along the body x axis [N].
+    pub body_force_x: f64,
+    /// Net force along the body y axis [N].
+    pub body_force_y: f64,
+    /// Yaw moment about the centre of gravity [N·m].
+    pub yaw_moment: f64,
+}
+
+/// Body-frame resultant of the tire forces and the per-axle details.
+struct BodyForces {
+    fx: f64,
+    fy: f64,
+    mz: f64,
+    front: AxleKinetics,
+    rear: AxleKinetics,
+}
+
+impl Vehicle {
+    /// Validates `params` and builds the model.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) naming the field.
+    pub fn new(params: VehicleParams) -> Result<Self> {
+        params.validate()?;
+        Ok(Self { params })
+    }
+
+    /// The parameters.
+    #[must_use]
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
+    /// Checks that `tire` may be used with this car (see [`VehicleParams::check_tire`]).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter).
+    pub fn check_tire(&self, tire: &TireModel) -> Result<()> {
+        self.params.check_tire(tire)
+    }
+
+    /// The state derivative Ẋ = f(X, U).
+    ///
+    /// `tire` must have passed [`check_tire`](Self::check_tire); the result is then finite for
+    /// every finite state and input.
+    #[inline]
+    #[must_use]
+    pub fn derivative(
+        &self,
+        state: &VehicleState,
+        input: &Actuation,
+        tire: &TireModel,
+    ) -> StateDerivative {
+        let (sin_yaw, cos_yaw) = state.yaw.sin_cos();
+        let body = BodyVelocity {
+            forward: state.vx * cos_yaw + state.vy * sin_yaw,
+            left: -state.vx * sin_yaw + state.vy * cos_yaw,
+            yaw_rate: state.yaw_rate,
+        };
+        let f = self.body_forces(&body, input, tire);
+        let p = &self.params;
+        StateDerivative {
+            vx: state.vx,
+            vy: state.vy,
+            yaw_rate: state.yaw_rate,
+            ax: (f.fx * cos_yaw - f.fy * sin_yaw) / p.mass,
+            ay: (f.fx * sin_yaw + f.fy * cos_yaw) / p.mass,
+            yaw_accel: f.mz / p.yaw_inertia,
+        }
+    }
+
+    /// The state derivative together with the extended quantities (speed, sideslip, contact
+    /// velocities, slips, friction coefficients, normal and tire forces).
+    #[must_use]
+    pub fn derivative_with_kinetics(
+        &self,
+        state: &VehicleState,
+        input: &Actuation,
+        tire: &TireModel,
+    ) -> (StateDerivative, Kinetics) {
+        let body = state.body_velocity();
+        let f = self.body_forces(&body, input, tire);
+        let kinetics = Kinetics {
+            speed: state.speed(),
+            sideslip: state.sideslip(),
+            front: f.front,
+            rear: f.rear,
+            body_force_x: f.fx,
+            body_force_y: f.fy,
+            yaw_moment: f.mz,
+        };
+        (self.derivative(state, input, tire), kinetics)
+    }
+
+    /// The body-frame dynamics (u̇, v̇, ṙ) of the body velocity with the inputs held:
+    /// u̇ = F_x/m + r v, v̇ = F_y/m − r u, ṙ = M_z/I_z [m/s², m/s², rad/s²].
+    ///
+    /// Position and heading do not enter the forces, so these three equations are the whole
+    /// dynamics of a drift; the equilibrium solver works on them.
+    #[must_use]
+    pub fn body_acceleration(
+        &self,
+        body: &BodyVelocity,
+        input: &Actuation,
+        tire: &TireModel,
+    ) -> [f64; 3] {
+        let f = self.body_forces(body, input, tire);
+        let p = &self.params;
+        [
+            f.fx / p.mass + body.yaw_rate * body.left,
+            f.fy / p.mass - body.yaw_rate * body.forward,
+            f.mz / p.yaw_inertia,
+        ]
+    }
+
+    /// One integrator step of the world-frame state with the inputs held.
+    #[inline]
+    #[must_use]
+    pub fn step(
+        &self,
+        state: &VehicleState,
+        input: &Actuation,
+        tire: &TireModel,
+        integrator: &Rk4,
+    ) -> VehicleState {
+        let next = integrator.step(state.to_array(), |x| {
+            self.derivative(&VehicleState::from_array(*x), input, tire)
+                .to_array()
+        });
+        VehicleState::from_array(next)
+    }
+
+    #[inline]
+    fn body_forces(&self, body: &BodyVelocity, input: &Actuation, tire: &TireModel) -> BodyForces {
+        let p = &self.params;
+        let (sin_d, cos_d) = input.steering.sin_cos();
+        let (u, v, r) = (body.forward, body.left, body.yaw_rate);
+
+        // Contact-point velocities: front in the wheel frame, rear in the body frame.
+        let front_v = (
+            u * cos_d + (v + r * p.lf) * sin_d,
+            (v + r * p.lf) * cos_d - u * sin_d,
+        );
+        let rear_v = (u, v - r * p.lr);
+
+        let mut front =
+            slip_and_friction(front_v, input.wheel_speed * p.wheel_radius_front, p, tire);
+        let mut rear = slip_and_friction(rear_v, input.wheel_speed * p.wheel_radius_rear, p, tire);
+
+        // Load transfer.
+        let front_long = front.mu_x * cos_d - front.mu_y * sin_d;
+        let weight = p.mass * p.gravity;
+        let den = p.wheelbase() + p.cg_height * (front_long - rear.mu_x);
+        front.normal_force = (p.lr - rear.mu_x * p.cg_height) * weight / den;
+        rear.normal_force = (p.lf + front_long * p.cg_height) * weight / den;
+        for axle in [&mut front, &mut rear] {
+            axle.force_x = axle.mu_x * axle.normal_force;
+            axle.force_y = axle.mu_y * axle.normal_force;
+        }
+
+        BodyForces {
+            fx: front.force_x * cos_d - front.force_y * sin_d + rear.force_x,
+            fy: front.force_x * sin_d + front.force_y * cos_d + rear.force_y,
+            mz: (front.force_y * cos_d + front.force_x * sin_d) * p.lf - rear.force_y * p.lr,
+            front,
+            rear,
+        }
+    }
+}
+
+/// Slips and friction coefficients of one axle from its contact velocity [m/s] and its wheel
+/// surface speed ω r [m/s]; the normal and tire forces are filled in by the caller.
+#[inline]
+fn slip_and_friction(
+    contact: (f64, f64),
+    surface_speed: f64,
+    p: &VehicleParams,
+    tire: &TireModel,
+) -> AxleKinetics {
+    let den = surface_speed.abs().max(p.slip_speed_floor);
+    let slip_x = (contact.0 - surface_speed) / den;
+    let slip_y = contact.1 / den;
+    let slip = slip_x.hypot(slip_y);
+    let ratio = tire.ratio(slip);
+    AxleKinetics {
+        contact_vx: contact.0,
+        contact_vy: contact.1,
+        slip_x,
+        slip_y,
+        slip,
+        mu_x: -slip_x * ratio,
+        mu_y: -slip_y * ratio,
+        ..AxleKinetics::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TireParams;
+    use std::f64::consts::PI;
+
+    fn fullsize() -> Vehicle {
+        Vehicle::new(VehicleParams::fullsize()).unwrap()
+    }
+
+    fn check(x: [f64; 6], delta: f64, omega: f64, tire: TireParams, expected: [f64; 6], tol: f64) {
+        let d = fullsize().derivative(
+            &VehicleState::from_array(x),
+            &Actuation {
+                steering: delta,
+                wheel_speed: omega,
+            },
+            &tire.into(),
+        );
+        for (i, (got, want)) in d.to_array().iter().zip(expected).enumerate() {
+            assert!(
+                (got - want).abs() <= tol,
+                "component {i}: got {got}, want {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn spec_test_vector_straight_start() {
+        check(
+            [-1.0, -11.0, 0.0, 1.0, 0.0, 0.0],
+            0.3,
+            20.0,
+            TireParams::SNOW,
+            [
+                1.0,
+                0.0,
+                0.0,
+                1.270_396_289_09,
+                0.210_852_310_378,
+                0.436_956_980_021,
+            ],
+            1e-10,
+        );
+    }
+
+    #[test]
+    fn spec_test_vector_general_state_on_ice() {
+        check(
+            [2.0, 3.0, 0.7, 2.5, -1.5, 0.4],
+            -0.2,
+            30.0,
+            TireParams::ICE,
+            [
+                2.5,
+                -1.5,
+                0.4,
+                0.459_576_768_191,
+                0.567_684_340_341,
+                -0.242_076_968_508,
+            ],
+            1e-10,
+        );
+    }
+
+    #[test]
+    fn spec_test_vector_the_r10_drift_is_centripetal() {
+        // The printed drift state is rounded, so its residual accelerations are ~1e-6.
+        check(
+            [10.0, 0.0, PI / 2.0 + 3.0 * PI / 8.0, 0.0, 3.4523, 0.34523],
+            0.12732,
+            32.27735,
+            TireParams::SNOW,
+            [0.0, 3.4523, 0.34523, -1.191_816_2, -2.0e-6, -4.1e-6],
+            2e-6,
+        );
+    }
+
+    #[test]
+    fn hand_derived_pure_rolling_has_no_force() {
+        // Moving at 5 m/s with the wheels rolling at exactly 5 m/s: zero slip, zero force.
+        let car = fullsize();
+        let state = VehicleState {
+            vx: 5.0,
+            ..VehicleState::default()
+        };
+        let input = Actuation {
+            steering: 0.0,
+            wheel_speed: 5.0 / 0.33,
+        };
+        let (d, k) = car.derivative_with_kinetics(&state, &input, &TireParams::SNOW.into());
+        assert_eq!(d.ax, 0.0);
+        assert_eq!(d.ay, 0.0);
+        assert_eq!(d.yaw_accel, 0.0);
+        // Static load split: f_fz = l_r m g / L.
+        let expected_front = 1.408 * 2220.0 * 9.8 / (1.446 + 1.408);
+        assert!((k.front.normal_force - expected_front).abs() < 1e-9);
+    }
+
+    #[test]
+    fn hand_derived_pure_spin_from_rest() {
+        // At rest with the wheels spinning, s = (0 − ωr)/(ωr) = −1 on both axles, μ_x = D sin(C atan B)
+        // forward; with δ = 0 all force is longitudinal.
+        let car = fullsize();
+        let tire = TireParams::SNOW;
+        let input = Actuation {
+            steering: 0.0,
+            wheel_speed: 20.0,
+        };
+        let (d, k) = car.derivative_with_kinetics(&VehicleState::default(), &input, &tire.into());
+        let mu = tire.d * (tire.c * tire.b.atan()).sin();
+        assert!((k.front.mu_x - mu).abs() < 1e-15 && (k.rear.mu_x - mu).abs() < 1e-15);
+        // Both axles at the same μ: the total is μ m g whatever the load split.
+        assert!((d.ax - mu * 9.8).abs() < 1e-12);
+        assert_eq!(d.ay, 0.0);
+    }
+
+    #[test]
+    fn singular_inputs_stay_finite() {
+        let car = fullsize();
+        let tire = TireParams::SNOW.into();
+        for omega in [0.0, -0.0, 1e-300, -20.0] {
+            for vx in [0.0, 1e-12, 3.0] {
+                let state = VehicleState {
+                    vx,
+                    ..VehicleState::default()
+                };
+                let input = Actuation {
+                    steering: 0.2,
+                    wheel_speed: omega,
+                };
+                let d = car.derivative(&state, &input, &tire);
+                assert!(
+                    d.to_array().iter().all(|v| v.is_finite()),
+                    "ω {omega}, vx {vx}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn reversing_wheels_push_backwards() {
+        let car = fullsize();
+        let input = Actuation {
+            steering: 0.0,
+            wheel_speed: -10.0,
+        };
+        let d = car.derivative(&VehicleState::default(), &input, &TireParams::SNOW.into());
+        assert!(d.ax < 0.0);
+    }
+}

@@ -1,0 +1,13 @@
+//! `drift`: hierarchical drift control for autonomous cars, after Yang, Lu, Yang and Mo.
+//!
+//! This facade re-exports the workspace's crates; it adds no logic of its own. It owns the
+//! workspace-level `tests/`, `benches/` and `examples/`.
+//!
+//! - [`model`]: the vehicle (bicycle model, Pacejka tires, load transfer), RK4, drift equilibria.
+//!
+//! ```
+//! use drift::model::{Vehicle, VehicleParams};
+//! assert!(Vehicle::new(VehicleParams::rc10()).is_ok());
+//! ```
+
+pub use drift_model as model;
