@@ -68,9 +68,14 @@ impl VehicleParams {
     /// Sources: l_f 0.185 m and l_r 0.12 m are the authors' car code; m 3.74 kg,
     /// I_z 0.04712 kg·m² and h 0.074 m are F1TENTH's published values for a similar 1/10
     /// chassis; r 0.05 m is the radius of a common 1/10 off-road wheel (about 100 mm across).
-    /// g is 9.81 m/s². Paired with [`TireParams::RC_FLOOR`](crate::TireParams::RC_FLOOR) it has
-    /// a drift circle of R 1 m at β −1.2 rad: V ≈ 1.68 m/s, δ ≈ 0.18 rad, ω ≈ 98 rad/s (a wheel
-    /// surface speed of 4.9 m/s, inside the 3–7 m/s the authors commanded), open-loop stable.
+    /// g is 9.81 m/s²; the slip-speed floor is 0.02 m/s, a fifth of the full-size one, for the
+    /// smaller wheels and speeds.
+    ///
+    /// Paired with [`TireParams::RC_FLOOR`](crate::TireParams::RC_FLOOR) it has open-loop stable
+    /// drift circles of R 1 m: at β −1.2 rad V 1.156 m/s, δ 0.147 rad, ω 74.9 rad/s (a wheel
+    /// surface speed of 3.74 m/s); at β −1.3 rad V 1.143 m/s, δ 0.107 rad, ω 100.4 rad/s
+    /// (5.02 m/s). Both lie inside what the authors drove: R 1.0–1.5 m, wheel surface speeds of
+    /// 3–7 m/s, δ in [0, π/8].
     #[must_use]
     pub fn rc10() -> Self {
         Self {
@@ -145,6 +150,22 @@ mod tests {
         let rc = VehicleParams::rc10();
         rc.validate().unwrap();
         rc.check_tire(&TireParams::RC_FLOOR.into()).unwrap();
+    }
+
+    #[test]
+    fn rc10_has_the_documented_one_metre_drift() {
+        let car = crate::Vehicle::new(VehicleParams::rc10()).unwrap();
+        let tire = TireParams::RC_FLOOR.into();
+        for (beta, speed, steering, omega) in
+            [(-1.2, 1.156, 0.147, 74.9), (-1.3, 1.143, 0.107, 100.4)]
+        {
+            let eq = car.drift_equilibria(1.0, beta, &tire).unwrap();
+            let drift = eq.iter().find(|e| e.steering > 0.0).unwrap();
+            assert!((drift.speed - speed).abs() < 1e-3, "{drift:?}");
+            assert!((drift.steering - steering).abs() < 1e-3, "{drift:?}");
+            assert!((drift.wheel_speed - omega).abs() < 0.1, "{drift:?}");
+            assert!(drift.is_stable(), "{drift:?}");
+        }
     }
 
     #[test]

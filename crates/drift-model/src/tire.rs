@@ -37,13 +37,15 @@ impl TireParams {
         d: 0.15,
     };
 
-    /// A 1/10 car's foam-rubber tire on a smooth floor, for the [`rc10`](crate::VehicleParams::rc10)
-    /// car: B 4, C 1.6, D 0.55. With it the rc10 car has a stable drift circle of 1 m at
-    /// β = −1.2 rad with a wheel surface speed of about 4.9 m/s (see the rc10 docs).
+    /// A 1/10 car's hard drift tire on a smooth indoor floor, for the
+    /// [`rc10`](crate::VehicleParams::rc10) car: B 6, C 2, D 0.4 (the shape of the snow and
+    /// ice sets, with the peak μ of hard plastic drift tires on sealed concrete). Chosen so that
+    /// the rc10 car has open-loop stable 1 m drift circles across the authors' β range
+    /// (see [`VehicleParams::rc10`](crate::VehicleParams::rc10)).
     pub const RC_FLOOR: Self = Self {
-        b: 4.0,
-        c: 1.6,
-        d: 0.55,
+        b: 6.0,
+        c: 2.0,
+        d: 0.4,
     };
 
     /// Checks that the coefficients are finite, positive and C ≤ 2.

@@ -1,0 +1,4 @@
+//! Estimators: the asynchronous Kalman filter, the curvature fits and the friction estimator.
+
+pub mod curvature;
+pub mod kalman;

@@ -1,0 +1,11 @@
+//! Estimators and controllers of the hierarchical drift controller (Yang, Lu, Yang, Mo): the
+//! same code runs in the simulator, on the car and from Python.
+//!
+//! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up with yaw
+//! counter-clockwise from +x, steering positive left, counter-clockwise drift with β < 0.
+
+pub mod control;
+mod error;
+pub mod estimate;
+
+pub use error::{Error, Result};
