@@ -1,1 +1,9 @@
-//! Integration tests.
+//! The workspace's integration tests: one binary, one module per topic.
+
+// Every allocation inside `assert_no_alloc(|| …)` aborts the test binary (in builds with debug
+// assertions, which the test profile keeps).
+#[global_allocator]
+static ALLOCATOR: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
+
+mod model_integration;
+mod model_properties;

@@ -260,7 +260,11 @@ fn slip_and_friction(
     let den = surface_speed.abs().max(p.slip_speed_floor);
     let slip_x = (contact.0 - surface_speed) / den;
     let slip_y = contact.1 / den;
-    let slip = slip_x.hypot(slip_y);
+    #[expect(
+        clippy::imprecise_flops,
+        reason = "slips stay far below hypot's overflow guard, which costs as much as the tire"
+    )]
+    let slip = (slip_x * slip_x + slip_y * slip_y).sqrt();
     let ratio = tire.ratio(slip);
     AxleKinetics {
         contact_vx: contact.0,

@@ -5,6 +5,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
 
+/// Slip below which the constant-μ model's coefficient ramps linearly to zero [-].
+const COULOMB_RAMP_SLIP: f64 = 1e-6;
+
 /// Magic-formula coefficients of one tire–ground pairing: μ(s) = D·sin(C·atan(B·s)), without
 /// the E term (the paper's equation).
 ///
@@ -76,7 +79,9 @@ impl TireParams {
 pub enum TireModel {
     /// |μ(s)| = D·sin(C·atan(B·s)).
     Pacejka(TireParams),
-    /// |μ(s)| = μ for every s > 0 (Coulomb friction): the paper's §III-A friction model.
+    /// |μ(s)| = μ (Coulomb friction): the paper's §III-A friction model. Below a slip of 1e-6
+    /// the coefficient ramps linearly to 0, so that the force is continuous and vanishes at zero
+    /// slip instead of jumping to ±μ on rounding noise.
     Constant {
         /// Friction coefficient μ [-].
         mu: f64,
@@ -115,28 +120,26 @@ impl TireModel {
     pub fn coefficient(&self, slip: f64) -> f64 {
         match self {
             Self::Pacejka(p) => p.d * (p.c * (p.b * slip).atan()).sin(),
-            Self::Constant { mu } => {
-                if slip > 0.0 {
-                    *mu
-                } else {
-                    0.0
-                }
-            }
+            Self::Constant { mu } => mu * (slip / COULOMB_RAMP_SLIP).min(1.0),
         }
     }
 
     /// |μ(s)| / s [-], the factor that turns a slip vector into a friction-coefficient vector:
     /// μ_ij = −s_ij · `ratio(s)`.
     ///
-    /// At s = 0 it is the limit D·C·B for the magic formula (so the force is continuous and zero at
-    /// zero slip), and 0 for the constant model (whose direction is undefined there: we take the
-    /// force to be zero at exactly zero slip).
+    /// At s = 0 it is the limit D·C·B for the magic formula and μ/1e-6 for the regularised
+    /// constant model, so that both forces are continuous and zero at zero slip.
     #[inline]
     #[must_use]
     pub fn ratio(&self, slip: f64) -> f64 {
         // Below this slip the magic formula's ratio equals its limit to within 1e-15 relative.
         const SMALL_SLIP: f64 = 1e-9;
         match self {
+            // sin(2 atan x) = 2x/(1 + x²) exactly: the common C = 2 needs no trigonometry.
+            Self::Pacejka(p) if p.c == 2.0 => {
+                let bs = p.b * slip;
+                2.0 * p.d * p.b / (1.0 + bs * bs)
+            }
             Self::Pacejka(p) => {
                 if slip < SMALL_SLIP {
                     p.d * p.c * p.b
@@ -144,13 +147,7 @@ impl TireModel {
                     p.d * (p.c * (p.b * slip).atan()).sin() / slip
                 }
             }
-            Self::Constant { mu } => {
-                if slip > 0.0 {
-                    mu / slip
-                } else {
-                    0.0
-                }
-            }
+            Self::Constant { mu } => mu / slip.max(COULOMB_RAMP_SLIP),
         }
     }
 }
@@ -168,6 +165,18 @@ mod tests {
     }
 
     #[test]
+    fn the_c2_shortcut_equals_the_formula() {
+        for tire in [TireParams::SNOW, TireParams::ICE, TireParams::RC_FLOOR] {
+            let model = TireModel::from(tire);
+            for slip in [1e-12, 1e-3, 0.1, 0.94, 1.0, 5.0, 1e3] {
+                let formula = tire.d * (tire.c * (tire.b * slip).atan()).sin() / slip;
+                let ratio = model.ratio(slip);
+                assert!((ratio - formula).abs() <= 1e-12 * formula.abs(), "{tire:?} s {slip}");
+            }
+        }
+    }
+
+    #[test]
     fn pacejka_peak_is_d_at_the_peak_slip() {
         // sin(C atan(B s)) = 1 at atan(B s) = π/(2C): for C = 2, s = 1/B.
         let tire = TireModel::from(TireParams::SNOW);
@@ -175,10 +184,13 @@ mod tests {
     }
 
     #[test]
-    fn constant_model_has_zero_force_at_zero_slip() {
+    fn constant_model_is_continuous_through_zero_slip() {
         let tire = TireModel::Constant { mu: 0.1 };
-        assert_eq!(tire.ratio(0.0), 0.0);
+        assert_eq!(tire.coefficient(0.0), 0.0);
+        assert!((tire.coefficient(0.5e-6) - 0.05).abs() < 1e-15);
+        assert!((tire.ratio(0.5e-6) * 0.5e-6 - 0.05).abs() < 1e-15);
         assert!((tire.ratio(0.5) * 0.5 - 0.1).abs() < 1e-15);
+        assert_eq!(tire.coefficient(0.5), 0.1);
     }
 
     #[test]

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The project's one test command: everything CI checks, in the order a failure is cheapest.
+# Run it from the repository root on a fresh clone: `bash scripts/check.sh`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+step "format"
+cargo fmt --all --check
+
+step "lints (all targets, warnings denied)"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "tests"
+cargo test --workspace --locked
+
+step "docs (warnings denied)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+step "main job smoke run"
+cargo run --release --locked --example equilibrium >/dev/null
+
+printf '\nall checks passed\n'
