@@ -7,7 +7,9 @@ use drift::model::{Equilibrium, Rk4, TireModel, TireParams, Vehicle, VehiclePara
 fn reference_drift() -> (Vehicle, TireModel, Equilibrium, VehicleState) {
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
     let snow = TireModel::from(TireParams::SNOW);
-    let eq = car.drift_equilibria(10.0, -3.0 * PI / 8.0, &snow).expect("solvable")[0];
+    let eq = car
+        .drift_equilibria(10.0, -3.0 * PI / 8.0, &snow)
+        .expect("solvable")[0];
     let start = VehicleState {
         x: 10.0,
         vy: eq.speed,
@@ -18,7 +20,14 @@ fn reference_drift() -> (Vehicle, TireModel, Equilibrium, VehicleState) {
     (car, snow, eq, start)
 }
 
-fn simulate(car: &Vehicle, tire: &TireModel, eq: &Equilibrium, start: VehicleState, rk4: &Rk4, seconds: f64) -> VehicleState {
+fn simulate(
+    car: &Vehicle,
+    tire: &TireModel,
+    eq: &Equilibrium,
+    start: VehicleState,
+    rk4: &Rk4,
+    seconds: f64,
+) -> VehicleState {
     let steps = (seconds / rk4.dt).round() as usize;
     (0..steps).fold(start, |s, _| car.step(&s, &eq.actuation(), tire, rk4))
 }
@@ -31,7 +40,10 @@ fn rk4_at_10ms_matches_a_much_finer_rk4_over_150_s_of_drift() {
     let coarse = simulate(&car, &snow, &eq, start, &Rk4::new(0.01, 1).unwrap(), 150.0);
     let fine = simulate(&car, &snow, &eq, start, &Rk4::new(0.01, 16).unwrap(), 150.0);
     let position_error = (coarse.x - fine.x).hypot(coarse.y - fine.y);
-    assert!(position_error < 1e-6, "position differs by {position_error} m");
+    assert!(
+        position_error < 1e-6,
+        "position differs by {position_error} m"
+    );
     assert!((coarse.yaw - fine.yaw).abs() < 1e-7);
     // And it is still the drift: on the 10 m circle at the same sideslip.
     assert!((fine.x.hypot(fine.y) - 10.0).abs() < 1e-3, "{fine:?}");
@@ -44,7 +56,10 @@ fn same_inputs_give_identical_bits() {
     let rk4 = Rk4::new(0.01, 2).unwrap();
     let a = simulate(&car, &snow, &eq, start, &rk4, 20.0);
     let b = simulate(&car, &snow, &eq, start, &rk4, 20.0);
-    assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
+    assert_eq!(
+        a.to_array().map(f64::to_bits),
+        b.to_array().map(f64::to_bits)
+    );
 }
 
 #[test]
@@ -65,7 +80,10 @@ fn standstill_starts_stay_finite() {
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let rk4 = Rk4::new(0.01, 1).unwrap();
     for wheel_speed in [0.0, 1.0, 20.0, -5.0] {
-        let input = drift::model::Actuation { steering: 0.3, wheel_speed };
+        let input = drift::model::Actuation {
+            steering: 0.3,
+            wheel_speed,
+        };
         let mut state = VehicleState::default();
         for _ in 0..1000 {
             state = car.step(&state, &input, &TireParams::SNOW.into(), &rk4);

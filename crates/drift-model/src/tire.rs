@@ -171,7 +171,10 @@ mod tests {
             for slip in [1e-12, 1e-3, 0.1, 0.94, 1.0, 5.0, 1e3] {
                 let formula = tire.d * (tire.c * (tire.b * slip).atan()).sin() / slip;
                 let ratio = model.ratio(slip);
-                assert!((ratio - formula).abs() <= 1e-12 * formula.abs(), "{tire:?} s {slip}");
+                assert!(
+                    (ratio - formula).abs() <= 1e-12 * formula.abs(),
+                    "{tire:?} s {slip}"
+                );
             }
         }
     }
