@@ -211,6 +211,16 @@ impl Vehicle {
     }
 
     #[inline]
+    pub(crate) fn body_forces_parts(
+        &self,
+        body: &BodyVelocity,
+        input: &Actuation,
+    ) -> (AxleKinetics, AxleKinetics) {
+        let f = self.body_forces(body, input, &TireModel::Constant { mu: 1.0 });
+        (f.front, f.rear)
+    }
+
+    #[inline]
     fn body_forces(&self, body: &BodyVelocity, input: &Actuation, tire: &TireModel) -> BodyForces {
         let p = &self.params;
         let (sin_d, cos_d) = input.steering.sin_cos();
@@ -251,7 +261,7 @@ impl Vehicle {
 /// Slips and friction coefficients of one axle from its contact velocity [m/s] and its wheel
 /// surface speed ω r [m/s]; the normal and tire forces are filled in by the caller.
 #[inline]
-fn slip_and_friction(
+pub(crate) fn slip_and_friction(
     contact: (f64, f64),
     surface_speed: f64,
     p: &VehicleParams,
