@@ -1,0 +1,429 @@
+//! The friction estimator: one μ for both axles over a sliding window (paper §III-A).
+//!
+//! The paper finds the μ that best explains the recent motion under the constant-μ tire model:
+//! μ̂ = argmin_μ Σ_i ℓ2(f(X_i, U_i; μ), X_{i+1}). We discretise f by the midpoint rule: the
+//! velocity increment of sample i is predicted as dt_i · a(X̄_i, U_i; μ), with X̄_i the midpoint of
+//! X_i and X_{i+1}. The position increments do not depend on μ under this rule and drop out of
+//! the minimisation, which leaves
+//!
+//! ```text
+//! μ̂ = argmin_μ Σ_i ‖Δv_i − dt_i a_i(μ)‖²,    Δv_i = (ẋ, ẏ, ψ̇)_{i+1} − (ẋ, ẏ, ψ̇)_i
+//! ```
+//!
+//! Each a_i(μ) is exactly μ (c0 + c1 μ)/(L + k μ) ([`ConstantMuResponse`]): nearly affine, since
+//! μ enters the denominator only through load transfer. The coefficients are computed once,
+//! when a sample arrives; an estimate then runs Gauss–Newton on the scalar μ, warm-started at
+//! the previous estimate and projected onto [μ_min, μ_max]. Its fixed point is the exact
+//! stationary point of the loss, reached to 1e-12 in two to four iterations, each O(window).
+//!
+//! With no excitation (pure rolling, standstill: the loss barely depends on μ) the estimator
+//! keeps its previous value and says so.
+
+use drift_model::{Actuation, ConstantMuResponse, Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, positive};
+
+/// Friction-estimator configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FrictionParams {
+    /// Samples in the sliding window (one per control step). Default 50 (0.5 s at 100 Hz), as
+    /// the reference recovers a friction drop within 0.5 s.
+    pub window: usize,
+    /// Lower bound of μ̂ [-]. Default 0.01.
+    pub mu_min: f64,
+    /// Upper bound of μ̂ [-]. Default 1.5.
+    pub mu_max: f64,
+    /// μ̂ before the first excited window [-]. Default 0.12 (the reference car's snow drift).
+    pub initial_mu: f64,
+    /// Smallest RMS sensitivity |∂a/∂μ| of the window's translational accelerations for an
+    /// estimate to be trusted [m/s²]. At a drift it is about g; at pure rolling it is 0.
+    /// Default 1.0.
+    pub min_sensitivity: f64,
+}
+
+impl Default for FrictionParams {
+    fn default() -> Self {
+        Self {
+            window: 50,
+            mu_min: 0.01,
+            mu_max: 1.5,
+            initial_mu: 0.12,
+            min_sensitivity: 1.0,
+        }
+    }
+}
+
+impl FrictionParams {
+    /// Checks the window and bounds.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if !(2..=100_000).contains(&self.window) {
+            #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
+            return Err(Error::InvalidParameter {
+                name: "window",
+                value: self.window as f64,
+                reason: "must be between 2 and 100000 samples",
+            });
+        }
+        positive("mu_min", self.mu_min)?;
+        positive("mu_max", self.mu_max)?;
+        if self.mu_max <= self.mu_min {
+            return Err(Error::InvalidParameter {
+                name: "mu_max",
+                value: self.mu_max,
+                reason: "must be greater than mu_min",
+            });
+        }
+        if !(self.mu_min..=self.mu_max).contains(&self.initial_mu) {
+            return Err(Error::InvalidParameter {
+                name: "initial_mu",
+                value: self.initial_mu,
+                reason: "must lie in [mu_min, mu_max]",
+            });
+        }
+        positive("min_sensitivity", self.min_sensitivity)?;
+        Ok(())
+    }
+}
+
+/// One estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FrictionEstimate {
+    /// Estimated friction coefficient μ̂ [-].
+    pub mu: f64,
+    /// Whether the window was full and excited enough for μ̂ to be fitted to it (otherwise μ̂
+    /// is the previous value).
+    pub excited: bool,
+    /// RMS sensitivity |∂a/∂μ| over the window [m/s²].
+    pub sensitivity: f64,
+    /// RMS residual of the fit per sample [m/s, m/s, rad/s].
+    pub residual: f64,
+}
+
+/// What one sample contributes: its observed increment and the model's response.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sample {
+    increment: [f64; 3],
+    dt: f64,
+    response: ConstantMuResponse,
+}
+
+/// The sliding-window friction estimator.
+#[derive(Debug, Clone)]
+pub struct FrictionEstimator {
+    params: FrictionParams,
+    vehicle: Vehicle,
+    /// Ring buffer of `params.window` samples, allocated once.
+    samples: Vec<Sample>,
+    /// Index of the next write.
+    head: usize,
+    len: usize,
+    mu: f64,
+}
+
+/// Gauss–Newton iterations allowed per estimate.
+const MAX_ITERATIONS: usize = 8;
+
+impl FrictionEstimator {
+    /// An estimator for `vehicle`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] from [`FrictionParams::validate`].
+    pub fn new(params: FrictionParams, vehicle: Vehicle) -> Result<Self> {
+        params.validate()?;
+        Ok(Self {
+            samples: vec![Sample::default(); params.window],
+            params,
+            vehicle,
+            head: 0,
+            len: 0,
+            mu: params.initial_mu,
+        })
+    }
+
+    /// Adds the transition from `previous` to `current` under `input`, `dt` [s] apart.
+    /// Transitions with a non-finite value or dt ≤ 0 are ignored.
+    pub fn push(
+        &mut self,
+        previous: &VehicleState,
+        input: &Actuation,
+        current: &VehicleState,
+        dt: f64,
+    ) {
+        let (a, b) = (previous.to_array(), current.to_array());
+        let finite = a.iter().chain(&b).all(|v| v.is_finite())
+            && input.steering.is_finite()
+            && input.wheel_speed.is_finite();
+        if !(finite && dt.is_finite() && dt > 0.0) {
+            return;
+        }
+        let midpoint = VehicleState::from_array(std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
+        self.samples[self.head] = Sample {
+            increment: [b[3] - a[3], b[4] - a[4], b[5] - a[5]],
+            dt,
+            response: self.vehicle.constant_mu_response(&midpoint, input),
+        };
+        self.head = (self.head + 1) % self.samples.len();
+        self.len = (self.len + 1).min(self.samples.len());
+    }
+
+    /// Fits μ̂ to the current window (allocation-free).
+    pub fn estimate(&mut self) -> FrictionEstimate {
+        let window = &self.samples[..self.len];
+        let sensitivity = rms_sensitivity(window, self.mu);
+        if self.len < self.samples.len() || sensitivity < self.params.min_sensitivity {
+            return FrictionEstimate {
+                mu: self.mu,
+                excited: false,
+                sensitivity,
+                residual: rms_residual(window, self.mu),
+            };
+        }
+        let (lo, hi) = (self.params.mu_min, self.params.mu_max);
+        let mut mu = self.mu;
+        for _ in 0..MAX_ITERATIONS {
+            let (mut num, mut den) = (0.0, 0.0);
+            for s in window {
+                let a = s.response.acceleration(mu);
+                let j = s.response.sensitivity(mu);
+                for c in 0..3 {
+                    let r = s.increment[c] - s.dt * a[c];
+                    num += r * s.dt * j[c];
+                    den += (s.dt * j[c]).powi(2);
+                }
+            }
+            let next = (mu + num / den).clamp(lo, hi);
+            let converged = (next - mu).abs() <= 1e-12 * mu;
+            mu = next;
+            if converged {
+                break;
+            }
+        }
+        self.mu = mu;
+        FrictionEstimate {
+            mu,
+            excited: true,
+            sensitivity: rms_sensitivity(window, mu),
+            residual: rms_residual(window, mu),
+        }
+    }
+
+    /// The current μ̂ [-].
+    #[must_use]
+    pub fn mu(&self) -> f64 {
+        self.mu
+    }
+
+    /// Empties the window and returns μ̂ to its initial value.
+    pub fn reset(&mut self) {
+        self.head = 0;
+        self.len = 0;
+        self.mu = self.params.initial_mu;
+    }
+}
+
+/// RMS over the window of |∂(ẍ, ÿ)/∂μ| at `mu` [m/s²]; 0 for an empty window.
+fn rms_sensitivity(window: &[Sample], mu: f64) -> f64 {
+    if window.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = window
+        .iter()
+        .map(|s| {
+            let j = s.response.sensitivity(mu);
+            j[0] * j[0] + j[1] * j[1]
+        })
+        .sum();
+    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
+    let n = window.len() as f64;
+    (sum / n).sqrt()
+}
+
+/// RMS norm of the per-sample residual increment at `mu`; 0 for an empty window.
+fn rms_residual(window: &[Sample], mu: f64) -> f64 {
+    if window.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = window
+        .iter()
+        .map(|s| {
+            let a = s.response.acceleration(mu);
+            (0..3)
+                .map(|c| (s.increment[c] - s.dt * a[c]).powi(2))
+                .sum::<f64>()
+        })
+        .sum();
+    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
+    let n = window.len() as f64;
+    (sum / n).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drift_model::{Rk4, TireModel, TireParams, VehicleParams};
+    use std::f64::consts::PI;
+
+    fn car() -> Vehicle {
+        Vehicle::new(VehicleParams::fullsize()).unwrap()
+    }
+
+    /// Drives the estimator with `steps` RK4 steps of the held equilibrium drift on `tire`.
+    fn drift_on(tire: TireParams, steps: usize) -> FrictionEstimate {
+        let car = car();
+        let tire = TireModel::from(tire);
+        let eq = car.drift_equilibria(10.0, -3.0 * PI / 8.0, &tire).unwrap()[0];
+        let rk4 = Rk4::new(0.01, 1).unwrap();
+        let mut state = VehicleState {
+            x: 10.0,
+            vy: eq.speed,
+            yaw: PI / 2.0 + 3.0 * PI / 8.0,
+            yaw_rate: eq.yaw_rate(),
+            ..VehicleState::default()
+        };
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        let mut last = FrictionEstimate::default();
+        for _ in 0..steps {
+            let next = car.step(&state, &eq.actuation(), &tire, &rk4);
+            est.push(&state, &eq.actuation(), &next, rk4.dt);
+            last = est.estimate();
+            state = next;
+        }
+        last
+    }
+
+    #[test]
+    fn recovers_the_snow_and_ice_drift_friction() {
+        // spec.md §4: μ̂ 0.1216 on snow and 0.0743 on ice from model-generated drift data.
+        let snow = drift_on(TireParams::SNOW, 60);
+        assert!(snow.excited);
+        assert!((snow.mu - 0.1216).abs() < 5e-4, "{snow:?}");
+        let ice = drift_on(TireParams::ICE, 60);
+        assert!((ice.mu - 0.0743).abs() < 5e-4, "{ice:?}");
+    }
+
+    #[test]
+    fn exact_on_constant_mu_data() {
+        // Data from the constant-μ model itself: the fit is exact up to the discretisation.
+        let car = car();
+        let rk4 = Rk4::new(0.01, 1).unwrap();
+        let tire = TireModel::Constant { mu: 0.2 };
+        let input = Actuation {
+            steering: 0.2,
+            wheel_speed: 30.0,
+        };
+        let mut state = VehicleState {
+            vx: 3.0,
+            vy: -1.0,
+            yaw_rate: 0.3,
+            ..VehicleState::default()
+        };
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        for _ in 0..50 {
+            let next = car.step(&state, &input, &tire, &rk4);
+            est.push(&state, &input, &next, rk4.dt);
+            state = next;
+        }
+        let e = est.estimate();
+        assert!(e.excited && (e.mu - 0.2).abs() < 1e-4, "{e:?}");
+    }
+
+    #[test]
+    fn keeps_its_value_without_excitation() {
+        // Rolling straight with no slip: the loss does not depend on μ.
+        let car = car();
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        let state = VehicleState {
+            vx: 5.0,
+            ..VehicleState::default()
+        };
+        let input = Actuation {
+            steering: 0.0,
+            wheel_speed: 5.0 / 0.33,
+        };
+        for _ in 0..60 {
+            est.push(&state, &input, &state, 0.01);
+        }
+        let e = est.estimate();
+        assert!(!e.excited && e.mu == 0.12 && e.mu.is_finite(), "{e:?}");
+        // At standstill too.
+        est.reset();
+        for _ in 0..60 {
+            est.push(
+                &VehicleState::default(),
+                &Actuation::default(),
+                &VehicleState::default(),
+                0.01,
+            );
+        }
+        assert!(!est.estimate().excited);
+    }
+
+    #[test]
+    fn no_estimate_until_the_window_is_full_and_bad_samples_are_ignored() {
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car()).unwrap();
+        let s = VehicleState {
+            vx: 1.0,
+            ..VehicleState::default()
+        };
+        let input = Actuation {
+            steering: 0.3,
+            wheel_speed: 20.0,
+        };
+        for _ in 0..49 {
+            est.push(&s, &input, &s, 0.01);
+        }
+        est.push(&s, &input, &VehicleState { vx: f64::NAN, ..s }, 0.01);
+        est.push(&s, &input, &s, 0.0);
+        assert!(!est.estimate().excited);
+    }
+
+    #[test]
+    fn tracks_a_friction_drop_within_half_a_second() {
+        let car = car();
+        let rk4 = Rk4::new(0.01, 1).unwrap();
+        let snow = TireModel::from(TireParams::SNOW);
+        let ice = TireModel::from(TireParams::ICE);
+        let eq = car.drift_equilibria(10.0, -3.0 * PI / 8.0, &snow).unwrap()[0];
+        let mut state = VehicleState {
+            x: 10.0,
+            vy: eq.speed,
+            yaw: PI / 2.0 + 3.0 * PI / 8.0,
+            yaw_rate: eq.yaw_rate(),
+            ..VehicleState::default()
+        };
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        let mut after = Vec::new();
+        for k in 0..200 {
+            let tire = if k < 100 { snow } else { ice };
+            let next = car.step(&state, &eq.actuation(), &tire, &rk4);
+            est.push(&state, &eq.actuation(), &next, rk4.dt);
+            after.push(est.estimate().mu);
+            state = next;
+        }
+        // 0.5 s (50 samples) after the drop the window holds only ice.
+        assert!(after[99] > 0.12, "{}", after[99]);
+        assert!(after[149] < 0.08, "{}", after[149]);
+    }
+
+    #[test]
+    fn rejects_bad_params() {
+        let bad = FrictionParams {
+            mu_max: 0.001,
+            ..FrictionParams::default()
+        };
+        assert!(matches!(
+            bad.validate(),
+            Err(Error::InvalidParameter { name: "mu_max", .. })
+        ));
+        let tiny = FrictionParams {
+            window: 1,
+            ..FrictionParams::default()
+        };
+        assert!(tiny.validate().is_err());
+    }
+}
