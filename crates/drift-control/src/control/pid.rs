@@ -51,12 +51,12 @@ pub struct PidParams {
     pub kp: f64,
     /// Integral gain k_i [output/(error·s)], i.e. [1/s] for a dimensionless loop. Default 0.
     pub ki: f64,
-    /// Derivative gain k_d [output·s/error], i.e. [s] for a dimensionless loop. Default 0.
+    /// Derivative gain k_d [output·s/error], i.e. \[s\] for a dimensionless loop. Default 0.
     pub kd: f64,
-    /// Lower output limit u_min [output]. May be −∞. Default −`f64::MAX` (unbounded, and
+    /// Lower output limit u_min \[output\]. May be −∞. Default −`f64::MAX` (unbounded, and
     /// still representable in JSON).
     pub output_min: f64,
-    /// Upper output limit u_max [output], > `output_min`. May be +∞. Default `f64::MAX`.
+    /// Upper output limit u_max \[output\], > `output_min`. May be +∞. Default `f64::MAX`.
     pub output_max: f64,
     /// How time is counted. Default [`PidMode::Continuous`].
     pub mode: PidMode,
@@ -76,7 +76,7 @@ pub struct PidParams {
     /// the error reverses. Increments towards the allowed range are always taken. (Not
     /// back-calculation: there is no tracking time constant to tune.)
     pub anti_windup: bool,
-    /// Time constant T_f of the first-order low-pass on the derivative term [s]; 0 disables
+    /// Time constant T_f of the first-order low-pass on the derivative term \[s\]; 0 disables
     /// it. Default 0.
     ///
     /// D(s) = k_d s / (1 + T_f s), discretised by the backward difference (Åström–Hägglund),
@@ -167,13 +167,13 @@ impl PidParams {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PidOutput {
-    /// Proportional term k_p e [output].
+    /// Proportional term k_p e \[output\].
     pub p: f64,
-    /// Integral term I [output].
+    /// Integral term I \[output\].
     pub i: f64,
-    /// Derivative term D (after the filter) [output].
+    /// Derivative term D (after the filter) \[output\].
     pub d: f64,
-    /// clamp(p + i + d, u_min, u_max) [output].
+    /// clamp(p + i + d, u_min, u_max) \[output\].
     pub output: f64,
 }
 
@@ -192,13 +192,13 @@ pub struct PidOutput {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pid {
     params: PidParams,
-    /// Integral term I (already multiplied by k_i) [output].
+    /// Integral term I (already multiplied by k_i) \[output\].
     integral: f64,
-    /// Derivative term D (filtered) [output].
+    /// Derivative term D (filtered) \[output\].
     derivative: f64,
-    /// Error of the previous call [error].
+    /// Error of the previous call \[error\].
     prev_error: f64,
-    /// Measurement of the previous call [error].
+    /// Measurement of the previous call \[error\].
     prev_measurement: f64,
     /// Whether `prev_error` and `prev_measurement` hold a real sample.
     has_previous: bool,
@@ -235,7 +235,7 @@ impl Pid {
         &self.params
     }
 
-    /// The current integral term I [output].
+    /// The current integral term I \[output\].
     #[must_use]
     pub fn integral(&self) -> f64 {
         self.integral
@@ -243,9 +243,9 @@ impl Pid {
 
     /// Advances the controller by one call and returns its terms.
     ///
-    /// - `error`: e = setpoint − measurement (or any error signal) [error].
-    /// - `measurement`: y, used only with `derivative_on_measurement` [error].
-    /// - `dt`: time since the previous call [s]; ignored in [`PidMode::PerSample`].
+    /// - `error`: e = setpoint − measurement (or any error signal) \[error\].
+    /// - `measurement`: y, used only with `derivative_on_measurement` \[error\].
+    /// - `dt`: time since the previous call \[s\]; ignored in [`PidMode::PerSample`].
     ///
     /// Degenerate inputs never produce NaN:
     /// - `dt` ≤ 0 or non-finite (continuous mode): the call neither integrates nor
