@@ -1,0 +1,9 @@
+//! The deterministic drift simulator: scenario files, the closed-loop runner, metrics, MCAP
+//! logs that open in Foxglove, plots, and the `drift-sim` command line.
+//!
+//! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
+
+mod error;
+pub mod trace;
+
+pub use error::{Error, Result};

@@ -1,0 +1,2 @@
+//! The `drift-sim` command line (being written).
+fn main() {}
