@@ -2,7 +2,7 @@
 
 use std::f64::consts::{PI, TAU};
 
-/// Wraps an angle [rad] into (−π, π].
+/// Wraps an angle \[rad\] into (−π, π].
 ///
 /// Non-finite input is returned unchanged (NaN stays NaN), so that a bad value is visible
 /// downstream instead of being folded into a plausible angle.

@@ -59,11 +59,11 @@ pub struct AxleKinetics {
     pub mu_x: f64,
     /// Lateral friction coefficient μ_y [-].
     pub mu_y: f64,
-    /// Normal force f_z [N].
+    /// Normal force f_z \[N\].
     pub normal_force: f64,
-    /// Longitudinal force f_x [N].
+    /// Longitudinal force f_x \[N\].
     pub force_x: f64,
-    /// Lateral force f_y [N].
+    /// Lateral force f_y \[N\].
     pub force_y: f64,
 }
 
@@ -72,15 +72,15 @@ pub struct AxleKinetics {
 pub struct Kinetics {
     /// Speed V [m/s].
     pub speed: f64,
-    /// Sideslip β ∈ (−π, π] [rad].
+    /// Sideslip β ∈ (−π, π] \[rad\].
     pub sideslip: f64,
     /// Front axle (forces in the front-wheel frame).
     pub front: AxleKinetics,
     /// Rear axle (forces in the body frame).
     pub rear: AxleKinetics,
-    /// Net force along the body x axis [N].
+    /// Net force along the body x axis \[N\].
     pub body_force_x: f64,
-    /// Net force along the body y axis [N].
+    /// Net force along the body y axis \[N\].
     pub body_force_y: f64,
     /// Yaw moment about the centre of gravity [N·m].
     pub yaw_moment: f64,

@@ -38,13 +38,13 @@ pub struct Eigenvalue {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Equilibrium {
-    /// Circle radius R [m].
+    /// Circle radius R \[m\].
     pub radius: f64,
-    /// Sideslip β [rad] (negative for a counter-clockwise drift).
+    /// Sideslip β \[rad\] (negative for a counter-clockwise drift).
     pub sideslip: f64,
     /// Speed V [m/s].
     pub speed: f64,
-    /// Steering δ [rad].
+    /// Steering δ \[rad\].
     pub steering: f64,
     /// Wheel speed ω [rad/s].
     pub wheel_speed: f64,
@@ -81,7 +81,7 @@ impl Equilibrium {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EquilibriumSearch {
-    /// Steering angles searched: [−max, max] [rad]. Default 0.7.
+    /// Steering angles searched: [−max, max] \[rad\]. Default 0.7.
     pub steering_max: f64,
     /// Smallest speed ratio ρ = V/(ω r_r) searched [-]. Default 0.02.
     pub speed_ratio_min: f64,
@@ -140,8 +140,8 @@ impl EquilibriumSearch {
         Ok(())
     }
 
-    /// Every counter-clockwise drift equilibrium of `vehicle` on a circle of `radius` [m] at
-    /// `sideslip` [rad] with `tire`, sorted by steering angle. Empty when there is none in the
+    /// Every counter-clockwise drift equilibrium of `vehicle` on a circle of `radius` \[m\] at
+    /// `sideslip` \[rad\] with `tire`, sorted by steering angle. Empty when there is none in the
     /// search range.
     ///
     /// # Errors
@@ -212,7 +212,7 @@ impl EquilibriumSearch {
         Ok(found)
     }
 
-    /// The equilibrium reached by Newton's method from `guess` (V [m/s], δ [rad], ω [rad/s] of
+    /// The equilibrium reached by Newton's method from `guess` (V [m/s], δ \[rad\], ω [rad/s] of
     /// a nearby equilibrium, for example the previous point of a table), if it converges.
     ///
     /// # Errors
@@ -231,8 +231,8 @@ impl EquilibriumSearch {
 }
 
 impl Vehicle {
-    /// Every counter-clockwise drift equilibrium on a circle of `radius` [m] at `sideslip`
-    /// [rad], with the default [`EquilibriumSearch`].
+    /// Every counter-clockwise drift equilibrium on a circle of `radius` \[m\] at `sideslip`
+    /// \[rad\], with the default [`EquilibriumSearch`].
     ///
     /// ```
     /// use drift_model::{TireParams, Vehicle, VehicleParams};

@@ -26,7 +26,7 @@ pub enum Error {
         grip: f64,
         /// The curvature of the point [1/m].
         curvature: f64,
-        /// The sideslip angle the table was generated for [rad].
+        /// The sideslip angle the table was generated for \[rad\].
         sideslip: f64,
     },
     /// A serialised feedforward table whose axes or values are inconsistent.

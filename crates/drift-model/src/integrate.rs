@@ -11,14 +11,14 @@ use crate::error::{Error, Result, positive};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rk4 {
-    /// The step one call to [`step`](Self::step) advances [s].
+    /// The step one call to [`step`](Self::step) advances \[s\].
     pub dt: f64,
     /// Number of equal RK4 substeps per step (≥ 1).
     pub substeps: u32,
 }
 
 impl Rk4 {
-    /// An integrator advancing `dt` [s] per call in `substeps` RK4 steps.
+    /// An integrator advancing `dt` \[s\] per call in `substeps` RK4 steps.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] if `dt` is not finite and positive or `substeps` is 0.

@@ -26,9 +26,9 @@ pub struct ConstantMuResponse {
     pub c0: [f64; 3],
     /// c1 of (ẍ, ÿ, ψ̈) [m²/s², m²/s², rad·m/s²].
     pub c1: [f64; 3],
-    /// Load-transfer coefficient k = h (a_f − p_r) [m].
+    /// Load-transfer coefficient k = h (a_f − p_r) \[m\].
     pub k: f64,
-    /// Wheelbase L [m].
+    /// Wheelbase L \[m\].
     pub wheelbase: f64,
 }
 

@@ -11,19 +11,19 @@ use crate::tire::TireModel;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleParams {
-    /// Mass m [kg].
+    /// Mass m \[kg\].
     pub mass: f64,
     /// Yaw moment of inertia about the centre of gravity I_z [kg·m²].
     pub yaw_inertia: f64,
-    /// Distance from the centre of gravity to the front axle l_f [m].
+    /// Distance from the centre of gravity to the front axle l_f \[m\].
     pub lf: f64,
-    /// Distance from the centre of gravity to the rear axle l_r [m].
+    /// Distance from the centre of gravity to the rear axle l_r \[m\].
     pub lr: f64,
-    /// Front wheel radius r_f [m].
+    /// Front wheel radius r_f \[m\].
     pub wheel_radius_front: f64,
-    /// Rear wheel radius r_r [m].
+    /// Rear wheel radius r_r \[m\].
     pub wheel_radius_rear: f64,
-    /// Height of the centre of gravity above the ground h [m] (0 disables load transfer).
+    /// Height of the centre of gravity above the ground h \[m\] (0 disables load transfer).
     pub cg_height: f64,
     /// Gravitational acceleration g [m/s²].
     pub gravity: f64,
@@ -91,7 +91,7 @@ impl VehicleParams {
         }
     }
 
-    /// Wheelbase l_f + l_r [m].
+    /// Wheelbase l_f + l_r \[m\].
     #[must_use]
     pub fn wheelbase(&self) -> f64 {
         self.lf + self.lr

@@ -6,17 +6,17 @@ use crate::angle::wrap_angle;
 
 /// The paper's state X = [x, y, ψ, ẋ, ẏ, ψ̇], all in the world frame.
 ///
-/// World frame: x and y horizontal [m], z up; yaw ψ counter-clockwise from +x [rad], not
+/// World frame: x and y horizontal \[m\], z up; yaw ψ counter-clockwise from +x \[rad\], not
 /// wrapped (it is integrated continuously). `vx`, `vy` are the *world-frame* velocity
 /// components ẋ, ẏ [m/s]; [`body_velocity`](Self::body_velocity) gives the body-frame ones.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleState {
-    /// Position x of the centre of gravity [m].
+    /// Position x of the centre of gravity \[m\].
     pub x: f64,
-    /// Position y of the centre of gravity [m].
+    /// Position y of the centre of gravity \[m\].
     pub y: f64,
-    /// Heading ψ, counter-clockwise from +x [rad].
+    /// Heading ψ, counter-clockwise from +x \[rad\].
     pub yaw: f64,
     /// World-frame velocity ẋ [m/s].
     pub vx: f64,
@@ -55,7 +55,7 @@ impl VehicleState {
         self.vx.hypot(self.vy)
     }
 
-    /// Sideslip β = wrap(atan2(ẏ, ẋ) − ψ) ∈ (−π, π] [rad]; 0 at standstill.
+    /// Sideslip β = wrap(atan2(ẏ, ẋ) − ψ) ∈ (−π, π] \[rad\]; 0 at standstill.
     ///
     /// A counter-clockwise drift has β < 0 (the velocity points right of the nose).
     #[must_use]
@@ -97,7 +97,7 @@ pub struct BodyVelocity {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Actuation {
-    /// Front steering angle δ, positive to the left [rad].
+    /// Front steering angle δ, positive to the left \[rad\].
     pub steering: f64,
     /// Wheel rotational speed ω shared by both axles (4WD) [rad/s]; negative is reversing.
     pub wheel_speed: f64,

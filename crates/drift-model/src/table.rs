@@ -40,7 +40,7 @@ impl TableGrip {
 pub struct Feedforward {
     /// Drift speed V [m/s].
     pub speed: f64,
-    /// Steering δ_ff [rad].
+    /// Steering δ_ff \[rad\].
     pub steering: f64,
     /// Wheel speed ω_ff [rad/s].
     pub wheel_speed: f64,
@@ -85,7 +85,7 @@ pub struct EquilibriumTable {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TableData {
-    /// Sideslip of every point [rad] (counter-clockwise: negative).
+    /// Sideslip of every point \[rad\] (counter-clockwise: negative).
     sideslip: f64,
     /// Meaning of the grip axis.
     grip_model: TableGrip,
@@ -93,7 +93,7 @@ struct TableData {
     grips: Vec<f64>,
     /// Curvature axis, strictly increasing and positive [1/m].
     curvatures: Vec<f64>,
-    /// Row-major: `points[i * curvatures.len() + j]` is at `grips[i]`, `curvatures[j]`.
+    /// Row-major: `points[i * curvatures.len() + j]` is at `grips\[i\]`, `curvatures\[j\]`.
     points: Vec<Feedforward>,
 }
 
@@ -148,7 +148,7 @@ impl From<EquilibriumTable> for TableData {
 impl EquilibriumTable {
     /// Solves the drift equilibrium at every (grip, curvature) of the grid.
     ///
-    /// `sideslip` [rad] is that of the counter-clockwise drift (negative); `grips` [-] and
+    /// `sideslip` \[rad\] is that of the counter-clockwise drift (negative); `grips` [-] and
     /// `curvatures` [1/m] must be positive and strictly increasing.
     ///
     /// # Errors
@@ -230,7 +230,7 @@ impl EquilibriumTable {
         ff
     }
 
-    /// Sideslip of the tabulated counter-clockwise drifts [rad].
+    /// Sideslip of the tabulated counter-clockwise drifts \[rad\].
     #[must_use]
     pub fn sideslip(&self) -> f64 {
         self.data.sideslip
@@ -254,7 +254,7 @@ impl EquilibriumTable {
         &self.data.curvatures
     }
 
-    /// The grid value at `grips()[i]`, `curvatures()[j]`, if in range.
+    /// The grid value at `grips()\[i\]`, `curvatures()\[j\]`, if in range.
     #[must_use]
     pub fn point(&self, i: usize, j: usize) -> Option<Feedforward> {
         let n = self.data.curvatures.len();
@@ -264,7 +264,7 @@ impl EquilibriumTable {
     }
 }
 
-/// The cell index i and the fraction t ∈ [0, 1] of `x` between `axis[i]` and `axis[i + 1]`,
+/// The cell index i and the fraction t ∈ [0, 1] of `x` between `axis\[i\]` and `axis[i + 1]`,
 /// clamped to the axis (a one-point axis gives (0, 0)).
 fn bracket(axis: &[f64], x: f64) -> (usize, f64) {
     let last = axis.len() - 1;

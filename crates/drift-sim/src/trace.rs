@@ -6,13 +6,13 @@ use serde::{Deserialize, Serialize};
 /// task asked for. Columns of `trace.csv`, in this order.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TraceRow {
-    /// Time [s].
+    /// Time \[s\].
     pub t: f64,
-    /// True position x [m] (world frame).
+    /// True position x \[m\] (world frame).
     pub x: f64,
-    /// True position y [m].
+    /// True position y \[m\].
     pub y: f64,
-    /// True heading ψ [rad], unwrapped.
+    /// True heading ψ \[rad\], unwrapped.
     pub psi: f64,
     /// True world-frame velocity ẋ [m/s].
     pub vx: f64,
@@ -20,9 +20,9 @@ pub struct TraceRow {
     pub vy: f64,
     /// True yaw rate [rad/s].
     pub yaw_rate: f64,
-    /// True sideslip β [rad].
+    /// True sideslip β \[rad\].
     pub beta: f64,
-    /// Commanded steering δ [rad].
+    /// Commanded steering δ \[rad\].
     pub delta: f64,
     /// Commanded wheel speed ω [rad/s].
     pub omega: f64,
@@ -30,17 +30,17 @@ pub struct TraceRow {
     pub kappa_est: f64,
     /// The outer loop's target curvature κ_ref [1/m].
     pub kappa_ref: f64,
-    /// The task centre at t, x [m].
+    /// The task centre at t, x \[m\].
     pub center_x: f64,
-    /// The task centre at t, y [m].
+    /// The task centre at t, y \[m\].
     pub center_y: f64,
-    /// The task's expected radius at t [m].
+    /// The task's expected radius at t \[m\].
     pub radius_ref: f64,
-    /// The sideslip reference β_ref [rad].
+    /// The sideslip reference β_ref \[rad\].
     pub beta_ref: f64,
-    /// Centre of the curvature estimator's fitted circle, x [m]; NaN while it has none.
+    /// Centre of the curvature estimator's fitted circle, x \[m\]; NaN while it has none.
     pub fit_center_x: f64,
-    /// Centre of the curvature estimator's fitted circle, y [m]; NaN while it has none.
+    /// Centre of the curvature estimator's fitted circle, y \[m\]; NaN while it has none.
     pub fit_center_y: f64,
     /// The friction estimator's μ̂ [-].
     pub mu_est: f64,
@@ -53,7 +53,7 @@ impl TraceRow {
         self.vx.hypot(self.vy)
     }
 
-    /// Distance from the task centre d [m].
+    /// Distance from the task centre d \[m\].
     #[must_use]
     pub fn distance(&self) -> f64 {
         (self.x - self.center_x).hypot(self.y - self.center_y)

@@ -145,7 +145,7 @@ impl FrictionEstimator {
         })
     }
 
-    /// Adds the transition from `previous` to `current` under `input`, `dt` [s] apart.
+    /// Adds the transition from `previous` to `current` under `input`, `dt` \[s\] apart.
     /// Transitions with a non-finite value or dt ≤ 0 are ignored.
     pub fn push(
         &mut self,
