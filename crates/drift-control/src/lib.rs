@@ -5,7 +5,13 @@
 //! counter-clockwise from +x, steering positive left, counter-clockwise drift with β < 0.
 
 pub mod control;
+mod controller;
 mod error;
 pub mod estimate;
+mod presets;
 
+pub use controller::{
+    Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
+    FeedforwardCurvature, GripSource, L1Setting, Output, SideslipLoop, Target, Telemetry,
+};
 pub use error::{Error, Result};

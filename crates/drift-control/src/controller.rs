@@ -1,0 +1,603 @@
+//! The controller facade: every estimator and both loops behind one step method.
+//!
+//! Per control step (period T, 100 Hz on the car):
+//!
+//! 1. the state estimate X̂: the Kalman filter predicted to t ([`DriftController::step`]), or the
+//!    true state ([`DriftController::step_with_state`]);
+//! 2. the curvature estimator takes (x, y, ẋ, ẏ, ψ̇) and returns κ̂ once its window is full;
+//! 3. the friction estimator takes the transition (X̂_prev, U_prev) → X̂ and returns μ̂;
+//! 4. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
+//! 5. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
+//! 6. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
+//! 7. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
+//! 8. every `every`-th step, the curvature loop: ω = clamp(ω_ff + PID(κ̂ − κ_c)) (or the
+//!    authors' radius form, ω = clamp(ω_ff − PID(R̂ − R_c))); ω is held in between, and is
+//!    `initial_wheel_speed` until κ̂ exists.
+//!
+//! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign), so every
+//! gain and limit is written for the counter-clockwise drift.
+
+use std::f64::consts::PI;
+
+use drift_model::{
+    Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, VehicleState, wrap_angle,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::control::l1::{L1Adaptive, L1Params};
+use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
+use crate::control::pid::{Pid, PidOutput, PidParams};
+use crate::error::{Error, Result, finite, positive};
+use crate::estimate::curvature::{CurvatureEstimator, CurvatureParams, CurvatureSample};
+use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
+use crate::estimate::kalman::{KalmanFilter, KalmanParams};
+
+/// Where the feedforward's grip comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GripSource {
+    /// The friction estimator's μ̂.
+    Estimated(FrictionParams),
+    /// A fixed μ [-] (the friction estimator does not run).
+    Fixed {
+        /// Friction coefficient [-].
+        mu: f64,
+    },
+}
+
+/// At which curvature the feedforward table is read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedforwardCurvature {
+    /// At the task's κ0 = 1/R0, constant over the run (the authors' hard-coded ω_ff).
+    Nominal,
+    /// At the outer loop's κ_ref.
+    Reference,
+}
+
+/// The feedforward from the table of drift equilibria.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeedforwardConfig {
+    /// Whether δ_ff is added to the sideslip loop (the authors' simulations had none).
+    pub steering: bool,
+    /// Where the table is read.
+    pub curvature: FeedforwardCurvature,
+    /// Grip values of the table [-]: μ for the constant-μ model. Default 0.03 to 0.40.
+    pub grips: Vec<f64>,
+    /// The table spans κ0/span to κ0·span [-]. Default 4.
+    pub curvature_span: f64,
+    /// Curvature points of the table \[count\], ≥ 2. Default 25.
+    pub curvature_points: usize,
+}
+
+impl Default for FeedforwardConfig {
+    fn default() -> Self {
+        Self {
+            steering: true,
+            curvature: FeedforwardCurvature::Reference,
+            grips: (3..=40).map(|k| f64::from(k) * 0.01).collect(),
+            curvature_span: 4.0,
+            curvature_points: 25,
+        }
+    }
+}
+
+/// The L1 adaptive component, on or off.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum L1Setting {
+    /// κ_c = κ_ref.
+    Disabled,
+    /// κ_c from the L1 component.
+    Enabled(L1Params),
+}
+
+/// The sideslip loop: steering holds β near β_ref.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SideslipLoop {
+    /// β_ref of the counter-clockwise drift \[rad\] (mirrored for clockwise). Default −3π/8.
+    pub beta_ref: f64,
+    /// The PID on e = wrap(β − β_ref) [rad → rad].
+    pub pid: PidParams,
+    /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8.
+    pub steering_min: f64,
+    /// Largest steering command \[rad\]. Default π/8.
+    pub steering_max: f64,
+}
+
+impl Default for SideslipLoop {
+    fn default() -> Self {
+        Self {
+            beta_ref: -3.0 * PI / 8.0,
+            pid: PidParams::continuous(4.0, 0.1, 0.6),
+            steering_min: -PI / 8.0,
+            steering_max: PI / 8.0,
+        }
+    }
+}
+
+/// What the wheel-speed loop feeds back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CurvatureForm {
+    /// The paper: ω = ω_ff + PID(κ̂ − κ_c) [1/m → rad/s].
+    Curvature,
+    /// The authors' code: ω = ω_ff − PID(R̂ − R_c) with R = 1/|κ| [m → rad/s].
+    Radius,
+}
+
+/// The curvature loop: wheel speed tracks the curvature command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CurvatureLoop {
+    /// The fed-back quantity.
+    pub form: CurvatureForm,
+    /// The PID on the curvature (or radius) error.
+    pub pid: PidParams,
+    /// The loop runs every `every`-th control step and holds ω in between \[count\], ≥ 1.
+    pub every: u32,
+    /// Smallest wheel-speed command [rad/s]. Default 15 (the full-size car).
+    pub wheel_speed_min: f64,
+    /// Largest wheel-speed command [rad/s]. Default 45.
+    pub wheel_speed_max: f64,
+    /// Wheel speed before the first curvature estimate [rad/s]. Default 20.
+    pub initial_wheel_speed: f64,
+}
+
+impl Default for CurvatureLoop {
+    fn default() -> Self {
+        Self {
+            form: CurvatureForm::Curvature,
+            pid: PidParams::continuous(3000.0, 0.1, 500.0),
+            every: 1,
+            wheel_speed_min: 15.0,
+            wheel_speed_max: 45.0,
+            initial_wheel_speed: 20.0,
+        }
+    }
+}
+
+/// Everything the controller needs, validated once by [`DriftController::new`].
+///
+/// In TOML every key is optional; unknown keys are errors.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Control period T \[s\]. Default 0.01.
+    pub period: f64,
+    /// The state estimator (used by [`DriftController::step`]).
+    pub kalman: KalmanParams,
+    /// The curvature estimator.
+    pub curvature_estimator: CurvatureParams,
+    /// The grip of the feedforward.
+    pub grip: GripSource,
+    /// The feedforward table and how it is read.
+    pub feedforward: FeedforwardConfig,
+    /// The sideslip (steering) loop.
+    pub sideslip: SideslipLoop,
+    /// The curvature (wheel-speed) loop.
+    pub curvature: CurvatureLoop,
+    /// The L1 adaptive component.
+    pub l1: L1Setting,
+    /// The outer loop and the task's radius and direction.
+    pub outer: OuterParams,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            period: 0.01,
+            kalman: KalmanParams::default(),
+            curvature_estimator: CurvatureParams::default(),
+            grip: GripSource::Estimated(FrictionParams::default()),
+            feedforward: FeedforwardConfig::default(),
+            sideslip: SideslipLoop::default(),
+            curvature: CurvatureLoop::default(),
+            l1: L1Setting::Disabled,
+            outer: OuterParams::default(),
+        }
+    }
+}
+
+/// Where the task's centre is at the time of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Target {
+    /// Centre C \[m\], world frame.
+    pub center: [f64; 2],
+    /// The centre's velocity [m/s], when known.
+    pub center_velocity: Option<[f64; 2]>,
+}
+
+/// The actuator commands of one step.
+pub type Command = Actuation;
+
+/// Every internal signal of one step worth plotting. Units as in the field docs; NaN where a
+/// signal does not exist yet (κ̂ before the window is full).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Time of the step \[s\].
+    pub t: f64,
+    /// Whether the state estimate existed (false before the first pose).
+    pub state_valid: bool,
+    /// Estimated x \[m\].
+    pub x: f64,
+    /// Estimated y \[m\].
+    pub y: f64,
+    /// Estimated yaw \[rad\], unwrapped.
+    pub yaw: f64,
+    /// Estimated ẋ [m/s].
+    pub vx: f64,
+    /// Estimated ẏ [m/s].
+    pub vy: f64,
+    /// Estimated yaw rate [rad/s].
+    pub yaw_rate: f64,
+    /// Estimated speed [m/s].
+    pub speed: f64,
+    /// Estimated sideslip β̂ \[rad\].
+    pub beta: f64,
+    /// Sideslip reference β_ref \[rad\] (signed for the task's direction).
+    pub beta_ref: f64,
+    /// Curvature estimate κ̂ [1/m]; NaN before the window is full.
+    pub kappa_est: f64,
+    /// Centre of the fitted circle, x \[m\]; NaN without an estimate.
+    pub fit_center_x: f64,
+    /// Centre of the fitted circle, y \[m\]; NaN without an estimate.
+    pub fit_center_y: f64,
+    /// Outer loop's target curvature κ_ref [1/m].
+    pub kappa_ref: f64,
+    /// Curvature command after the L1 component κ_c [1/m].
+    pub kappa_cmd: f64,
+    /// Outer loop's bearing φ \[rad\].
+    pub phi: f64,
+    /// Distance from the task centre \[m\].
+    pub distance: f64,
+    /// Friction estimate μ̂ [-] (the fixed μ without an estimator).
+    pub mu_est: f64,
+    /// Whether the last friction window was excited enough to fit.
+    pub mu_excited: bool,
+    /// Steering feedforward δ_ff \[rad\].
+    pub steering_ff: f64,
+    /// Wheel-speed feedforward ω_ff [rad/s].
+    pub wheel_speed_ff: f64,
+    /// Sideslip PID terms \[rad\].
+    pub steering_pid: PidOutput,
+    /// Curvature PID terms [rad/s] (held between updates).
+    pub wheel_speed_pid: PidOutput,
+    /// Steering command δ \[rad\].
+    pub steering: f64,
+    /// Wheel-speed command ω [rad/s].
+    pub wheel_speed: f64,
+}
+
+/// What one step returns.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Output {
+    /// The commands to send.
+    pub command: Command,
+    /// The step's signals.
+    pub telemetry: Telemetry,
+}
+
+/// The whole controller. `step` and `step_with_state` are infallible and do not allocate.
+#[derive(Debug, Clone)]
+pub struct DriftController {
+    config: ControllerConfig,
+    kalman: KalmanFilter,
+    curvature_estimator: CurvatureEstimator,
+    friction: Option<FrictionEstimator>,
+    table: EquilibriumTable,
+    sideslip_pid: Pid,
+    curvature_pid: Pid,
+    l1: Option<L1Adaptive>,
+    outer: OuterLoop,
+    /// +1 counter-clockwise, −1 clockwise.
+    sign: f64,
+    steps: u64,
+    previous: Option<(VehicleState, Command)>,
+    wheel_speed: f64,
+    wheel_speed_pid: PidOutput,
+    friction_estimate: FrictionEstimate,
+    l1_started: bool,
+}
+
+impl DriftController {
+    /// Validates `config` and builds every component, the feedforward table included (a few
+    /// milliseconds of equilibrium solves).
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the offending field; [`Error::Model`] if the table
+    /// cannot be built (no drift equilibrium at some grid point).
+    pub fn new(config: ControllerConfig, vehicle: Vehicle) -> Result<Self> {
+        positive("period", config.period)?;
+        finite("beta_ref", config.sideslip.beta_ref)?;
+        if !(config.sideslip.beta_ref < 0.0 && config.sideslip.beta_ref > -PI / 2.0) {
+            return Err(Error::InvalidParameter {
+                name: "beta_ref",
+                value: config.sideslip.beta_ref,
+                reason: "must lie in (-pi/2, 0): the counter-clockwise drift's sideslip",
+            });
+        }
+        let c = &config.curvature;
+        if c.every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "every",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        positive("wheel_speed_max", c.wheel_speed_max)?;
+        finite("wheel_speed_min", c.wheel_speed_min)?;
+        if c.wheel_speed_min > c.wheel_speed_max {
+            return Err(Error::InvalidParameter {
+                name: "wheel_speed_min",
+                value: c.wheel_speed_min,
+                reason: "must not exceed wheel_speed_max",
+            });
+        }
+        finite("initial_wheel_speed", c.initial_wheel_speed)?;
+        let s = &config.sideslip;
+        finite("steering_min", s.steering_min)?;
+        finite("steering_max", s.steering_max)?;
+        if s.steering_min > s.steering_max {
+            return Err(Error::InvalidParameter {
+                name: "steering_min",
+                value: s.steering_min,
+                reason: "must not exceed steering_max",
+            });
+        }
+
+        let outer = OuterLoop::new(config.outer)?;
+        let table = build_table(&config, &vehicle, outer.kappa0())?;
+        let friction = match config.grip {
+            GripSource::Estimated(params) => Some(FrictionEstimator::new(params, vehicle)?),
+            GripSource::Fixed { mu } => {
+                positive("mu", mu)?;
+                None
+            }
+        };
+        let l1 = match config.l1 {
+            L1Setting::Disabled => None,
+            L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
+        };
+        let friction_estimate = FrictionEstimate {
+            mu: match (&friction, config.grip) {
+                (Some(f), _) => f.mu(),
+                (None, GripSource::Fixed { mu }) => mu,
+                (None, GripSource::Estimated(p)) => p.initial_mu,
+            },
+            ..FrictionEstimate::default()
+        };
+        Ok(Self {
+            kalman: KalmanFilter::new(config.kalman)?,
+            curvature_estimator: CurvatureEstimator::new(config.curvature_estimator)?,
+            friction,
+            table,
+            sideslip_pid: Pid::new(config.sideslip.pid)?,
+            curvature_pid: Pid::new(config.curvature.pid)?,
+            l1,
+            sign: config.outer.direction.sign(),
+            outer,
+            steps: 0,
+            previous: None,
+            wheel_speed: config.curvature.initial_wheel_speed,
+            wheel_speed_pid: PidOutput::default(),
+            friction_estimate,
+            l1_started: false,
+            config,
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The feedforward table.
+    #[must_use]
+    pub fn table(&self) -> &EquilibriumTable {
+        &self.table
+    }
+
+    /// The state estimator, for telemetry.
+    #[must_use]
+    pub fn kalman(&self) -> &KalmanFilter {
+        &self.kalman
+    }
+
+    /// A motion-capture pose observed at `t` \[s\]: x, y \[m\], yaw \[rad\] (any branch).
+    pub fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) {
+        let _ = self.kalman.observe_pose(t, x, y, yaw);
+    }
+
+    /// An IMU yaw rate observed at `t` \[s\] [rad/s].
+    pub fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) {
+        let _ = self.kalman.observe_yaw_rate(t, yaw_rate);
+    }
+
+    /// One control step at time `t` \[s\] on the Kalman filter's estimate. Before the first pose
+    /// the wheels are stopped and the steering centred.
+    pub fn step(&mut self, t: f64, target: &Target) -> Output {
+        if !self.kalman.is_initialised() {
+            let command = Command::default();
+            return Output {
+                command,
+                telemetry: Telemetry {
+                    t,
+                    ..Telemetry::default()
+                },
+            };
+        }
+        let state = self.kalman.estimate_at(t).vehicle_state();
+        self.step_with_state(t, &state, target)
+    }
+
+    /// One control step at time `t` \[s\] on a given state estimate (for example the true state
+    /// in simulation).
+    pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
+        let sign = self.sign;
+        let dt = self.config.period;
+
+        // Estimators.
+        self.curvature_estimator.push(CurvatureSample {
+            x: state.x,
+            y: state.y,
+            vx: state.vx,
+            vy: state.vy,
+            yaw_rate: state.yaw_rate,
+        });
+        let fit = self.curvature_estimator.estimate();
+        if let (Some(friction), Some((prev_state, prev_command))) =
+            (self.friction.as_mut(), self.previous.as_ref())
+        {
+            friction.push(prev_state, prev_command, state, dt);
+            self.friction_estimate = friction.estimate();
+        }
+        let mu = self.friction_estimate.mu;
+
+        // Outer loop.
+        let outer: OuterOutput = self.outer.update(
+            [state.x, state.y],
+            [state.vx, state.vy],
+            target.center,
+            target.center_velocity,
+        );
+        let kappa_ref = sign * outer.kappa_ref; // counter-clockwise frame from here on
+        let kappa_est = fit.map(|f| sign * f.kappa);
+
+        // L1.
+        let kappa_cmd = match (self.l1.as_mut(), kappa_est) {
+            (Some(l1), Some(k)) => {
+                if !self.l1_started {
+                    l1.reset_bumpless(kappa_ref, k);
+                    self.l1_started = true;
+                }
+                l1.update(kappa_ref, k)
+            }
+            _ => kappa_ref,
+        };
+
+        // Feedforward.
+        let ff_curvature = match self.config.feedforward.curvature {
+            FeedforwardCurvature::Nominal => self.outer.kappa0(),
+            FeedforwardCurvature::Reference => kappa_ref,
+        };
+        let ff: Feedforward = self.table.lookup(mu, ff_curvature);
+        let steering_ff = if self.config.feedforward.steering {
+            ff.steering
+        } else {
+            0.0
+        };
+
+        // Sideslip loop.
+        let cfg = &self.config;
+        let beta = sign * state.sideslip();
+        let beta_error = wrap_angle(beta - cfg.sideslip.beta_ref);
+        let steering_pid = self.sideslip_pid.update(beta_error, beta, dt);
+        let steering = (steering_ff + steering_pid.output)
+            .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
+
+        // Curvature loop.
+        let every = u64::from(cfg.curvature.every);
+        if self.steps % every == 0 {
+            if let Some(k) = kappa_est {
+                let (error, measurement) = match cfg.curvature.form {
+                    CurvatureForm::Curvature => (k - kappa_cmd, k),
+                    CurvatureForm::Radius => {
+                        let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
+                        (radius(kappa_cmd) - radius(k), -radius(k))
+                    }
+                };
+                #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
+                let loop_dt = dt * every as f64;
+                self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
+                self.wheel_speed = (ff.wheel_speed + self.wheel_speed_pid.output)
+                    .clamp(cfg.curvature.wheel_speed_min, cfg.curvature.wheel_speed_max);
+            }
+        }
+        self.steps += 1;
+
+        let command = Command {
+            steering: sign * steering,
+            wheel_speed: self.wheel_speed,
+        };
+        self.previous = Some((*state, command));
+        let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        Output {
+            command,
+            telemetry: Telemetry {
+                t,
+                state_valid: true,
+                x: state.x,
+                y: state.y,
+                yaw: state.yaw,
+                vx: state.vx,
+                vy: state.vy,
+                yaw_rate: state.yaw_rate,
+                speed: state.speed(),
+                beta: sign * beta,
+                beta_ref: sign * cfg.sideslip.beta_ref,
+                kappa_est: nan_or(kappa_est.map(|k| sign * k)),
+                fit_center_x: nan_or(fit.map(|f| f.center[0])),
+                fit_center_y: nan_or(fit.map(|f| f.center[1])),
+                kappa_ref: sign * kappa_ref,
+                kappa_cmd: sign * kappa_cmd,
+                phi: outer.phi,
+                distance: outer.distance,
+                mu_est: mu,
+                mu_excited: self.friction_estimate.excited,
+                steering_ff: sign * steering_ff,
+                wheel_speed_ff: ff.wheel_speed,
+                steering_pid,
+                wheel_speed_pid: self.wheel_speed_pid,
+                steering: command.steering,
+                wheel_speed: command.wheel_speed,
+            },
+        }
+    }
+}
+
+/// Curvature below which the radius form treats the path as straight [1/m].
+const MIN_CURVATURE: f64 = 1e-3;
+
+fn build_table(
+    config: &ControllerConfig,
+    vehicle: &Vehicle,
+    kappa0: f64,
+) -> Result<EquilibriumTable> {
+    let ff = &config.feedforward;
+    if !(ff.curvature_span.is_finite() && ff.curvature_span > 1.0) {
+        return Err(Error::InvalidParameter {
+            name: "curvature_span",
+            value: ff.curvature_span,
+            reason: "must be finite and > 1",
+        });
+    }
+    if ff.curvature_points < 2 {
+        #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
+        return Err(Error::InvalidParameter {
+            name: "curvature_points",
+            value: ff.curvature_points as f64,
+            reason: "must be >= 2",
+        });
+    }
+    // Log-spaced curvatures from κ0/span to κ0·span.
+    let n = ff.curvature_points;
+    #[expect(clippy::cast_precision_loss, reason = "small counts")]
+    let curvatures = (0..n)
+        .map(|i| {
+            kappa0
+                * ff.curvature_span
+                    .powf(2.0 * i as f64 / (n - 1) as f64 - 1.0)
+        })
+        .collect();
+    Ok(EquilibriumTable::generate(
+        vehicle,
+        config.sideslip.beta_ref,
+        TableGrip::ConstantMu,
+        ff.grips.clone(),
+        curvatures,
+    )?)
+}

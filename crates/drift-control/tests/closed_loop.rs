@@ -1,0 +1,112 @@
+//! The fixed-circle task in a plain loop over drift-model's integrator (no simulator crate):
+//! both presets must start and then sustain a drift on the full-size car.
+
+use drift_control::{ControllerConfig, DriftController, Target};
+use drift_model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState, wrap_angle};
+
+/// What a run did, after `settle` seconds.
+#[derive(Debug)]
+struct Summary {
+    max_radius_error: f64,
+    max_beta_error: f64,
+    min_speed: f64,
+}
+
+/// The authors' fixed-circle task: centre (0, 0), R 10 m, start (−1, −11) heading +x at 1 m/s,
+/// snow, ideal state at 100 Hz, RK4 at 0.01 s.
+fn fixed_circle(config: ControllerConfig, seconds: f64, settle: f64) -> Summary {
+    let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
+    let snow = TireParams::SNOW.into();
+    let rk4 = Rk4::new(0.01, 1).unwrap();
+    let beta_ref = config.sideslip.beta_ref;
+    let mut controller = DriftController::new(config, car).unwrap();
+    let mut state = VehicleState {
+        x: -1.0,
+        y: -11.0,
+        vx: 1.0,
+        ..VehicleState::default()
+    };
+    let target = Target::default();
+    let mut summary = Summary {
+        max_radius_error: 0.0,
+        max_beta_error: 0.0,
+        min_speed: f64::INFINITY,
+    };
+    let steps = (seconds / rk4.dt).round() as usize;
+    for k in 0..steps {
+        let t = k as f64 * rk4.dt;
+        let out = controller.step_with_state(t, &state, &target);
+        state = car.step(&state, &out.command, &snow, &rk4);
+        assert!(state.is_finite(), "diverged at {t} s: {state:?}");
+        if t >= settle {
+            let radius_error = (state.x.hypot(state.y) - 10.0).abs() / 10.0;
+            let beta_error = wrap_angle(state.sideslip() - beta_ref).abs();
+            summary.max_radius_error = summary.max_radius_error.max(radius_error);
+            summary.max_beta_error = summary.max_beta_error.max(beta_error);
+            summary.min_speed = summary.min_speed.min(state.speed());
+        }
+    }
+    summary
+}
+
+fn assert_sustained(name: &str, s: &Summary) {
+    // A sustained drift: sideslip held near −3π/8 and the car on the 10 m circle.
+    assert!(s.max_beta_error < 0.1, "{name}: {s:?}");
+    assert!(s.max_radius_error < 0.05, "{name}: {s:?}");
+    assert!(s.min_speed > 2.0, "{name}: {s:?}");
+}
+
+#[test]
+fn reference_preset_sustains_the_fixed_circle_drift() {
+    let s = fixed_circle(ControllerConfig::reference(), 150.0, 75.0);
+    assert_sustained("reference", &s);
+}
+
+#[test]
+fn paper_preset_sustains_the_fixed_circle_drift() {
+    let s = fixed_circle(ControllerConfig::paper(), 150.0, 75.0);
+    assert_sustained("paper", &s);
+}
+
+#[test]
+fn default_controller_sustains_the_fixed_circle_drift() {
+    let s = fixed_circle(ControllerConfig::default(), 150.0, 75.0);
+    assert_sustained("default", &s);
+}
+
+#[test]
+fn clockwise_is_the_mirror_image() {
+    let mut config = ControllerConfig::default();
+    config.outer.direction = drift_control::control::outer::Direction::Clockwise;
+    // Start mirrored too: (−1, 11) heading +x.
+    let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
+    let snow = TireParams::SNOW.into();
+    let rk4 = Rk4::new(0.01, 1).unwrap();
+    let mut cw = DriftController::new(config, car).unwrap();
+    let mut ccw = DriftController::new(ControllerConfig::default(), car).unwrap();
+    let mut a = VehicleState {
+        x: -1.0,
+        y: -11.0,
+        vx: 1.0,
+        ..VehicleState::default()
+    };
+    let mut b = VehicleState {
+        x: -1.0,
+        y: 11.0,
+        vx: 1.0,
+        ..VehicleState::default()
+    };
+    for k in 0..3000 {
+        let t = k as f64 * 0.01;
+        let ua = ccw.step_with_state(t, &a, &Target::default()).command;
+        let ub = cw.step_with_state(t, &b, &Target::default()).command;
+        assert!(
+            (ua.steering + ub.steering).abs() < 1e-9
+                && (ua.wheel_speed - ub.wheel_speed).abs() < 1e-9,
+            "t {t}"
+        );
+        a = car.step(&a, &ua, &snow, &rk4);
+        b = car.step(&b, &ub, &snow, &rk4);
+    }
+    assert!((a.y + b.y).abs() < 1e-6 && (a.x - b.x).abs() < 1e-6);
+}
