@@ -3,7 +3,9 @@
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
 
+pub mod csv_trace;
 mod error;
+pub mod metrics;
 pub mod trace;
 
 pub use error::{Error, Result};
