@@ -1,6 +1,9 @@
 //! The fixed-circle task in a plain loop over drift-model's integrator (no simulator crate):
 //! both presets must start and then sustain a drift on the full-size car.
 
+use std::f64::consts::PI;
+
+use drift_control::control::outer::Direction;
 use drift_control::{ControllerConfig, DriftController, Target};
 use drift_model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState, wrap_angle};
 
@@ -77,13 +80,13 @@ fn default_controller_sustains_the_fixed_circle_drift() {
 #[test]
 fn clockwise_is_the_mirror_image() {
     let mut config = ControllerConfig::default();
-    config.outer.direction = drift_control::control::outer::Direction::Clockwise;
-    // Start mirrored too: (−1, 11) heading +x.
+    config.outer.direction = Direction::Clockwise;
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
-    let mut cw = DriftController::new(config, car).unwrap();
+    let mut cw = DriftController::new(config.clone(), car).unwrap();
     let mut ccw = DriftController::new(ControllerConfig::default(), car).unwrap();
+    // The mirrored start: (−1, 11) heading +x.
     let mut a = VehicleState {
         x: -1.0,
         y: -11.0,
@@ -96,17 +99,50 @@ fn clockwise_is_the_mirror_image() {
         vx: 1.0,
         ..VehicleState::default()
     };
-    for k in 0..3000 {
+    // The two runs differ only by rounding, which the saturated start-up amplifies (about
+    // 1000-fold every 3 s): compare them over the first 2 s.
+    for k in 0..200 {
         let t = k as f64 * 0.01;
         let ua = ccw.step_with_state(t, &a, &Target::default()).command;
         let ub = cw.step_with_state(t, &b, &Target::default()).command;
         assert!(
-            (ua.steering + ub.steering).abs() < 1e-9
-                && (ua.wheel_speed - ub.wheel_speed).abs() < 1e-9,
-            "t {t}"
+            (ua.steering + ub.steering).abs() < 1e-9,
+            "t {t}: {ua:?} vs {ub:?}"
+        );
+        assert!(
+            (ua.wheel_speed - ub.wheel_speed).abs() < 1e-9,
+            "t {t}: {ua:?} vs {ub:?}"
         );
         a = car.step(&a, &ua, &snow, &rk4);
         b = car.step(&b, &ub, &snow, &rk4);
     }
-    assert!((a.y + b.y).abs() < 1e-6 && (a.x - b.x).abs() < 1e-6);
+    assert!(
+        (a.y + b.y).abs() < 1e-9 && (a.x - b.x).abs() < 1e-9,
+        "{a:?} vs {b:?}"
+    );
+
+    // And the clockwise run sustains the mirrored drift.
+    let mut state = VehicleState {
+        x: -1.0,
+        y: 11.0,
+        vx: 1.0,
+        ..VehicleState::default()
+    };
+    let mut controller = DriftController::new(config, car).unwrap();
+    let mut worst: f64 = 0.0;
+    for k in 0..15_000 {
+        let t = k as f64 * 0.01;
+        let u = controller
+            .step_with_state(t, &state, &Target::default())
+            .command;
+        state = car.step(&state, &u, &snow, &rk4);
+        if t >= 75.0 {
+            assert!(
+                state.yaw_rate < 0.0 && (state.sideslip() - 3.0 * PI / 8.0).abs() < 0.1,
+                "{state:?}"
+            );
+            worst = worst.max((state.x.hypot(state.y) - 10.0).abs() / 10.0);
+        }
+    }
+    assert!(worst < 0.05, "radius error {worst}");
 }

@@ -9,8 +9,9 @@ use crate::angle::wrap_angle;
 /// World frame: x and y horizontal \[m\], z up; yaw ψ counter-clockwise from +x \[rad\], not
 /// wrapped (it is integrated continuously). `vx`, `vy` are the *world-frame* velocity
 /// components ẋ, ẏ [m/s]; [`body_velocity`](Self::body_velocity) gives the body-frame ones.
+/// In TOML omitted fields are 0.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default, deny_unknown_fields)]
 pub struct VehicleState {
     /// Position x of the centre of gravity \[m\].
     pub x: f64,

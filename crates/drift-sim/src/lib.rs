@@ -6,6 +6,9 @@
 pub mod csv_trace;
 mod error;
 pub mod metrics;
+pub mod output;
+pub mod runner;
+pub mod scenario;
 pub mod trace;
 
 pub use error::{Error, Result};

@@ -1,0 +1,336 @@
+//! The closed-loop runner: fixed physics steps, the controller at its period, seeded sensors.
+//!
+//! Time advances in physics steps of `physics_step` (RK4 with the command held). Every
+//! `steps_per_control` steps the controller runs: first every sensor observation that has
+//! *arrived* by then (capture time + latency) is handed to its Kalman filter with its capture
+//! timestamp, then the controller steps and its command holds until the next control step.
+//! Sensors sample at their own rates; a sample that falls inside a physics step is taken from a
+//! cubic Hermite interpolation of the state across that step (exact to O(h⁴), like RK4).
+//!
+//! Nothing reads a clock and all noise comes from one PCG generator seeded by the scenario, so
+//! the same scenario gives the same bits on every run.
+
+use std::collections::VecDeque;
+
+use drift_control::{DriftController, Output, Target, Telemetry};
+use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64Mcg;
+
+use crate::error::Result;
+use crate::scenario::{Ground, Scenario, Sensors};
+use crate::trace::TraceRow;
+
+/// Everything a run produced.
+#[derive(Debug, Clone, Default)]
+pub struct Run {
+    /// One row per control step.
+    pub rows: Vec<TraceRow>,
+    /// The controller's telemetry at each control step.
+    pub telemetry: Vec<Telemetry>,
+    /// Times at which the ground's tire changed \[s\].
+    pub events: Vec<f64>,
+}
+
+impl Ground {
+    /// The tire under a car at (`x`, `y`) \[m\] at time `t` \[s\].
+    #[must_use]
+    pub fn tire_at(&self, t: f64, x: f64, y: f64) -> TireModel {
+        let base = self
+            .changes
+            .iter()
+            .take_while(|c| c.at <= t)
+            .last()
+            .map_or(self.tire, |c| c.tire);
+        self.regions
+            .iter()
+            .rev()
+            .find(|r| (r.x_min..=r.x_max).contains(&x) && (r.y_min..=r.y_max).contains(&y))
+            .map_or(base, |r| r.tire)
+            .model()
+    }
+}
+
+/// One observation on its way to the controller.
+#[derive(Debug, Clone, Copy)]
+enum Observation {
+    Pose { t: f64, x: f64, y: f64, yaw: f64 },
+    YawRate { t: f64, yaw_rate: f64 },
+}
+
+/// A sensor: its sample clock, latency and queue of observations in flight.
+#[derive(Debug)]
+struct Channel {
+    period: f64,
+    latency: f64,
+    next: u64,
+    in_flight: VecDeque<(f64, Observation)>,
+}
+
+impl Channel {
+    fn new(rate: f64, latency: f64) -> Self {
+        Self {
+            period: 1.0 / rate,
+            latency,
+            next: 0,
+            in_flight: VecDeque::new(),
+        }
+    }
+
+    /// Capture times in [t0, t1) not yet sampled.
+    fn due(&mut self, t0: f64, t1: f64) -> impl Iterator<Item = f64> + use<> {
+        #[expect(
+            clippy::cast_precision_loss,
+            reason = "sample counts stay far below 2^52"
+        )]
+        let time = |n: u64| n as f64 * self.period;
+        let first = self.next;
+        let mut n = first;
+        while time(n) < t1 {
+            n += 1;
+        }
+        self.next = n;
+        let period = self.period;
+        #[expect(
+            clippy::cast_precision_loss,
+            reason = "sample counts stay far below 2^52"
+        )]
+        (first..n)
+            .map(move |k| k as f64 * period)
+            .filter(move |t| *t >= t0 - 1e-12)
+    }
+}
+
+/// Runs a validated scenario.
+///
+/// # Errors
+/// Only if the controller cannot be built, which validation has already excluded.
+pub fn run(scenario: &Scenario) -> Result<Run> {
+    let vehicle = scenario.vehicle;
+    let mut controller = DriftController::new(scenario.controller.clone(), vehicle)?;
+    let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
+    let period = scenario.controller.period;
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        reason = "duration/period is positive and small"
+    )]
+    let control_steps = (scenario.duration / period).round() as usize;
+    let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
+    let mut sensors = SensorSuite::new(&scenario.sensors);
+
+    let mut run = Run {
+        rows: Vec::with_capacity(control_steps),
+        telemetry: Vec::with_capacity(control_steps),
+        events: scenario.ground.changes.iter().map(|c| c.at).collect(),
+    };
+    let mut state = scenario.initial;
+    let mut step_index: u64 = 0;
+    #[expect(
+        clippy::cast_precision_loss,
+        reason = "step counts stay far below 2^52"
+    )]
+    let time_of = |k: u64| k as f64 * rk4.dt;
+    for k in 0..control_steps {
+        #[expect(
+            clippy::cast_precision_loss,
+            reason = "step counts stay far below 2^52"
+        )]
+        let t = k as f64 * period;
+        let (center, center_velocity) = scenario.task.center.at(t);
+        let target = Target {
+            center,
+            center_velocity: (scenario.task.center_velocity_known).then_some(center_velocity),
+        };
+        let output: Output = match &mut sensors {
+            None => controller.step_with_state(t, &state, &target),
+            Some(suite) => {
+                suite.deliver(t, &mut controller);
+                controller.step(t, &target)
+            }
+        };
+        run.rows
+            .push(row(t, &state, &output, center, scenario.task.radius));
+        run.telemetry.push(output.telemetry);
+
+        for _ in 0..scenario.steps_per_control {
+            let t0 = time_of(step_index);
+            let tire = scenario.ground.tire_at(t0, state.x, state.y);
+            let next = vehicle.step(&state, &output.command, &tire, &rk4);
+            if let Some(suite) = &mut sensors {
+                let segment = Segment {
+                    vehicle: &vehicle,
+                    tire: &tire,
+                    input: &output.command,
+                    t0,
+                    t1: time_of(step_index + 1),
+                    start: &state,
+                    end: &next,
+                };
+                suite.sample(&segment, &mut rng);
+            }
+            state = next;
+            step_index += 1;
+        }
+    }
+    Ok(run)
+}
+
+fn row(t: f64, s: &VehicleState, out: &Output, center: [f64; 2], radius: f64) -> TraceRow {
+    let tel = &out.telemetry;
+    TraceRow {
+        t,
+        x: s.x,
+        y: s.y,
+        psi: s.yaw,
+        vx: s.vx,
+        vy: s.vy,
+        yaw_rate: s.yaw_rate,
+        beta: s.sideslip(),
+        delta: out.command.steering,
+        omega: out.command.wheel_speed,
+        kappa_est: tel.kappa_est,
+        kappa_ref: tel.kappa_ref,
+        center_x: center[0],
+        center_y: center[1],
+        radius_ref: radius,
+        beta_ref: tel.beta_ref,
+        fit_center_x: tel.fit_center_x,
+        fit_center_y: tel.fit_center_y,
+        mu_est: tel.mu_est,
+    }
+}
+
+/// One physics step, for interpolating sensor samples inside it.
+struct Segment<'a> {
+    vehicle: &'a Vehicle,
+    tire: &'a TireModel,
+    input: &'a Actuation,
+    t0: f64,
+    t1: f64,
+    start: &'a VehicleState,
+    end: &'a VehicleState,
+}
+
+impl Segment<'_> {
+    /// The state at `t` ∈ [t0, t1] by cubic Hermite interpolation with the model's derivatives
+    /// at both ends.
+    fn at(&self, t: f64) -> VehicleState {
+        let h = self.t1 - self.t0;
+        let s = ((t - self.t0) / h).clamp(0.0, 1.0);
+        let (a, b) = (self.start.to_array(), self.end.to_array());
+        let da = self
+            .vehicle
+            .derivative(self.start, self.input, self.tire)
+            .to_array();
+        let db = self
+            .vehicle
+            .derivative(self.end, self.input, self.tire)
+            .to_array();
+        let (s2, s3) = (s * s, s * s * s);
+        let (h00, h10, h01, h11) = (
+            2.0 * s3 - 3.0 * s2 + 1.0,
+            s3 - 2.0 * s2 + s,
+            -2.0 * s3 + 3.0 * s2,
+            s3 - s2,
+        );
+        VehicleState::from_array(std::array::from_fn(|i| {
+            h00 * a[i] + h10 * h * da[i] + h01 * b[i] + h11 * h * db[i]
+        }))
+    }
+}
+
+/// The realistic sensors: motion capture and an IMU, with their noise.
+struct SensorSuite {
+    mocap: Channel,
+    imu: Channel,
+    position_noise: Normal<f64>,
+    yaw_noise: Normal<f64>,
+    gyro_noise: Normal<f64>,
+    gyro_bias: f64,
+}
+
+impl SensorSuite {
+    fn new(sensors: &Sensors) -> Option<Self> {
+        match *sensors {
+            Sensors::Ideal => None,
+            Sensors::Realistic { mocap, imu } => Some(Self {
+                mocap: Channel::new(mocap.rate, mocap.latency),
+                imu: Channel::new(imu.rate, imu.latency),
+                // Validation guarantees finite, non-negative standard deviations.
+                position_noise: Normal::new(0.0, mocap.position_noise)
+                    .unwrap_or_else(|_| zero_noise()),
+                yaw_noise: Normal::new(0.0, mocap.yaw_noise).unwrap_or_else(|_| zero_noise()),
+                gyro_noise: Normal::new(0.0, imu.noise).unwrap_or_else(|_| zero_noise()),
+                gyro_bias: imu.bias,
+            }),
+        }
+    }
+
+    /// Captures every sample due inside `segment`.
+    fn sample(&mut self, segment: &Segment<'_>, rng: &mut Pcg64Mcg) {
+        for t in self.mocap.due(segment.t0, segment.t1) {
+            let s = segment.at(t);
+            let obs = Observation::Pose {
+                t,
+                x: s.x + self.position_noise.sample(rng),
+                y: s.y + self.position_noise.sample(rng),
+                yaw: wrap_angle(s.yaw + self.yaw_noise.sample(rng)),
+            };
+            self.mocap
+                .in_flight
+                .push_back((t + self.mocap.latency, obs));
+        }
+        for t in self.imu.due(segment.t0, segment.t1) {
+            let s = segment.at(t);
+            let obs = Observation::YawRate {
+                t,
+                yaw_rate: s.yaw_rate + self.gyro_bias + self.gyro_noise.sample(rng),
+            };
+            self.imu.in_flight.push_back((t + self.imu.latency, obs));
+        }
+    }
+
+    /// Hands the controller every observation that has arrived by `t`, in arrival order.
+    fn deliver(&mut self, t: f64, controller: &mut DriftController) {
+        const EPS: f64 = 1e-9;
+        loop {
+            let m = self
+                .mocap
+                .in_flight
+                .front()
+                .map(|o| o.0)
+                .filter(|a| *a <= t + EPS);
+            let i = self
+                .imu
+                .in_flight
+                .front()
+                .map(|o| o.0)
+                .filter(|a| *a <= t + EPS);
+            let channel = match (m, i) {
+                (Some(a), Some(b)) if b < a => &mut self.imu,
+                (Some(_), _) => &mut self.mocap,
+                (None, Some(_)) => &mut self.imu,
+                (None, None) => break,
+            };
+            if let Some((_, obs)) = channel.in_flight.pop_front() {
+                match obs {
+                    Observation::Pose { t, x, y, yaw } => controller.observe_pose(t, x, y, yaw),
+                    Observation::YawRate { t, yaw_rate } => {
+                        controller.observe_yaw_rate(t, yaw_rate)
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn zero_noise() -> Normal<f64> {
+    Normal::new(0.0, 0.0).unwrap_or_else(|_| unreachable_normal())
+}
+
+#[expect(clippy::panic, reason = "Normal::new(0, 0) cannot fail")]
+fn unreachable_normal() -> Normal<f64> {
+    panic!("a zero standard deviation is valid")
+}

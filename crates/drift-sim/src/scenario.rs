@@ -1,0 +1,793 @@
+//! Scenario files: what to simulate, as TOML, parsed and then validated into a [`Scenario`].
+//!
+//! The schema, with units, is documented in `scenarios/README.md`. Loading is two steps: the
+//! text is parsed into [`ScenarioFile`] (unknown keys are errors), then [`ScenarioFile::validate`]
+//! resolves presets, merges controller overrides and checks every value, so that an invalid
+//! scenario never reaches the runner. Every error names the file and, where it can be found,
+//! the line of the offending key.
+
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+
+use drift_control::control::outer::Direction;
+use drift_control::{ControllerConfig, DriftController};
+use drift_model::{TireModel, TireParams, Vehicle, VehicleParams, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use crate::metrics::MetricsParams;
+
+/// A tire–ground pairing: a named preset or explicit coefficients.
+///
+/// In TOML: `{ kind = "snow" }`, `{ kind = "ice" }`, `{ kind = "rc_floor" }`,
+/// `{ kind = "pacejka", b = 5.0, c = 2.0, d = 0.3 }` or `{ kind = "constant", mu = 0.12 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GroundTire {
+    /// The authors' snow tire, B 5, C 2, D 0.3.
+    Snow,
+    /// The authors' ice tire, B 4, C 2, D 0.15.
+    Ice,
+    /// The rc10 car's floor tire, B 6, C 2, D 0.4.
+    RcFloor,
+    /// Magic-formula coefficients.
+    Pacejka(TireParams),
+    /// A constant friction coefficient.
+    Constant {
+        /// μ [-].
+        mu: f64,
+    },
+}
+
+impl GroundTire {
+    /// The tire model.
+    #[must_use]
+    pub fn model(&self) -> TireModel {
+        match *self {
+            Self::Snow => TireParams::SNOW.into(),
+            Self::Ice => TireParams::ICE.into(),
+            Self::RcFloor => TireParams::RC_FLOOR.into(),
+            Self::Pacejka(p) => p.into(),
+            Self::Constant { mu } => TireModel::Constant { mu },
+        }
+    }
+}
+
+/// A change of the ground's tire at a given time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TireChange {
+    /// When the change happens \[s\].
+    pub at: f64,
+    /// The tire from then on.
+    pub tire: GroundTire,
+}
+
+/// An axis-aligned patch of different ground; the car's centre of gravity decides.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Smallest x \[m\].
+    pub x_min: f64,
+    /// Largest x \[m\].
+    pub x_max: f64,
+    /// Smallest y \[m\].
+    pub y_min: f64,
+    /// Largest y \[m\].
+    pub y_max: f64,
+    /// The tire inside the patch.
+    pub tire: GroundTire,
+}
+
+/// The ground: a base tire, changes over time, and patches in the plane (the last matching
+/// patch wins over the time-varying base).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ground {
+    /// The tire at t = 0 outside every patch.
+    pub tire: GroundTire,
+    /// Changes of the base tire, in time order.
+    #[serde(default)]
+    pub changes: Vec<TireChange>,
+    /// Patches of other ground.
+    #[serde(default)]
+    pub regions: Vec<Region>,
+}
+
+/// How the task's centre moves.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum CenterMotion {
+    /// A fixed centre.
+    Fixed {
+        /// x \[m\].
+        x: f64,
+        /// y \[m\].
+        y: f64,
+    },
+    /// Continuous motion on a circle (the paper's moving-centre task).
+    Orbit {
+        /// Orbit centre x \[m\].
+        x: f64,
+        /// Orbit centre y \[m\].
+        y: f64,
+        /// Orbit radius \[m\].
+        radius: f64,
+        /// Speed along the orbit [m/s]; negative is clockwise.
+        speed: f64,
+        /// Angle of the centre on the orbit at t = 0 \[rad\].
+        start_angle: f64,
+    },
+    /// Jumps along a circle, as the authors' code moves the centre.
+    OrbitJumps {
+        /// Orbit centre x \[m\].
+        x: f64,
+        /// Orbit centre y \[m\].
+        y: f64,
+        /// Orbit radius \[m\].
+        radius: f64,
+        /// Angle of each jump \[rad\]; negative is clockwise.
+        step_angle: f64,
+        /// Time between jumps \[s\].
+        period: f64,
+        /// Angle of the centre on the orbit at t = 0 \[rad\].
+        start_angle: f64,
+    },
+}
+
+impl CenterMotion {
+    /// The centre \[m\] and its velocity [m/s] at time `t` \[s\]. A jumping centre has zero
+    /// velocity between jumps.
+    #[must_use]
+    pub fn at(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        match *self {
+            Self::Fixed { x, y } => ([x, y], [0.0, 0.0]),
+            Self::Orbit {
+                x,
+                y,
+                radius,
+                speed,
+                start_angle,
+            } => {
+                let rate = speed / radius;
+                let (s, c) = (start_angle + rate * t).sin_cos();
+                (
+                    [x + radius * c, y + radius * s],
+                    [-radius * rate * s, radius * rate * c],
+                )
+            }
+            Self::OrbitJumps {
+                x,
+                y,
+                radius,
+                step_angle,
+                period,
+                start_angle,
+            } => {
+                let jumps = (t / period).floor();
+                let (s, c) = (start_angle + step_angle * jumps).sin_cos();
+                ([x + radius * c, y + radius * s], [0.0, 0.0])
+            }
+        }
+    }
+
+    /// Whether the centre moves at all.
+    #[must_use]
+    pub fn moves(&self) -> bool {
+        !matches!(self, Self::Fixed { .. })
+    }
+}
+
+/// What the car must do.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Task {
+    /// Expected radius R_exp \[m\].
+    pub radius: f64,
+    /// Which way to circle.
+    #[serde(default)]
+    pub direction: Direction,
+    /// The centre and its motion.
+    pub center: CenterMotion,
+    /// Whether the controller is told the centre's velocity (a tracked second robot); the
+    /// authors' controller was not. Default true.
+    #[serde(default = "yes")]
+    pub center_velocity_known: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// A named vehicle or explicit parameters (exactly one).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleChoice {
+    /// `"fullsize"` or `"rc10"`.
+    pub preset: Option<VehiclePreset>,
+    /// Explicit parameters.
+    pub params: Option<VehicleParams>,
+}
+
+/// The vehicle presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VehiclePreset {
+    /// [`VehicleParams::fullsize`].
+    Fullsize,
+    /// [`VehicleParams::rc10`].
+    Rc10,
+}
+
+/// The controller presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerPreset {
+    /// [`ControllerConfig::default`]: our tuned controller.
+    #[default]
+    Default,
+    /// [`ControllerConfig::reference`]: the authors' notebook configuration.
+    Reference,
+    /// [`ControllerConfig::paper`]: the paper's architecture.
+    Paper,
+}
+
+/// A controller preset and overrides of any of its keys.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerChoice {
+    /// The preset. Default `"default"`.
+    #[serde(default)]
+    pub preset: ControllerPreset,
+    /// Keys of [`ControllerConfig`] to replace, as nested tables (merged key by key).
+    #[serde(default)]
+    pub overrides: toml::Table,
+}
+
+/// The motion-capture system.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Mocap {
+    /// Frame rate \[Hz\]. Default 120.
+    pub rate: f64,
+    /// Delay from capture to arrival \[s\]. Default 0.01.
+    pub latency: f64,
+    /// Standard deviation of x and y \[m\]. Default 0.001.
+    pub position_noise: f64,
+    /// Standard deviation of yaw \[rad\]. Default 0.2° = 0.00349.
+    pub yaw_noise: f64,
+}
+
+impl Default for Mocap {
+    fn default() -> Self {
+        Self {
+            rate: 120.0,
+            latency: 0.01,
+            position_noise: 0.001,
+            yaw_noise: 0.2 * PI / 180.0,
+        }
+    }
+}
+
+/// The IMU's yaw-rate gyro.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Imu {
+    /// Sample rate \[Hz\]. Default 200.
+    pub rate: f64,
+    /// Delay from sample to arrival \[s\]. Default 0.
+    pub latency: f64,
+    /// Standard deviation of the yaw rate [rad/s]. Default 0.01.
+    pub noise: f64,
+    /// Constant bias of the yaw rate [rad/s]. Default 0.
+    pub bias: f64,
+}
+
+impl Default for Imu {
+    fn default() -> Self {
+        Self {
+            rate: 200.0,
+            latency: 0.0,
+            noise: 0.01,
+            bias: 0.0,
+        }
+    }
+}
+
+/// What the controller observes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Sensors {
+    /// The true state at each control step.
+    Ideal,
+    /// Motion capture and an IMU through the Kalman filter.
+    Realistic {
+        /// The motion-capture system.
+        #[serde(default)]
+        mocap: Mocap,
+        /// The IMU.
+        #[serde(default)]
+        imu: Imu,
+    },
+}
+
+impl Default for Sensors {
+    fn default() -> Self {
+        Self::Realistic {
+            mocap: Mocap::default(),
+            imu: Imu::default(),
+        }
+    }
+}
+
+/// A scenario file as written. See `scenarios/README.md`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// Name of the run; default: the file's stem.
+    pub name: Option<String>,
+    /// What the scenario shows.
+    #[serde(default)]
+    pub description: String,
+    /// Seed of the measurement noise.
+    #[serde(default)]
+    pub seed: u64,
+    /// Simulated time \[s\].
+    pub duration: f64,
+    /// Physics step \[s\]. Default 0.01.
+    #[serde(default = "default_step")]
+    pub physics_step: f64,
+    /// RK4 substeps per physics step. Default 1.
+    #[serde(default = "default_substeps")]
+    pub physics_substeps: u32,
+    /// The vehicle.
+    pub vehicle: VehicleChoice,
+    /// The state at t = 0.
+    #[serde(default)]
+    pub initial: VehicleState,
+    /// The ground.
+    pub ground: Ground,
+    /// The task.
+    pub task: Task,
+    /// The controller.
+    #[serde(default)]
+    pub controller: ControllerChoice,
+    /// The sensors.
+    #[serde(default)]
+    pub sensors: Sensors,
+    /// The metrics.
+    #[serde(default)]
+    pub metrics: MetricsParams,
+}
+
+fn default_step() -> f64 {
+    0.01
+}
+
+fn default_substeps() -> u32 {
+    1
+}
+
+/// A validated scenario: what the runner accepts.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Name of the run.
+    pub name: String,
+    /// What the scenario shows.
+    pub description: String,
+    /// Seed of the measurement noise.
+    pub seed: u64,
+    /// Simulated time \[s\].
+    pub duration: f64,
+    /// Physics step \[s\].
+    pub physics_step: f64,
+    /// RK4 substeps per physics step.
+    pub physics_substeps: u32,
+    /// The vehicle.
+    pub vehicle: Vehicle,
+    /// The state at t = 0.
+    pub initial: VehicleState,
+    /// The ground.
+    pub ground: Ground,
+    /// The task.
+    pub task: Task,
+    /// The controller's configuration (the task's radius and direction already applied).
+    pub controller: ControllerConfig,
+    /// The sensors.
+    pub sensors: Sensors,
+    /// The metrics.
+    pub metrics: MetricsParams,
+    /// Physics steps per control step.
+    pub steps_per_control: u32,
+}
+
+/// A scenario that failed to load: where and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+pub struct ScenarioError {
+    /// The file.
+    pub path: PathBuf,
+    /// The line of the offending key, when known (1-based).
+    pub line: Option<usize>,
+    /// What is wrong, naming the key and value.
+    pub message: String,
+}
+
+impl ScenarioFile {
+    /// Parses scenario text; `path` is only used in errors.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] with the line and column of the syntax or type error.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError {
+            path: path.to_owned(),
+            line: e.span().map(|s| line_of(text, s.start)),
+            message: e.message().trim().to_owned(),
+        })
+    }
+
+    /// Resolves presets and checks every value.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key and its value; the line where `text` (the file's
+    /// contents) shows the key.
+    pub fn validate(self, text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
+        let fail = |key: &str, message: String| ScenarioError {
+            path: path.to_owned(),
+            line: find_key_line(text, key),
+            message,
+        };
+        let positive = |key: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(value)
+            } else {
+                Err(fail(
+                    key,
+                    format!("`{key}` = {value}: must be finite and > 0"),
+                ))
+            }
+        };
+        positive("duration", self.duration)?;
+        positive("physics_step", self.physics_step)?;
+        if self.physics_substeps == 0 {
+            return Err(fail(
+                "physics_substeps",
+                "`physics_substeps` = 0: must be >= 1".into(),
+            ));
+        }
+        let params = match (self.vehicle.preset, self.vehicle.params) {
+            (Some(VehiclePreset::Fullsize), None) => VehicleParams::fullsize(),
+            (Some(VehiclePreset::Rc10), None) => VehicleParams::rc10(),
+            (None, Some(p)) => p,
+            _ => {
+                return Err(fail(
+                    "vehicle",
+                    "`vehicle` needs exactly one of `preset` or `params`".into(),
+                ));
+            }
+        };
+        let model_error = |e: drift_model::Error| match e {
+            drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            other => fail("vehicle", other.to_string()),
+        };
+        let vehicle = Vehicle::new(params).map_err(model_error)?;
+        if !self.initial.is_finite() {
+            return Err(fail(
+                "initial",
+                format!("`initial` = {:?}: must be finite", self.initial),
+            ));
+        }
+        let tires = std::iter::once(self.ground.tire)
+            .chain(self.ground.changes.iter().map(|c| c.tire))
+            .chain(self.ground.regions.iter().map(|r| r.tire));
+        for tire in tires {
+            vehicle.check_tire(&tire.model()).map_err(model_error)?;
+        }
+        if let Some(c) = self.ground.changes.iter().find(|c| !c.at.is_finite()) {
+            return Err(fail("at", format!("`at` = {}: must be finite", c.at)));
+        }
+        if self.ground.changes.windows(2).any(|w| w[0].at > w[1].at) {
+            return Err(fail(
+                "changes",
+                "`ground.changes` must be in time order".into(),
+            ));
+        }
+        for r in &self.ground.regions {
+            let ok = [r.x_min, r.x_max, r.y_min, r.y_max]
+                .iter()
+                .all(|v| v.is_finite())
+                && r.x_min < r.x_max
+                && r.y_min < r.y_max;
+            if !ok {
+                return Err(fail(
+                    "regions",
+                    format!("region {r:?}: bounds must be finite with min < max"),
+                ));
+            }
+        }
+        positive("radius", self.task.radius)?;
+        match self.task.center {
+            CenterMotion::Fixed { x, y } => {
+                if !(x.is_finite() && y.is_finite()) {
+                    return Err(fail("center", "`task.center` must be finite".into()));
+                }
+            }
+            CenterMotion::Orbit {
+                x,
+                y,
+                radius,
+                speed,
+                start_angle,
+            } => {
+                positive("radius", radius)?;
+                if ![x, y, speed, start_angle].iter().all(|v| v.is_finite()) {
+                    return Err(fail("center", "`task.center` values must be finite".into()));
+                }
+            }
+            CenterMotion::OrbitJumps {
+                x,
+                y,
+                radius,
+                step_angle,
+                period,
+                start_angle,
+            } => {
+                positive("radius", radius)?;
+                positive("period", period)?;
+                if ![x, y, step_angle, start_angle]
+                    .iter()
+                    .all(|v| v.is_finite())
+                {
+                    return Err(fail("center", "`task.center` values must be finite".into()));
+                }
+            }
+        }
+        let controller = self
+            .controller_config()
+            .map_err(|m| fail("controller", m))?;
+        let ratio = controller.period / self.physics_step;
+        let steps_per_control = ratio.round();
+        if !(steps_per_control >= 1.0 && (ratio - steps_per_control).abs() < 1e-9 * ratio) {
+            return Err(fail(
+                "period",
+                format!(
+                    "controller `period` = {} must be a whole multiple of `physics_step` = {}",
+                    controller.period, self.physics_step
+                ),
+            ));
+        }
+        DriftController::new(controller.clone(), vehicle).map_err(|e| match e {
+            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            other => fail("controller", other.to_string()),
+        })?;
+        if let Sensors::Realistic { mocap, imu } = self.sensors {
+            positive("rate", mocap.rate)?;
+            positive("rate", imu.rate)?;
+            for (key, value) in [
+                ("latency", mocap.latency),
+                ("position_noise", mocap.position_noise),
+                ("yaw_noise", mocap.yaw_noise),
+                ("latency", imu.latency),
+                ("noise", imu.noise),
+            ] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(fail(
+                        key,
+                        format!("`{key}` = {value}: must be finite and >= 0"),
+                    ));
+                }
+            }
+            if !imu.bias.is_finite() {
+                return Err(fail(
+                    "bias",
+                    format!("`bias` = {}: must be finite", imu.bias),
+                ));
+            }
+        }
+        if let Some(t) = self.metrics.from_times.iter().find(|t| !t.is_finite()) {
+            return Err(fail(
+                "from_times",
+                format!("`from_times` holds {t}: must be finite"),
+            ));
+        }
+        let name = self.name.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
+        });
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "checked >= 1 and a whole number"
+        )]
+        let steps_per_control = steps_per_control as u32;
+        Ok(Scenario {
+            name,
+            description: self.description,
+            seed: self.seed,
+            duration: self.duration,
+            physics_step: self.physics_step,
+            physics_substeps: self.physics_substeps,
+            vehicle,
+            initial: self.initial,
+            ground: self.ground,
+            task: self.task,
+            controller,
+            sensors: self.sensors,
+            metrics: self.metrics,
+            steps_per_control,
+        })
+    }
+
+    /// The preset with the overrides merged in, and the task's radius and direction.
+    fn controller_config(&self) -> Result<ControllerConfig, String> {
+        let preset = match self.controller.preset {
+            ControllerPreset::Default => ControllerConfig::default(),
+            ControllerPreset::Reference => ControllerConfig::reference(),
+            ControllerPreset::Paper => ControllerConfig::paper(),
+        };
+        let mut config = if self.controller.overrides.is_empty() {
+            preset
+        } else {
+            let mut value = toml::Value::try_from(&preset).map_err(|e| e.to_string())?;
+            merge(
+                &mut value,
+                &toml::Value::Table(self.controller.overrides.clone()),
+            );
+            value
+                .try_into::<ControllerConfig>()
+                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))?
+        };
+        config.outer.radius = self.task.radius;
+        config.outer.direction = self.task.direction;
+        Ok(config)
+    }
+}
+
+/// Loads and validates a scenario file.
+///
+/// # Errors
+/// A [`ScenarioError`] naming the file, line, key and value.
+pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        path: path.to_owned(),
+        line: None,
+        message: e.to_string(),
+    })?;
+    ScenarioFile::parse(&text, path)?.validate(&text, path)
+}
+
+/// Replaces `base`'s keys by `update`'s, recursing into tables present in both.
+fn merge(base: &mut toml::Value, update: &toml::Value) {
+    match (base, update) {
+        (toml::Value::Table(b), toml::Value::Table(u)) => {
+            for (key, value) in u {
+                match b.get_mut(key) {
+                    Some(existing) if existing.is_table() && value.is_table() => {
+                        merge(existing, value)
+                    }
+                    _ => {
+                        b.insert(key.clone(), value.clone());
+                    }
+                }
+            }
+        }
+        (b, u) => *b = u.clone(),
+    }
+}
+
+/// The 1-based line of byte offset `offset` in `text`.
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())]
+        .bytes()
+        .filter(|b| *b == b'\n')
+        .count()
+        + 1
+}
+
+/// The 1-based line where `key` is first assigned (`key =`) or opened as a table.
+fn find_key_line(text: &str, key: &str) -> Option<usize> {
+    text.lines()
+        .position(|line| {
+            let l = line.trim_start();
+            let assigned = l
+                .strip_prefix(key)
+                .is_some_and(|rest| rest.trim_start().starts_with('='));
+            let inline = l.contains(&format!(" {key} =")) || l.contains(&format!("{{{key} ="));
+            let table = l.starts_with('[') && l.trim_end_matches(']').ends_with(key);
+            assigned || inline || table
+        })
+        .map(|i| i + 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FIXED: &str = r#"
+duration = 10.0
+[vehicle]
+preset = "fullsize"
+[initial]
+x = -1.0
+y = -11.0
+vx = 1.0
+[ground]
+tire = { kind = "snow" }
+[task]
+radius = 10.0
+center = { kind = "fixed", x = 0.0, y = 0.0 }
+"#;
+
+    fn load_str(text: &str) -> Result<Scenario, ScenarioError> {
+        let path = Path::new("test.toml");
+        ScenarioFile::parse(text, path)?.validate(text, path)
+    }
+
+    #[test]
+    fn a_minimal_file_loads_with_defaults() {
+        let s = load_str(FIXED).unwrap();
+        assert_eq!(s.name, "test");
+        assert_eq!(s.steps_per_control, 1);
+        assert!(matches!(s.sensors, Sensors::Realistic { .. }));
+        assert_eq!(s.controller.outer.radius, 10.0);
+    }
+
+    #[test]
+    fn unknown_keys_name_the_line() {
+        let text = FIXED.replace("radius = 10.0", "radius = 10.0\nradiuss = 3.0");
+        let err = load_str(&text).unwrap_err();
+        assert!(err.message.contains("radiuss"), "{err}");
+        assert_eq!(err.line, Some(14), "{err}");
+    }
+
+    #[test]
+    fn bad_values_name_key_value_and_line() {
+        let text = FIXED.replace("duration = 10.0", "duration = -3.0");
+        let err = load_str(&text).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "test.toml:2: `duration` = -3: must be finite and > 0"
+        );
+        let text = FIXED.replace("preset = \"fullsize\"", "params = { mass = -1.0, yaw_inertia = 1.0, lf = 1.0, lr = 1.0, wheel_radius_front = 0.3, wheel_radius_rear = 0.3, cg_height = 0.5, gravity = 9.8 }");
+        let err = load_str(&text).unwrap_err();
+        assert!(err.message.contains("`mass` = -1"), "{err}");
+        assert_eq!(err.line, Some(4));
+    }
+
+    #[test]
+    fn controller_overrides_merge_and_typos_fail() {
+        let text = format!(
+            "{FIXED}[controller]\npreset = \"reference\"\n[controller.overrides.sideslip]\nbeta_ref = -1.0\n"
+        );
+        let s = load_str(&text).unwrap();
+        assert_eq!(s.controller.sideslip.beta_ref, -1.0);
+        assert_eq!(s.controller.curvature.every, 10);
+        let typo = text.replace("beta_ref = -1.0", "beta_reff = -1.0");
+        let err = load_str(&typo).unwrap_err();
+        assert!(err.message.contains("beta_reff"), "{err}");
+    }
+
+    #[test]
+    fn orbit_centre_moves_at_its_speed() {
+        let orbit = CenterMotion::Orbit {
+            x: 0.0,
+            y: 0.0,
+            radius: 15.0,
+            speed: 0.131,
+            start_angle: PI,
+        };
+        let (c0, v0) = orbit.at(0.0);
+        assert!((c0[0] + 15.0).abs() < 1e-12 && c0[1].abs() < 1e-12);
+        assert!((v0[0].hypot(v0[1]) - 0.131).abs() < 1e-12);
+        let jumps = CenterMotion::OrbitJumps {
+            x: 0.0,
+            y: 0.0,
+            radius: 15.0,
+            step_angle: 5f64.to_radians(),
+            period: 10.0,
+            start_angle: 0.0,
+        };
+        assert_eq!(jumps.at(9.99).0, jumps.at(0.0).0);
+        let (c, _) = jumps.at(10.0);
+        assert!((c[0] - 15.0 * 5f64.to_radians().cos()).abs() < 1e-12);
+    }
+}
