@@ -1,1 +1,1348 @@
-//! Placeholder: being written.
+//! The asynchronous state Kalman filter (paper §III-A): mocap pose and IMU yaw rate fused into
+//! position, velocity and acceleration of x, y and the unwrapped yaw ψ.
+//!
+//! # Model
+//!
+//! The state is X = [x, y, ψ, ẋ, ẏ, ψ̇, ẍ, ÿ, ψ̈] (world frame; its first six entries are
+//! [`VehicleState::to_array`]'s layout), in units
+//! [m, m, rad, m/s, m/s, rad/s, m/s², m/s², rad/s²]. Each of the three axes x, y, ψ is an
+//! independent constant-acceleration model,
+//!
+//! ```text
+//! X(t + Δt) = F(Δt) X(t) + w,   F(Δt) = ⎡ I  Δt·I  Δt²/2·I ⎤
+//!                                       ⎢ 0    I     Δt·I  ⎥
+//!                                       ⎣ 0    0       I   ⎦
+//! ```
+//!
+//! with the process noise w ~ N(0, Q(Δt)) of [`ProcessNoise`]. A pose observation measures
+//! z = [x, y, ψ] + v (v ~ N(0, diag(σ²_p, σ²_p, σ²_ψ))), a yaw-rate observation z = ψ̇ + v
+//! (v ~ N(0, σ²_ψ̇)).
+//!
+//! # Asynchrony
+//!
+//! Each observation carries its own timestamp. The filter predicts its newest posterior to that
+//! time and updates there. An observation older than the newest one (a delayed mocap frame, an
+//! IMU message overtaken by a pose) rolls the filter back: it keeps a fixed-capacity history of
+//! (time, observation, posterior), restarts from the newest posterior not after the late
+//! observation, applies it, and re-applies every stored later observation in time order.
+//! Observations older than the whole history are dropped and counted. The result is the same,
+//! to rounding, as if the observations had arrived in time order.
+
+use std::collections::VecDeque;
+
+use drift_model::{VehicleState, wrap_angle};
+use nalgebra::{SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, positive};
+
+/// Number of states: position, velocity and acceleration of x, y and ψ.
+pub const STATE_DIM: usize = 9;
+
+/// A state vector [x, y, ψ, ẋ, ẏ, ψ̇, ẍ, ÿ, ψ̈]
+/// ([m, m, rad, m/s, m/s, rad/s, m/s², m/s², rad/s²]).
+pub type StateVector = SVector<f64, STATE_DIM>;
+
+/// A state covariance, in the layout of [`StateVector`] \[products of the entries' units\].
+pub type StateCovariance = SMatrix<f64, STATE_DIM, STATE_DIM>;
+
+/// Index of the yaw ψ in [`StateVector`].
+const YAW: usize = 2;
+/// Index of the yaw rate ψ̇ in [`StateVector`].
+const YAW_RATE: usize = 5;
+
+/// The process-noise model Q(Δt) of one axis, applied to x, y (with the `position` value) and
+/// ψ (with the `yaw` value) independently.
+///
+/// In TOML: `{ kind = "continuous", position = 0.05, yaw = 0.05 }` or
+/// `{ kind = "discrete", position = 0.05, yaw = 0.05 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ProcessNoise {
+    /// Continuous white jerk with spectral density q, discretised exactly:
+    ///
+    /// ```text
+    /// Q(Δt) = q ⎡ Δt⁵/20  Δt⁴/8  Δt³/6 ⎤
+    ///           ⎢ Δt⁴/8   Δt³/3  Δt²/2 ⎥
+    ///           ⎣ Δt³/6   Δt²/2  Δt    ⎦
+    /// ```
+    ///
+    /// Two predictions over Δt/2 give exactly the covariance of one over Δt, so the filter's
+    /// uncertainty does not depend on how often observations arrive: the right model for
+    /// asynchronous, irregular sensors.
+    Continuous {
+        /// Spectral density q of the jerk of x and of y \[m²/s⁵\].
+        position: f64,
+        /// Spectral density q of the yaw jerk \[rad²/s⁵\].
+        yaw: f64,
+    },
+    /// The authors' model, filterpy's `Q_discrete_white_noise(dim=3, dt, var)`: one
+    /// independent acceleration increment of variance σ² per prediction, Q(Δt) = σ² g gᵀ with
+    /// g = [Δt²/2, Δt, 1]ᵀ.
+    ///
+    /// The noise is per prediction, not per second: the more observations arrive, the more
+    /// process noise accumulates. A prediction over Δt = 0 (two observations with one
+    /// timestamp) adds none, here, rather than σ² on the acceleration.
+    Discrete {
+        /// Variance σ² of the acceleration increment of x and of y per prediction \[m²/s⁴\].
+        position: f64,
+        /// Variance σ² of the yaw-acceleration increment per prediction \[rad²/s⁴\].
+        yaw: f64,
+    },
+}
+
+impl Default for ProcessNoise {
+    /// [`Continuous`](Self::Continuous) with q = 0.05 m²/s⁵ and 0.05 rad²/s⁵ (see
+    /// [`KalmanParams`] for why).
+    fn default() -> Self {
+        Self::Continuous {
+            position: 0.05,
+            yaw: 0.05,
+        }
+    }
+}
+
+impl ProcessNoise {
+    /// Checks that both values are finite and positive.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming `position` or `yaw`.
+    pub fn validate(&self) -> Result<()> {
+        let (Self::Continuous { position, yaw } | Self::Discrete { position, yaw }) = *self;
+        positive("position", position)?;
+        positive("yaw", yaw)?;
+        Ok(())
+    }
+
+    /// The 3 × 3 per-axis covariance over `dt` \[s\] (≥ 0) for the value `q` of one axis.
+    fn axis(&self, q: f64, dt: f64) -> SMatrix<f64, 3, 3> {
+        match self {
+            Self::Continuous { .. } => {
+                let (dt2, dt3) = (dt * dt, dt * dt * dt);
+                let (dt4, dt5) = (dt3 * dt, dt3 * dt2);
+                SMatrix::<f64, 3, 3>::new(
+                    dt5 / 20.0,
+                    dt4 / 8.0,
+                    dt3 / 6.0,
+                    dt4 / 8.0,
+                    dt3 / 3.0,
+                    dt2 / 2.0,
+                    dt3 / 6.0,
+                    dt2 / 2.0,
+                    dt,
+                ) * q
+            }
+            Self::Discrete { .. } => {
+                let g = SVector::<f64, 3>::new(0.5 * dt * dt, dt, 1.0);
+                g * g.transpose() * q
+            }
+        }
+    }
+
+    /// The full 9 × 9 process covariance Q(Δt) over `dt` \[s\] (≥ 0).
+    #[must_use]
+    pub fn covariance(&self, dt: f64) -> StateCovariance {
+        let (Self::Continuous { position, yaw } | Self::Discrete { position, yaw }) = *self;
+        let mut q = StateCovariance::zeros();
+        for (axis, value) in [(0, position), (1, position), (YAW, yaw)] {
+            let block = self.axis(value, dt);
+            for a in 0..3 {
+                for b in 0..3 {
+                    q[(axis + 3 * a, axis + 3 * b)] = block[(a, b)];
+                }
+            }
+        }
+        q
+    }
+}
+
+/// Configuration of the [`KalmanFilter`].
+///
+/// The measurement variances and P0 are the authors' (their code passes `sqrt(value)` as
+/// standard deviations). The process noise keeps their number, 0.05, but as the spectral
+/// density of [`ProcessNoise::Continuous`] rather than their per-prediction variance
+/// ([`ProcessNoise::Discrete`], which reproduces their filter exactly): the discrete model's
+/// smoothing changes with the observation rate, and it is worse here. Measured with 1 mm /
+/// 1 mrad pose noise at 125 Hz, 0.04 rad/s yaw-rate noise at 200 Hz and the estimate read at
+/// 100 Hz, over 11 s of drift with sinusoidal and square-wave steering and wheel-speed
+/// perturbations (5 seeds): on the full-size car (snow, R 10 m) the RMS velocity / yaw-rate
+/// errors are 0.0064 m/s / 0.0054 rad/s with continuous q = 0.05, against 0.023 / 0.016 with
+/// the authors' discrete 0.05, and q = 0.01, 0.2, 1, 20 give 0.0067, 0.0080, 0.012, 0.025 m/s.
+/// On the rc10 car (R 1 m) q = 0.2 is best (0.011 m/s, 0.0088 rad/s) and 0.05 gives 0.014 m/s,
+/// 0.010 rad/s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KalmanParams {
+    /// Variance σ²_p of a pose observation's x and y \[m²\]. Default 1e-6 (1 mm standard
+    /// deviation).
+    pub pose_position_variance: f64,
+    /// Variance σ²_ψ of a pose observation's yaw \[rad²\]. Default 1e-6.
+    pub pose_yaw_variance: f64,
+    /// Variance σ²_ψ̇ of a yaw-rate observation \[(rad/s)²\]. Default 0.0016 (0.04 rad/s).
+    pub yaw_rate_variance: f64,
+    /// Process noise. Default [`ProcessNoise::Continuous`], q = 0.05 m²/s⁵ and 0.05 rad²/s⁵.
+    pub process_noise: ProcessNoise,
+    /// Initial variance of every state, the diagonal of P0 \[the square of each state's unit\].
+    /// Default 500 (the authors').
+    pub initial_variance: f64,
+    /// Number of (time, observation, posterior) entries kept for out-of-order observations
+    /// \[count\], ≥ 1. Default 32: at 120 Hz pose and 200 Hz yaw rate, 0.1 s of observations.
+    pub history: usize,
+}
+
+impl Default for KalmanParams {
+    fn default() -> Self {
+        Self {
+            pose_position_variance: 1e-6,
+            pose_yaw_variance: 1e-6,
+            yaw_rate_variance: 0.0016,
+            process_noise: ProcessNoise::default(),
+            initial_variance: 500.0,
+            history: 32,
+        }
+    }
+}
+
+impl KalmanParams {
+    /// Checks that every variance is finite and positive and that the history holds at least
+    /// one entry.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first offending field.
+    pub fn validate(&self) -> Result<()> {
+        positive("pose_position_variance", self.pose_position_variance)?;
+        positive("pose_yaw_variance", self.pose_yaw_variance)?;
+        positive("yaw_rate_variance", self.yaw_rate_variance)?;
+        self.process_noise.validate()?;
+        positive("initial_variance", self.initial_variance)?;
+        if self.history == 0 {
+            return Err(Error::InvalidParameter {
+                name: "history",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The filter's estimate at one time: mean and covariance of [`StateVector`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateEstimate {
+    /// Time the estimate refers to \[s\].
+    pub time: f64,
+    /// Mean [x, y, ψ, ẋ, ẏ, ψ̇, ẍ, ÿ, ψ̈] ([m, m, rad, m/s, m/s, rad/s, m/s², m/s², rad/s²]);
+    /// ψ is unwrapped (continuous across ±π).
+    pub mean: StateVector,
+    /// Covariance of `mean` \[products of the entries' units\]: symmetric positive definite.
+    pub covariance: StateCovariance,
+}
+
+impl StateEstimate {
+    /// Position (x, y) \[m\].
+    #[must_use]
+    pub fn position(&self) -> [f64; 2] {
+        [self.mean[0], self.mean[1]]
+    }
+
+    /// Unwrapped yaw ψ \[rad\].
+    #[must_use]
+    pub fn yaw(&self) -> f64 {
+        self.mean[YAW]
+    }
+
+    /// World-frame velocity (ẋ, ẏ) \[m/s\].
+    #[must_use]
+    pub fn velocity(&self) -> [f64; 2] {
+        [self.mean[3], self.mean[4]]
+    }
+
+    /// Yaw rate ψ̇ \[rad/s\].
+    #[must_use]
+    pub fn yaw_rate(&self) -> f64 {
+        self.mean[YAW_RATE]
+    }
+
+    /// World-frame acceleration (ẍ, ÿ) \[m/s²\].
+    #[must_use]
+    pub fn acceleration(&self) -> [f64; 2] {
+        [self.mean[6], self.mean[7]]
+    }
+
+    /// Yaw acceleration ψ̈ \[rad/s²\].
+    #[must_use]
+    pub fn yaw_acceleration(&self) -> f64 {
+        self.mean[8]
+    }
+
+    /// The covariance \[products of the entries' units\].
+    #[must_use]
+    pub fn covariance(&self) -> &StateCovariance {
+        &self.covariance
+    }
+
+    /// Standard deviation of state `index` (in [`StateVector`]'s layout) \[its unit\]; NaN for
+    /// an index out of range.
+    #[must_use]
+    pub fn std_dev(&self, index: usize) -> f64 {
+        if index < STATE_DIM {
+            self.covariance[(index, index)].sqrt()
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// The first six states as the model's X = [x, y, ψ, ẋ, ẏ, ψ̇].
+    #[must_use]
+    pub fn vehicle_state(&self) -> VehicleState {
+        VehicleState::from_array(std::array::from_fn(|i| self.mean[i]))
+    }
+}
+
+/// What the filter did with one observation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// The first pose: the filter was initialised from it.
+    Initialised,
+    /// Applied at the newest time (no rollback).
+    Applied,
+    /// Older than the newest observation: applied after a rollback, followed by `replayed`
+    /// stored later observations.
+    AppliedLate {
+        /// Number of later observations re-applied \[count\].
+        replayed: usize,
+    },
+    /// A pose earlier than the one the filter was initialised from, while the history still
+    /// held everything since: the filter was re-initialised from it and `replayed`
+    /// observations re-applied.
+    Reinitialised {
+        /// Number of later observations re-applied \[count\].
+        replayed: usize,
+    },
+    /// Rejected: a non-finite time or value.
+    RejectedNonFinite,
+    /// Dropped: older than everything in the history.
+    DroppedTooOld,
+    /// Dropped: a yaw rate before the first pose.
+    DroppedUninitialised,
+    /// Rejected: the update failed numerically (innovation covariance not positive definite or
+    /// a non-finite result). The filter kept its previous state.
+    RejectedNumerical,
+}
+
+/// Counts of what happened to the observations, for telemetry. All counts are \[count\].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KalmanTelemetry {
+    /// Pose observations applied (including the initialising one and late ones) \[count\].
+    pub poses: u64,
+    /// Yaw-rate observations applied (including late ones) \[count\].
+    pub yaw_rates: u64,
+    /// Observations among the applied ones that arrived out of order \[count\].
+    pub late: u64,
+    /// Observations rejected for a non-finite time or value \[count\].
+    pub non_finite: u64,
+    /// Observations dropped as older than the whole history \[count\].
+    pub too_old: u64,
+    /// Yaw rates dropped because no pose had initialised the filter yet \[count\].
+    pub uninitialised: u64,
+    /// Observations rejected because the update failed numerically \[count\].
+    pub numerical: u64,
+}
+
+/// One observation, as stored in the history.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Observation {
+    /// Mocap pose: x \[m\], y \[m\], yaw \[rad\] (any branch).
+    Pose { x: f64, y: f64, yaw: f64 },
+    /// IMU yaw rate \[rad/s\].
+    YawRate(f64),
+}
+
+/// One history entry: an observation and the posterior after applying it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    /// Observation time \[s\].
+    time: f64,
+    /// The observation.
+    observation: Observation,
+    /// Posterior mean after the observation.
+    mean: StateVector,
+    /// Posterior covariance after the observation.
+    covariance: StateCovariance,
+}
+
+/// The asynchronous Kalman filter on the constant-acceleration model of the module docs.
+///
+/// ```
+/// use drift_control::estimate::kalman::{KalmanFilter, KalmanParams, Outcome};
+/// let mut kf = KalmanFilter::new(KalmanParams::default())?;
+/// for k in 0..120 {
+///     let t = f64::from(k) / 120.0;
+///     kf.observe_pose(t, 2.0 * t, 1.0, 0.0); // 2 m/s along +x
+/// }
+/// // A late yaw rate, 10 frames old: the filter rolls back, applies it, replays the 10 poses.
+/// assert_eq!(kf.observe_yaw_rate(0.91, 0.0), Outcome::AppliedLate { replayed: 10 });
+/// // Older than the 32 stored observations: dropped and counted.
+/// assert_eq!(kf.observe_pose(0.5, 1.0, 1.0, 0.0), Outcome::DroppedTooOld);
+/// let now = kf.estimate_at(1.0);
+/// assert!((now.velocity()[0] - 2.0).abs() < 1e-3 && (now.position()[0] - 2.0).abs() < 1e-3);
+/// # Ok::<(), drift_control::Error>(())
+/// ```
+///
+/// # Numerics
+///
+/// Updates use the Joseph form P⁺ = (I − KH) P (I − KH)ᵀ + K R Kᵀ with K = P Hᵀ S⁻¹
+/// (S = H P Hᵀ + R by Cholesky), and every covariance is symmetrised, P ← (P + Pᵀ)/2, after
+/// each prediction and update, so P stays symmetric positive definite. Non-finite observations
+/// and failed updates leave the filter untouched. Nothing allocates after [`new`](Self::new):
+/// the history is allocated once at its full capacity.
+#[derive(Debug, Clone)]
+pub struct KalmanFilter {
+    params: KalmanParams,
+    /// Time-ordered (time, observation, posterior); its back is the current posterior.
+    history: VecDeque<Entry>,
+    /// Whether the history's front is still the entry the filter was initialised from (no
+    /// entry has been evicted since).
+    front_is_origin: bool,
+    telemetry: KalmanTelemetry,
+}
+
+impl KalmanFilter {
+    /// A filter waiting for its first pose.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if `params` does not [validate](KalmanParams::validate).
+    pub fn new(params: KalmanParams) -> Result<Self> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            history: VecDeque::with_capacity(params.history),
+            front_is_origin: false,
+            telemetry: KalmanTelemetry::default(),
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn params(&self) -> &KalmanParams {
+        &self.params
+    }
+
+    /// Whether a pose has initialised the filter.
+    #[must_use]
+    pub fn is_initialised(&self) -> bool {
+        !self.history.is_empty()
+    }
+
+    /// Time of the newest observation applied \[s\]; `None` before initialisation.
+    #[must_use]
+    pub fn time(&self) -> Option<f64> {
+        self.history.back().map(|e| e.time)
+    }
+
+    /// Counts of applied, late, rejected and dropped observations.
+    #[must_use]
+    pub fn telemetry(&self) -> KalmanTelemetry {
+        self.telemetry
+    }
+
+    /// Forgets every observation (the counters too): the filter waits for a pose again.
+    pub fn reset(&mut self) {
+        self.history.clear();
+        self.front_is_origin = false;
+        self.telemetry = KalmanTelemetry::default();
+    }
+
+    /// Applies a mocap pose observed at time `t` \[s\]: position `x`, `y` \[m\] and yaw \[rad\] on
+    /// any branch (it is unwrapped against the predicted yaw: the innovation is
+    /// wrap(yaw − ψ̂) ∈ (−π, π]).
+    ///
+    /// The first pose initialises the filter: mean [x, y, yaw, 0, …, 0], covariance
+    /// P0 = `initial_variance`·I, then updated with this pose.
+    pub fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) -> Outcome {
+        if !(t.is_finite() && x.is_finite() && y.is_finite() && yaw.is_finite()) {
+            self.telemetry.non_finite += 1;
+            return Outcome::RejectedNonFinite;
+        }
+        self.observe(t, Observation::Pose { x, y, yaw })
+    }
+
+    /// Applies an IMU yaw rate `yaw_rate` \[rad/s\] observed at time `t` \[s\].
+    ///
+    /// Yaw rates before the first pose are dropped (and counted).
+    pub fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) -> Outcome {
+        if !(t.is_finite() && yaw_rate.is_finite()) {
+            self.telemetry.non_finite += 1;
+            return Outcome::RejectedNonFinite;
+        }
+        self.observe(t, Observation::YawRate(yaw_rate))
+    }
+
+    /// The estimate at time `t` \[s\], without changing the filter: the newest posterior not
+    /// after `t`, predicted to `t`.
+    ///
+    /// For `t` at or after the newest observation (the controller's usual case) that is the
+    /// current posterior predicted forward; for an earlier `t` the history's posterior at or
+    /// before `t`. Before the oldest stored posterior, the mean is extrapolated backwards with
+    /// F(t − t_oldest) and the covariance grown by Q(t_oldest − t). Before initialisation it is
+    /// the prior: mean 0, covariance P0. A non-finite `t` gives the newest posterior as it is.
+    #[must_use]
+    pub fn estimate_at(&self, t: f64) -> StateEstimate {
+        let Some(newest) = self.history.back() else {
+            return StateEstimate {
+                time: t,
+                mean: StateVector::zeros(),
+                covariance: StateCovariance::identity() * self.params.initial_variance,
+            };
+        };
+        if !t.is_finite() {
+            return StateEstimate {
+                time: newest.time,
+                mean: newest.mean,
+                covariance: newest.covariance,
+            };
+        }
+        let base = match self.base_index(t) {
+            Some(i) => &self.history[i],
+            None => {
+                let oldest = &self.history[0];
+                let dt = t - oldest.time;
+                let f = transition(dt);
+                let covariance = symmetrise(
+                    f * oldest.covariance * f.transpose()
+                        + self.params.process_noise.covariance(-dt),
+                );
+                return StateEstimate {
+                    time: t,
+                    mean: f * oldest.mean,
+                    covariance,
+                };
+            }
+        };
+        let (mean, covariance) = self.predict(&base.mean, &base.covariance, t - base.time);
+        StateEstimate {
+            time: t,
+            mean,
+            covariance,
+        }
+    }
+
+    /// Index of the newest entry with time ≤ `t`.
+    fn base_index(&self, t: f64) -> Option<usize> {
+        // The history is time-ordered: entries with time <= t form a prefix.
+        self.history.partition_point(|e| e.time <= t).checked_sub(1)
+    }
+
+    fn observe(&mut self, t: f64, observation: Observation) -> Outcome {
+        let Some(newest) = self.history.back() else {
+            return match observation {
+                Observation::Pose { .. } => self.initialise(t, observation),
+                Observation::YawRate(_) => {
+                    self.telemetry.uninitialised += 1;
+                    Outcome::DroppedUninitialised
+                }
+            };
+        };
+        if t >= newest.time {
+            let (from, mean, covariance) = (newest.time, newest.mean, newest.covariance);
+            let Some(entry) = self.apply(from, &mean, &covariance, t, observation) else {
+                self.telemetry.numerical += 1;
+                return Outcome::RejectedNumerical;
+            };
+            if self.history.len() == self.params.history {
+                self.history.pop_front();
+                self.front_is_origin = false;
+            }
+            self.history.push_back(entry);
+            self.count(observation, false);
+            return Outcome::Applied;
+        }
+        match self.base_index(t) {
+            Some(base) => self.insert_late(base, t, observation),
+            None => {
+                let room = self.history.len() < self.params.history;
+                if self.front_is_origin && room && matches!(observation, Observation::Pose { .. }) {
+                    self.reinitialise(t, observation)
+                } else {
+                    self.telemetry.too_old += 1;
+                    Outcome::DroppedTooOld
+                }
+            }
+        }
+    }
+
+    /// Starts the filter from the pose `observation` at `t` (history empty).
+    fn initialise(&mut self, t: f64, observation: Observation) -> Outcome {
+        let Some(entry) = self.origin(t, observation) else {
+            self.telemetry.numerical += 1;
+            return Outcome::RejectedNumerical;
+        };
+        self.history.push_back(entry);
+        self.front_is_origin = true;
+        self.count(observation, false);
+        Outcome::Initialised
+    }
+
+    /// The posterior after initialising from the pose `observation` at `t`.
+    fn origin(&self, t: f64, observation: Observation) -> Option<Entry> {
+        let Observation::Pose { x, y, yaw } = observation else {
+            return None;
+        };
+        let mut mean = StateVector::zeros();
+        mean[0] = x;
+        mean[1] = y;
+        mean[YAW] = yaw;
+        let covariance = StateCovariance::identity() * self.params.initial_variance;
+        self.apply(t, &mean, &covariance, t, observation)
+    }
+
+    /// A pose older than the origin, while the history holds everything since the origin:
+    /// start from it and replay the whole history.
+    fn reinitialise(&mut self, t: f64, observation: Observation) -> Outcome {
+        let Some(entry) = self.origin(t, observation) else {
+            self.telemetry.numerical += 1;
+            return Outcome::RejectedNumerical;
+        };
+        self.history.push_front(entry);
+        let replayed = self.replay_from(1);
+        self.count(observation, true);
+        Outcome::Reinitialised { replayed }
+    }
+
+    /// Inserts a late `observation` at `t` after the entry `base` (time ≤ t) and replays the
+    /// later entries.
+    fn insert_late(&mut self, base: usize, t: f64, observation: Observation) -> Outcome {
+        let b = &self.history[base];
+        let (from, mean, covariance) = (b.time, b.mean, b.covariance);
+        let Some(entry) = self.apply(from, &mean, &covariance, t, observation) else {
+            self.telemetry.numerical += 1;
+            return Outcome::RejectedNumerical;
+        };
+        let mut at = base + 1;
+        if self.history.len() == self.params.history {
+            // Make room by evicting the oldest entry; its information lives on in the
+            // posteriors after it (and in `entry`, computed from `base`).
+            self.history.pop_front();
+            self.front_is_origin = false;
+            at -= 1;
+        }
+        self.history.insert(at, entry);
+        let replayed = self.replay_from(at + 1);
+        self.count(observation, true);
+        Outcome::AppliedLate { replayed }
+    }
+
+    /// Re-applies the entries from `start` on, each from the posterior before it, and returns
+    /// how many were re-applied. An entry whose update now fails keeps the previous posterior
+    /// (it cannot fail differently than the first time in practice: P only depends on times).
+    fn replay_from(&mut self, start: usize) -> usize {
+        for i in start..self.history.len() {
+            let prev = &self.history[i - 1];
+            let (from, mean, covariance) = (prev.time, prev.mean, prev.covariance);
+            let (time, observation) = (self.history[i].time, self.history[i].observation);
+            let (new_mean, new_covariance) =
+                match self.apply(from, &mean, &covariance, time, observation) {
+                    Some(e) => (e.mean, e.covariance),
+                    None => {
+                        self.telemetry.numerical += 1;
+                        self.predict(&mean, &covariance, time - from)
+                    }
+                };
+            let entry = &mut self.history[i];
+            entry.mean = new_mean;
+            entry.covariance = new_covariance;
+        }
+        self.history.len().saturating_sub(start)
+    }
+
+    fn count(&mut self, observation: Observation, late: bool) {
+        match observation {
+            Observation::Pose { .. } => self.telemetry.poses += 1,
+            Observation::YawRate(_) => self.telemetry.yaw_rates += 1,
+        }
+        if late {
+            self.telemetry.late += 1;
+        }
+    }
+
+    /// Predicts the posterior (`mean`, `covariance`) at time `from` \[s\] to `t` \[s\] and updates
+    /// it with `observation`: the resulting history entry, or `None` if the update failed.
+    fn apply(
+        &self,
+        from: f64,
+        mean: &StateVector,
+        covariance: &StateCovariance,
+        t: f64,
+        observation: Observation,
+    ) -> Option<Entry> {
+        let (mean, covariance) = self.predict(mean, covariance, t - from);
+        let p = &self.params;
+        let (mean, covariance) = match observation {
+            Observation::Pose { x, y, yaw } => {
+                let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
+                h[(0, 0)] = 1.0;
+                h[(1, 1)] = 1.0;
+                h[(2, YAW)] = 1.0;
+                // Unwrapping: the measured yaw is moved to the branch nearest the prediction.
+                let innovation =
+                    SVector::<f64, 3>::new(x - mean[0], y - mean[1], wrap_angle(yaw - mean[YAW]));
+                let r = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(
+                    p.pose_position_variance,
+                    p.pose_position_variance,
+                    p.pose_yaw_variance,
+                ));
+                update(&mean, &covariance, &h, &innovation, &r)?
+            }
+            Observation::YawRate(rate) => {
+                let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
+                h[(0, YAW_RATE)] = 1.0;
+                let innovation = SVector::<f64, 1>::new(rate - mean[YAW_RATE]);
+                let r = SMatrix::<f64, 1, 1>::new(p.yaw_rate_variance);
+                update(&mean, &covariance, &h, &innovation, &r)?
+            }
+        };
+        Some(Entry {
+            time: t,
+            observation,
+            mean,
+            covariance,
+        })
+    }
+
+    /// Prediction over `dt` \[s\] ≥ 0: X ← F X, P ← F P Fᵀ + Q(Δt), then symmetrised. Δt = 0
+    /// returns the input unchanged.
+    fn predict(
+        &self,
+        mean: &StateVector,
+        covariance: &StateCovariance,
+        dt: f64,
+    ) -> (StateVector, StateCovariance) {
+        if dt == 0.0 {
+            return (*mean, *covariance);
+        }
+        let f = transition(dt);
+        let covariance =
+            symmetrise(f * covariance * f.transpose() + self.params.process_noise.covariance(dt));
+        (f * mean, covariance)
+    }
+}
+
+/// The Kalman update with innovation y = z − H X̂ (`innovation`), in Joseph form:
+///
+/// ```text
+/// S = H P Hᵀ + R,   K = P Hᵀ S⁻¹,   X⁺ = X̂ + K y,
+/// P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ,   then P⁺ ← (P⁺ + P⁺ᵀ)/2.
+/// ```
+///
+/// `None` if S is not positive definite or the result is not finite.
+fn update<const M: usize>(
+    mean: &StateVector,
+    covariance: &StateCovariance,
+    h: &SMatrix<f64, M, STATE_DIM>,
+    innovation: &SVector<f64, M>,
+    r: &SMatrix<f64, M, M>,
+) -> Option<(StateVector, StateCovariance)> {
+    let s = symmetrise(h * covariance * h.transpose() + r);
+    let cholesky = s.cholesky()?;
+    // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P (P and S symmetric).
+    let k = cholesky.solve(&(h * covariance)).transpose();
+    let mean = mean + k * innovation;
+    let i_kh = StateCovariance::identity() - k * h;
+    let covariance = symmetrise(i_kh * covariance * i_kh.transpose() + k * r * k.transpose());
+    let finite = mean.iter().chain(covariance.iter()).all(|v| v.is_finite());
+    finite.then_some((mean, covariance))
+}
+
+/// The transition F(Δt) of the module docs.
+fn transition(dt: f64) -> StateCovariance {
+    let mut f = StateCovariance::identity();
+    for i in 0..6 {
+        f[(i, i + 3)] = dt;
+    }
+    for i in 0..3 {
+        f[(i, i + 6)] = 0.5 * dt * dt;
+    }
+    f
+}
+
+/// (P + Pᵀ)/2: exactly symmetric.
+fn symmetrise<const N: usize>(p: SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
+    (p + p.transpose()) * 0.5
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, StandardNormal};
+    use rand_pcg::Pcg64;
+    use std::f64::consts::PI;
+
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    enum Sensor {
+        Pose,
+        YawRate,
+    }
+
+    /// Pose at 120 Hz from t = 0 and yaw rate at 200 Hz from t = 0.7 ms, merged in time order.
+    fn schedule(duration: f64) -> Vec<(f64, Sensor)> {
+        let mut events: Vec<(f64, Sensor)> = (0..)
+            .map(|k| (f64::from(k) / 120.0, Sensor::Pose))
+            .take_while(|e| e.0 <= duration)
+            .chain(
+                (0..)
+                    .map(|j| (0.0007 + f64::from(j) / 200.0, Sensor::YawRate))
+                    .take_while(|e| e.0 <= duration),
+            )
+            .collect();
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        events
+    }
+
+    fn normal(rng: &mut Pcg64) -> f64 {
+        StandardNormal.sample(rng)
+    }
+
+    /// An exact draw of the process noise w ~ N(0, Q(Δt)), axis by axis.
+    fn process_draw(noise: &ProcessNoise, dt: f64, rng: &mut Pcg64) -> StateVector {
+        let (ProcessNoise::Continuous { position, yaw } | ProcessNoise::Discrete { position, yaw }) =
+            *noise;
+        let mut w = StateVector::zeros();
+        for (axis, q) in [(0, position), (1, position), (YAW, yaw)] {
+            let sample = match noise {
+                // Q(Δt) = q S Q̃ S with S = diag(Δt^2.5, Δt^1.5, Δt^0.5) and a constant,
+                // well-conditioned Q̃ (a direct Cholesky of Q fails for Δt below ~1 ms).
+                ProcessNoise::Continuous { .. } => {
+                    let unit = SMatrix::<f64, 3, 3>::new(
+                        1.0 / 20.0,
+                        1.0 / 8.0,
+                        1.0 / 6.0,
+                        1.0 / 8.0,
+                        1.0 / 3.0,
+                        1.0 / 2.0,
+                        1.0 / 6.0,
+                        1.0 / 2.0,
+                        1.0,
+                    );
+                    let scale = SVector::<f64, 3>::new(dt.powf(2.5), dt.powf(1.5), dt.sqrt());
+                    let l = unit.cholesky().unwrap().l();
+                    let n = SVector::<f64, 3>::from_fn(|_, _| normal(rng));
+                    (l * n).component_mul(&scale) * q.sqrt()
+                }
+                // Rank one: a single acceleration increment along g.
+                ProcessNoise::Discrete { .. } => {
+                    SVector::<f64, 3>::new(0.5 * dt * dt, dt, 1.0) * (q.sqrt() * normal(rng))
+                }
+            };
+            for a in 0..3 {
+                w[axis + 3 * a] = sample[a];
+            }
+        }
+        w
+    }
+
+    /// One observation with its time.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    struct Timed {
+        t: f64,
+        obs: Observation,
+    }
+
+    /// A truth drawn from the filter's own model (exact sampling on the event times) and its
+    /// noisy observations at the configured noise levels. Returns the observations and the
+    /// truth at the last event.
+    fn simulate(
+        params: &KalmanParams,
+        duration: f64,
+        rng: &mut Pcg64,
+    ) -> (Vec<Timed>, StateVector) {
+        let mut x = StateVector::zeros();
+        for axis in 0..3 {
+            x[axis] = 5.0 * normal(rng); // position / yaw
+            x[axis + 3] = 2.0 * normal(rng); // velocity
+            x[axis + 6] = normal(rng); // acceleration
+        }
+        let mut observations = Vec::new();
+        let mut last = 0.0;
+        for (t, sensor) in schedule(duration) {
+            x = transition(t - last) * x + process_draw(&params.process_noise, t - last, rng);
+            last = t;
+            let obs = match sensor {
+                Sensor::Pose => Observation::Pose {
+                    x: x[0] + params.pose_position_variance.sqrt() * normal(rng),
+                    y: x[1] + params.pose_position_variance.sqrt() * normal(rng),
+                    yaw: wrap_angle(x[YAW] + params.pose_yaw_variance.sqrt() * normal(rng)),
+                },
+                Sensor::YawRate => Observation::YawRate(
+                    x[YAW_RATE] + params.yaw_rate_variance.sqrt() * normal(rng),
+                ),
+            };
+            observations.push(Timed { t, obs });
+        }
+        (observations, x)
+    }
+
+    fn feed(kf: &mut KalmanFilter, o: &Timed) -> Outcome {
+        match o.obs {
+            Observation::Pose { x, y, yaw } => kf.observe_pose(o.t, x, y, yaw),
+            Observation::YawRate(w) => kf.observe_yaw_rate(o.t, w),
+        }
+    }
+
+    /// The χ²(k) quantile for the standard-normal quantile `z`, by Wilson–Hilferty:
+    /// χ²_p(k) ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³ (relative error below 1e-3 for k ≥ 100).
+    fn chi2_quantile(k: f64, z: f64) -> f64 {
+        let c = 2.0 / (9.0 * k);
+        k * (1.0 - c + z * c.sqrt()).powi(3)
+    }
+
+    /// Runs `runs` independent simulations of `duration` and returns the NEES
+    /// ε = eᵀ P⁻¹ e (e = truth − estimate, 9 states) averaged over the runs at the end.
+    fn average_nees(params: &KalmanParams, runs: u64, duration: f64) -> f64 {
+        let mut total = 0.0;
+        for seed in 0..runs {
+            let mut rng = Pcg64::seed_from_u64(1000 + seed);
+            let (observations, truth) = simulate(params, duration, &mut rng);
+            let mut kf = KalmanFilter::new(*params).unwrap();
+            for o in &observations {
+                feed(&mut kf, o);
+            }
+            let est = kf.estimate_at(observations.last().unwrap().t);
+            let mut e = truth - est.mean;
+            e[YAW] = wrap_angle(e[YAW]); // the truth's yaw branch is arbitrary
+            let nees = e.dot(&est.covariance.cholesky().unwrap().solve(&e));
+            total += nees;
+        }
+        total / runs as f64
+    }
+
+    /// NEES consistency (Bar-Shalom, Li, Kirubarajan §5.4): with the truth drawn from the
+    /// filter's model and measurement noise, M·ε̄ ~ χ²(9M) over M independent runs. The truth
+    /// starts at a random, moderate state: P0 = 500·I is so vague next to 2 s of 1 mm poses that
+    /// its information is negligible (the test would fail if the filter were overconfident).
+    fn assert_nees_consistent(params: KalmanParams) {
+        let runs = 200;
+        let nees = average_nees(&params, runs, 2.0);
+        let k = 9.0 * runs as f64;
+        let (lo, hi) = (
+            chi2_quantile(k, -1.959_964) / runs as f64,
+            chi2_quantile(k, 1.959_964) / runs as f64,
+        );
+        eprintln!(
+            "{:?}: average NEES {nees:.3}, 95 % bounds [{lo:.3}, {hi:.3}]",
+            params.process_noise
+        );
+        assert!(
+            (lo..=hi).contains(&nees),
+            "NEES {nees} outside [{lo}, {hi}]"
+        );
+    }
+
+    #[test]
+    fn nees_is_consistent_with_the_continuous_model() {
+        assert_nees_consistent(KalmanParams::default());
+    }
+
+    #[test]
+    fn nees_is_consistent_with_the_authors_discrete_model() {
+        assert_nees_consistent(KalmanParams {
+            process_noise: ProcessNoise::Discrete {
+                position: 0.05,
+                yaw: 0.05,
+            },
+            ..KalmanParams::default()
+        });
+    }
+
+    #[test]
+    fn chi2_quantiles_match_tables() {
+        // χ²_{0.975}(100) = 129.561, χ²_{0.025}(100) = 74.222 (tables).
+        assert!((chi2_quantile(100.0, 1.959_964) - 129.561).abs() < 0.05);
+        assert!((chi2_quantile(100.0, -1.959_964) - 74.222).abs() < 0.05);
+    }
+
+    #[test]
+    fn yaw_is_unwrapped_across_the_cut() {
+        for (yaw_rate, yaw0) in [(2.5, PI - 0.01), (-2.5, -PI + 0.01), (6.0, 0.0)] {
+            let params = KalmanParams::default();
+            let mut kf = KalmanFilter::new(params).unwrap();
+            let mut rng = Pcg64::seed_from_u64(7);
+            let sigma = params.pose_yaw_variance.sqrt();
+            let mut previous: Option<f64> = None;
+            let mut max_error: f64 = 0.0;
+            for (t, sensor) in schedule(30.0) {
+                let truth = yaw0 + yaw_rate * t;
+                match sensor {
+                    Sensor::Pose => {
+                        kf.observe_pose(t, 0.0, 0.0, wrap_angle(truth + sigma * normal(&mut rng)))
+                    }
+                    Sensor::YawRate => kf.observe_yaw_rate(t, yaw_rate + 0.04 * normal(&mut rng)),
+                };
+                let yaw = kf.estimate_at(t).yaw();
+                if t > 0.5 {
+                    max_error = max_error.max((yaw - truth).abs());
+                }
+                if let Some(p) = previous {
+                    // Between events (≤ 1/120 s) the yaw moves by ≤ |ψ̇|/120: no 2π jumps.
+                    assert!(
+                        (yaw - p).abs() < yaw_rate.abs() / 120.0 + 0.01,
+                        "jump at {t}"
+                    );
+                }
+                previous = Some(yaw);
+            }
+            let end = kf.estimate_at(30.0);
+            eprintln!(
+                "ψ̇ {yaw_rate}: final ψ̂ {:.4} (truth {:.4}), max |error| {max_error:.2e}",
+                end.yaw(),
+                yaw0 + yaw_rate * 30.0
+            );
+            assert!(max_error < 5e-3, "max yaw error {max_error}");
+            assert!((end.yaw() - (yaw0 + yaw_rate * 30.0)).abs() < 5e-3);
+            assert!((end.yaw_rate() - yaw_rate).abs() < 0.01);
+        }
+    }
+
+    /// Largest element-wise difference relative to the element's size (absolute below 1e-12).
+    fn max_relative_difference(a: &StateEstimate, b: &StateEstimate) -> f64 {
+        a.mean
+            .iter()
+            .zip(b.mean.iter())
+            .chain(a.covariance.iter().zip(b.covariance.iter()))
+            .map(|(u, v)| (u - v).abs() / u.abs().max(v.abs()).max(1e-12))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn shuffled_observations_give_the_in_order_estimate() {
+        let params = KalmanParams::default();
+        let mut rng = Pcg64::seed_from_u64(42);
+        let (mut observations, _) = simulate(&params, 3.0, &mut rng);
+        // Delivery 2 below delays the mocap by 25 ms and the IMU by 2 ms: the yaw rates of the
+        // first 23 ms arrive before any pose and would be dropped whatever the order, so they
+        // are left out of every delivery.
+        observations.retain(|o| o.t >= 0.023 || matches!(o.obs, Observation::Pose { .. }));
+
+        // 1. Blocks of 8 shuffled (every observation at most 7 places late; the history holds
+        //    32). The first pose stays first: before any pose a yaw rate cannot be used.
+        let mut shuffled = observations.clone();
+        for block in shuffled[1..].chunks_mut(8) {
+            block.shuffle(&mut rng);
+        }
+        // 2. The realistic case: mocap delayed by 25 ms, the IMU by 2 ms, delivered by arrival.
+        let mut delayed = observations.clone();
+        let arrival = |o: &Timed| match o.obs {
+            Observation::Pose { .. } => o.t + 0.025,
+            Observation::YawRate(_) => o.t + 0.002,
+        };
+        delayed.sort_by(|a, b| arrival(a).total_cmp(&arrival(b)));
+        assert!(matches!(delayed[0].obs, Observation::Pose { .. }));
+
+        let end = observations.last().unwrap().t;
+        let mut in_order = KalmanFilter::new(params).unwrap();
+        for o in &observations {
+            feed(&mut in_order, o);
+        }
+        let reference = in_order.estimate_at(end);
+        for (name, order) in [("block-shuffled", &shuffled), ("delayed", &delayed)] {
+            let mut kf = KalmanFilter::new(params).unwrap();
+            let capacity = kf.history.capacity();
+            for o in order {
+                feed(&mut kf, o);
+            }
+            let diff = max_relative_difference(&kf.estimate_at(end), &reference);
+            let tel = kf.telemetry();
+            eprintln!(
+                "{name}: {} late, max relative difference {diff:.1e}",
+                tel.late
+            );
+            assert!(tel.late > 100, "{tel:?}");
+            assert_eq!(
+                tel.too_old + tel.uninitialised + tel.numerical,
+                0,
+                "{tel:?}"
+            );
+            assert_eq!(tel.poses + tel.yaw_rates, observations.len() as u64);
+            assert!(diff < 1e-9, "{name}: {diff}");
+            assert_eq!(kf.history.capacity(), capacity, "the history reallocated");
+        }
+        // A past estimate inside the history window comes from the stored posterior, as the
+        // in-order filter had it then.
+        let mut partial = KalmanFilter::new(params).unwrap();
+        let t_mid = observations[observations.len() - 10].t;
+        for o in observations.iter().take_while(|o| o.t <= t_mid) {
+            feed(&mut partial, o);
+        }
+        let past = in_order.estimate_at(t_mid + 0.001);
+        assert!(max_relative_difference(&past, &partial.estimate_at(t_mid + 0.001)) < 1e-12);
+    }
+
+    #[test]
+    fn an_earlier_first_pose_reinitialises() {
+        let params = KalmanParams::default();
+        let mut rng = Pcg64::seed_from_u64(3);
+        let (mut observations, _) = simulate(&params, 0.1, &mut rng);
+        // Without the yaw rates before the second pose, which a filter initialised by the
+        // second pose could not use.
+        let second_pose = 1.0 / 120.0;
+        observations.retain(|o| o.t >= second_pose || matches!(o.obs, Observation::Pose { .. }));
+        let mut in_order = KalmanFilter::new(params).unwrap();
+        for o in &observations {
+            feed(&mut in_order, o);
+        }
+        // The first pose arrives after everything else of the first 0.1 s.
+        let mut kf = KalmanFilter::new(params).unwrap();
+        assert_eq!(feed(&mut kf, &observations[1]), Outcome::Initialised);
+        for o in &observations[2..] {
+            feed(&mut kf, o);
+        }
+        let outcome = feed(&mut kf, &observations[0]);
+        assert_eq!(
+            outcome,
+            Outcome::Reinitialised {
+                replayed: observations.len() - 1
+            }
+        );
+        let end = observations.last().unwrap().t;
+        let diff = max_relative_difference(&kf.estimate_at(end), &in_order.estimate_at(end));
+        assert!(diff < 1e-9, "{diff}");
+        // Once the origin has been evicted, an older pose is too old.
+        let mut small = KalmanFilter::new(KalmanParams {
+            history: 2,
+            ..params
+        })
+        .unwrap();
+        for k in 1..4 {
+            small.observe_pose(f64::from(k), 0.0, 0.0, 0.0);
+        }
+        assert_eq!(
+            small.observe_pose(0.0, 0.0, 0.0, 0.0),
+            Outcome::DroppedTooOld
+        );
+    }
+
+    #[test]
+    fn observations_older_than_the_history_are_dropped() {
+        let params = KalmanParams {
+            history: 4,
+            ..KalmanParams::default()
+        };
+        let mut kf = KalmanFilter::new(params).unwrap();
+        for k in 0..10 {
+            let t = f64::from(k) * 0.01;
+            kf.observe_pose(t, t, 0.0, 0.0);
+        }
+        let before = kf.estimate_at(0.09);
+        assert_eq!(kf.observe_yaw_rate(0.055, 0.0), Outcome::DroppedTooOld);
+        assert_eq!(kf.observe_pose(0.0, 0.0, 0.0, 0.0), Outcome::DroppedTooOld);
+        assert_eq!(kf.estimate_at(0.09), before);
+        assert!(matches!(
+            kf.observe_yaw_rate(0.065, 0.0),
+            Outcome::AppliedLate { replayed: 3 }
+        ));
+        let tel = kf.telemetry();
+        assert_eq!(
+            (tel.too_old, tel.late, tel.poses, tel.yaw_rates),
+            (2, 1, 10, 1)
+        );
+        assert_eq!(kf.history.len(), 4);
+    }
+
+    #[test]
+    fn yaw_rates_before_the_first_pose_are_dropped() {
+        let mut kf = KalmanFilter::new(KalmanParams::default()).unwrap();
+        assert!(!kf.is_initialised());
+        assert_eq!(kf.observe_yaw_rate(0.0, 1.0), Outcome::DroppedUninitialised);
+        let prior = kf.estimate_at(1.0);
+        assert_eq!(prior.mean, StateVector::zeros());
+        assert_eq!(prior.covariance, StateCovariance::identity() * 500.0);
+        assert_eq!(kf.observe_pose(0.1, 1.0, 2.0, 3.0), Outcome::Initialised);
+        assert!(kf.is_initialised());
+        let e = kf.estimate_at(0.1);
+        assert!((e.position()[0] - 1.0).abs() < 1e-6 && (e.yaw() - 3.0).abs() < 1e-6);
+        assert!(e.std_dev(0) < 1.001e-3 && e.std_dev(3) > 20.0);
+        assert_eq!(kf.telemetry().uninitialised, 1);
+        kf.reset();
+        assert!(!kf.is_initialised() && kf.telemetry() == KalmanTelemetry::default());
+    }
+
+    #[test]
+    fn non_finite_observations_are_rejected_without_effect() {
+        let mut kf = KalmanFilter::new(KalmanParams::default()).unwrap();
+        assert_eq!(
+            kf.observe_pose(f64::NAN, 0.0, 0.0, 0.0),
+            Outcome::RejectedNonFinite
+        );
+        assert!(!kf.is_initialised());
+        for k in 0..20 {
+            let t = f64::from(k) * 0.01;
+            kf.observe_pose(t, t, 0.5 * t, 0.1);
+            kf.observe_yaw_rate(t + 0.005, 0.2);
+        }
+        let before = kf.estimate_at(0.3);
+        let bad = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        let mut rejected = 1;
+        for v in bad {
+            for outcome in [
+                kf.observe_pose(v, 0.2, 0.1, 0.1),
+                kf.observe_pose(0.2, v, 0.1, 0.1),
+                kf.observe_pose(0.2, 0.2, v, 0.1),
+                kf.observe_pose(0.1, 0.2, 0.1, v), // late and bad
+                kf.observe_yaw_rate(v, 0.2),
+                kf.observe_yaw_rate(0.2, v),
+            ] {
+                assert_eq!(outcome, Outcome::RejectedNonFinite);
+                rejected += 1;
+            }
+        }
+        assert_eq!(kf.estimate_at(0.3), before);
+        assert_eq!(kf.telemetry().non_finite, rejected);
+        // A non-finite query time gives the newest posterior, not NaN.
+        let newest = kf.estimate_at(f64::NAN);
+        assert!(newest.mean.iter().all(|v| v.is_finite()) && newest.time == kf.time().unwrap());
+    }
+
+    #[test]
+    fn continuous_noise_does_not_depend_on_the_step_size() {
+        let kf = KalmanFilter::new(KalmanParams::default()).unwrap();
+        let p = StateCovariance::identity();
+        let m = StateVector::zeros();
+        let (_, one) = kf.predict(&m, &p, 0.1);
+        let (m2, half) = kf.predict(&m, &p, 0.05);
+        let (_, two) = kf.predict(&m2, &half, 0.05);
+        assert!((one - two).abs().max() < 1e-15);
+        // The discrete model adds its variance per prediction, except over Δt = 0.
+        let discrete = KalmanFilter::new(KalmanParams {
+            process_noise: ProcessNoise::Discrete {
+                position: 0.05,
+                yaw: 0.05,
+            },
+            ..KalmanParams::default()
+        })
+        .unwrap();
+        assert_eq!(discrete.predict(&m, &p, 0.0).1, p);
+        let (_, d1) = discrete.predict(&m, &p, 0.1);
+        let (m2, dh) = discrete.predict(&m, &p, 0.05);
+        let (_, d2) = discrete.predict(&m2, &dh, 0.05);
+        assert!((d2[(6, 6)] - d1[(6, 6)] - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn params_validate_and_parse() {
+        KalmanParams::default().validate().unwrap();
+        for bad in [
+            KalmanParams {
+                history: 0,
+                ..KalmanParams::default()
+            },
+            KalmanParams {
+                yaw_rate_variance: 0.0,
+                ..KalmanParams::default()
+            },
+            KalmanParams {
+                process_noise: ProcessNoise::Continuous {
+                    position: f64::NAN,
+                    yaw: 1.0,
+                },
+                ..KalmanParams::default()
+            },
+        ] {
+            assert!(KalmanFilter::new(bad).is_err());
+        }
+        let text =
+            "history = 16\nprocess_noise = { kind = \"discrete\", position = 0.05, yaw = 0.05 }\n";
+        let parsed: KalmanParams = toml::from_str(text).unwrap();
+        assert_eq!(parsed.history, 16);
+        assert_eq!(parsed.pose_position_variance, 1e-6);
+        assert!(matches!(
+            parsed.process_noise,
+            ProcessNoise::Discrete { .. }
+        ));
+        assert!(toml::from_str::<KalmanParams>("histroy = 16\n").is_err());
+        let round: KalmanParams =
+            toml::from_str(&toml::to_string(&KalmanParams::default()).unwrap()).unwrap();
+        assert_eq!(round, KalmanParams::default());
+    }
+
+    /// One step of a random observation sequence: which sensor, the time advance \[s\], how late
+    /// it is delivered \[s\], and a value.
+    fn step_strategy() -> impl Strategy<Value = (bool, f64, f64, f64)> {
+        (
+            any::<bool>(),
+            prop_oneof![Just(0.0), 1e-6..1e-3f64, 1e-3..0.02f64, 0.02..2.0f64,],
+            prop_oneof![3 => Just(0.0), 1 => 0.0..0.1f64, 1 => 0.0..5.0f64],
+            -50.0..50.0f64,
+        )
+    }
+
+    fn assert_spd(p: &StateCovariance) -> std::result::Result<(), TestCaseError> {
+        prop_assert!(p == &p.transpose(), "not symmetric");
+        prop_assert!(p.iter().all(|v| v.is_finite()), "not finite");
+        prop_assert!(p.cholesky().is_some(), "not positive definite: {p}");
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn covariance_stays_symmetric_positive_definite(
+            steps in prop::collection::vec(step_strategy(), 300..800),
+            discrete in any::<bool>(),
+        ) {
+            let process_noise = if discrete {
+                ProcessNoise::Discrete { position: 0.05, yaw: 0.05 }
+            } else {
+                ProcessNoise::default()
+            };
+            let mut kf = KalmanFilter::new(KalmanParams { process_noise, ..KalmanParams::default() }).unwrap();
+            let mut t = 0.0;
+            for (pose, dt, late, value) in steps {
+                t += dt;
+                let at = t - late;
+                if pose {
+                    kf.observe_pose(at, value, -value, value);
+                } else {
+                    kf.observe_yaw_rate(at, value);
+                }
+                if kf.is_initialised() {
+                    assert_spd(&kf.estimate_at(t).covariance)?;
+                    assert_spd(&kf.estimate_at(at - 0.01).covariance)?;
+                    prop_assert!(kf.estimate_at(t).mean.iter().all(|v| v.is_finite()));
+                }
+            }
+            for entry in &kf.history {
+                assert_spd(&entry.covariance)?;
+            }
+        }
+    }
+
+    #[test]
+    fn long_run_keeps_the_covariance_well_conditioned() {
+        // 10 minutes at the sensor rates: P settles instead of drifting.
+        let params = KalmanParams::default();
+        let mut kf = KalmanFilter::new(params).unwrap();
+        let mut rng = Pcg64::seed_from_u64(5);
+        let mut p_at_60 = None;
+        for (t, sensor) in schedule(600.0) {
+            match sensor {
+                Sensor::Pose => kf.observe_pose(t, rng.random(), rng.random(), rng.random()),
+                Sensor::YawRate => kf.observe_yaw_rate(t, rng.random()),
+            };
+            if p_at_60.is_none() && t >= 60.0 {
+                p_at_60 = Some(kf.estimate_at(60.0).covariance);
+            }
+        }
+        let p = kf.estimate_at(600.0).covariance;
+        assert!(p == p.transpose() && p.cholesky().is_some());
+        let p60 = p_at_60.unwrap();
+        let worst = p
+            .iter()
+            .zip(p60.iter())
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1e-15))
+            .fold(0.0, f64::max);
+        assert!(worst < 0.05, "steady-state covariance moved by {worst}");
+    }
+}
