@@ -108,10 +108,18 @@ pub struct SideslipLoop {
 }
 
 impl Default for SideslipLoop {
+    /// β_ref −3π/8 and a soft P with a strong, filtered D on the measurement: Kp 3.12,
+    /// Ki 0, Kd 1.265 s, derivative filter 0.02 s (spec.md §9's per-sample gains at 100 Hz as
+    /// continuous ones; the filter and the derivative on measurement keep the Kalman filter's
+    /// noise out of the steering).
     fn default() -> Self {
         Self {
             beta_ref: -3.0 * PI / 8.0,
-            pid: PidParams::continuous(4.0, 0.1, 0.6),
+            pid: PidParams {
+                derivative_on_measurement: true,
+                derivative_filter: 0.02,
+                ..PidParams::continuous(3.12, 0.0, 1.265)
+            },
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
         }
@@ -144,17 +152,26 @@ pub struct CurvatureLoop {
     pub wheel_speed_max: f64,
     /// Wheel speed before the first curvature estimate [rad/s]. Default 20.
     pub initial_wheel_speed: f64,
+    /// Scale both limits by ω_ff(μ̂, κ0)/ω_ff(μ_0, κ0), the drift wheel speed at the estimated
+    /// grip over that at the initial grip, so that they follow the drift down after a loss of
+    /// grip (spec.md §9: the lower limit must drop from 15 to about 10 rad/s on ice; this gives
+    /// 11.5). Default true.
+    pub scale_limits_with_grip: bool,
 }
 
 impl Default for CurvatureLoop {
+    /// The curvature form at 10 Hz with Kp 1470 rad·m/s, Ki 1 rad·m/s², Kd 80.6 rad·m (spec.md
+    /// §9's softer radius loop, Kp 14.7, Ki 0.001 and Kd 8.06 per 10 Hz sample on R, times
+    /// R0² = 100 m² for the curvature form), ω ∈ [15, 45] rad/s scaled with the grip.
     fn default() -> Self {
         Self {
             form: CurvatureForm::Curvature,
-            pid: PidParams::continuous(3000.0, 0.1, 500.0),
-            every: 1,
+            pid: PidParams::continuous(1470.0, 1.0, 80.6),
+            every: 10,
             wheel_speed_min: 15.0,
             wheel_speed_max: 45.0,
             initial_wheel_speed: 20.0,
+            scale_limits_with_grip: true,
         }
     }
 }
@@ -186,11 +203,19 @@ pub struct ControllerConfig {
 }
 
 impl Default for ControllerConfig {
+    /// Our tuned controller for the full-size car: the paper's hierarchy with the κ law
+    /// (γ 1.2), a geometric circle fit on 100 samples (1 s: with 1 mm mocap noise a 10-sample fit
+    /// has a κ spread of 0.07 1/m, most of the 0.1 1/m being tracked; 25 samples gave 6 % RMS
+    /// radius error, 50 gave 0.3 %, 100 gave 0.02 %), δ_ff and ω_ff from the friction estimate at
+    /// κ_ref, the loops of [`SideslipLoop::default`] and [`CurvatureLoop::default`], L1 off.
     fn default() -> Self {
         Self {
             period: 0.01,
             kalman: KalmanParams::default(),
-            curvature_estimator: CurvatureParams::default(),
+            curvature_estimator: CurvatureParams {
+                window: 100,
+                ..CurvatureParams::default()
+            },
             grip: GripSource::Estimated(FrictionParams::default()),
             feedforward: FeedforwardConfig::default(),
             sideslip: SideslipLoop::default(),
@@ -299,6 +324,8 @@ pub struct DriftController {
     wheel_speed: f64,
     wheel_speed_pid: PidOutput,
     friction_estimate: FrictionEstimate,
+    /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_limits_with_grip`.
+    nominal_wheel_speed: f64,
     l1_started: bool,
 }
 
@@ -369,7 +396,11 @@ impl DriftController {
             },
             ..FrictionEstimate::default()
         };
+        let nominal_wheel_speed = table
+            .lookup(friction_estimate.mu, outer.kappa0())
+            .wheel_speed;
         Ok(Self {
+            nominal_wheel_speed,
             kalman: KalmanFilter::new(config.kalman)?,
             curvature_estimator: CurvatureEstimator::new(config.curvature_estimator)?,
             friction,
@@ -495,7 +526,8 @@ impl DriftController {
         let cfg = &self.config;
         let beta = sign * state.sideslip();
         let beta_error = wrap_angle(beta - cfg.sideslip.beta_ref);
-        let steering_pid = self.sideslip_pid.update(beta_error, beta, dt);
+        // e = β − β_ref is measurement − setpoint: the PID's measurement is −β.
+        let steering_pid = self.sideslip_pid.update(beta_error, -beta, dt);
         let steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
 
@@ -504,17 +536,26 @@ impl DriftController {
         if self.steps % every == 0 {
             if let Some(k) = kappa_est {
                 let (error, measurement) = match cfg.curvature.form {
-                    CurvatureForm::Curvature => (k - kappa_cmd, k),
+                    // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
+                    CurvatureForm::Curvature => (k - kappa_cmd, -k),
+                    // e = R_c − R̂ is setpoint − measurement: the measurement is R̂.
                     CurvatureForm::Radius => {
                         let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
-                        (radius(kappa_cmd) - radius(k), -radius(k))
+                        (radius(kappa_cmd) - radius(k), radius(k))
                     }
                 };
                 #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
                 let loop_dt = dt * every as f64;
                 self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
+                let c = &cfg.curvature;
+                let scale = if c.scale_limits_with_grip {
+                    self.table.lookup(mu, self.outer.kappa0()).wheel_speed
+                        / self.nominal_wheel_speed
+                } else {
+                    1.0
+                };
                 self.wheel_speed = (ff.wheel_speed + self.wheel_speed_pid.output)
-                    .clamp(cfg.curvature.wheel_speed_min, cfg.curvature.wheel_speed_max);
+                    .clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
             }
         }
         self.steps += 1;

@@ -49,6 +49,7 @@ impl ControllerConfig {
                 wheel_speed_min: 15.0,
                 wheel_speed_max: 45.0,
                 initial_wheel_speed: 20.0,
+                ..CurvatureLoop::default()
             },
             l1: L1Setting::Disabled,
             outer: OuterParams {
