@@ -533,31 +533,29 @@ impl DriftController {
 
         // Curvature loop.
         let every = u64::from(cfg.curvature.every);
-        if self.steps % every == 0 {
-            if let Some(k) = kappa_est {
-                let (error, measurement) = match cfg.curvature.form {
-                    // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
-                    CurvatureForm::Curvature => (k - kappa_cmd, -k),
-                    // e = R_c − R̂ is setpoint − measurement: the measurement is R̂.
-                    CurvatureForm::Radius => {
-                        let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
-                        (radius(kappa_cmd) - radius(k), radius(k))
-                    }
-                };
-                #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
-                let loop_dt = dt * every as f64;
-                self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
-                let c = &cfg.curvature;
-                let scale = if c.scale_limits_with_grip {
-                    self.table.lookup(mu, self.outer.kappa0()).wheel_speed
-                        / self.nominal_wheel_speed
-                } else {
-                    1.0
-                };
-                self.wheel_speed = (ff.wheel_speed + self.wheel_speed_pid.output)
-                    .clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
-            }
+        if let Some(k) = kappa_est.filter(|_| self.steps.is_multiple_of(every)) {
+            let (error, measurement) = match cfg.curvature.form {
+                // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
+                CurvatureForm::Curvature => (k - kappa_cmd, -k),
+                // e = R_c − R̂ is setpoint − measurement: the measurement is R̂.
+                CurvatureForm::Radius => {
+                    let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
+                    (radius(kappa_cmd) - radius(k), radius(k))
+                }
+            };
+            #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
+            let loop_dt = dt * every as f64;
+            self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
+            let c = &cfg.curvature;
+            let scale = if c.scale_limits_with_grip {
+                self.table.lookup(mu, self.outer.kappa0()).wheel_speed / self.nominal_wheel_speed
+            } else {
+                1.0
+            };
+            self.wheel_speed = (ff.wheel_speed + self.wheel_speed_pid.output)
+                .clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
         }
+
         self.steps += 1;
 
         let command = Command {

@@ -1,6 +1,8 @@
 //! The fixed-circle task in a plain loop over drift-model's integrator (no simulator crate):
 //! both presets must start and then sustain a drift on the full-size car.
 
+#![allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+
 use std::f64::consts::PI;
 
 use drift_control::control::outer::Direction;
