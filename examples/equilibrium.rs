@@ -65,10 +65,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let rk4 = Rk4::new(0.01, 1)?;
     println!("\nopen loop with the inputs held, RK4 at 0.01 s:");
     println!("  t [s]    x [m]     y [m]    beta [rad]   distance from centre [m]");
-    for k in 0..=2000 {
+    for k in 0..=2000u32 {
         if k % 250 == 0 {
-            #[expect(clippy::cast_precision_loss, reason = "k <= 2000")]
-            let t = k as f64 * rk4.dt;
+            let t = f64::from(k) * rk4.dt;
             println!(
                 "  {t:5.2}  {:8.4}  {:8.4}  {:9.5}    {:.6}",
                 state.x,
