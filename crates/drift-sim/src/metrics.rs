@@ -463,7 +463,7 @@ fn error_line(
     // Writing to a String cannot fail.
     let _ = writeln!(
         out,
-        "  {label:<24} {:>7} {:>13} {:>13} {:>10}",
+        "  {label:<24} {:>7} {:>14} {:>14} {:>10}",
         s.samples,
         opt(s.rms, scale, digits, unit),
         opt(s.max, scale, digits, unit),
@@ -492,7 +492,7 @@ pub fn print_table(m: &Metrics) -> String {
     let header = |w: &mut String, title: &str| {
         let _ = writeln!(
             w,
-            "\n{title:<26} {:>7} {:>13} {:>13} {:>10}",
+            "\n{title:<26} {:>7} {:>14} {:>14} {:>10}",
             "samples", "RMS", "max", "max at"
         );
     };
@@ -525,7 +525,7 @@ pub fn print_table(m: &Metrics) -> String {
     );
     let _ = writeln!(
         w,
-        "\n{title:<26} {:>7} {:>13} {:>13}",
+        "\n{title:<26} {:>7} {:>14} {:>14}",
         "samples", "mean", "std"
     );
     for (label, s, unit) in [
@@ -535,7 +535,7 @@ pub fn print_table(m: &Metrics) -> String {
     ] {
         let _ = writeln!(
             w,
-            "  {label:<24} {:>7} {:>13} {:>13}",
+            "  {label:<24} {:>7} {:>14} {:>14}",
             s.samples,
             opt(s.mean, 1.0, 4, unit),
             opt(s.std, 1.0, 4, unit)
