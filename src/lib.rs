@@ -4,10 +4,14 @@
 //! workspace-level `tests/`, `benches/` and `examples/`.
 //!
 //! - [`model`]: the vehicle (bicycle model, Pacejka tires, load transfer), RK4, drift equilibria.
+//! - [`control`]: the estimators and controllers, the same in simulation and on the car.
+//! - [`sim`]: the deterministic simulator: scenarios, the runner, metrics, logs and plots.
 //!
 //! ```
 //! use drift::model::{Vehicle, VehicleParams};
 //! assert!(Vehicle::new(VehicleParams::rc10()).is_ok());
 //! ```
 
+pub use drift_control as control;
 pub use drift_model as model;
+pub use drift_sim as sim;

@@ -1,5 +1,10 @@
 //! The workspace's integration tests: one binary, one module per topic.
 
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
+
 // Every allocation inside `assert_no_alloc(|| …)` aborts the test binary (in builds with debug
 // assertions, which the test profile keeps).
 #[global_allocator]
@@ -7,3 +12,4 @@ static ALLOCATOR: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisable
 
 mod model_integration;
 mod model_properties;
+mod reference;

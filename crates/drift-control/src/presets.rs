@@ -19,8 +19,11 @@ impl ControllerConfig {
     /// β_ref −3π/8, no steering feedforward, ω_ff read at the task's κ0 from the equilibrium
     /// table, ω ∈ [15, 45] rad/s and 20 rad/s before the first radius update, L1 off.
     ///
-    /// The ω_ff comes from the friction estimate, which on snow gives the authors' hard-coded
-    /// 32.28 rad/s and after a drop to ice switches to 24.79 rad/s, as their code did.
+    /// The grip is fixed at μ 0.12224, the constant μ whose R 10 m equilibrium has the
+    /// authors' hard-coded ω_ff = 32.2775 rad/s (their snow drift). For the friction-drop task,
+    /// where their code switched ω_ff to the ice value, use the friction estimate instead
+    /// (`grip = { kind = "estimated" }`): it detects the drop within 0.5 s, as an oracle would.
+    /// With the ideal state this preset reproduces spec.md §7's reference numbers.
     #[must_use]
     pub fn reference() -> Self {
         Self {
@@ -30,7 +33,7 @@ impl ControllerConfig {
                 window: 10,
                 ..CurvatureParams::default()
             },
-            grip: GripSource::Estimated(FrictionParams::default()),
+            grip: GripSource::Fixed { mu: 0.12224 },
             feedforward: FeedforwardConfig {
                 steering: false,
                 curvature: FeedforwardCurvature::Nominal,
@@ -49,7 +52,7 @@ impl ControllerConfig {
                 wheel_speed_min: 15.0,
                 wheel_speed_max: 45.0,
                 initial_wheel_speed: 20.0,
-                ..CurvatureLoop::default()
+                scale_limits_with_grip: false,
             },
             l1: L1Setting::Disabled,
             outer: OuterParams {

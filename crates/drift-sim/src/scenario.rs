@@ -655,10 +655,13 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
     ScenarioFile::parse(&text, path)?.validate(&text, path)
 }
 
-/// Replaces `base`'s keys by `update`'s, recursing into tables present in both.
+/// Replaces `base`'s keys by `update`'s, recursing into tables present in both. A table whose
+/// `kind` (an enum's tag) changes is replaced whole: the old variant's keys do not apply.
 fn merge(base: &mut toml::Value, update: &toml::Value) {
     match (base, update) {
-        (toml::Value::Table(b), toml::Value::Table(u)) => {
+        (toml::Value::Table(b), toml::Value::Table(u))
+            if u.get("kind").is_none_or(|kind| b.get("kind") == Some(kind)) =>
+        {
             for (key, value) in u {
                 match b.get_mut(key) {
                     Some(existing) if existing.is_table() && value.is_table() => {
@@ -736,7 +739,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         let text = FIXED.replace("radius = 10.0", "radius = 10.0\nradiuss = 3.0");
         let err = load_str(&text).unwrap_err();
         assert!(err.message.contains("radiuss"), "{err}");
-        assert_eq!(err.line, Some(14), "{err}");
+        assert_eq!(err.line, Some(13), "{err}");
     }
 
     #[test]
@@ -761,6 +764,12 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         let s = load_str(&text).unwrap();
         assert_eq!(s.controller.sideslip.beta_ref, -1.0);
         assert_eq!(s.controller.curvature.every, 10);
+        let switched = format!("{text}[controller.overrides.grip]\nkind = \"fixed\"\nmu = 0.1\n");
+        let s = load_str(&switched).unwrap();
+        assert_eq!(
+            s.controller.grip,
+            drift_control::GripSource::Fixed { mu: 0.1 }
+        );
         let typo = text.replace("beta_ref = -1.0", "beta_reff = -1.0");
         let err = load_str(&typo).unwrap_err();
         assert!(err.message.contains("beta_reff"), "{err}");
