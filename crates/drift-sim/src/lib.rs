@@ -7,6 +7,7 @@ pub mod csv_trace;
 mod error;
 pub mod metrics;
 pub mod output;
+pub mod plot;
 pub mod record;
 pub mod runner;
 pub mod scenario;
