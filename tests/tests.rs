@@ -10,6 +10,10 @@
 #[global_allocator]
 static ALLOCATOR: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
 
+mod benchmarks;
+mod determinism;
 mod model_integration;
 mod model_properties;
 mod reference;
+mod scenarios;
+mod util;

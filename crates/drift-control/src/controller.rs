@@ -162,11 +162,16 @@ pub struct CurvatureLoop {
 impl Default for CurvatureLoop {
     /// The curvature form at 10 Hz with Kp 1470 rad·m/s, Ki 1 rad·m/s², Kd 80.6 rad·m (spec.md
     /// §9's softer radius loop, Kp 14.7, Ki 0.001 and Kd 8.06 per 10 Hz sample on R, times
-    /// R0² = 100 m² for the curvature form), ω ∈ [15, 45] rad/s scaled with the grip.
+    /// R0² = 100 m² for the curvature form), its derivative filtered over 0.1 s, and
+    /// ω ∈ [15, 45] rad/s scaled with the grip. Without the filter the clockwise task with seed 1
+    /// settled at 13.8 s with 1.9 % radius error from 20 s; with it, 7.9 s and 0.57 %.
     fn default() -> Self {
         Self {
             form: CurvatureForm::Curvature,
-            pid: PidParams::continuous(1470.0, 1.0, 80.6),
+            pid: PidParams {
+                derivative_filter: 0.1,
+                ..PidParams::continuous(1470.0, 1.0, 80.6)
+            },
             every: 10,
             wheel_speed_min: 15.0,
             wheel_speed_max: 45.0,

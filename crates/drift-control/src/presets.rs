@@ -10,7 +10,6 @@ use crate::controller::{
     GripSource, L1Setting, SideslipLoop,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
-use crate::estimate::friction::FrictionParams;
 
 impl ControllerConfig {
     /// The authors' notebook configuration for the full-size car (spec.md §5–7): per-sample

@@ -1,7 +1,10 @@
 //! The fixed-circle task in a plain loop over drift-model's integrator (no simulator crate):
 //! both presets must start and then sustain a drift on the full-size car.
 
-#![allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
 
 use std::f64::consts::PI;
 

@@ -1,0 +1,63 @@
+//! The paper's benchmark tasks with the default controller, against the targets of the
+//! simulator issue (each with realistic sensors and with the ideal state), and what the
+//! reference approach achieved (spec.md §7) for comparison in the messages.
+
+use crate::util::{from, outcome};
+
+fn both(task: &str) -> [String; 2] {
+    [task.to_owned(), format!("{task}_ideal")]
+}
+
+#[test]
+fn fixed_circle() {
+    // Reference: settled at 14.4 s, 3.6 % from 20 s.
+    for name in &both("fixed_circle") {
+        let m = &outcome(name).metrics;
+        let settle = m.beta_settling_time.unwrap();
+        assert!(settle <= 10.0, "{name}: β settled at {settle} s");
+        let late = from(m, 20.0).max.unwrap();
+        assert!(late <= 0.01, "{name}: radius error {late} from 20 s");
+        let rms = m.radius_error_second_half.unwrap().stats.rms.unwrap();
+        assert!(rms <= 0.002, "{name}: RMS {rms} over the second half");
+    }
+}
+
+/// The mirrored task, with the same targets.
+#[test]
+fn fixed_circle_clockwise() {
+    let m = &outcome("fixed_circle_clockwise").metrics;
+    assert!(
+        m.beta_settling_time.unwrap() <= 10.0,
+        "{:?}",
+        m.beta_settling_time
+    );
+    let late = from(m, 20.0).max.unwrap();
+    assert!(late <= 0.01, "radius error {late} from 20 s");
+    let rms = m.radius_error_second_half.unwrap().stats.rms.unwrap();
+    assert!(rms <= 0.002, "RMS {rms} over the second half");
+}
+
+#[test]
+fn fixed_circle_from_rest() {
+    // Reference: 4.7 % from 30 s, 23 % from 15 s.
+    for name in both("fixed_circle_from_rest") {
+        let m = &outcome(&name).metrics;
+        let late = from(m, 30.0).max.unwrap();
+        assert!(late <= 0.01, "{name}: radius error {late} from 30 s");
+    }
+}
+
+#[test]
+fn moving_center() {
+    // Reference: RMS 15.4 %, max 22 % from 100 s.
+    for name in both("moving_center") {
+        let m = &outcome(&name).metrics;
+        let w = from(m, 100.0);
+        assert!(
+            w.rms.unwrap() <= 0.025,
+            "{name}: RMS {:?} from 100 s",
+            w.rms
+        );
+        assert!(w.max.unwrap() <= 0.05, "{name}: max {:?} from 100 s", w.max);
+    }
+}

@@ -1,0 +1,67 @@
+//! Shared helpers: each scenario of `scenarios/` is run at most once per test binary.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, OnceLock};
+
+use drift::sim::metrics::{self, ErrorStats, Metrics};
+use drift::sim::runner::{self, Run};
+use drift::sim::scenario::{self, Scenario};
+
+/// A finished scenario run.
+pub struct Outcome {
+    pub scenario: Scenario,
+    pub run: Run,
+    pub metrics: Metrics,
+}
+
+/// The repository's `scenarios/` folder.
+pub fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+/// Every scenario name, sorted.
+pub fn scenario_names() -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(scenarios_dir())
+        .unwrap()
+        .filter_map(|e| {
+            let path = e.unwrap().path();
+            (path.extension()? == "toml")
+                .then(|| path.file_stem().unwrap().to_string_lossy().into_owned())
+        })
+        .collect();
+    names.sort();
+    names
+}
+
+/// Loads and runs `scenarios/<name>.toml`, once per test binary.
+pub fn outcome(name: &str) -> Arc<Outcome> {
+    static CACHE: OnceLock<Mutex<BTreeMap<String, Arc<OnceLock<Arc<Outcome>>>>>> = OnceLock::new();
+    let slot = CACHE
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap()
+        .entry(name.to_owned())
+        .or_default()
+        .clone();
+    slot.get_or_init(|| {
+        let scenario = scenario::load(&scenarios_dir().join(format!("{name}.toml"))).unwrap();
+        let run = runner::run(&scenario).unwrap();
+        let metrics = metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        Arc::new(Outcome {
+            scenario,
+            run,
+            metrics,
+        })
+    })
+    .clone()
+}
+
+/// The radius-error statistics from `t` on (`t` must be one of the scenario's from-times).
+pub fn from(m: &Metrics, t: f64) -> ErrorStats {
+    m.radius_error_from
+        .iter()
+        .find(|w| (w.from - t).abs() < 1e-9)
+        .unwrap_or_else(|| panic!("no radius-error window from {t} s"))
+        .stats
+}
