@@ -33,22 +33,22 @@ use serde::{Deserialize, Serialize};
 
 use crate::trace::TraceRow;
 
-/// How long after an event the "late" radius error window starts [s].
+/// How long after an event the "late" radius error window starts \[s\].
 pub const EVENT_LATE_DELAY: f64 = 15.0;
 
-/// The smallest movement of the task centre that counts as a moving centre [m].
+/// The smallest movement of the task centre that counts as a moving centre \[m\].
 const CENTER_MOVE_TOLERANCE: f64 = 1e-9;
 
 /// What [`compute`] measures, and over which windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MetricsParams {
-    /// Half-width of the sideslip band for the settling time [rad]. Default 0.05.
+    /// Half-width of the sideslip band for the settling time \[rad\]. Default 0.05.
     pub settle_band: f64,
-    /// Start times of the "from T on" windows for the radius and centre errors [s].
-    /// Default `[15, 20, 30]`.
+    /// Start times of the "from T on" windows for the radius and centre errors \[s\].
+    /// Default `\[15, 20, 30\]`.
     pub from_times: Vec<f64>,
-    /// Start of the steady-state window for the mean speed and commands [s]. `None` (the
+    /// Start of the steady-state window for the mean speed and commands \[s\]. `None` (the
     /// default) takes the second half of the run.
     pub steady_from: Option<f64>,
 }
@@ -66,20 +66,20 @@ impl Default for MetricsParams {
 /// Root mean square and maximum of an error over a window.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ErrorStats {
-    /// Number of finite samples in the window [-].
+    /// Number of finite samples in the window \[-\].
     pub samples: usize,
     /// Root mean square of the error (unit of the error); `None` without samples.
     pub rms: Option<f64>,
     /// Largest error (unit of the error); `None` without samples.
     pub max: Option<f64>,
-    /// Time of the first largest error [s]; `None` without samples.
+    /// Time of the first largest error \[s\]; `None` without samples.
     pub max_at: Option<f64>,
 }
 
 /// [`ErrorStats`] over the window `t ≥ from`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct WindowStats {
-    /// Start of the window [s].
+    /// Start of the window \[s\].
     pub from: f64,
     /// The statistics over the window.
     #[serde(flatten)]
@@ -89,7 +89,7 @@ pub struct WindowStats {
 /// Mean and (population) standard deviation of a quantity over a window.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MeanStd {
-    /// Number of finite samples [-].
+    /// Number of finite samples \[-\].
     pub samples: usize,
     /// Mean (unit of the quantity); `None` without samples.
     pub mean: Option<f64>,
@@ -100,13 +100,13 @@ pub struct MeanStd {
 /// Steady-state averages over `t ≥ from`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SteadyState {
-    /// Start of the steady window [s]; `None` for an empty trace.
+    /// Start of the steady window \[s\]; `None` for an empty trace.
     pub from: Option<f64>,
-    /// Speed V = |(ẋ, ẏ)| [m/s].
+    /// Speed V = |(ẋ, ẏ)| \[m/s\].
     pub speed: MeanStd,
-    /// Commanded wheel speed ω [rad/s].
+    /// Commanded wheel speed ω \[rad/s\].
     pub wheel_speed: MeanStd,
-    /// Commanded steering δ [rad].
+    /// Commanded steering δ \[rad\].
     pub steering: MeanStd,
 }
 
@@ -114,16 +114,16 @@ pub struct SteadyState {
 /// to the next event (or the end of the run).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EventMetrics {
-    /// Time of the event [s].
+    /// Time of the event \[s\].
     pub t: f64,
-    /// End of the window: the next event [s]; `None` when the window runs to the end.
+    /// End of the window: the next event \[s\]; `None` when the window runs to the end.
     pub until: Option<f64>,
-    /// Radius error |d − R|/R [-] from the event on.
+    /// Radius error |d − R|/R \[-\] from the event on.
     pub radius_error: ErrorStats,
-    /// Radius error |d − R|/R [-] from [`EVENT_LATE_DELAY`] after the event on.
+    /// Radius error |d − R|/R \[-\] from [`EVENT_LATE_DELAY`] after the event on.
     pub radius_error_late: ErrorStats,
     /// Time after the event from which |β − β_ref| stays within the band until the end of the
-    /// window [s]; `None` if it never does.
+    /// window \[s\]; `None` if it never does.
     pub beta_settling_time: Option<f64>,
 }
 
@@ -132,30 +132,30 @@ pub struct EventMetrics {
 /// Radius errors are fractions (0.01 = 1 %); [`print_table`] shows them in percent.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Metrics {
-    /// Number of rows [-].
+    /// Number of rows \[-\].
     pub rows: usize,
-    /// Time of the first row [s]; `None` for an empty trace.
+    /// Time of the first row \[s\]; `None` for an empty trace.
     pub t_start: Option<f64>,
-    /// Time of the last row [s]; `None` for an empty trace.
+    /// Time of the last row \[s\]; `None` for an empty trace.
     pub t_end: Option<f64>,
-    /// The settling band used [rad].
+    /// The settling band used \[rad\].
     pub settle_band: f64,
-    /// First time after which |wrap(β − β_ref)| stays within the band until the end [s];
+    /// First time after which |wrap(β − β_ref)| stays within the band until the end \[s\];
     /// `None` if it never does (or the last row is outside the band).
     pub beta_settling_time: Option<f64>,
-    /// Radius error e = |d − R|/R [-] over the whole run.
+    /// Radius error e = |d − R|/R \[-\] over the whole run.
     pub radius_error: ErrorStats,
-    /// Radius error [-] from each of [`MetricsParams::from_times`] on.
+    /// Radius error \[-\] from each of [`MetricsParams::from_times`] on.
     pub radius_error_from: Vec<WindowStats>,
-    /// Radius error [-] over the second half of the run (from (t_start + t_end)/2 on).
+    /// Radius error \[-\] over the second half of the run (from (t_start + t_end)/2 on).
     pub radius_error_second_half: Option<WindowStats>,
-    /// Curvature tracking error |κ̂ − κ_ref| [1/m] over the rows where both are finite.
+    /// Curvature tracking error |κ̂ − κ_ref| \[1/m\] over the rows where both are finite.
     pub curvature_error: ErrorStats,
     /// Steady-state averages.
     pub steady: SteadyState,
     /// Whether the task centre moves during the run.
     pub center_moves: bool,
-    /// Distance between the fitted and the true centre [m] from each of
+    /// Distance between the fitted and the true centre \[m\] from each of
     /// [`MetricsParams::from_times`] on; `None` for a fixed centre.
     pub center_error_from: Option<Vec<WindowStats>>,
     /// The response to each event, in increasing time.
@@ -214,7 +214,7 @@ impl Acc {
 /// Accumulators for the time buckets between sorted boundaries, so that any window between two
 /// boundaries (or from a boundary to the end) is a merge of buckets.
 ///
-/// Bucket `j` holds the samples with `bounds[j − 1] ≤ t < bounds[j]`.
+/// Bucket `j` holds the samples with `bounds\[j − 1\] ≤ t < bounds\[j\]`.
 #[derive(Debug)]
 struct Buckets {
     bounds: Vec<f64>,
@@ -298,14 +298,14 @@ fn settling_time(rows: &[TraceRow], band: f64) -> Option<f64> {
     }
 }
 
-/// Distance between the fitted and the true centre [m] (NaN while there is no fit).
+/// Distance between the fitted and the true centre \[m\] (NaN while there is no fit).
 fn center_error(row: &TraceRow) -> f64 {
     (row.fit_center_x - row.center_x).hypot(row.fit_center_y - row.center_y)
 }
 
 /// Computes the metrics of a run.
 ///
-/// `events` are times [s] of events such as friction changes; each gets an [`EventMetrics`]
+/// `events` are times \[s\] of events such as friction changes; each gets an [`EventMetrics`]
 /// over the window up to the next event. Non-finite event times are ignored.
 #[must_use]
 pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Metrics {

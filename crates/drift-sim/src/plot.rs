@@ -26,7 +26,7 @@ use crate::{Error, Result};
 /// Most points drawn per series.
 pub const MAX_POINTS: usize = 3000;
 
-/// Half-width of the sideslip band drawn around β_ref [rad] (the default settling band).
+/// Half-width of the sideslip band drawn around β_ref \[rad\] (the default settling band).
 pub const BETA_BAND: f64 = 0.05;
 
 /// File names written by [`write_panels`], in the order returned.
@@ -202,7 +202,7 @@ impl Panel {
 }
 
 /// A line to draw: its segments, colour, legend label, whether it is dashed, and its width
-/// [px].
+/// \[px\].
 struct Series<'a> {
     segments: &'a Segments,
     color: RGBColor,
@@ -247,11 +247,11 @@ struct Data {
     path: Segments,
     /// Centre path, for a moving centre.
     center_path: Segments,
-    /// Reference circle at the start: centre and radius [m].
+    /// Reference circle at the start: centre and radius \[m\].
     circle_start: Option<(f64, f64, f64)>,
     /// Reference circle at the end, if it differs from the start.
     circle_end: Option<(f64, f64, f64)>,
-    /// Heading samples: position [m] and ψ [rad], and the interval between them [s].
+    /// Heading samples: position \[m\] and ψ \[rad\], and the interval between them \[s\].
     headings: Vec<(f64, f64, f64)>,
     heading_interval: f64,
     start: Option<(f64, f64)>,

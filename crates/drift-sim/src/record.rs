@@ -72,21 +72,21 @@ pub const FRAME_CAR: &str = "car";
 /// The task centre's frame (axes parallel to `world`).
 pub const FRAME_CENTER: &str = "center";
 
-/// The smallest change of the centre [m] or the radius [m] that is re-sent.
+/// The smallest change of the centre \[m\] or the radius \[m\] that is re-sent.
 const CHANGE_TOLERANCE: f64 = 1e-9;
 
 /// How the recorder draws and chunks.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RecorderOptions {
-    /// Target size of an MCAP chunk before it is closed [bytes]. Default 256 KiB.
+    /// Target size of an MCAP chunk before it is closed \[bytes\]. Default 256 KiB.
     pub chunk_size: u64,
-    /// Size of the car's box: length, width, height [m]. Default 4.5 × 1.8 × 1.4 (a full-size
+    /// Size of the car's box: length, width, height \[m\]. Default 4.5 × 1.8 × 1.4 (a full-size
     /// car); set it from the vehicle for the RC car.
     pub car_size: [f64; 3],
-    /// Points of the reference circle's line loop [-]. Default 128.
+    /// Points of the reference circle's line loop \[-\]. Default 128.
     pub circle_points: usize,
-    /// Longest interval between two sends of the centre transform and the scene [s].
+    /// Longest interval between two sends of the centre transform and the scene \[s\].
     /// Default 1.
     pub keepalive_period: f64,
 }
@@ -116,7 +116,7 @@ const SCENE: usize = 2;
 const TELEMETRY: usize = 3;
 const TRACE: usize = 4;
 
-/// What was last sent of something re-sent on change: the value and the time [ns].
+/// What was last sent of something re-sent on change: the value and the time \[ns\].
 #[derive(Debug, Clone, Copy)]
 struct Sent<T> {
     value: T,

@@ -34,7 +34,7 @@ pub(crate) struct Duration {
     pub nsec: u32,
 }
 
-/// A 3-vector [m].
+/// A 3-vector \[m\].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub(crate) struct Vector3 {
     pub x: f64,
@@ -52,7 +52,7 @@ pub(crate) struct Quaternion {
 }
 
 impl Quaternion {
-    /// The rotation by `yaw` [rad] about +z.
+    /// The rotation by `yaw` \[rad\] about +z.
     pub fn from_yaw(yaw: f64) -> Self {
         let (s, c) = (0.5 * yaw).sin_cos();
         Self {
@@ -79,7 +79,7 @@ pub(crate) struct Pose {
 }
 
 impl Pose {
-    /// At (x, y, z) [m] with `yaw` [rad] about +z.
+    /// At (x, y, z) \[m\] with `yaw` \[rad\] about +z.
     pub fn planar(x: f64, y: f64, z: f64, yaw: f64) -> Self {
         Self {
             position: Vector3 { x, y, z },
@@ -88,7 +88,7 @@ impl Pose {
     }
 }
 
-/// An RGBA colour, components in [0, 1].
+/// An RGBA colour, components in \[0, 1\].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub(crate) struct Color {
     pub r: f64,
@@ -123,7 +123,7 @@ pub(crate) struct Solid {
     pub color: Color,
 }
 
-/// `foxglove.Point3` [m].
+/// `foxglove.Point3` \[m\].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub(crate) struct Point3 {
     pub x: f64,
