@@ -155,7 +155,7 @@ pub struct CurvatureLoop {
     /// Scale both limits by ω_ff(μ̂, κ0)/ω_ff(μ_0, κ0), the drift wheel speed at the estimated
     /// grip over that at the initial grip, so that they follow the drift down after a loss of
     /// grip (spec.md §9: the lower limit must drop from 15 to about 10 rad/s on ice; this gives
-    /// 11.5). Default true.
+    /// 11.5). On grip above the initial estimate both limits rise in proportion. Default true.
     pub scale_limits_with_grip: bool,
 }
 
@@ -205,6 +205,11 @@ pub struct ControllerConfig {
     pub l1: L1Setting,
     /// The outer loop and the task's radius and direction.
     pub outer: OuterParams,
+    /// Hold the L1 component on the reference (bumpless, κ_c = κ_ref) while the wheel-speed
+    /// command sits on a limit: conditional-integration anti-windup for L1's adaptation. Without
+    /// it the start-up, which saturates ω for a second or two, winds L1 up so far that the car
+    /// settles on a 16–22 m circle with ω stuck at its limit. Default true.
+    pub l1_hold_while_saturated: bool,
 }
 
 impl Default for ControllerConfig {
@@ -227,6 +232,7 @@ impl Default for ControllerConfig {
             curvature: CurvatureLoop::default(),
             l1: L1Setting::Disabled,
             outer: OuterParams::default(),
+            l1_hold_while_saturated: true,
         }
     }
 }
@@ -332,6 +338,8 @@ pub struct DriftController {
     /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_limits_with_grip`.
     nominal_wheel_speed: f64,
     l1_started: bool,
+    /// Whether the last curvature-loop update hit a wheel-speed limit.
+    wheel_speed_saturated: bool,
 }
 
 impl DriftController {
@@ -421,6 +429,7 @@ impl DriftController {
             wheel_speed_pid: PidOutput::default(),
             friction_estimate,
             l1_started: false,
+            wheel_speed_saturated: false,
             config,
         })
     }
@@ -506,7 +515,8 @@ impl DriftController {
         // L1.
         let kappa_cmd = match (self.l1.as_mut(), kappa_est) {
             (Some(l1), Some(k)) => {
-                if !self.l1_started {
+                let hold = self.config.l1_hold_while_saturated && self.wheel_speed_saturated;
+                if !self.l1_started || hold {
                     l1.reset_bumpless(kappa_ref, k);
                     self.l1_started = true;
                 }
@@ -557,8 +567,10 @@ impl DriftController {
             } else {
                 1.0
             };
-            self.wheel_speed = (ff.wheel_speed + self.wheel_speed_pid.output)
-                .clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
+            let unclamped = ff.wheel_speed + self.wheel_speed_pid.output;
+            self.wheel_speed =
+                unclamped.clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
+            self.wheel_speed_saturated = self.wheel_speed != unclamped;
         }
 
         self.steps += 1;

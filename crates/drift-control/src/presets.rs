@@ -63,16 +63,48 @@ impl ControllerConfig {
         }
     }
 
-    /// The paper's own architecture for the full-size car: the κ law, the fused geometric +
-    /// kinematic curvature estimator, feedforward from the friction estimate at κ_ref, L1 on.
+    /// The paper's own architecture for the full-size car: the κ law (γ 1.2), the fused
+    /// geometric + kinematic curvature estimator (the paper's equal weights), feedforward from
+    /// the friction estimate at κ_ref, and the L1 component on.
+    ///
+    /// What it takes to make it work (found by a seeded random search of 110 configurations,
+    /// scored on the four fixed-circle tasks):
+    /// - **A window of 50 samples.** On short windows the fused optimum is the mean of V/|ψ̇|,
+    ///   the yaw-rate curvature (spec.md §4), and then IMU noise passes straight through: 10
+    ///   samples gave about 1 % steady radius error, 20–50 about 0.35 %.
+    /// - **A slower curvature loop**: Kp 308.7 rad·m/s, no integral (L1 integrates), Kd 80 rad·m
+    ///   filtered over 0.05 s, at 50 Hz, so that ω does not fight the sideslip loop through ψ̇.
+    /// - **A low L1 adaptation gain** (c 1.65, m 0.386, Γ 0.271 1/s): the integrator inside L1,
+    ///   gain cΓ/(c + Γ), stays below the outer loop's V/R ≈ 0.35 rad/s.
+    /// - **L1 held on the reference while ω is saturated**
+    ///   ([`ControllerConfig::l1_hold_while_saturated`]): no gain choice fixed the start-up
+    ///   windup.
+    ///
+    /// Measured (realistic sensors / ideal state): fixed circle 0.49 % / 0.02 % max radius error
+    /// after 75 s, β settled at 13.2 s / 12.8 s; from rest 0.49 % / 0.04 %; moving centre 4.4 %
+    /// RMS from 100 s. Our default controller is better on every task.
     #[must_use]
     pub fn paper() -> Self {
         Self {
             curvature_estimator: CurvatureParams {
                 method: CurvatureMethod::Fused,
-                ..CurvatureParams::default()
+                window: 50,
+                kinematic_weight: 1.0,
             },
-            l1: L1Setting::Enabled(L1Params::default()),
+            curvature: CurvatureLoop {
+                every: 2,
+                pid: PidParams {
+                    derivative_filter: 0.05,
+                    ..PidParams::continuous(308.7, 0.0, 80.0)
+                },
+                ..CurvatureLoop::default()
+            },
+            l1: L1Setting::Enabled(L1Params {
+                c: 1.65,
+                m: 0.386,
+                gamma: 0.271,
+            }),
+            l1_hold_while_saturated: true,
             outer: OuterParams {
                 law: OuterLaw::PaperCurvature { gain: 1.2 },
                 ..OuterParams::default()

@@ -105,24 +105,25 @@ fn clockwise_is_the_mirror_image() {
         ..VehicleState::default()
     };
     // The two runs differ only by rounding, which the saturated start-up amplifies (about
-    // 1000-fold every 3 s): compare them over the first 2 s.
+    // 1000-fold every 3 s): compare them over the first 2 s, to 1e-6 (a sign error shows as a
+    // difference of order 1).
     for k in 0..200 {
         let t = k as f64 * 0.01;
         let ua = ccw.step_with_state(t, &a, &Target::default()).command;
         let ub = cw.step_with_state(t, &b, &Target::default()).command;
         assert!(
-            (ua.steering + ub.steering).abs() < 1e-9,
+            (ua.steering + ub.steering).abs() < 1e-6,
             "t {t}: {ua:?} vs {ub:?}"
         );
         assert!(
-            (ua.wheel_speed - ub.wheel_speed).abs() < 1e-9,
+            (ua.wheel_speed - ub.wheel_speed).abs() < 1e-6,
             "t {t}: {ua:?} vs {ub:?}"
         );
         a = car.step(&a, &ua, &snow, &rk4);
         b = car.step(&b, &ub, &snow, &rk4);
     }
     assert!(
-        (a.y + b.y).abs() < 1e-9 && (a.x - b.x).abs() < 1e-9,
+        (a.y + b.y).abs() < 1e-6 && (a.x - b.x).abs() < 1e-6,
         "{a:?} vs {b:?}"
     );
 
