@@ -54,6 +54,8 @@ impl ControllerConfig {
                 scale_limits_with_grip: false,
             },
             l1: L1Setting::Disabled,
+            // The authors' L1 (where a task turns it on) had no anti-windup.
+            l1_hold_while_saturated: false,
             outer: OuterParams {
                 law: OuterLaw::AuthorsRadius { gain: 0.5 },
                 use_center_velocity: false,
