@@ -6,6 +6,13 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 
+step "python test dependencies (.venv, requirements-dev.txt)"
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements-dev.txt
+export DRIFT_PYTHON="$PWD/.venv/bin/python"
+
 step "format"
 cargo fmt --all --check
 
@@ -17,6 +24,9 @@ cargo test --workspace --locked
 
 step "docs (warnings denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+
+step "every scenario file validates"
+cargo run --release --locked -p drift-sim -- check scenarios/*.toml
 
 step "main job smoke run"
 cargo run --release --locked --example equilibrium >/dev/null

@@ -2,20 +2,33 @@
 
 use std::path::Path;
 
+use std::collections::BTreeMap;
+
 use crate::csv_trace::write_csv;
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
+use crate::plot;
+use crate::record::{McapRecorder, RecorderOptions};
 use crate::runner::Run;
 use crate::scenario::Scenario;
 
-/// Writes `trace.csv` and `metrics.json` for `run` into `dir`.
+/// Writes a run's outputs into `dir`: `trace.csv` (one row per control step), `metrics.json`,
+/// `log.mcap` (Foxglove-ready, see [`crate::record`]) and the paper's four panels as SVG
+/// (`beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`, and `panels.svg` with all four).
 ///
 /// Everything is written into a sibling temporary folder first, which then replaces `dir`, so
 /// that a failure leaves no half-written output behind.
 ///
+/// Returns the number of messages written to `log.mcap` per topic.
+///
 /// # Errors
 /// [`Error::Io`] and friends, naming the file.
-pub fn write_all(scenario: &Scenario, run: &Run, metrics: &Metrics, dir: &Path) -> Result<()> {
+pub fn write_all(
+    scenario: &Scenario,
+    run: &Run,
+    metrics: &Metrics,
+    dir: &Path,
+) -> Result<BTreeMap<String, u64>> {
     let name = dir
         .file_name()
         .map_or_else(|| "run".into(), |n| n.to_string_lossy().into_owned());
@@ -33,23 +46,56 @@ pub fn write_all(scenario: &Scenario, run: &Run, metrics: &Metrics, dir: &Path) 
         std::fs::remove_dir_all(&staging).map_err(io(&staging))?;
     }
     std::fs::create_dir_all(&staging).map_err(io(&staging))?;
-    let result = write_into(scenario, run, metrics, &staging);
-    if let Err(e) = result {
-        let _ = std::fs::remove_dir_all(&staging);
-        return Err(e);
-    }
+    let counts = match write_into(scenario, run, metrics, &staging) {
+        Ok(counts) => counts,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
     if dir.exists() {
         std::fs::remove_dir_all(dir).map_err(io(dir))?;
     }
-    std::fs::rename(&staging, dir).map_err(io(dir))
+    std::fs::rename(&staging, dir).map_err(io(dir))?;
+    Ok(counts)
 }
 
-fn write_into(_scenario: &Scenario, run: &Run, metrics: &Metrics, dir: &Path) -> Result<()> {
+fn write_into(
+    scenario: &Scenario,
+    run: &Run,
+    metrics: &Metrics,
+    dir: &Path,
+) -> Result<BTreeMap<String, u64>> {
     write_csv(&run.rows, &dir.join("trace.csv"))?;
+    let counts = write_log(scenario, run, &dir.join("log.mcap"))?;
+    plot::write_panels(&run.rows, dir, &scenario.name)?;
     let path = dir.join("metrics.json");
     let json = serde_json::to_string_pretty(metrics).map_err(|e| Error::Io {
         path: path.clone(),
         source: e.into(),
     })?;
-    std::fs::write(&path, json + "\n").map_err(|source| Error::Io { path, source })
+    std::fs::write(&path, json + "\n").map_err(|source| Error::Io { path, source })?;
+    Ok(counts)
+}
+
+/// The MCAP log: every control step, the scenario as metadata, the car drawn to its size.
+fn write_log(scenario: &Scenario, run: &Run, path: &Path) -> Result<BTreeMap<String, u64>> {
+    let p = scenario.vehicle.params();
+    // A box around the wheelbase: overhangs of 30 % of it, a track of 63 %, half as tall.
+    let length = 1.6 * p.wheelbase();
+    let options = RecorderOptions {
+        car_size: [length, 0.4 * length, 0.3 * length],
+        ..RecorderOptions::default()
+    };
+    let mut log = McapRecorder::with_options(path, options)?;
+    let mut info = BTreeMap::new();
+    info.insert("name".to_owned(), scenario.name.clone());
+    info.insert("description".to_owned(), scenario.description.clone());
+    info.insert("seed".to_owned(), scenario.seed.to_string());
+    info.insert("duration_s".to_owned(), scenario.duration.to_string());
+    log.write_metadata("scenario", info)?;
+    for (row, telemetry) in run.rows.iter().zip(&run.telemetry) {
+        log.write_step(row, telemetry)?;
+    }
+    log.finish()
 }
