@@ -61,3 +61,13 @@ fn moving_center() {
         assert!(w.max.unwrap() <= 0.05, "{name}: max {:?} from 100 s", w.max);
     }
 }
+
+/// The 1/10 car on a 1 m circle (no target in the issue beyond "about 1 m"): a sustained drift
+/// within 1 % of the radius from 30 s on.
+#[test]
+fn rc10_fixed_circle() {
+    let m = &outcome("rc10_fixed_circle").metrics;
+    assert!(m.beta_settling_time.is_some_and(|t| t <= 20.0), "{:?}", m.beta_settling_time);
+    let late = from(m, 30.0).max.unwrap();
+    assert!(late <= 0.01, "radius error {late} from 30 s");
+}
