@@ -11,6 +11,7 @@ pub mod plot;
 pub mod record;
 pub mod runner;
 pub mod scenario;
+pub mod sweep;
 pub mod trace;
 
 pub use error::{Error, Result};
