@@ -28,7 +28,9 @@ use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
 use crate::error::{Error, Result, finite, positive};
-use crate::estimate::curvature::{CurvatureEstimator, CurvatureParams, CurvatureSample};
+use crate::estimate::curvature::{
+    CurvatureEstimate, CurvatureEstimator, CurvatureParams, CurvatureSample,
+};
 use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
 use crate::estimate::kalman::{KalmanFilter, KalmanParams};
 
@@ -210,6 +212,10 @@ pub struct ControllerConfig {
     /// it the start-up, which saturates ω for a second or two, winds L1 up so far that the car
     /// settles on a 16–22 m circle with ω stuck at its limit. Default true.
     pub l1_hold_while_saturated: bool,
+    /// The friction estimate is refitted every this many control steps [count], ≥ 1 (its
+    /// window takes a sample every step). Default 10: μ̂ then lags a grip change by at most
+    /// 0.1 s more than its 0.5 s window.
+    pub friction_every: u32,
 }
 
 impl Default for ControllerConfig {
@@ -233,6 +239,7 @@ impl Default for ControllerConfig {
             l1: L1Setting::Disabled,
             outer: OuterParams::default(),
             l1_hold_while_saturated: true,
+            friction_every: 10,
         }
     }
 }
@@ -340,6 +347,8 @@ pub struct DriftController {
     l1_started: bool,
     /// Whether the last curvature-loop update hit a wheel-speed limit.
     wheel_speed_saturated: bool,
+    /// The last circle fit.
+    fit: Option<CurvatureEstimate>,
 }
 
 impl DriftController {
@@ -360,12 +369,17 @@ impl DriftController {
             });
         }
         let c = &config.curvature;
-        if c.every == 0 {
-            return Err(Error::InvalidParameter {
-                name: "every",
-                value: 0.0,
-                reason: "must be >= 1",
-            });
+        for (name, value) in [
+            ("every", c.every),
+            ("friction_every", config.friction_every),
+        ] {
+            if value == 0 {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: 0.0,
+                    reason: "must be >= 1",
+                });
+            }
         }
         positive("wheel_speed_max", c.wheel_speed_max)?;
         finite("wheel_speed_min", c.wheel_speed_min)?;
@@ -430,6 +444,7 @@ impl DriftController {
             friction_estimate,
             l1_started: false,
             wheel_speed_saturated: false,
+            fit: None,
             config,
         })
     }
@@ -493,12 +508,22 @@ impl DriftController {
             vy: state.vy,
             yaw_rate: state.yaw_rate,
         });
-        let fit = self.curvature_estimator.estimate();
+        // The fit runs only when its result is used: every step for L1, else at the curvature
+        // loop's rate (the telemetry holds the last fit in between).
+        let every = u64::from(self.config.curvature.every);
+        if self.l1.is_some() || self.steps.is_multiple_of(every) {
+            self.fit = self.curvature_estimator.estimate();
+        }
+        let fit = self.fit;
         if let (Some(friction), Some((prev_state, prev_command))) =
             (self.friction.as_mut(), self.previous.as_ref())
         {
             friction.push(prev_state, prev_command, state, dt);
-            self.friction_estimate = friction.estimate();
+            // Offset by half a period from the curvature fit, so that the two never share a step.
+            let period = u64::from(self.config.friction_every);
+            if (self.steps + period / 2).is_multiple_of(period) {
+                self.friction_estimate = friction.estimate();
+            }
         }
         let mu = self.friction_estimate.mu;
 
@@ -547,7 +572,6 @@ impl DriftController {
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
 
         // Curvature loop.
-        let every = u64::from(cfg.curvature.every);
         if let Some(k) = kappa_est.filter(|_| self.steps.is_multiple_of(every)) {
             let (error, measurement) = match cfg.curvature.form {
                 // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
