@@ -67,7 +67,11 @@ fn moving_center() {
 #[test]
 fn rc10_fixed_circle() {
     let m = &outcome("rc10_fixed_circle").metrics;
-    assert!(m.beta_settling_time.is_some_and(|t| t <= 20.0), "{:?}", m.beta_settling_time);
+    assert!(
+        m.beta_settling_time.is_some_and(|t| t <= 20.0),
+        "{:?}",
+        m.beta_settling_time
+    );
     let late = from(m, 30.0).max.unwrap();
     assert!(late <= 0.01, "radius error {late} from 30 s");
 }
