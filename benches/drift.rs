@@ -52,5 +52,41 @@ fn model(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, model);
+/// The asynchronous Kalman filter at the drift point: a pose and a yaw rate observed, then the
+/// estimate read, as in one control step (the filter is warmed up on 2 s of the circle first).
+fn kalman(c: &mut Criterion) {
+    use drift::control::estimate::kalman::{KalmanFilter, KalmanParams};
+    let (_, _, state, _) = drift_point();
+    // The pose moves on at the drift point's world-frame velocity and yaw rate.
+    let (sin, cos) = state.yaw.sin_cos();
+    let (vx, vy) = (
+        cos * state.vx - sin * state.vy,
+        sin * state.vx + cos * state.vy,
+    );
+    let pose = |t: f64| {
+        (
+            state.x + vx * t,
+            state.y + vy * t,
+            state.yaw + state.yaw_rate * t,
+        )
+    };
+    let mut kf = KalmanFilter::new(KalmanParams::default()).expect("the defaults are valid");
+    let mut k = 0u32;
+    let mut next = |kf: &mut KalmanFilter| {
+        let t = f64::from(k) * 0.01;
+        k += 1;
+        let (x, y, yaw) = pose(t);
+        kf.observe_pose(black_box(t), black_box(x), black_box(y), black_box(yaw));
+        kf.observe_yaw_rate(black_box(t + 0.002), black_box(state.yaw_rate));
+        kf.estimate_at(black_box(t + 0.005))
+    };
+    for _ in 0..200 {
+        next(&mut kf);
+    }
+    let mut group = c.benchmark_group("kalman");
+    group.bench_function("pose_yaw_rate_estimate", |b| b.iter(|| next(&mut kf)));
+    group.finish();
+}
+
+criterion_group!(benches, model, kalman);
 criterion_main!(benches);

@@ -139,6 +139,13 @@ impl ProcessNoise {
         }
     }
 
+    /// The per-axis covariances over `dt` \[s\] (≥ 0): (x and y, ψ).
+    fn axes(&self, dt: f64) -> (SMatrix<f64, 3, 3>, SMatrix<f64, 3, 3>) {
+        let (Self::Continuous { position, yaw } | Self::Discrete { position, yaw }) = *self;
+        let unit = self.axis(1.0, dt);
+        (unit * position, unit * yaw)
+    }
+
     /// The full 9 × 9 process covariance Q(Δt) over `dt` \[s\] (≥ 0).
     #[must_use]
     pub fn covariance(&self, dt: f64) -> StateCovariance {
@@ -359,6 +366,74 @@ enum Observation {
     YawRate(f64),
 }
 
+/// 3-vector of one axis: position, velocity, acceleration.
+type AxisVector = SVector<f64, 3>;
+/// 3 × 3 matrix of one axis (covariance, transition), in [`AxisVector`]'s layout.
+type AxisMatrix = SMatrix<f64, 3, 3>;
+
+/// The filter's belief at one time, axis by axis (the 9-state covariance is block-diagonal,
+/// see [`KalmanFilter`]'s numerics).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Belief {
+    /// The mean, row = axis (x, y, ψ), column = position, velocity, acceleration. Its
+    /// column-major storage is [`StateVector`]'s layout.
+    mean: AxisMatrix,
+    /// Covariance of the x axis, which is also that of the y axis: both start from P0, get the
+    /// same process noise and are measured together with the same variance, so the same
+    /// arithmetic gives the same matrix.
+    position: AxisMatrix,
+    /// Covariance of the yaw axis.
+    yaw: AxisMatrix,
+}
+
+impl Belief {
+    /// The prior: mean `mean` (in [`StateVector`]'s layout), covariance `variance`·I.
+    fn prior(mean: &StateVector, variance: f64) -> Self {
+        Self {
+            mean: AxisMatrix::from_column_slice(mean.as_slice()),
+            position: AxisMatrix::identity() * variance,
+            yaw: AxisMatrix::identity() * variance,
+        }
+    }
+
+    /// The mean as a [`StateVector`].
+    fn mean(&self) -> StateVector {
+        StateVector::from_column_slice(self.mean.as_slice())
+    }
+
+    /// The full block-diagonal covariance in [`StateVector`]'s layout.
+    fn covariance(&self) -> StateCovariance {
+        let mut c = StateCovariance::zeros();
+        for a in 0..3 {
+            for b in 0..3 {
+                let (i, j) = (3 * a, 3 * b);
+                c[(i, j)] = self.position[(a, b)];
+                c[(i + 1, j + 1)] = self.position[(a, b)];
+                c[(i + YAW, j + YAW)] = self.yaw[(a, b)];
+            }
+        }
+        c
+    }
+
+    /// The estimate at `time` \[s\].
+    fn estimate(&self, time: f64) -> StateEstimate {
+        StateEstimate {
+            time,
+            mean: self.mean(),
+            covariance: self.covariance(),
+        }
+    }
+
+    /// Whether every mean and covariance entry is finite.
+    fn is_finite(&self) -> bool {
+        self.mean
+            .iter()
+            .chain(self.position.iter())
+            .chain(self.yaw.iter())
+            .all(|v| v.is_finite())
+    }
+}
+
 /// One history entry: an observation and the posterior after applying it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
@@ -366,10 +441,8 @@ struct Entry {
     time: f64,
     /// The observation.
     observation: Observation,
-    /// Posterior mean after the observation.
-    mean: StateVector,
-    /// Posterior covariance after the observation.
-    covariance: StateCovariance,
+    /// Posterior after the observation.
+    posterior: Belief,
 }
 
 /// The asynchronous Kalman filter on the constant-acceleration model of the module docs.
@@ -392,11 +465,19 @@ struct Entry {
 ///
 /// # Numerics
 ///
-/// Updates use the Joseph form P⁺ = (I − KH) P (I − KH)ᵀ + K R Kᵀ with K = P Hᵀ S⁻¹
-/// (S = H P Hᵀ + R by Cholesky), and every covariance is symmetrised, P ← (P + Pᵀ)/2, after
-/// each prediction and update, so P stays symmetric positive definite. Non-finite observations
-/// and failed updates leave the filter untouched. Nothing allocates after [`new`](Self::new):
-/// the history is allocated once at its full capacity.
+/// The three axes are independent in the model (block-diagonal F and Q, each measurement
+/// reads one axis) and P0 is diagonal, so the 9-state covariance stays block-diagonal: the
+/// filter runs as three 3-state filters (x, y, ψ), exactly the 9-state filter up to rounding.
+/// The x and y blocks are moreover equal (same P0, noise and measurement variance), so one
+/// 3 × 3 matrix serves both. A pose is three scalar updates (the position of each axis;
+/// sequential scalar updates are exact for independent measurement noise), a yaw rate one
+/// scalar update of the yaw velocity. Each uses the Joseph form
+/// P⁺ = (I − K h) P (I − K h)ᵀ + K r Kᵀ with K = P hᵀ / s (s = h P hᵀ + r > 0), and every
+/// covariance is symmetrised, P ← (P + Pᵀ)/2, after each prediction and update, so P stays
+/// symmetric positive definite. [`estimate_at`](Self::estimate_at) assembles the 9 × 9
+/// covariance from the blocks. Non-finite observations and failed updates leave the filter
+/// untouched. Nothing allocates after [`new`](Self::new): the history is allocated once at its
+/// full capacity.
 #[derive(Debug, Clone)]
 pub struct KalmanFilter {
     params: KalmanParams,
@@ -490,41 +571,21 @@ impl KalmanFilter {
     #[must_use]
     pub fn estimate_at(&self, t: f64) -> StateEstimate {
         let Some(newest) = self.history.back() else {
-            return StateEstimate {
-                time: t,
-                mean: StateVector::zeros(),
-                covariance: StateCovariance::identity() * self.params.initial_variance,
-            };
+            return Belief::prior(&StateVector::zeros(), self.params.initial_variance).estimate(t);
         };
         if !t.is_finite() {
-            return StateEstimate {
-                time: newest.time,
-                mean: newest.mean,
-                covariance: newest.covariance,
-            };
+            return newest.posterior.estimate(newest.time);
         }
-        let base = match self.base_index(t) {
-            Some(i) => &self.history[i],
+        match self.base_index(t) {
+            Some(i) => {
+                let base = &self.history[i];
+                self.predict(&base.posterior, t - base.time).estimate(t)
+            }
             None => {
                 let oldest = &self.history[0];
                 let dt = t - oldest.time;
-                let f = transition(dt);
-                let covariance = symmetrise(
-                    f * oldest.covariance * f.transpose()
-                        + self.params.process_noise.covariance(-dt),
-                );
-                return StateEstimate {
-                    time: t,
-                    mean: f * oldest.mean,
-                    covariance,
-                };
+                self.propagate(&oldest.posterior, dt, -dt).estimate(t)
             }
-        };
-        let (mean, covariance) = self.predict(&base.mean, &base.covariance, t - base.time);
-        StateEstimate {
-            time: t,
-            mean,
-            covariance,
         }
     }
 
@@ -545,8 +606,7 @@ impl KalmanFilter {
             };
         };
         if t >= newest.time {
-            let (from, mean, covariance) = (newest.time, newest.mean, newest.covariance);
-            let Some(entry) = self.apply(from, &mean, &covariance, t, observation) else {
+            let Some(entry) = self.apply(newest.time, &newest.posterior, t, observation) else {
                 self.telemetry.numerical += 1;
                 return Outcome::RejectedNumerical;
             };
@@ -593,8 +653,8 @@ impl KalmanFilter {
         mean[0] = x;
         mean[1] = y;
         mean[YAW] = yaw;
-        let covariance = StateCovariance::identity() * self.params.initial_variance;
-        self.apply(t, &mean, &covariance, t, observation)
+        let prior = Belief::prior(&mean, self.params.initial_variance);
+        self.apply(t, &prior, t, observation)
     }
 
     /// A pose older than the origin, while the history holds everything since the origin:
@@ -614,8 +674,7 @@ impl KalmanFilter {
     /// later entries.
     fn insert_late(&mut self, base: usize, t: f64, observation: Observation) -> Outcome {
         let b = &self.history[base];
-        let (from, mean, covariance) = (b.time, b.mean, b.covariance);
-        let Some(entry) = self.apply(from, &mean, &covariance, t, observation) else {
+        let Some(entry) = self.apply(b.time, &b.posterior, t, observation) else {
             self.telemetry.numerical += 1;
             return Outcome::RejectedNumerical;
         };
@@ -639,19 +698,16 @@ impl KalmanFilter {
     fn replay_from(&mut self, start: usize) -> usize {
         for i in start..self.history.len() {
             let prev = &self.history[i - 1];
-            let (from, mean, covariance) = (prev.time, prev.mean, prev.covariance);
+            let (from, before) = (prev.time, prev.posterior);
             let (time, observation) = (self.history[i].time, self.history[i].observation);
-            let (new_mean, new_covariance) =
-                match self.apply(from, &mean, &covariance, time, observation) {
-                    Some(e) => (e.mean, e.covariance),
-                    None => {
-                        self.telemetry.numerical += 1;
-                        self.predict(&mean, &covariance, time - from)
-                    }
-                };
-            let entry = &mut self.history[i];
-            entry.mean = new_mean;
-            entry.covariance = new_covariance;
+            let posterior = match self.apply(from, &before, time, observation) {
+                Some(e) => e.posterior,
+                None => {
+                    self.telemetry.numerical += 1;
+                    self.predict(&before, time - from)
+                }
+            };
+            self.history[i].posterior = posterior;
         }
         self.history.len().saturating_sub(start)
     }
@@ -666,104 +722,102 @@ impl KalmanFilter {
         }
     }
 
-    /// Predicts the posterior (`mean`, `covariance`) at time `from` \[s\] to `t` \[s\] and updates
-    /// it with `observation`: the resulting history entry, or `None` if the update failed.
-    fn apply(
-        &self,
-        from: f64,
-        mean: &StateVector,
-        covariance: &StateCovariance,
-        t: f64,
-        observation: Observation,
-    ) -> Option<Entry> {
-        let (mean, covariance) = self.predict(mean, covariance, t - from);
+    /// Predicts the posterior `belief` at time `from` \[s\] to `t` \[s\] and updates it with
+    /// `observation`: the resulting history entry, or `None` if the update failed.
+    fn apply(&self, from: f64, belief: &Belief, t: f64, observation: Observation) -> Option<Entry> {
+        let prior = self.predict(belief, t - from);
         let p = &self.params;
-        let (mean, covariance) = match observation {
+        let mut posterior = prior;
+        match observation {
             Observation::Pose { x, y, yaw } => {
-                let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
-                h[(0, 0)] = 1.0;
-                h[(1, 1)] = 1.0;
-                h[(2, YAW)] = 1.0;
+                // x and y share their covariance, hence the gain.
+                let (k_position, position) =
+                    scalar_update(&prior.position, 0, p.pose_position_variance)?;
+                let (k_yaw, yaw_covariance) = scalar_update(&prior.yaw, 0, p.pose_yaw_variance)?;
                 // Unwrapping: the measured yaw is moved to the branch nearest the prediction.
-                let innovation =
-                    SVector::<f64, 3>::new(x - mean[0], y - mean[1], wrap_angle(yaw - mean[YAW]));
-                let r = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(
-                    p.pose_position_variance,
-                    p.pose_position_variance,
-                    p.pose_yaw_variance,
-                ));
-                update(&mean, &covariance, &h, &innovation, &r)?
+                let innovation = [
+                    x - prior.mean[(0, 0)],
+                    y - prior.mean[(1, 0)],
+                    wrap_angle(yaw - prior.mean[(YAW, 0)]),
+                ];
+                for k in 0..3 {
+                    posterior.mean[(0, k)] += k_position[k] * innovation[0];
+                    posterior.mean[(1, k)] += k_position[k] * innovation[1];
+                    posterior.mean[(YAW, k)] += k_yaw[k] * innovation[2];
+                }
+                posterior.position = position;
+                posterior.yaw = yaw_covariance;
             }
             Observation::YawRate(rate) => {
-                let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
-                h[(0, YAW_RATE)] = 1.0;
-                let innovation = SVector::<f64, 1>::new(rate - mean[YAW_RATE]);
-                let r = SMatrix::<f64, 1, 1>::new(p.yaw_rate_variance);
-                update(&mean, &covariance, &h, &innovation, &r)?
+                let (k_yaw, yaw_covariance) = scalar_update(&prior.yaw, 1, p.yaw_rate_variance)?;
+                let innovation = rate - prior.mean[(YAW, 1)];
+                for k in 0..3 {
+                    posterior.mean[(YAW, k)] += k_yaw[k] * innovation;
+                }
+                posterior.yaw = yaw_covariance;
             }
-        };
-        Some(Entry {
+        }
+        posterior.is_finite().then_some(Entry {
             time: t,
             observation,
-            mean,
-            covariance,
+            posterior,
         })
     }
 
-    /// Prediction over `dt` \[s\] ≥ 0: X ← F X, P ← F P Fᵀ + Q(Δt), then symmetrised. Δt = 0
-    /// returns the input unchanged.
-    fn predict(
-        &self,
-        mean: &StateVector,
-        covariance: &StateCovariance,
-        dt: f64,
-    ) -> (StateVector, StateCovariance) {
+    /// Prediction over `dt` \[s\] ≥ 0: X ← F X, P ← F P Fᵀ + Q(Δt), then symmetrised, axis by
+    /// axis. Δt = 0 returns the input unchanged.
+    fn predict(&self, belief: &Belief, dt: f64) -> Belief {
         if dt == 0.0 {
-            return (*mean, *covariance);
+            return *belief;
         }
-        let f = transition(dt);
-        let covariance =
-            symmetrise(f * covariance * f.transpose() + self.params.process_noise.covariance(dt));
-        (f * mean, covariance)
+        self.propagate(belief, dt, dt)
+    }
+
+    /// X ← F(`dt`) X, P ← F P Fᵀ + Q(`noise_dt`) (`noise_dt` ≥ 0 \[s\]), then symmetrised.
+    fn propagate(&self, belief: &Belief, dt: f64, noise_dt: f64) -> Belief {
+        let f = axis_transition(dt);
+        let (q_position, q_yaw) = self.params.process_noise.axes(noise_dt);
+        Belief {
+            // Row a of the mean is axis a: (F xₐ)ᵀ = xₐᵀ Fᵀ.
+            mean: belief.mean * f.transpose(),
+            position: symmetrise(f * belief.position * f.transpose() + q_position),
+            yaw: symmetrise(f * belief.yaw * f.transpose() + q_yaw),
+        }
     }
 }
 
-/// The Kalman update with innovation y = z − H X̂ (`innovation`), in Joseph form:
+/// The scalar Kalman update of one axis whose state `index` (0 position, 1 velocity) is
+/// measured with variance `r`, in Joseph form:
 ///
 /// ```text
-/// S = H P Hᵀ + R,   K = P Hᵀ S⁻¹,   X⁺ = X̂ + K y,
-/// P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ,   then P⁺ ← (P⁺ + P⁺ᵀ)/2.
+/// s = P[i, i] + r,   K = P[:, i] / s,
+/// P⁺ = (I − K eᵢᵀ) P (I − K eᵢᵀ)ᵀ + r K Kᵀ,   then P⁺ ← (P⁺ + P⁺ᵀ)/2.
 /// ```
 ///
-/// `None` if S is not positive definite or the result is not finite.
-fn update<const M: usize>(
-    mean: &StateVector,
-    covariance: &StateCovariance,
-    h: &SMatrix<f64, M, STATE_DIM>,
-    innovation: &SVector<f64, M>,
-    r: &SMatrix<f64, M, M>,
-) -> Option<(StateVector, StateCovariance)> {
-    let s = symmetrise(h * covariance * h.transpose() + r);
-    let cholesky = s.cholesky()?;
-    // K = P Hᵀ S⁻¹  ⇔  S Kᵀ = H P (P and S symmetric).
-    let k = cholesky.solve(&(h * covariance)).transpose();
-    let mean = mean + k * innovation;
-    let i_kh = StateCovariance::identity() - k * h;
-    let covariance = symmetrise(i_kh * covariance * i_kh.transpose() + k * r * k.transpose());
-    let finite = mean.iter().chain(covariance.iter()).all(|v| v.is_finite());
-    finite.then_some((mean, covariance))
+/// Returns the gain K (X⁺ = X̂ + K y for the innovation y) and P⁺; `None` if s is not
+/// positive.
+fn scalar_update(
+    covariance: &AxisMatrix,
+    index: usize,
+    r: f64,
+) -> Option<(AxisVector, AxisMatrix)> {
+    let s = covariance[(index, index)] + r;
+    // Also false for a NaN s.
+    if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return None;
+    }
+    let k: AxisVector = covariance.column(index) / s;
+    let mut i_kh = AxisMatrix::identity();
+    for row in 0..3 {
+        i_kh[(row, index)] -= k[row];
+    }
+    let covariance = symmetrise(i_kh * covariance * i_kh.transpose() + k * k.transpose() * r);
+    Some((k, covariance))
 }
 
-/// The transition F(Δt) of the module docs.
-fn transition(dt: f64) -> StateCovariance {
-    let mut f = StateCovariance::identity();
-    for i in 0..6 {
-        f[(i, i + 3)] = dt;
-    }
-    for i in 0..3 {
-        f[(i, i + 6)] = 0.5 * dt * dt;
-    }
-    f
+/// The per-axis transition of the module docs, F(Δt) = [[1, Δt, Δt²/2], [0, 1, Δt], [0, 0, 1]].
+fn axis_transition(dt: f64) -> AxisMatrix {
+    AxisMatrix::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0)
 }
 
 /// (P + Pᵀ)/2: exactly symmetric.
@@ -780,6 +834,158 @@ mod tests {
     use rand_distr::{Distribution, StandardNormal};
     use rand_pcg::Pcg64;
     use std::f64::consts::PI;
+
+    impl KalmanFilter {
+        /// [`predict`](KalmanFilter::predict) on the full state, for a covariance of the
+        /// filter's structure (block-diagonal by axis, equal x and y blocks).
+        fn predict_full(
+            &self,
+            mean: &StateVector,
+            covariance: &StateCovariance,
+            dt: f64,
+        ) -> (StateVector, StateCovariance) {
+            let block =
+                |axis: usize| AxisMatrix::from_fn(|a, b| covariance[(axis + 3 * a, axis + 3 * b)]);
+            let belief = Belief {
+                mean: AxisMatrix::from_column_slice(mean.as_slice()),
+                position: block(0),
+                yaw: block(YAW),
+            };
+            assert_eq!(
+                &belief.covariance(),
+                covariance,
+                "not of the filter's structure"
+            );
+            let predicted = self.predict(&belief, dt);
+            (predicted.mean(), predicted.covariance())
+        }
+    }
+
+    /// The transition F(Δt) of the module docs on the full state.
+    fn transition(dt: f64) -> StateCovariance {
+        let mut f = StateCovariance::identity();
+        for i in 0..6 {
+            f[(i, i + 3)] = dt;
+        }
+        for i in 0..3 {
+            f[(i, i + 6)] = 0.5 * dt * dt;
+        }
+        f
+    }
+
+    /// The straightforward 9-state filter the per-axis one implements (the filter before its
+    /// split into axes), observations in time order only: 9 × 9 prediction, a joint 3-row
+    /// pose update, Joseph form with a Cholesky of S.
+    struct Reference {
+        params: KalmanParams,
+        /// Time, mean and covariance of the newest posterior; `None` before the first pose.
+        posterior: Option<(f64, StateVector, StateCovariance)>,
+    }
+
+    impl Reference {
+        fn new(params: KalmanParams) -> Self {
+            Self {
+                params,
+                posterior: None,
+            }
+        }
+
+        fn predict(
+            &self,
+            mean: &StateVector,
+            covariance: &StateCovariance,
+            dt: f64,
+        ) -> (StateVector, StateCovariance) {
+            if dt == 0.0 {
+                return (*mean, *covariance);
+            }
+            let f = transition(dt);
+            let covariance = symmetrise(
+                f * covariance * f.transpose() + self.params.process_noise.covariance(dt),
+            );
+            (f * mean, covariance)
+        }
+
+        /// Applies `observation` at `t` (≥ every earlier one); whether it was applied.
+        fn observe(&mut self, t: f64, observation: Observation) -> bool {
+            let (from, mean, covariance) = match (self.posterior, observation) {
+                (Some(p), _) => p,
+                (None, Observation::Pose { x, y, yaw }) => {
+                    let mut mean = StateVector::zeros();
+                    mean[0] = x;
+                    mean[1] = y;
+                    mean[YAW] = yaw;
+                    (
+                        t,
+                        mean,
+                        StateCovariance::identity() * self.params.initial_variance,
+                    )
+                }
+                (None, Observation::YawRate(_)) => return false,
+            };
+            assert!(t >= from);
+            let (mean, covariance) = self.predict(&mean, &covariance, t - from);
+            let p = &self.params;
+            let updated = match observation {
+                Observation::Pose { x, y, yaw } => {
+                    let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
+                    h[(0, 0)] = 1.0;
+                    h[(1, 1)] = 1.0;
+                    h[(2, YAW)] = 1.0;
+                    let innovation = SVector::<f64, 3>::new(
+                        x - mean[0],
+                        y - mean[1],
+                        wrap_angle(yaw - mean[YAW]),
+                    );
+                    let r = SMatrix::<f64, 3, 3>::from_diagonal(&SVector::<f64, 3>::new(
+                        p.pose_position_variance,
+                        p.pose_position_variance,
+                        p.pose_yaw_variance,
+                    ));
+                    reference_update(&mean, &covariance, &h, &innovation, &r)
+                }
+                Observation::YawRate(rate) => {
+                    let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
+                    h[(0, YAW_RATE)] = 1.0;
+                    let innovation = SVector::<f64, 1>::new(rate - mean[YAW_RATE]);
+                    let r = SMatrix::<f64, 1, 1>::new(p.yaw_rate_variance);
+                    reference_update(&mean, &covariance, &h, &innovation, &r)
+                }
+            };
+            let (mean, covariance) = updated.expect("the reference update succeeds");
+            self.posterior = Some((t, mean, covariance));
+            true
+        }
+
+        /// The newest posterior predicted to `t` (≥ its time).
+        fn estimate_at(&self, t: f64) -> StateEstimate {
+            let (from, mean, covariance) = self.posterior.expect("initialised");
+            let (mean, covariance) = self.predict(&mean, &covariance, t - from);
+            StateEstimate {
+                time: t,
+                mean,
+                covariance,
+            }
+        }
+    }
+
+    /// The general Kalman update in Joseph form with y = `innovation`:
+    /// S = H P Hᵀ + R, K = P Hᵀ S⁻¹, X⁺ = X̂ + K y, P⁺ = (I − K H) P (I − K H)ᵀ + K R Kᵀ.
+    fn reference_update<const M: usize>(
+        mean: &StateVector,
+        covariance: &StateCovariance,
+        h: &SMatrix<f64, M, STATE_DIM>,
+        innovation: &SVector<f64, M>,
+        r: &SMatrix<f64, M, M>,
+    ) -> Option<(StateVector, StateCovariance)> {
+        let s = symmetrise(h * covariance * h.transpose() + r);
+        let cholesky = s.cholesky()?;
+        let k = cholesky.solve(&(h * covariance)).transpose();
+        let mean = mean + k * innovation;
+        let i_kh = StateCovariance::identity() - k * h;
+        let covariance = symmetrise(i_kh * covariance * i_kh.transpose() + k * r * k.transpose());
+        Some((mean, covariance))
+    }
 
     #[derive(Debug, Clone, Copy, PartialEq)]
     enum Sensor {
@@ -1210,9 +1416,9 @@ mod tests {
         let kf = KalmanFilter::new(KalmanParams::default()).unwrap();
         let p = StateCovariance::identity();
         let m = StateVector::zeros();
-        let (_, one) = kf.predict(&m, &p, 0.1);
-        let (m2, half) = kf.predict(&m, &p, 0.05);
-        let (_, two) = kf.predict(&m2, &half, 0.05);
+        let (_, one) = kf.predict_full(&m, &p, 0.1);
+        let (m2, half) = kf.predict_full(&m, &p, 0.05);
+        let (_, two) = kf.predict_full(&m2, &half, 0.05);
         assert!((one - two).abs().max() < 1e-15);
         // The discrete model adds its variance per prediction, except over Δt = 0.
         let discrete = KalmanFilter::new(KalmanParams {
@@ -1223,10 +1429,10 @@ mod tests {
             ..KalmanParams::default()
         })
         .unwrap();
-        assert_eq!(discrete.predict(&m, &p, 0.0).1, p);
-        let (_, d1) = discrete.predict(&m, &p, 0.1);
-        let (m2, dh) = discrete.predict(&m, &p, 0.05);
-        let (_, d2) = discrete.predict(&m2, &dh, 0.05);
+        assert_eq!(discrete.predict_full(&m, &p, 0.0).1, p);
+        let (_, d1) = discrete.predict_full(&m, &p, 0.1);
+        let (m2, dh) = discrete.predict_full(&m, &p, 0.05);
+        let (_, d2) = discrete.predict_full(&m2, &dh, 0.05);
         assert!((d2[(6, 6)] - d1[(6, 6)] - 0.05).abs() < 1e-12);
     }
 
@@ -1265,6 +1471,94 @@ mod tests {
         let round: KalmanParams =
             toml::from_str(&toml::to_string(&KalmanParams::default()).unwrap()).unwrap();
         assert_eq!(round, KalmanParams::default());
+    }
+
+    /// Largest element-wise relative difference between two estimates, with the states'
+    /// standard deviations as the floor of the scale: |Δxᵢ| / max(|xᵢ|, σᵢ) and
+    /// |ΔPᵢⱼ| / max(|Pᵢⱼ|, σᵢ σⱼ) (σ from `b`). Unlike [`max_relative_difference`] it does not
+    /// blow up for a mean that happens to be near zero (say an acceleration of 0.004 ± 4.6 m/s²
+    /// early on, where the rounding of the first, badly conditioned updates, P0 = 500 against
+    /// r = 1e-6, leaves an absolute 1e-11).
+    fn scaled_difference(a: &StateEstimate, b: &StateEstimate) -> f64 {
+        let sigma = StateVector::from_fn(|i, _| b.covariance[(i, i)].sqrt());
+        let relative = |u: f64, v: f64, floor: f64| (u - v).abs() / u.abs().max(v.abs()).max(floor);
+        let mut worst: f64 = 0.0;
+        for i in 0..STATE_DIM {
+            worst = worst.max(relative(a.mean[i], b.mean[i], sigma[i]));
+            for j in 0..STATE_DIM {
+                let (u, v) = (a.covariance[(i, j)], b.covariance[(i, j)]);
+                worst = worst.max(relative(u, v, sigma[i] * sigma[j]));
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn per_axis_filter_matches_the_general_nine_state_filter() {
+        for process_noise in [
+            ProcessNoise::default(),
+            ProcessNoise::Discrete {
+                position: 0.05,
+                yaw: 0.05,
+            },
+        ] {
+            let params = KalmanParams {
+                process_noise,
+                ..KalmanParams::default()
+            };
+            // 1. The realistic sensor streams on a truth from the model.
+            let (realistic, _) = simulate(&params, 3.0, &mut Pcg64::seed_from_u64(11));
+            // 2. Irregular steps (0 to 2 s), large values, yaw anywhere, random sensors.
+            let mut rng = Pcg64::seed_from_u64(12);
+            let mut t = 0.0;
+            let irregular: Vec<Timed> = (0..2000)
+                .map(|_| {
+                    t += match rng.random_range(0..4) {
+                        0 => 0.0,
+                        1 => rng.random_range(1e-6..1e-3),
+                        2 => rng.random_range(1e-3..0.02),
+                        _ => rng.random_range(0.02..2.0),
+                    };
+                    let obs = if rng.random_bool(0.5) {
+                        Observation::Pose {
+                            x: rng.random_range(-50.0..50.0),
+                            y: rng.random_range(-50.0..50.0),
+                            yaw: rng.random_range(-10.0..10.0),
+                        }
+                    } else {
+                        Observation::YawRate(rng.random_range(-50.0..50.0))
+                    };
+                    Timed { t, obs }
+                })
+                .collect();
+            for (name, observations) in [("realistic", &realistic), ("irregular", &irregular)] {
+                let mut kf = KalmanFilter::new(params).unwrap();
+                let mut reference = Reference::new(params);
+                let (mut worst, mut worst_elementwise): (f64, f64) = (0.0, 0.0);
+                for o in observations {
+                    let outcome = feed(&mut kf, o);
+                    let applied = reference.observe(o.t, o.obs);
+                    assert_eq!(
+                        applied,
+                        matches!(outcome, Outcome::Initialised | Outcome::Applied),
+                        "{name}: {outcome:?}"
+                    );
+                    if applied {
+                        for at in [o.t, o.t + 0.004, o.t + 0.5] {
+                            let (a, b) = (kf.estimate_at(at), reference.estimate_at(at));
+                            worst = worst.max(scaled_difference(&a, &b));
+                            worst_elementwise =
+                                worst_elementwise.max(max_relative_difference(&a, &b));
+                        }
+                    }
+                }
+                eprintln!(
+                    "{process_noise:?} {name}: max relative difference {worst:.1e} (σ floor), \
+                     {worst_elementwise:.1e} (1e-12 floor)"
+                );
+                assert!(worst < 1e-9, "{name}: {worst}");
+            }
+        }
     }
 
     /// One step of a random observation sequence: which sensor, the time advance \[s\], how late
@@ -1314,7 +1608,7 @@ mod tests {
                 }
             }
             for entry in &kf.history {
-                assert_spd(&entry.covariance)?;
+                assert_spd(&entry.posterior.covariance())?;
             }
         }
     }
