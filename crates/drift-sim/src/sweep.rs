@@ -9,7 +9,8 @@
 //! - random draws: N seeded uniform draws of `key = lo..hi` ranges ([`RandomRange`]),
 //! - noise seeds: the scenario with N consecutive noise seeds from its own,
 //!
-//! and the three combine as a product (grid × draws × seeds). [`run_all`] runs the validated
+//! and the three combine as a product (grid × draws × seeds). [`Base::variants`] validates the
+//! variants up front, so that a bad key fails before anything runs; [`run_all`] runs the validated
 //! variants on a rayon pool; results are kept in variant order, so the same sweep gives the
 //! same [`Summary`] whatever the thread count. [`summarise`] reduces each run's
 //! [`Metrics`] to one CSV row and computes success rates and percentiles.
@@ -20,10 +21,11 @@
 //!     grid: vec![GridAxis::parse("initial.vx=1,2")?, GridAxis::parse("seed=1,2,3")?],
 //!     ..SweepSpec::default()
 //! };
-//! let variants = sweep::plan(&spec, 0)?;
+//! let document = toml::Value::Table(toml::from_str("seed = 3\n[initial]\nvx = 1.0\n")?);
+//! let variants = sweep::plan(&spec, &document)?;
 //! assert_eq!(variants.len(), 6);
 //! assert_eq!(variants[1].assignments[1].1, toml::Value::Integer(2));
-//! # Ok::<(), drift_sim::sweep::SweepError>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
 use std::fmt::Write as _;
@@ -122,12 +124,13 @@ pub struct RandomRange {
     pub lo: f64,
     /// Upper bound (≥ `lo`).
     pub hi: f64,
-    /// Whether both bounds were written as integers: the draws are then integers.
+    /// Whether both bounds were written as integers: the draws are then integers where the
+    /// key holds an integer (see [`plan`]).
     pub integer: bool,
 }
 
 impl RandomRange {
-    /// Parses `key=lo..hi`. Integer bounds (`seed=0..1000`) give integer draws.
+    /// Parses `key=lo..hi`. Integer bounds (`seed=0..1000`) give integer draws for integer keys.
     ///
     /// # Errors
     /// [`SweepError::Argument`] for a malformed range or `lo > hi`.
@@ -157,8 +160,8 @@ impl RandomRange {
         })
     }
 
-    fn draw(&self, rng: &mut Pcg64Mcg) -> toml::Value {
-        if self.integer {
+    fn draw(&self, integer: bool, rng: &mut Pcg64Mcg) -> toml::Value {
+        if integer {
             #[expect(clippy::cast_possible_truncation, reason = "parsed from i64 literals")]
             let (lo, hi) = (self.lo as i64, self.hi as i64);
             toml::Value::Integer(rng.random_range(lo..=hi))
@@ -229,12 +232,35 @@ impl Variant {
 }
 
 /// The variants of `spec`, indexed in order: grid (first axis slowest) × draws × seeds.
-/// `base_seed` is the scenario's noise seed, the first of `--seeds`.
+///
+/// `document` is the scenario's TOML document: its `seed` (default 0) is the first of the
+/// noise seeds, and a random range draws integers only where the document holds an integer
+/// (or for an absent `seed`) and both bounds are written as integers; elsewhere it draws floats.
 ///
 /// # Errors
 /// [`SweepError::Argument`] if `random` > 0 without ranges (or ranges without `random`), or a
 /// zero count.
-pub fn plan(spec: &SweepSpec, base_seed: u64) -> Result<Vec<Variant>> {
+pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
+    let base_seed = match get_key(document, "seed") {
+        Some(v) => v
+            .as_integer()
+            .and_then(|s| u64::try_from(s).ok())
+            .ok_or_else(|| {
+                SweepError::Argument(format!("the scenario's `seed` = {v} is not a u64"))
+            })?,
+        None => 0,
+    };
+    let integer: Vec<bool> = spec
+        .vary
+        .iter()
+        .map(|r| {
+            r.integer
+                && match get_key(document, &r.key) {
+                    Some(v) => v.is_integer(),
+                    None => r.key == "seed",
+                }
+        })
+        .collect();
     if spec.random > 0 && spec.vary.is_empty() {
         return Err(SweepError::Argument(
             "--random needs at least one --vary key=lo..hi".into(),
@@ -269,7 +295,8 @@ pub fn plan(spec: &SweepSpec, base_seed: u64) -> Result<Vec<Variant>> {
             .map(|_| {
                 spec.vary
                     .iter()
-                    .map(|r| (r.key.clone(), r.draw(&mut rng)))
+                    .zip(&integer)
+                    .map(|(r, &int)| (r.key.clone(), r.draw(int, &mut rng)))
                     .collect()
             })
             .collect()
@@ -366,75 +393,94 @@ pub fn set_key(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<(
     Ok(())
 }
 
-/// Loads the scenario at `path`, applies each variant (and a `duration` override \[s\]) to its
-/// TOML document and validates the result.
-///
-/// Returns the base scenario (as written, with the duration override) and one scenario per
-/// variant, in order.
-///
-/// # Errors
-/// [`SweepError::Scenario`] with the loader's message (file, line, key, value) if the base file
-/// or a variant does not load; [`SweepError::Argument`] for a key that cannot be set.
-pub fn load_variants(
-    path: &Path,
-    variants: &[Variant],
-    duration: Option<f64>,
-) -> Result<(Scenario, Vec<Scenario>)> {
-    let base_error = |source| SweepError::Scenario {
-        context: String::new(),
-        source,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        base_error(ScenarioError {
-            path: path.to_owned(),
-            line: None,
-            message: e.to_string(),
-        })
-    })?;
-    let base_file = ScenarioFile::parse(&text, path).map_err(base_error)?;
-    let doc: toml::Table = toml::from_str(&text).map_err(|e| {
-        base_error(ScenarioError {
-            path: path.to_owned(),
-            line: None,
-            message: e.message().trim().to_owned(),
-        })
-    })?;
-    let with_duration = |mut doc: toml::Value| {
-        if let Some(d) = duration {
-            // `duration` is a top-level key of every scenario document.
-            if let toml::Value::Table(t) = &mut doc {
-                t.insert("duration".into(), toml::Value::Float(d));
+/// The scenario a sweep varies: its file, parsed document and validated form.
+#[derive(Debug, Clone)]
+pub struct Base {
+    /// The file.
+    pub path: PathBuf,
+    /// The file's text, for the line numbers of errors.
+    text: String,
+    /// The parsed document, before any variation (but with the duration override).
+    pub document: toml::Value,
+    /// The scenario as written (with the duration override).
+    pub scenario: Scenario,
+}
+
+impl Base {
+    /// Loads and validates the scenario at `path`, with `duration` \[s\] (if given) replacing
+    /// its own.
+    ///
+    /// # Errors
+    /// [`SweepError::Scenario`] with the loader's message (file, line, key, value).
+    pub fn load(path: &Path, duration: Option<f64>) -> Result<Self> {
+        let base_error = |source| SweepError::Scenario {
+            context: String::new(),
+            source,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            base_error(ScenarioError {
+                path: path.to_owned(),
+                line: None,
+                message: e.to_string(),
+            })
+        })?;
+        // The file as written first, so that its own errors carry their lines.
+        let file = ScenarioFile::parse(&text, path).map_err(base_error)?;
+        let table: toml::Table = toml::from_str(&text).map_err(|e| {
+            base_error(ScenarioError {
+                path: path.to_owned(),
+                line: None,
+                message: e.message().trim().to_owned(),
+            })
+        })?;
+        let mut document = toml::Value::Table(table);
+        let scenario = match duration {
+            None => file.validate(&text, path).map_err(base_error)?,
+            Some(d) => {
+                set_key(&mut document, "duration", toml::Value::Float(d))?;
+                from_document(document.clone(), &text, path, "")?
             }
-        }
-        doc
-    };
-    let base = if duration.is_some() {
-        from_document(
-            with_duration(toml::Value::Table(doc.clone())),
-            &text,
-            path,
-            "",
-        )?
-    } else {
-        base_file.validate(&text, path).map_err(base_error)?
-    };
-    let scenarios = variants
-        .iter()
-        .map(|v| {
-            let mut value = toml::Value::Table(doc.clone());
-            for (key, x) in &v.assignments {
-                set_key(&mut value, key, x.clone()).map_err(|e| match e {
-                    SweepError::Argument(m) => {
-                        SweepError::Argument(format!("variant {}: {m}", v.index))
-                    }
-                    other => other,
-                })?;
-            }
-            let context = format!("variant {} ({}): ", v.index, v.describe());
-            from_document(with_duration(value), &text, path, &context)
+        };
+        Ok(Self {
+            path: path.to_owned(),
+            text,
+            document,
+            scenario,
         })
-        .collect::<Result<Vec<_>>>()?;
-    Ok((base, scenarios))
+    }
+
+    /// Applies each variant to the document and validates the result, in order.
+    ///
+    /// # Errors
+    /// [`SweepError::Scenario`] with the loader's message, prefixed by the variant, if one does
+    /// not load; [`SweepError::Argument`] for a key that cannot be set.
+    pub fn variants(&self, variants: &[Variant]) -> Result<Vec<Scenario>> {
+        variants
+            .iter()
+            .map(|v| {
+                let mut doc = self.document.clone();
+                for (key, x) in &v.assignments {
+                    set_key(&mut doc, key, x.clone()).map_err(|e| match e {
+                        SweepError::Argument(m) => {
+                            SweepError::Argument(format!("variant {}: {m}", v.index))
+                        }
+                        other => other,
+                    })?;
+                }
+                let context = format!("variant {} ({}): ", v.index, v.describe());
+                from_document(doc, &self.text, &self.path, &context)
+            })
+            .collect()
+    }
+}
+
+/// The value at the dotted `key` of `doc`, if there is one.
+fn get_key<'a>(doc: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    key.split('.').try_fold(doc, |node, part| match node {
+        toml::Value::Table(t) => t.get(part),
+        toml::Value::Array(a) => part.parse::<usize>().ok().and_then(|i| a.get(i)),
+        _ => None,
+    })
 }
 
 /// Deserialises and validates an edited scenario document; `text` (the original file) is only
@@ -813,6 +859,10 @@ mod tests {
     use super::*;
     use crate::metrics::{ErrorStats, WindowStats};
 
+    fn doc(text: &str) -> toml::Value {
+        toml::Value::Table(toml::from_str(text).unwrap())
+    }
+
     #[test]
     fn grid_values_parse_as_toml_scalars_or_strings() {
         let axis = GridAxis::parse("task.direction=clockwise, counter_clockwise").unwrap();
@@ -853,14 +903,14 @@ mod tests {
             seeds: Some(2),
             ..SweepSpec::default()
         };
-        let v = plan(&spec, 7).unwrap();
+        let v = plan(&spec, &doc("seed = 7")).unwrap();
         assert_eq!(v.len(), 12);
         assert!(v.iter().enumerate().all(|(i, v)| v.index == i));
         assert_eq!(v[0].describe(), "a = 1, b = \"x\", seed = 7");
         assert_eq!(v[1].describe(), "a = 1, b = \"x\", seed = 8");
         assert_eq!(v[11].describe(), "a = 2, b = \"z\", seed = 8");
         assert_eq!(varied_keys(&v), vec!["a", "b", "seed"]);
-        let none = plan(&SweepSpec::default(), 0).unwrap();
+        let none = plan(&SweepSpec::default(), &doc("")).unwrap();
         assert_eq!(none.len(), 1);
         assert!(none[0].assignments.is_empty());
     }
@@ -876,8 +926,9 @@ mod tests {
             draw_seed: 3,
             ..SweepSpec::default()
         };
-        let a = plan(&spec, 0).unwrap();
-        assert_eq!(a, plan(&spec, 0).unwrap());
+        let base = doc("[initial]\nvx = 1.0\n[task]\nradius = 10.0");
+        let a = plan(&spec, &base).unwrap();
+        assert_eq!(a, plan(&spec, &base).unwrap());
         assert_ne!(
             a,
             plan(
@@ -885,7 +936,7 @@ mod tests {
                     draw_seed: 4,
                     ..spec.clone()
                 },
-                0
+                &base
             )
             .unwrap()
         );
@@ -899,7 +950,20 @@ mod tests {
             vary: Vec::new(),
             ..spec
         };
-        assert!(plan(&missing, 0).is_err());
+        assert!(plan(&missing, &base).is_err());
+        // Integer bounds on a float key still draw floats.
+        let radius = SweepSpec {
+            random: 20,
+            vary: vec![RandomRange::parse("task.radius=8..12").unwrap()],
+            ..SweepSpec::default()
+        };
+        let draws = plan(&radius, &base).unwrap();
+        assert!(draws.iter().all(|v| v.assignments[0].1.is_float()));
+        assert!(
+            draws
+                .iter()
+                .any(|v| v.assignments[0].1.as_float().unwrap().fract() != 0.0)
+        );
     }
 
     #[test]
@@ -962,9 +1026,10 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             seeds: Some(2),
             ..SweepSpec::default()
         };
-        let variants = plan(&spec, 4).unwrap();
-        let (base, scenarios) = load_variants(&path, &variants, Some(3.0)).unwrap();
-        assert_eq!(base.duration, 3.0);
+        let base = Base::load(&path, Some(3.0)).unwrap();
+        let variants = plan(&spec, &base.document).unwrap();
+        let scenarios = base.variants(&variants).unwrap();
+        assert_eq!(base.scenario.duration, 3.0);
         assert_eq!(scenarios.len(), 4);
         assert_eq!(scenarios[3].initial.vx, 2.0);
         assert_eq!(scenarios[3].seed, 5);
@@ -981,7 +1046,9 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
                 grid: vec![GridAxis::parse(arg).unwrap()],
                 ..SweepSpec::default()
             };
-            load_variants(&path, &plan(&spec, 0).unwrap(), None).unwrap_err()
+            let base = Base::load(&path, None).unwrap();
+            base.variants(&plan(&spec, &base.document).unwrap())
+                .unwrap_err()
         };
         let err = load("initial.vxx=1.0");
         assert!(err.is_invalid_input());
@@ -995,7 +1062,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert!(err.to_string().contains("beta_reff"), "{err}");
         let err = load("seed.x=1");
         assert!(err.is_invalid_input() && err.to_string().contains("variant 0"));
-        let missing = load_variants(Path::new("/nonexistent/x.toml"), &[], None).unwrap_err();
+        let missing = Base::load(Path::new("/nonexistent/x.toml"), None).unwrap_err();
         assert!(missing.is_invalid_input());
     }
 
@@ -1027,7 +1094,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             grid: vec![GridAxis::parse("initial.vx=1,2,3,4").unwrap()],
             ..SweepSpec::default()
         };
-        let variants = plan(&spec, 0).unwrap();
+        let variants = plan(&spec, &doc("")).unwrap();
         let outcomes = vec![
             outcome(0, Some(10.0), 0.005),
             outcome(1, Some(20.0), 0.02),
@@ -1080,8 +1147,9 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             seeds: Some(3),
             ..SweepSpec::default()
         };
-        let variants = plan(&spec, 4).unwrap();
-        let (_, scenarios) = load_variants(&path, &variants, Some(1.0)).unwrap();
+        let base = Base::load(&path, Some(1.0)).unwrap();
+        let variants = plan(&spec, &base.document).unwrap();
+        let scenarios = base.variants(&variants).unwrap();
         let done = std::sync::atomic::AtomicUsize::new(0);
         let tick = || {
             done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);

@@ -1,0 +1,307 @@
+//! End-to-end tests of the `drift-sim` binary: exit codes, error messages and written files.
+
+#![allow(clippy::unwrap_used, reason = "tests fail loudly")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn drift_sim(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_drift-sim"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn fixed_circle() -> String {
+    scenarios_dir()
+        .join("fixed_circle.toml")
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn check_accepts_every_shipped_scenario() {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(scenarios_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    for file in &files {
+        let o = drift_sim(&["check", s(file)]);
+        assert!(
+            o.status.success(),
+            "{}: {}{}",
+            file.display(),
+            stdout(&o),
+            stderr(&o)
+        );
+        assert!(stdout(&o).contains(": ok"));
+    }
+}
+
+/// A copy of fixed_circle.toml with `from` replaced by `to`, in a temp dir.
+fn broken_scenario(dir: &Path, from: &str, to: &str) -> PathBuf {
+    let text = std::fs::read_to_string(fixed_circle()).unwrap();
+    assert!(text.contains(from), "{from}");
+    let path = dir.join("broken.toml");
+    std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+    path
+}
+
+/// The 1-based line of `needle` in the file.
+fn line_of(path: &Path, needle: &str) -> usize {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .position(|l| l.contains(needle))
+        .unwrap()
+        + 1
+}
+
+#[test]
+fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("vx = 1.0", "vx = 1.0\nvxx = 2.0", "vxx = 2.0", "vxx"),
+        (
+            "duration = 150.0",
+            "duration = -5.0",
+            "duration = -5.0",
+            "`duration` = -5",
+        ),
+        (
+            "radius = 10.0           # [m]",
+            "radius = 0.0",
+            "radius = 0.0",
+            "`radius` = 0",
+        ),
+    ];
+    for (from, to, line_text, key) in cases {
+        let path = broken_scenario(dir.path(), from, to);
+        let line = line_of(&path, line_text);
+        let expected = format!("{}:{line}:", path.display());
+        for cmd in ["check", "run"] {
+            let out = dir.path().join("out");
+            let o =
+                drift_sim(&[cmd, s(&path), "--out", s(&out)][..if cmd == "run" { 4 } else { 2 }]);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{cmd} {to}: {err}");
+            assert!(
+                err.contains(&expected),
+                "{cmd} {to}: want {expected} in {err}"
+            );
+            assert!(err.contains(key), "{cmd} {to}: want {key} in {err}");
+            assert!(!out.exists(), "{cmd} {to} wrote {}", out.display());
+        }
+    }
+    let missing = dir.path().join("missing.toml");
+    let out = dir.path().join("out");
+    for args in [
+        vec!["check", s(&missing)],
+        vec!["run", s(&missing), "--out", s(&out)],
+    ] {
+        let o = drift_sim(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn run_writes_the_trace_and_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fixed");
+    let o = drift_sim(&["run", &fixed_circle(), "--duration", "5", "--out", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("radius error"), "{}", stdout(&o));
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let header = trace.lines().next().unwrap();
+    assert!(
+        header.starts_with(
+            "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,center_x,center_y,radius_ref"
+        ),
+        "{header}"
+    );
+    // 5 s at the controller's 100 Hz, plus the header.
+    assert!(trace.lines().count() > 400, "{}", trace.lines().count());
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(metrics["rows"].as_u64().unwrap() > 400);
+    // Whatever else the run writes (log.mcap, plots) is complete: nothing empty, no leftovers.
+    for entry in std::fs::read_dir(&out).unwrap() {
+        let path = entry.unwrap().path();
+        let len = std::fs::metadata(&path).unwrap().len();
+        assert!(len > 0, "{} is empty", path.display());
+    }
+    let mcap = out.join("log.mcap");
+    if mcap.exists() {
+        assert!(std::fs::metadata(&mcap).unwrap().len() > 0);
+    }
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n != "fixed")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn equilibria_prints_the_snow_drift() {
+    let o = drift_sim(&["equilibria", "--vehicle", "fullsize", "--tire", "snow"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("32.277"), "{text}");
+    assert!(text.contains("yes") && text.contains("ω [rad/s]"), "{text}");
+
+    let o = drift_sim(&[
+        "equilibria",
+        "--radius",
+        "10",
+        "--beta",
+        "-1.1781",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let eq = &v["equilibria"][0];
+    assert!(
+        (eq["wheel_speed"].as_f64().unwrap() - 32.277).abs() < 0.01,
+        "{v}"
+    );
+    assert_eq!(eq["stable"], true);
+    assert_eq!(eq["eigenvalues"].as_array().unwrap().len(), 3);
+
+    let o = drift_sim(&["equilibria", "--vehicle", "rc10"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("74.87"), "{}", stdout(&o));
+
+    let o = drift_sim(&["equilibria", "--radius", "-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("radius"));
+}
+
+#[test]
+fn equilibria_writes_the_feedforward_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("table.json");
+    let o = drift_sim(&[
+        "equilibria",
+        "--table",
+        s(&path),
+        "--grips",
+        "0.06:0.14:0.04",
+        "--curvatures",
+        "0.05,0.1,0.2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table: drift_model::EquilibriumTable =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(table.grip_model(), drift_model::TableGrip::ConstantMu);
+    let ff = table.lookup(0.1216, 0.1);
+    assert!((ff.wheel_speed - 32.2).abs() < 0.3, "{ff:?}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(v["grips"], serde_json::json!([0.06, 0.1, 0.14]));
+
+    let o = drift_sim(&["equilibria", "--table", s(&path), "--grips", "0.1:x"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+}
+
+#[test]
+fn sweep_writes_one_row_per_variant_deterministically() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |threads: &str, out: &Path| {
+        let o = drift_sim(&[
+            "sweep",
+            &fixed_circle(),
+            "--grid",
+            "seed=1,2",
+            "--duration",
+            "5",
+            "--threads",
+            threads,
+            "--out",
+            s(out),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stdout(&o).contains("succeeded"), "{}", stdout(&o));
+        assert!(stdout(&o).contains("p90"), "{}", stdout(&o));
+        std::fs::read_to_string(out.join("summary.csv")).unwrap()
+    };
+    let one = run("1", &dir.path().join("a"));
+    let lines: Vec<&str> = one.lines().collect();
+    assert_eq!(lines.len(), 3, "{one}");
+    assert!(
+        lines[0].starts_with("variant,seed,success,beta_settling_time,"),
+        "{}",
+        lines[0]
+    );
+    assert!(
+        lines[1].starts_with("0,1,") && lines[2].starts_with("1,2,"),
+        "{one}"
+    );
+    assert_eq!(one, run("2", &dir.path().join("b")));
+}
+
+#[test]
+fn sweep_rejects_bad_keys_with_the_loaders_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    for (grid, needle) in [
+        ("initial.vxx=1.0", "vxx"),
+        ("task.radius=-1", "`radius` = -1"),
+        ("controller.overrides.sideslip.beta_reff=1", "beta_reff"),
+    ] {
+        let o = drift_sim(&[
+            "sweep",
+            &fixed_circle(),
+            "--grid",
+            grid,
+            "--duration",
+            "5",
+            "--out",
+            s(&out),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{grid}: {err}");
+        assert!(
+            err.contains("fixed_circle.toml") && err.contains(needle),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    let o = drift_sim(&["sweep", &fixed_circle(), "--grid", "noequals"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn every_subcommand_has_help_with_an_example() {
+    for cmd in ["run", "check", "equilibria", "sweep"] {
+        let o = drift_sim(&[cmd, "--help"]);
+        assert!(o.status.success(), "{cmd}: {}", stderr(&o));
+        assert!(stdout(&o).contains("Example"), "{cmd}:\n{}", stdout(&o));
+    }
+    let o = drift_sim(&["--help"]);
+    assert!(o.status.success());
+    for cmd in ["run", "check", "equilibria", "sweep"] {
+        assert!(stdout(&o).contains(cmd));
+    }
+}
