@@ -512,7 +512,8 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         Ok(v) => v,
         Err(e) => return Ok(invalid(&e.to_string())),
     };
-    let scenarios = match base.variants(&variants) {
+    let pool = sweep::pool(args.threads)?;
+    let scenarios = match pool.install(|| base.variants(&variants)) {
         Ok(x) => x,
         Err(e) if e.is_invalid_input() => return Ok(invalid(&e.to_string())),
         Err(e) => return Err(e.into()),
@@ -529,7 +530,7 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     {
         bar.set_style(style);
     }
-    let outcomes = sweep::run_all(&scenarios, args.threads, &|| bar.inc(1))?;
+    let outcomes = sweep::run_all(&scenarios, &pool, &|| bar.inc(1))?;
     // The bar's own clock: the simulation itself never reads one.
     let elapsed = bar.elapsed().as_secs_f64();
     bar.finish_and_clear();

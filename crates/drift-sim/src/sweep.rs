@@ -454,9 +454,12 @@ impl Base {
     /// # Errors
     /// [`SweepError::Scenario`] with the loader's message, prefixed by the variant, if one does
     /// not load; [`SweepError::Argument`] for a key that cannot be set.
+    ///
+    /// Validation builds each variant's controller (and its feedforward table), so it runs in
+    /// parallel on the current rayon pool; the first failing variant in order is reported.
     pub fn variants(&self, variants: &[Variant]) -> Result<Vec<Scenario>> {
-        variants
-            .iter()
+        let results: Vec<Result<Scenario>> = variants
+            .par_iter()
             .map(|v| {
                 let mut doc = self.document.clone();
                 for (key, x) in &v.assignments {
@@ -470,7 +473,8 @@ impl Base {
                 let context = format!("variant {} ({}): ", v.index, v.describe());
                 from_document(doc, &self.text, &self.path, &context)
             })
-            .collect()
+            .collect();
+        results.into_iter().collect()
     }
 }
 
@@ -511,25 +515,28 @@ pub struct Outcome {
     pub metrics: Metrics,
 }
 
-/// Runs every scenario on a pool of `threads` threads (`None`: one per core) and computes its
-/// metrics; `on_done` is called after each run (from the worker threads). The outcomes are in
-/// the order of `scenarios`.
+/// A rayon pool of `threads` threads (`None`: one per core).
 ///
 /// # Errors
-/// [`SweepError::Pool`] if the pool cannot be built, [`SweepError::Run`] for the first variant
-/// (in order) whose run fails.
-pub fn run_all(
-    scenarios: &[Scenario],
-    threads: Option<usize>,
-    on_done: &(dyn Fn() + Sync),
-) -> Result<Vec<Outcome>> {
+/// [`SweepError::Pool`] if the pool cannot be built.
+pub fn pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
     let mut builder = rayon::ThreadPoolBuilder::new();
     if let Some(n) = threads {
         builder = builder.num_threads(n);
     }
-    let pool = builder
-        .build()
-        .map_err(|e| SweepError::Pool(e.to_string()))?;
+    builder.build().map_err(|e| SweepError::Pool(e.to_string()))
+}
+
+/// Runs every scenario on `pool` and computes its metrics; `on_done` is called after each run
+/// (from the worker threads). The outcomes are in the order of `scenarios`.
+///
+/// # Errors
+/// [`SweepError::Run`] for the first variant (in order) whose run fails.
+pub fn run_all(
+    scenarios: &[Scenario],
+    pool: &rayon::ThreadPool,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<Vec<Outcome>> {
     let results: Vec<std::result::Result<Outcome, SweepError>> = pool.install(|| {
         scenarios
             .par_iter()
@@ -1154,8 +1161,8 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         let tick = || {
             done.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         };
-        let one = run_all(&scenarios, Some(1), &tick).unwrap();
-        let two = run_all(&scenarios, Some(2), &tick).unwrap();
+        let one = run_all(&scenarios, &pool(Some(1)).unwrap(), &tick).unwrap();
+        let two = run_all(&scenarios, &pool(Some(2)).unwrap(), &tick).unwrap();
         assert_eq!(done.load(std::sync::atomic::Ordering::Relaxed), 6);
         assert_eq!(one, two);
         let a = summarise(&variants, &one, 0.01);
