@@ -29,7 +29,7 @@ use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
 use crate::error::{Error, Result, finite, positive};
 use crate::estimate::curvature::{
-    CurvatureEstimate, CurvatureEstimator, CurvatureParams, CurvatureSample,
+    CurvatureEstimate, CurvatureEstimator, CurvatureMethod, CurvatureParams, CurvatureSample,
 };
 use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
 use crate::estimate::kalman::{KalmanFilter, KalmanParams};
@@ -220,15 +220,18 @@ pub struct ControllerConfig {
 
 impl Default for ControllerConfig {
     /// Our tuned controller for the full-size car: the paper's hierarchy with the κ law
-    /// (γ 1.2), a geometric circle fit on 100 samples (1 s: with 1 mm mocap noise a 10-sample fit
-    /// has a κ spread of 0.07 1/m, most of the 0.1 1/m being tracked; 25 samples gave 6 % RMS
-    /// radius error, 50 gave 0.3 %, 100 gave 0.02 %), δ_ff and ω_ff from the friction estimate at
-    /// κ_ref, the loops of [`SideslipLoop::default`] and [`CurvatureLoop::default`], L1 off.
+    /// (γ 1.2), a Taubin circle fit on 100 samples (1 s: with 1 mm mocap noise a 10-sample fit
+    /// has a κ spread of 0.07 1/m, most of the 0.1 1/m being tracked; with a geometric fit 25
+    /// samples gave 6 % RMS radius error, 50 gave 0.3 %, 100 gave 0.02 %; on 100 samples Taubin
+    /// gives the same metrics to three digits at a quarter of the cost), δ_ff and ω_ff from the
+    /// friction estimate at κ_ref, the loops of [`SideslipLoop::default`] and
+    /// [`CurvatureLoop::default`], L1 off.
     fn default() -> Self {
         Self {
             period: 0.01,
             kalman: KalmanParams::default(),
             curvature_estimator: CurvatureParams {
+                method: CurvatureMethod::Taubin,
                 window: 100,
                 ..CurvatureParams::default()
             },
