@@ -6,11 +6,10 @@ use std::sync::{Arc, Mutex, OnceLock};
 
 use drift::sim::metrics::{self, ErrorStats, Metrics};
 use drift::sim::runner::{self, Run};
-use drift::sim::scenario::{self, Scenario};
+use drift::sim::scenario;
 
 /// A finished scenario run.
 pub struct Outcome {
-    pub scenario: Scenario,
     pub run: Run,
     pub metrics: Metrics,
 }
@@ -36,7 +35,9 @@ pub fn scenario_names() -> Vec<String> {
 
 /// Loads and runs `scenarios/<name>.toml`, once per test binary.
 pub fn outcome(name: &str) -> Arc<Outcome> {
-    static CACHE: OnceLock<Mutex<BTreeMap<String, Arc<OnceLock<Arc<Outcome>>>>>> = OnceLock::new();
+    /// One slot per scenario, filled by the first test that asks for it.
+    type Slot = Arc<OnceLock<Arc<Outcome>>>;
+    static CACHE: OnceLock<Mutex<BTreeMap<String, Slot>>> = OnceLock::new();
     let slot = CACHE
         .get_or_init(Default::default)
         .lock()
@@ -48,11 +49,7 @@ pub fn outcome(name: &str) -> Arc<Outcome> {
         let scenario = scenario::load(&scenarios_dir().join(format!("{name}.toml"))).unwrap();
         let run = runner::run(&scenario).unwrap();
         let metrics = metrics::compute(&run.rows, &scenario.metrics, &run.events);
-        Arc::new(Outcome {
-            scenario,
-            run,
-            metrics,
-        })
+        Arc::new(Outcome { run, metrics })
     })
     .clone()
 }
