@@ -8,10 +8,15 @@
 use std::f64::consts::PI;
 use std::hint::black_box;
 
+use std::path::Path;
+use std::time::{Duration, Instant};
+
 use criterion::{Criterion, criterion_group, criterion_main};
+use drift::control::{ControllerConfig, DriftController, Target};
 use drift::model::{
     Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
 };
+use drift::sim::{runner, scenario};
 
 /// The R 10 m snow drift of spec.md §3: the state every closed-loop run spends most time near.
 fn drift_point() -> (Vehicle, TireModel, VehicleState, Actuation) {
@@ -52,6 +57,90 @@ fn model(c: &mut Criterion) {
     group.finish();
 }
 
+/// The true states of the 150 s fixed-circle run (from the simulator, once).
+fn fixed_circle_states() -> Vec<VehicleState> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fixed_circle_ideal.toml");
+    let s = scenario::load(&path).expect("the scenario is valid");
+    let run = runner::run(&s).expect("it runs");
+    run.rows
+        .iter()
+        .map(|r| VehicleState {
+            x: r.x,
+            y: r.y,
+            yaw: r.psi,
+            vx: r.vx,
+            vy: r.vy,
+            yaw_rate: r.yaw_rate,
+        })
+        .collect()
+}
+
+/// One control step as on the car: a mocap pose and an IMU yaw rate into the Kalman filter,
+/// then every estimator (curvature fit, friction window fit) and both loops.
+fn observe_and_step(c: &mut DriftController, t: f64, s: &VehicleState) -> Actuation {
+    c.observe_pose(t, s.x, s.y, s.yaw);
+    c.observe_yaw_rate(t, s.yaw_rate);
+    c.step(t, &Target::default()).command
+}
+
+fn controller(c: &mut Criterion) {
+    let states = fixed_circle_states();
+    let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
+    let fresh = || DriftController::new(ControllerConfig::default(), car).expect("valid");
+    let mut group = c.benchmark_group("controller");
+    // The median over the whole run, start-up included: each sample replays consecutive steps.
+    group.bench_function("step", |b| {
+        let mut ctrl = fresh();
+        let mut k = 0usize;
+        b.iter(|| {
+            if k == states.len() {
+                ctrl = fresh();
+                k = 0;
+            }
+            #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
+            let t = k as f64 * 0.01;
+            let u = observe_and_step(&mut ctrl, t, &states[k]);
+            k += 1;
+            u
+        });
+    });
+    // The slowest single step of a full 150 s run, reported as the time per iteration.
+    group.bench_function("slowest_step_of_150s", |b| {
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                let mut ctrl = fresh();
+                let mut worst = Duration::ZERO;
+                for (k, s) in states.iter().enumerate() {
+                    #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
+                    let t = k as f64 * 0.01;
+                    #[expect(
+                        clippy::disallowed_methods,
+                        reason = "timing one step is the benchmark"
+                    )]
+                    let start = Instant::now();
+                    black_box(observe_and_step(&mut ctrl, t, s));
+                    worst = worst.max(start.elapsed());
+                }
+                total += worst;
+            }
+            total
+        });
+    });
+    group.finish();
+}
+
+fn simulation(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fixed_circle.toml");
+    let mut s = scenario::load(&path).expect("the scenario is valid");
+    s.duration = 1.0;
+    let mut group = c.benchmark_group("simulation");
+    // One simulated second of the realistic fixed-circle task: physics, sensors, controller
+    // (its construction, with the feedforward table, included).
+    group.bench_function("closed_loop_1s", |b| b.iter(|| runner::run(black_box(&s))));
+    group.finish();
+}
+
 /// The asynchronous Kalman filter at the drift point: a pose and a yaw rate observed, then the
 /// estimate read, as in one control step (the filter is warmed up on 2 s of the circle first).
 fn kalman(c: &mut Criterion) {
@@ -88,5 +177,5 @@ fn kalman(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, model, kalman);
+criterion_group!(benches, model, controller, simulation, kalman);
 criterion_main!(benches);

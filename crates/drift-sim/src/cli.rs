@@ -1,0 +1,573 @@
+//! The `drift-sim` command line: run scenarios, check them, print drift equilibria, sweep.
+//!
+//! It lives in the library so that two binaries share it: `drift-sim` (this crate) and the
+//! workspace root's `drift`, which makes `cargo run --release -- run SCENARIO` work from the
+//! repository root. Like a binary's `main`, it reports errors with `anyhow`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand, ValueEnum};
+use drift_model::{
+    Equilibrium, EquilibriumTable, TableGrip, TireModel, TireParams, Vehicle, VehicleParams,
+};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use serde::Serialize;
+
+use crate::scenario::{self, Scenario};
+use crate::sweep::{self, GridAxis, RandomRange, SweepSpec};
+use crate::{metrics, output, runner};
+
+/// Exit code for invalid input (a scenario that does not load).
+const INVALID_INPUT: u8 = 2;
+
+/// Simulate the hierarchical drift controller on the paper's benchmark tasks.
+#[derive(Debug, Parser)]
+#[command(name = "drift-sim", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run one scenario: print its metrics and write trace.csv, metrics.json, log.mcap and plots.
+    ///
+    /// Example: drift-sim run scenarios/fixed_circle.toml --out runs/fixed
+    Run {
+        /// The scenario file (TOML; see scenarios/README.md).
+        scenario: PathBuf,
+        /// Output folder [default: runs/<scenario name>/]; replaced if it exists.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override the scenario's duration [s].
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Validate scenario files without running them; exit code 2 if any is invalid.
+    ///
+    /// Example: drift-sim check scenarios/*.toml
+    Check {
+        /// The scenario files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Print every drift equilibrium (open-loop stability, eigenvalues) of a circle, or write
+    /// the feedforward table over grip × curvature as JSON.
+    ///
+    /// The equilibria are counter-clockwise drifts (β < 0); the clockwise ones mirror them.
+    #[command(after_help = "Examples:\n  \
+        drift-sim equilibria --vehicle fullsize --tire snow --radius 10\n  \
+        drift-sim equilibria --vehicle rc10 --beta -1.3 --json\n  \
+        drift-sim equilibria --mu 0.3 --table table.json --grips 0.03:0.40:0.01")]
+    Equilibria(EquilibriaArgs),
+    /// Run variations of a scenario in parallel and summarise them (summary.csv, success
+    /// rates, percentiles).
+    ///
+    /// Keys are dotted paths into the scenario file (`initial.vx`, `task.radius`, `seed`,
+    /// `controller.overrides.curvature.pid.kp`, `ground.changes.0.at`…); values are TOML
+    /// scalars. Grid, random draws and seeds combine as a product. A variant succeeds when β
+    /// settles and the largest radius error from the last `from_times` entry is within
+    /// `--success-radius-error`.
+    #[command(after_help = "Examples:\n  \
+        drift-sim sweep scenarios/fixed_circle.toml --grid initial.vx=0.5,1,2 --seeds 4\n  \
+        drift-sim sweep scenarios/fixed_circle.toml --random 32 --vary task.radius=8..12 \\\n      \
+        --vary controller.overrides.curvature.pid.kp=0.5..2 --seed 7 --threads 2")]
+    Sweep(SweepArgs),
+}
+
+/// The vehicle presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum VehicleArg {
+    /// The full-size car of the paper's simulations.
+    Fullsize,
+    /// The 1/10 car.
+    Rc10,
+}
+
+/// The tire presets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum TireArg {
+    /// B 5, C 2, D 0.3.
+    Snow,
+    /// B 4, C 2, D 0.15.
+    Ice,
+    /// B 6, C 2, D 0.4 (the rc10 car's floor).
+    RcFloor,
+}
+
+/// What the table's grip axis means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum GripModelArg {
+    /// A constant friction coefficient μ (the controller's feedforward model).
+    ConstantMu,
+    /// The magic formula's D, with the tire's B and C.
+    PacejkaD,
+}
+
+#[derive(Debug, clap::Args)]
+struct EquilibriaArgs {
+    /// The vehicle.
+    #[arg(long, value_enum, default_value = "fullsize")]
+    vehicle: VehicleArg,
+    /// The tire [default: snow for fullsize, rc-floor for rc10].
+    #[arg(long, value_enum, conflicts_with = "mu")]
+    tire: Option<TireArg>,
+    /// A constant friction coefficient μ [-] instead of a magic-formula tire.
+    #[arg(long)]
+    mu: Option<f64>,
+    /// Circle radius [m] [default: 10 for fullsize, 1 for rc10].
+    #[arg(long, allow_hyphen_values = true)]
+    radius: Option<f64>,
+    /// Sideslip β [rad], negative [default: −3π/8 for fullsize, −1.2 for rc10].
+    #[arg(long, allow_hyphen_values = true)]
+    beta: Option<f64>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write the feedforward table (JSON) to this file instead of printing equilibria.
+    #[arg(long, value_name = "OUT.json")]
+    table: Option<PathBuf>,
+    /// The table's grip axis: `start:stop:step` (inclusive) or a comma list [-].
+    #[arg(long, default_value = "0.03:0.40:0.01", requires = "table")]
+    grips: String,
+    /// The table's curvatures, a comma list [1/m] [default: 25 log-spaced from κ0/4 to 4κ0,
+    /// κ0 = 1/radius].
+    #[arg(long, requires = "table")]
+    curvatures: Option<String>,
+    /// What the table's grip axis means [default: constant-mu, or pacejka-d with --tire].
+    #[arg(long, value_enum, requires = "table")]
+    grip_model: Option<GripModelArg>,
+}
+
+#[derive(Debug, clap::Args)]
+struct SweepArgs {
+    /// The scenario file (TOML).
+    scenario: PathBuf,
+    /// Where to write summary.csv [default: runs/<scenario name>-sweep/].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// A grid axis `key=v1,v2,...` (repeatable; the Cartesian product).
+    #[arg(long, value_name = "KEY=V1,V2,...")]
+    grid: Vec<String>,
+    /// Number of random draws of the --vary ranges.
+    #[arg(long, value_name = "N", requires = "vary")]
+    random: Option<usize>,
+    /// A random range `key=lo..hi`, drawn uniformly (repeatable; integer bounds draw integers).
+    #[arg(
+        long,
+        value_name = "KEY=LO..HI",
+        requires = "random",
+        allow_hyphen_values = true
+    )]
+    vary: Vec<String>,
+    /// Seed of the random draws.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Run each variant with N noise seeds, from the scenario's seed on.
+    #[arg(long, value_name = "N")]
+    seeds: Option<usize>,
+    /// Override every variant's duration [s].
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Worker threads [default: one per core].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Largest radius error from the last from-time for a success [-] (0.01 = 1 %).
+    #[arg(long, default_value_t = sweep::DEFAULT_SUCCESS_RADIUS_ERROR)]
+    success_radius_error: f64,
+}
+
+/// Parses the command line, runs the command and returns the process's exit code: 0 on
+/// success, 2 for invalid input (a scenario or an argument), 1 for other failures.
+#[must_use]
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Run {
+            scenario,
+            out,
+            seed,
+            duration,
+        } => {
+            let Some(mut s) = load_or_report(&scenario) else {
+                return Ok(ExitCode::from(INVALID_INPUT));
+            };
+            if let Some(seed) = seed {
+                s.seed = seed;
+            }
+            if let Some(duration) = duration {
+                if !(duration.is_finite() && duration > 0.0) {
+                    eprintln!("error: --duration {duration}: must be finite and > 0");
+                    return Ok(ExitCode::from(INVALID_INPUT));
+                }
+                s.duration = duration;
+            }
+            let dir = out.unwrap_or_else(|| Path::new("runs").join(&s.name));
+            let result = runner::run(&s).context("running the scenario")?;
+            let m = metrics::compute(&result.rows, &s.metrics, &result.events);
+            let counts = output::write_all(&s, &result, &m, &dir)
+                .with_context(|| format!("writing the outputs to {}", dir.display()))?;
+            println!("{} ({:.0} s simulated)\n", s.name, s.duration);
+            println!("{}", metrics::print_table(&m));
+            let messages: u64 = counts.values().sum();
+            println!(
+                "wrote {}: trace.csv, metrics.json, log.mcap ({messages} messages), plots (*.svg)",
+                dir.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Equilibria(args) => equilibria(&args),
+        Command::Sweep(args) => run_sweep(&args),
+        Command::Check { files } => {
+            let mut ok = true;
+            for file in &files {
+                if load_or_report(file).is_some() {
+                    println!("{}: ok", file.display());
+                } else {
+                    ok = false;
+                }
+            }
+            Ok(if ok {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(INVALID_INPUT)
+            })
+        }
+    }
+}
+
+/// Loads a scenario, printing the error (file, line, key, value) if it does not load.
+fn load_or_report(path: &Path) -> Option<Scenario> {
+    match scenario::load(path) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            eprintln!("error: {e}");
+            None
+        }
+    }
+}
+
+/// Parses `start:stop:step` (inclusive) or a comma list of numbers.
+fn parse_axis(flag: &str, text: &str) -> Result<Vec<f64>, String> {
+    let number = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("{flag} {text}: `{}` is not a finite number", s.trim()))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    let values = match parts.as_slice() {
+        [start, stop, step] => {
+            let (start, stop, step) = (number(start)?, number(stop)?, number(step)?);
+            if !(step > 0.0 && stop >= start) {
+                return Err(format!("{flag} {text}: needs step > 0 and stop >= start"));
+            }
+            let n = ((stop - start) / step + 1e-9).floor();
+            if n > 10_000.0 {
+                return Err(format!("{flag} {text}: more than 10000 points"));
+            }
+            #[expect(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "checked in 0..=10000"
+            )]
+            let n = n as u32;
+            // Rounded to 12 decimals so that 0.03 + 37·0.01 is 0.4, not 0.39999999999999997.
+            (0..=n)
+                .map(|k| ((start + f64::from(k) * step) * 1e12).round() / 1e12)
+                .collect()
+        }
+        [_] => text.split(',').map(number).collect::<Result<Vec<_>, _>>()?,
+        _ => return Err(format!("{flag} {text}: expected start:stop:step or a,b,c")),
+    };
+    if values.is_empty() {
+        return Err(format!("{flag} {text}: no values"));
+    }
+    Ok(values)
+}
+
+/// One equilibrium with its derived quantities, for `--json`.
+#[derive(Debug, Serialize)]
+struct EquilibriumJson<'a> {
+    #[serde(flatten)]
+    equilibrium: &'a Equilibrium,
+    yaw_rate: f64,
+    stable: bool,
+}
+
+/// The `--json` output of `equilibria`.
+#[derive(Debug, Serialize)]
+struct EquilibriaJson<'a> {
+    vehicle: &'static str,
+    tire: TireModel,
+    radius: f64,
+    sideslip: f64,
+    equilibria: Vec<EquilibriumJson<'a>>,
+}
+
+fn invalid(message: &str) -> ExitCode {
+    eprintln!("error: {message}");
+    ExitCode::from(INVALID_INPUT)
+}
+
+fn equilibria(args: &EquilibriaArgs) -> anyhow::Result<ExitCode> {
+    let (params, vehicle_name, default_tire, default_radius, default_beta) = match args.vehicle {
+        VehicleArg::Fullsize => (
+            VehicleParams::fullsize(),
+            "fullsize",
+            TireArg::Snow,
+            10.0,
+            -3.0 * std::f64::consts::PI / 8.0,
+        ),
+        VehicleArg::Rc10 => (VehicleParams::rc10(), "rc10", TireArg::RcFloor, 1.0, -1.2),
+    };
+    let vehicle = Vehicle::new(params).context("building the vehicle")?;
+    let tire_params = |t: TireArg| match t {
+        TireArg::Snow => TireParams::SNOW,
+        TireArg::Ice => TireParams::ICE,
+        TireArg::RcFloor => TireParams::RC_FLOOR,
+    };
+    let tire_arg = args.tire.unwrap_or(default_tire);
+    let tire: TireModel = match args.mu {
+        Some(mu) => TireModel::Constant { mu },
+        None => tire_params(tire_arg).into(),
+    };
+    let radius = args.radius.unwrap_or(default_radius);
+    let beta = args.beta.unwrap_or(default_beta);
+    let model_error = |e: drift_model::Error| match e {
+        drift_model::Error::InvalidParameter { .. } | drift_model::Error::InvalidTable(_) => {
+            Ok(invalid(&e.to_string()))
+        }
+        other => Err(anyhow::Error::new(other)),
+    };
+
+    if let Some(out) = &args.table {
+        let grips = match parse_axis("--grips", &args.grips) {
+            Ok(g) => g,
+            Err(m) => return Ok(invalid(&m)),
+        };
+        let kappa0 = 1.0 / radius;
+        let curvatures = match &args.curvatures {
+            Some(text) => match parse_axis("--curvatures", text) {
+                Ok(c) => c,
+                Err(m) => return Ok(invalid(&m)),
+            },
+            None => (0..25)
+                .map(|i| kappa0 * 4f64.powf(2.0 * f64::from(i) / 24.0 - 1.0))
+                .collect(),
+        };
+        let grip_model =
+            match args
+                .grip_model
+                .unwrap_or(if args.tire.is_some() && args.mu.is_none() {
+                    GripModelArg::PacejkaD
+                } else {
+                    GripModelArg::ConstantMu
+                }) {
+                GripModelArg::ConstantMu => TableGrip::ConstantMu,
+                GripModelArg::PacejkaD => {
+                    let p = tire_params(tire_arg);
+                    TableGrip::PacejkaD { b: p.b, c: p.c }
+                }
+            };
+        let (n_grips, n_curv) = (grips.len(), curvatures.len());
+        let table = match EquilibriumTable::generate(&vehicle, beta, grip_model, grips, curvatures)
+        {
+            Ok(t) => t,
+            Err(e) => return model_error(e),
+        };
+        let json = serde_json::to_string_pretty(&table).context("serialising the table")?;
+        if let Some(dir) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        std::fs::write(out, json + "\n").with_context(|| format!("writing {}", out.display()))?;
+        println!(
+            "wrote {} ({vehicle_name}, β {beta:.4} rad, {n_grips} grips × {n_curv} curvatures)",
+            out.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+
+    let found = match vehicle.drift_equilibria(radius, beta, &tire) {
+        Ok(f) => f,
+        Err(e) => return model_error(e),
+    };
+    if args.json {
+        let doc = EquilibriaJson {
+            vehicle: vehicle_name,
+            tire,
+            radius,
+            sideslip: beta,
+            equilibria: found
+                .iter()
+                .map(|e| EquilibriumJson {
+                    equilibrium: e,
+                    yaw_rate: e.yaw_rate(),
+                    stable: e.is_stable(),
+                })
+                .collect(),
+        };
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).context("serialising")?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    print!(
+        "{}",
+        format_equilibria(vehicle_name, &tire, radius, beta, &found)
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The human-readable equilibria table.
+fn format_equilibria(
+    vehicle: &str,
+    tire: &TireModel,
+    radius: f64,
+    beta: f64,
+    found: &[Equilibrium],
+) -> String {
+    use std::fmt::Write as _;
+    let tire = match tire {
+        TireModel::Pacejka(p) => format!("Pacejka B {} C {} D {}", p.b, p.c, p.d),
+        TireModel::Constant { mu } => format!("constant μ {mu}"),
+    };
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{vehicle} car, {tire}, R {radius} m, β {beta:.4} rad ({:.1}°), counter-clockwise",
+        beta.to_degrees()
+    );
+    let _ = writeln!(
+        out,
+        "{} equilibri{}\n",
+        found.len(),
+        if found.len() == 1 { "um" } else { "a" }
+    );
+    if found.is_empty() {
+        return out;
+    }
+    let _ = writeln!(
+        out,
+        "{:>3}  {:>9}  {:>9}  {:>9}  {:>8}  {:>10}  {:>8}  {:>9}  eigenvalues [1/s]",
+        "#", "V [m/s]", "r [rad/s]", "δ [rad]", "δ [°]", "ω [rad/s]", "stable", "residual"
+    );
+    for (i, e) in found.iter().enumerate() {
+        let eig: Vec<String> = e
+            .eigenvalues
+            .iter()
+            .map(|l| {
+                if l.im.abs() < 1e-12 {
+                    format!("{:.4}", l.re)
+                } else {
+                    format!("{:.4}{:+.4}i", l.re, l.im)
+                }
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "{:>3}  {:>9.4}  {:>9.4}  {:>9.4}  {:>8.3}  {:>10.3}  {:>8}  {:>9.1e}  {}",
+            i + 1,
+            e.speed,
+            e.yaw_rate(),
+            e.steering,
+            e.steering.to_degrees(),
+            e.wheel_speed,
+            if e.is_stable() { "yes" } else { "no" },
+            e.residual,
+            eig.join(", ")
+        );
+    }
+    out
+}
+
+fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
+    let spec = match sweep_spec(args) {
+        Ok(s) => s,
+        Err(e) => return Ok(invalid(&e.to_string())),
+    };
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Ok(invalid(&format!("--duration {d}: must be finite and > 0")));
+    }
+    if args.threads == Some(0) {
+        return Ok(invalid("--threads must be >= 1"));
+    }
+    let base = match sweep::Base::load(&args.scenario, args.duration) {
+        Ok(b) => b,
+        Err(e) => return Ok(invalid(&e.to_string())),
+    };
+    let variants = match sweep::plan(&spec, &base.document) {
+        Ok(v) => v,
+        Err(e) => return Ok(invalid(&e.to_string())),
+    };
+    let pool = sweep::pool(args.threads)?;
+    let scenarios = match pool.install(|| base.variants(&variants)) {
+        Ok(x) => x,
+        Err(e) if e.is_invalid_input() => return Ok(invalid(&e.to_string())),
+        Err(e) => return Err(e.into()),
+    };
+    let base = &base.scenario;
+    let path = args.out.as_ref().map_or_else(
+        || sweep::default_summary_path(&base.name),
+        |d| d.join("summary.csv"),
+    );
+    let bar =
+        ProgressBar::with_draw_target(Some(scenarios.len() as u64), ProgressDrawTarget::stderr());
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:40} {pos}/{len} variants  {elapsed} (eta {eta})")
+    {
+        bar.set_style(style);
+    }
+    let outcomes = sweep::run_all(&scenarios, &pool, &|| bar.inc(1))?;
+    // The bar's own clock: the simulation itself never reads one.
+    let elapsed = bar.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let summary = sweep::summarise(&variants, &outcomes, args.success_radius_error);
+    sweep::write_csv(&summary, &path).with_context(|| format!("writing {}", path.display()))?;
+    println!(
+        "{}: {} variants, {:.0} s simulated each, {elapsed:.1} s wall\n",
+        base.name,
+        scenarios.len(),
+        base.duration
+    );
+    print!("{}", sweep::format_report(&summary));
+    println!("\nwrote {}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn sweep_spec(args: &SweepArgs) -> sweep::Result<SweepSpec> {
+    Ok(SweepSpec {
+        grid: args
+            .grid
+            .iter()
+            .map(|g| GridAxis::parse(g))
+            .collect::<Result<_, _>>()?,
+        random: args.random.unwrap_or(0),
+        vary: args
+            .vary
+            .iter()
+            .map(|v| RandomRange::parse(v))
+            .collect::<Result<_, _>>()?,
+        draw_seed: args.seed,
+        seeds: args.seeds,
+    })
+}
