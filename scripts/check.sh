@@ -28,7 +28,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
 step "every scenario file validates"
 cargo run --release --locked -p drift-sim -- check scenarios/*.toml
 
-step "main job smoke run"
+step "the main job (README): the fixed-circle task, outputs into a temporary folder"
+out="$(mktemp -d)"
+cargo run --release --locked -- run scenarios/fixed_circle.toml --out "$out/fixed_circle"
+for f in trace.csv metrics.json log.mcap panels.svg; do test -s "$out/fixed_circle/$f"; done
+rm -rf "$out"
 cargo run --release --locked --example equilibrium >/dev/null
 
 printf '\nall checks passed\n'
