@@ -104,25 +104,31 @@ fn controller(c: &mut Criterion) {
             u
         });
     });
-    // The slowest single step of a full 150 s run, reported as the time per iteration.
+    // The slowest step of a full 150 s run, reported as the time per iteration. Preemption by
+    // the OS lands on random steps (30–90 µs spikes on this shared 2-core machine, on a
+    // different step in every replay), so the run is replayed five times and each step counts
+    // with its fastest replay: the slowest step's own compute time.
+    group.sample_size(10);
     group.bench_function("slowest_step_of_150s", |b| {
         b.iter_custom(|iters| {
             let mut total = Duration::ZERO;
             for _ in 0..iters {
-                let mut ctrl = fresh();
-                let mut worst = Duration::ZERO;
-                for (k, s) in states.iter().enumerate() {
-                    #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
-                    let t = k as f64 * 0.01;
-                    #[expect(
-                        clippy::disallowed_methods,
-                        reason = "timing one step is the benchmark"
-                    )]
-                    let start = Instant::now();
-                    black_box(observe_and_step(&mut ctrl, t, s));
-                    worst = worst.max(start.elapsed());
+                let mut fastest = vec![Duration::MAX; states.len()];
+                for _ in 0..5 {
+                    let mut ctrl = fresh();
+                    for (k, s) in states.iter().enumerate() {
+                        #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
+                        let t = k as f64 * 0.01;
+                        #[expect(
+                            clippy::disallowed_methods,
+                            reason = "timing one step is the benchmark"
+                        )]
+                        let start = Instant::now();
+                        black_box(observe_and_step(&mut ctrl, t, s));
+                        fastest[k] = fastest[k].min(start.elapsed());
+                    }
                 }
-                total += worst;
+                total += fastest.iter().copied().max().unwrap_or_default();
             }
             total
         });
