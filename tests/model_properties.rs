@@ -6,7 +6,7 @@ use drift::model::{
 use proptest::prelude::*;
 
 /// What rounding leaves of a zero force: ω = V/r is not exact in floating point, so "zero"
-/// slips are ~1e-16 and the forces ~1e-12 of the weight [N].
+/// slips are ~1e-16 and the forces ~1e-12 of the weight \[N\].
 const ROUNDING_FORCE: f64 = 1e-8 * 2220.0 * 9.8;
 
 fn fullsize() -> Vehicle {

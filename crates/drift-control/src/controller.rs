@@ -212,7 +212,7 @@ pub struct ControllerConfig {
     /// it the start-up, which saturates ω for a second or two, winds L1 up so far that the car
     /// settles on a 16–22 m circle with ω stuck at its limit. Default true.
     pub l1_hold_while_saturated: bool,
-    /// The friction estimate is refitted every this many control steps [count], ≥ 1 (its
+    /// The friction estimate is refitted every this many control steps \[count\], ≥ 1 (its
     /// window takes a sample every step). Default 10: μ̂ then lags a grip change by at most
     /// 0.1 s more than its 0.5 s window.
     pub friction_every: u32,
