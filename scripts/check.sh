@@ -16,14 +16,20 @@ export DRIFT_PYTHON="$PWD/.venv/bin/python"
 step "format"
 cargo fmt --all --check
 
+# drift-py is a cdylib that only maturin links (against the interpreter it builds for): it is
+# linted here, and built and tested through pip below.
+rust_crates=(--workspace --exclude drift-py)
+if [ -d crates/drift-py ]; then has_py=1; else has_py=0; fi
+
 step "lints (all targets, warnings denied)"
-cargo clippy --workspace --all-targets --locked -- -D warnings
+cargo clippy "${rust_crates[@]}" --all-targets --locked -- -D warnings
+if [ "$has_py" = 1 ]; then cargo clippy -p drift-py --locked -- -D warnings; fi
 
 step "tests"
-cargo test --workspace --locked
+cargo test "${rust_crates[@]}" --locked
 
 step "docs (warnings denied)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --locked
+RUSTDOCFLAGS="-D warnings" cargo doc "${rust_crates[@]}" --no-deps --locked
 
 step "every scenario file validates"
 cargo run --release --locked -p drift-sim -- check scenarios/*.toml
