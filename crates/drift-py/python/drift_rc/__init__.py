@@ -1,0 +1,44 @@
+"""Drift control of cars after Yang, Lu, Yang and Mo, "A Hierarchical Control Framework for
+Drift Maneuvering of Autonomous Vehicles", from the Rust workspace `drift`.
+
+Everything is SI (metres, seconds, radians, kilograms). States are the paper's
+X = [x, y, yaw, vx, vy, yaw_rate] with world-frame velocities; inputs are [steering, wheel_speed].
+A counter-clockwise drift has yaw_rate > 0 and sideslip beta < 0.
+
+- `VehicleParams`, `Tire`, `Vehicle`: the bicycle model with Pacejka tires (single and batched
+  derivatives and RK4 steps on NumPy arrays).
+- `drift_equilibria`: steady circular drifts and their stability.
+- `Controller`: the hierarchical drift controller (Kalman filter, estimators, loops).
+- `simulate`: the closed-loop simulator on a scenario file; the trace as NumPy arrays.
+- `DriftError` and its subclasses `ParameterError` (a value out of range; `.field`, `.value`)
+  and `ScenarioError` (a scenario that fails to load; `.path`, `.line`).
+- `drift_rc.env.DriftEnv`: a Gymnasium-style environment (gymnasium not required).
+"""
+
+from ._native import (
+    Controller,
+    DriftError,
+    ParameterError,
+    ScenarioError,
+    Tire,
+    Vehicle,
+    VehicleParams,
+    __version__,
+    drift_equilibria,
+    simulate,
+    trace_columns,
+)
+
+__all__ = [
+    "Controller",
+    "DriftError",
+    "ParameterError",
+    "ScenarioError",
+    "Tire",
+    "Vehicle",
+    "VehicleParams",
+    "__version__",
+    "drift_equilibria",
+    "simulate",
+    "trace_columns",
+]

@@ -1,0 +1,132 @@
+//! `simulate` and `trace_columns`: the closed-loop runner of `drift_sim`.
+
+use std::path::{Path, PathBuf};
+
+use drift_sim::csv_trace::HEADER;
+use drift_sim::scenario::{Scenario, ScenarioError, ScenarioFile};
+use drift_sim::trace::TraceRow;
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors;
+
+/// The columns of `trace.csv`, in order (the keys of `simulate(...)["trace"]`).
+#[pyfunction]
+pub fn trace_columns() -> Vec<&'static str> {
+    HEADER.split(',').collect()
+}
+
+/// The accessor of the trace column `name`, or None for a column this crate does not know.
+fn column(name: &str) -> Option<fn(&TraceRow) -> f64> {
+    Some(match name {
+        "t" => |r| r.t,
+        "x" => |r| r.x,
+        "y" => |r| r.y,
+        "psi" => |r| r.psi,
+        "vx" => |r| r.vx,
+        "vy" => |r| r.vy,
+        "yaw_rate" => |r| r.yaw_rate,
+        "beta" => |r| r.beta,
+        "delta" => |r| r.delta,
+        "omega" => |r| r.omega,
+        "kappa_est" => |r| r.kappa_est,
+        "kappa_ref" => |r| r.kappa_ref,
+        "center_x" => |r| r.center_x,
+        "center_y" => |r| r.center_y,
+        "radius_ref" => |r| r.radius_ref,
+        "beta_ref" => |r| r.beta_ref,
+        "fit_center_x" => |r| r.fit_center_x,
+        "fit_center_y" => |r| r.fit_center_y,
+        "mu_est" => |r| r.mu_est,
+        _ => return None,
+    })
+}
+
+/// Where the scenario comes from.
+enum Source {
+    File(PathBuf),
+    Text(String),
+}
+
+/// What can fail without the GIL.
+enum Failure {
+    Scenario(ScenarioError),
+    Sim(drift_sim::Error),
+}
+
+/// Runs a scenario (a path, or TOML text) and returns its trace and metrics.
+///
+/// A `str` containing a newline or `=` is TOML text; any other `str` or `os.PathLike` is a
+/// path. `seed` and `duration` [s] override the scenario's. The result is a dict:
+/// `name`, `seed`, `duration`, `trace` (a dict of float64 arrays, one per `trace.csv`
+/// column), `metrics` (the dict of `metrics.json`) and `events` (tire-change times [s]).
+/// The run itself (load, simulate, metrics) holds no GIL.
+#[pyfunction]
+#[pyo3(signature = (scenario, *, seed = None, duration = None))]
+pub fn simulate<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    seed: Option<u64>,
+    duration: Option<f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let source = match scenario.extract::<String>() {
+        Ok(text) if text.contains('\n') || text.contains('=') => Source::Text(text),
+        Ok(path) => Source::File(PathBuf::from(path)),
+        Err(_) => Source::File(scenario.extract::<PathBuf>()?),
+    };
+    if let Some(d) = duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        return Err(errors::parameter(
+            py,
+            &format!("`duration` = {d}: must be finite and > 0"),
+            Some("duration"),
+            Some(d),
+        ));
+    }
+    let outcome = py.detach(move || {
+        let mut scenario: Scenario = match &source {
+            Source::File(path) => drift_sim::scenario::load(path),
+            Source::Text(text) => {
+                let path = Path::new("<string>");
+                ScenarioFile::parse(text, path).and_then(|f| f.validate(text, path))
+            }
+        }
+        .map_err(Failure::Scenario)?;
+        if let Some(seed) = seed {
+            scenario.seed = seed;
+        }
+        if let Some(duration) = duration {
+            scenario.duration = duration;
+        }
+        let run = drift_sim::runner::run(&scenario).map_err(Failure::Sim)?;
+        let metrics = drift_sim::metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        Ok((scenario, run, metrics))
+    });
+    let (scenario, run, metrics) = outcome.map_err(|f| match f {
+        Failure::Scenario(e) => errors::scenario(py, &e),
+        Failure::Sim(e) => errors::sim(py, &e),
+    })?;
+
+    let trace = PyDict::new(py);
+    let mut values = Vec::with_capacity(run.rows.len());
+    for name in HEADER.split(',') {
+        let get = column(name).ok_or_else(|| {
+            errors::DriftError::new_err(format!(
+                "trace column `{name}` is not known to drift-py (update sim.rs::column)"
+            ))
+        })?;
+        values.clear();
+        values.extend(run.rows.iter().map(get));
+        trace.set_item(name, PyArray1::from_slice(py, &values))?;
+    }
+    let result = PyDict::new(py);
+    result.set_item("name", &scenario.name)?;
+    result.set_item("seed", scenario.seed)?;
+    result.set_item("duration", scenario.duration)?;
+    result.set_item("trace", trace)?;
+    result.set_item("metrics", pythonize::pythonize(py, &metrics)?)?;
+    result.set_item("events", PyList::new(py, &run.events)?)?;
+    Ok(result)
+}
