@@ -15,7 +15,7 @@ use std::collections::VecDeque;
 use drift_control::{DriftController, Output, Target, Telemetry};
 use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 
 use crate::error::Result;
@@ -245,9 +245,10 @@ impl Segment<'_> {
 struct SensorSuite {
     mocap: Channel,
     imu: Channel,
-    position_noise: Normal<f64>,
-    yaw_noise: Normal<f64>,
-    gyro_noise: Normal<f64>,
+    /// Standard deviations [m], [rad], [rad/s]: each sample is σ · N(0, 1).
+    position_noise: f64,
+    yaw_noise: f64,
+    gyro_noise: f64,
     gyro_bias: f64,
 }
 
@@ -258,11 +259,9 @@ impl SensorSuite {
             Sensors::Realistic { mocap, imu } => Some(Self {
                 mocap: Channel::new(mocap.rate, mocap.latency),
                 imu: Channel::new(imu.rate, imu.latency),
-                // Validation guarantees finite, non-negative standard deviations.
-                position_noise: Normal::new(0.0, mocap.position_noise)
-                    .unwrap_or_else(|_| zero_noise()),
-                yaw_noise: Normal::new(0.0, mocap.yaw_noise).unwrap_or_else(|_| zero_noise()),
-                gyro_noise: Normal::new(0.0, imu.noise).unwrap_or_else(|_| zero_noise()),
+                position_noise: mocap.position_noise,
+                yaw_noise: mocap.yaw_noise,
+                gyro_noise: imu.noise,
                 gyro_bias: imu.bias,
             }),
         }
@@ -274,9 +273,9 @@ impl SensorSuite {
             let s = segment.at(t);
             let obs = Observation::Pose {
                 t,
-                x: s.x + self.position_noise.sample(rng),
-                y: s.y + self.position_noise.sample(rng),
-                yaw: wrap_angle(s.yaw + self.yaw_noise.sample(rng)),
+                x: s.x + self.position_noise * gaussian(rng),
+                y: s.y + self.position_noise * gaussian(rng),
+                yaw: wrap_angle(s.yaw + self.yaw_noise * gaussian(rng)),
             };
             self.mocap
                 .in_flight
@@ -286,7 +285,7 @@ impl SensorSuite {
             let s = segment.at(t);
             let obs = Observation::YawRate {
                 t,
-                yaw_rate: s.yaw_rate + self.gyro_bias + self.gyro_noise.sample(rng),
+                yaw_rate: s.yaw_rate + self.gyro_bias + self.gyro_noise * gaussian(rng),
             };
             self.imu.in_flight.push_back((t + self.imu.latency, obs));
         }
@@ -326,11 +325,7 @@ impl SensorSuite {
     }
 }
 
-fn zero_noise() -> Normal<f64> {
-    Normal::new(0.0, 0.0).unwrap_or_else(|_| unreachable_normal())
-}
-
-#[expect(clippy::panic, reason = "Normal::new(0, 0) cannot fail")]
-fn unreachable_normal() -> Normal<f64> {
-    panic!("a zero standard deviation is valid")
+/// A standard normal sample.
+fn gaussian(rng: &mut Pcg64Mcg) -> f64 {
+    StandardNormal.sample(rng)
 }
