@@ -1,0 +1,208 @@
+"""Type stubs of the Rust extension module `drift_rc._native` (see `crates/drift-py/src`).
+
+Units are SI. A state is [x, y, yaw, vx, vy, yaw_rate] (world-frame velocities); an input row is
+[steering, wheel_speed].
+"""
+
+import os
+from collections.abc import Sequence
+from typing import Any, Literal, overload
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_F64Array = npt.NDArray[np.float64]
+_State = Sequence[float] | npt.NDArray[np.floating[Any]]
+_TireLike = Tire | Literal["snow", "ice", "rc_floor"]
+_VehicleLike = VehicleParams | Literal["fullsize", "rc10"] | dict[str, float]
+
+class DriftError(Exception):
+    """Base class of every error raised by drift_rc's Rust code."""
+
+class ParameterError(DriftError):
+    """A parameter is non-finite or out of range; `field` names it and `value` holds it."""
+
+    field: str | None
+    value: float | None
+
+class ScenarioError(DriftError):
+    """A scenario failed to load; `path` and `line` (or None) say where."""
+
+    path: str
+    line: int | None
+
+class VehicleParams:
+    """Physical parameters of the bicycle model, SI units (a frozen value)."""
+
+    def __new__(
+        cls,
+        *,
+        mass: float,
+        yaw_inertia: float,
+        lf: float,
+        lr: float,
+        wheel_radius_front: float,
+        wheel_radius_rear: float,
+        cg_height: float,
+        gravity: float,
+        slip_speed_floor: float = 0.1,
+    ) -> VehicleParams: ...
+    @staticmethod
+    def fullsize() -> VehicleParams: ...
+    @staticmethod
+    def rc10() -> VehicleParams: ...
+    @staticmethod
+    def from_dict(params: dict[str, float]) -> VehicleParams: ...
+    def to_dict(self) -> dict[str, float]: ...
+    @property
+    def mass(self) -> float: ...
+    @property
+    def yaw_inertia(self) -> float: ...
+    @property
+    def lf(self) -> float: ...
+    @property
+    def lr(self) -> float: ...
+    @property
+    def wheel_radius_front(self) -> float: ...
+    @property
+    def wheel_radius_rear(self) -> float: ...
+    @property
+    def cg_height(self) -> float: ...
+    @property
+    def gravity(self) -> float: ...
+    @property
+    def slip_speed_floor(self) -> float: ...
+    @property
+    def wheelbase(self) -> float: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class Tire:
+    """A tire-ground friction model (a frozen value): the Pacejka magic formula or constant mu."""
+
+    @staticmethod
+    def snow() -> Tire: ...
+    @staticmethod
+    def ice() -> Tire: ...
+    @staticmethod
+    def rc_floor() -> Tire: ...
+    @staticmethod
+    def pacejka(b: float, c: float, d: float) -> Tire: ...
+    @staticmethod
+    def constant(mu: float) -> Tire: ...
+    @staticmethod
+    def from_dict(tire: dict[str, Any]) -> Tire: ...
+    def to_dict(self) -> dict[str, Any]: ...
+    @property
+    def peak(self) -> float: ...
+    def coefficient(self, slip: float) -> float: ...
+    def __eq__(self, other: object) -> bool: ...
+
+class Vehicle:
+    """The bicycle model of one car."""
+
+    def __new__(cls, params: _VehicleLike | None = None) -> Vehicle: ...
+    @property
+    def params(self) -> VehicleParams: ...
+    def check_tire(self, tire: _TireLike) -> None: ...
+    def derivative(
+        self, state: _State, steering: float, wheel_speed: float, *, tire: _TireLike
+    ) -> _F64Array: ...
+    def step(
+        self,
+        state: _State,
+        steering: float,
+        wheel_speed: float,
+        *,
+        tire: _TireLike,
+        dt: float,
+        substeps: int = 1,
+    ) -> _F64Array: ...
+    def derivative_batch(
+        self, states: npt.ArrayLike, inputs: npt.ArrayLike, *, tire: _TireLike
+    ) -> _F64Array: ...
+    def step_batch(
+        self,
+        states: npt.ArrayLike,
+        inputs: npt.ArrayLike,
+        *,
+        tire: _TireLike,
+        dt: float,
+        substeps: int = 1,
+    ) -> _F64Array: ...
+    def drift_equilibria(
+        self, radius: float, sideslip: float, *, tire: _TireLike
+    ) -> list[dict[str, Any]]: ...
+
+class Controller:
+    """The hierarchical drift controller."""
+
+    def __new__(
+        cls,
+        config: dict[str, Any] | str | None = None,
+        *,
+        preset: Literal["default", "reference", "paper"] = "default",
+        vehicle: _VehicleLike | None = None,
+    ) -> Controller: ...
+    @property
+    def config(self) -> dict[str, Any]: ...
+    @property
+    def period(self) -> float: ...
+    @property
+    def telemetry(self) -> dict[str, Any] | None: ...
+    def observe_pose(self, t: float, x: float, y: float, yaw: float) -> None: ...
+    def observe_yaw_rate(self, t: float, yaw_rate: float) -> None: ...
+    @overload
+    def step(
+        self,
+        t: float,
+        *,
+        center: Sequence[float] = (0.0, 0.0),
+        center_velocity: Sequence[float] | None = None,
+        telemetry: Literal[False] = False,
+    ) -> tuple[float, float]: ...
+    @overload
+    def step(
+        self,
+        t: float,
+        *,
+        center: Sequence[float] = (0.0, 0.0),
+        center_velocity: Sequence[float] | None = None,
+        telemetry: Literal[True],
+    ) -> tuple[float, float, dict[str, Any]]: ...
+    @overload
+    def step_with_state(
+        self,
+        t: float,
+        state: _State,
+        *,
+        center: Sequence[float] = (0.0, 0.0),
+        center_velocity: Sequence[float] | None = None,
+        telemetry: Literal[False] = False,
+    ) -> tuple[float, float]: ...
+    @overload
+    def step_with_state(
+        self,
+        t: float,
+        state: _State,
+        *,
+        center: Sequence[float] = (0.0, 0.0),
+        center_velocity: Sequence[float] | None = None,
+        telemetry: Literal[True],
+    ) -> tuple[float, float, dict[str, Any]]: ...
+
+def drift_equilibria(
+    radius: float,
+    sideslip: float,
+    *,
+    tire: _TireLike,
+    vehicle: _VehicleLike | None = None,
+) -> list[dict[str, Any]]: ...
+def simulate(
+    scenario: str | os.PathLike[str],
+    *,
+    seed: int | None = None,
+    duration: float | None = None,
+) -> dict[str, Any]: ...
+def trace_columns() -> list[str]: ...

@@ -1,0 +1,85 @@
+"""Controller: construction from presets, dicts and TOML; stepping; telemetry."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drift_rc import Controller, ParameterError, Tire, Vehicle
+
+
+def test_presets_and_config():
+    for preset in ("default", "reference", "paper"):
+        c = Controller(preset=preset)
+        assert c.period == 0.01
+        assert isinstance(c.config, dict)
+    assert Controller(preset="reference").config["sideslip"]["beta_ref"] == pytest.approx(
+        -3 * math.pi / 8
+    )
+    with pytest.raises(ParameterError, match="preset"):
+        Controller(preset="fast")
+
+
+def test_config_from_dict_and_toml_agree():
+    a = Controller({"outer": {"radius": 5.0}, "curvature": {"every": 5}})
+    b = Controller('outer.radius = 5.0\n[curvature]\nevery = 5\n')
+    assert a.config == b.config
+    assert a.config["outer"]["radius"] == 5.0
+    # Keys not given keep the preset's values.
+    assert a.config["sideslip"] == Controller().config["sideslip"]
+    c = Controller({"outer": {"radius": 5.0}}, preset="reference")
+    assert c.config["curvature"]["every"] == Controller(preset="reference").config["curvature"]["every"]
+
+
+def test_bad_config_values():
+    with pytest.raises(ParameterError, match="`period`") as info:
+        Controller({"period": -0.01})
+    assert info.value.field == "period" and info.value.value == -0.01
+    with pytest.raises(ParameterError, match="perod"):
+        Controller({"perod": 0.01})
+    with pytest.raises(ParameterError):
+        Controller("period = ")
+    with pytest.raises(TypeError):
+        Controller(42)
+
+
+def test_step_before_the_first_pose_is_safe():
+    c = Controller()
+    assert c.telemetry is None
+    assert c.step(0.0) == (0.0, 0.0)
+    assert c.telemetry["state_valid"] is False
+
+
+def test_step_with_observations_and_telemetry():
+    c = Controller()
+    c.observe_pose(0.0, -1.0, -11.0, 0.0)
+    c.observe_yaw_rate(0.0, 0.0)
+    steering, wheel_speed = c.step(0.0, center=(0.0, 0.0))
+    assert math.isfinite(steering) and math.isfinite(wheel_speed)
+    s2, w2, tel = c.step(0.01, center=[0.0, 0.0], center_velocity=(0.0, 0.0), telemetry=True)
+    assert tel["state_valid"] is True and tel["t"] == 0.01
+    assert tel["steering"] == s2 and tel["wheel_speed"] == w2
+    assert set(tel["steering_pid"]) == {"p", "i", "d", "output"}
+    assert math.isnan(tel["kappa_est"])  # the circle fit needs a full window
+    assert c.telemetry == tel or math.isnan(c.telemetry["kappa_est"])
+
+
+def test_closed_loop_with_the_true_state_drifts():
+    """The controller on the true state of the Python-stepped model converges to the drift."""
+    car = Vehicle("fullsize")
+    snow = Tire.snow()
+    c = Controller()
+    state = np.array([-1.0, -11.0, 0.0, 1.0, 0.0, 0.0])
+    for k in range(3000):  # 30 s
+        steering, wheel_speed = c.step_with_state(k * 0.01, state)
+        state = car.step(state, steering, wheel_speed, tire=snow, dt=0.01)
+    beta = math.atan2(state[4], state[3]) - state[2]
+    beta = (beta + math.pi) % (2 * math.pi) - math.pi
+    assert beta == pytest.approx(-3 * math.pi / 8, abs=0.05)
+    assert math.hypot(state[0], state[1]) == pytest.approx(10.0, rel=0.02)
+
+
+def test_vehicle_choice():
+    Controller(vehicle="fullsize")
+    with pytest.raises(ParameterError, match="vehicle"):
+        Controller(vehicle="truck")
