@@ -144,7 +144,14 @@ impl Decoder {
     /// without allocating.
     pub fn push_with(&mut self, mut data: &[u8], mut sink: impl FnMut(&[u8])) {
         while !data.is_empty() {
-            let room = MAX_FRAME_LEN - self.buf.len();
+            let mut room = MAX_FRAME_LEN.saturating_sub(self.buf.len());
+            if room == 0 {
+                // Unreachable: a full buffer always holds a complete or a bad head, which
+                // `drain` consumes. Kept so that a logic error can never loop forever.
+                self.buf.remove(0);
+                self.stats.skipped_bytes += 1;
+                room = 1;
+            }
             let (now, later) = data.split_at(room.min(data.len()));
             self.buf.extend_from_slice(now);
             data = later;
