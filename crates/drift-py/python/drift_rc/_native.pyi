@@ -6,10 +6,24 @@ Units are SI. A state is [x, y, yaw, vx, vy, yaw_rate] (world-frame velocities);
 
 import os
 from collections.abc import Sequence
-from typing import Any, Literal, overload
+from typing import Any, Literal, final, overload
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "Controller",
+    "DriftError",
+    "ParameterError",
+    "ScenarioError",
+    "Tire",
+    "Vehicle",
+    "VehicleParams",
+    "__version__",
+    "drift_equilibria",
+    "simulate",
+    "trace_columns",
+]
 
 __version__: str
 
@@ -33,6 +47,7 @@ class ScenarioError(DriftError):
     path: str
     line: int | None
 
+@final
 class VehicleParams:
     """Physical parameters of the bicycle model, SI units (a frozen value)."""
 
@@ -76,8 +91,9 @@ class VehicleParams:
     def slip_speed_floor(self) -> float: ...
     @property
     def wheelbase(self) -> float: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class Tire:
     """A tire-ground friction model (a frozen value): the Pacejka magic formula or constant mu."""
 
@@ -97,8 +113,9 @@ class Tire:
     @property
     def peak(self) -> float: ...
     def coefficient(self, slip: float) -> float: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class Vehicle:
     """The bicycle model of one car."""
 
@@ -135,6 +152,7 @@ class Vehicle:
         self, radius: float, sideslip: float, *, tire: _TireLike
     ) -> list[dict[str, Any]]: ...
 
+@final
 class Controller:
     """The hierarchical drift controller."""
 

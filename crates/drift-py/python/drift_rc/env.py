@@ -18,7 +18,7 @@ otherwise they are None and the bounds are in `action_low` / `action_high`.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -41,8 +41,8 @@ class DriftEnv:
     def __init__(
         self,
         *,
-        vehicle: VehicleParams | str = "fullsize",
-        tire: Tire | str = "snow",
+        vehicle: VehicleParams | Literal["fullsize", "rc10"] = "fullsize",
+        tire: Tire | Literal["snow", "ice", "rc_floor"] = "snow",
         radius: float = 10.0,
         beta_ref: float = -3.0 * math.pi / 8.0,
         dt: float = 0.01,
@@ -55,7 +55,7 @@ class DriftEnv:
         initial_noise: float = 0.1,
     ) -> None:
         self.vehicle = Vehicle(vehicle)
-        self.tire = tire
+        self.tire: Tire | Literal["snow", "ice", "rc_floor"] = tire
         self.vehicle.check_tire(tire)
         self.radius = float(radius)
         self.beta_ref = float(beta_ref)
