@@ -23,10 +23,16 @@ if [ -d crates/drift-py ]; then has_py=1; else has_py=0; fi
 
 step "lints (all targets, warnings denied)"
 cargo clippy "${rust_crates[@]}" --all-targets --locked -- -D warnings
-if [ "$has_py" = 1 ]; then cargo clippy -p drift-py --locked -- -D warnings; fi
+if [ "$has_py" = 1 ]; then cargo clippy -p drift-py --all-targets --locked -- -D warnings; fi
 
 step "tests"
 cargo test "${rust_crates[@]}" --locked
+
+if [ "$has_py" = 1 ]; then
+  step "the Python package, built and installed as a user would (pip install ./crates/drift-py), and its tests"
+  .venv/bin/python -m pip install --quiet --disable-pip-version-check ./crates/drift-py
+  .venv/bin/python -m pytest crates/drift-py/tests -q
+fi
 
 step "docs (warnings denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc "${rust_crates[@]}" --no-deps --locked

@@ -7,7 +7,9 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use crate::convert::{merge, state_of};
+use drift_sim::scenario::merge;
+
+use crate::convert::state_of;
 use crate::errors;
 use crate::model::params_of;
 

@@ -72,27 +72,3 @@ pub fn matrix_of<'py>(
     }
     Ok(array)
 }
-
-/// Replaces `base`'s keys by `update`'s, recursing into tables present in both. A table whose
-/// `kind` (an enum's tag) changes is replaced whole. The same rule as the scenario files'
-/// `controller.overrides` (`drift_sim::scenario`), so that a dict, a TOML string and a scenario
-/// override mean the same thing.
-pub fn merge(base: &mut toml::Value, update: &toml::Value) {
-    match (base, update) {
-        (toml::Value::Table(b), toml::Value::Table(u))
-            if u.get("kind").is_none_or(|kind| b.get("kind") == Some(kind)) =>
-        {
-            for (key, value) in u {
-                match b.get_mut(key) {
-                    Some(existing) if existing.is_table() && value.is_table() => {
-                        merge(existing, value);
-                    }
-                    _ => {
-                        b.insert(key.clone(), value.clone());
-                    }
-                }
-            }
-        }
-        (base, update) => *base = update.clone(),
-    }
-}

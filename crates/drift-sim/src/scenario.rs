@@ -657,7 +657,10 @@ pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
 
 /// Replaces `base`'s keys by `update`'s, recursing into tables present in both. A table whose
 /// `kind` (an enum's tag) changes is replaced whole: the old variant's keys do not apply.
-fn merge(base: &mut toml::Value, update: &toml::Value) {
+///
+/// The rule of `controller.overrides`, public so that other front ends (the Python package) merge
+/// configurations the same way.
+pub fn merge(base: &mut toml::Value, update: &toml::Value) {
     match (base, update) {
         (toml::Value::Table(b), toml::Value::Table(u))
             if u.get("kind").is_none_or(|kind| b.get("kind") == Some(kind)) =>
