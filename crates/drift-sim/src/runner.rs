@@ -78,8 +78,9 @@ impl Channel {
         }
     }
 
-    /// Capture times in [t0, t1) not yet sampled.
-    fn due(&mut self, t0: f64, t1: f64) -> impl Iterator<Item = f64> + use<> {
+    /// Capture times before `t1` \[s\] not yet sampled. The runner asks for consecutive
+    /// physics steps from t = 0, so these are exactly the capture times inside the step.
+    fn due(&mut self, t1: f64) -> impl Iterator<Item = f64> + use<> {
         #[expect(
             clippy::cast_precision_loss,
             reason = "sample counts stay far below 2^52"
@@ -96,9 +97,7 @@ impl Channel {
             clippy::cast_precision_loss,
             reason = "sample counts stay far below 2^52"
         )]
-        (first..n)
-            .map(move |k| k as f64 * period)
-            .filter(move |t| *t >= t0 - 1e-12)
+        (first..n).map(move |k| k as f64 * period)
     }
 }
 
@@ -269,7 +268,7 @@ impl SensorSuite {
 
     /// Captures every sample due inside `segment`.
     fn sample(&mut self, segment: &Segment<'_>, rng: &mut Pcg64Mcg) {
-        for t in self.mocap.due(segment.t0, segment.t1) {
+        for t in self.mocap.due(segment.t1) {
             let s = segment.at(t);
             let obs = Observation::Pose {
                 t,
@@ -281,7 +280,7 @@ impl SensorSuite {
                 .in_flight
                 .push_back((t + self.mocap.latency, obs));
         }
-        for t in self.imu.due(segment.t0, segment.t1) {
+        for t in self.imu.due(segment.t1) {
             let s = segment.at(t);
             let obs = Observation::YawRate {
                 t,
