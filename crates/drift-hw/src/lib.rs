@@ -38,8 +38,12 @@
 //! # Ok::<(), drift_hw::Error>(())
 //! ```
 
+pub mod clock;
 mod error;
+pub mod fake_vesc;
 pub mod mocap;
+pub mod onboard;
+pub mod serial;
 pub mod units;
 pub mod vesc;
 mod wire;

@@ -7,6 +7,7 @@
 //! when the body is created in Motive/Tracker with the car pointing along the stream's +x.
 
 pub mod natnet;
+pub mod udp;
 pub mod vicon;
 
 use serde::{Deserialize, Serialize};

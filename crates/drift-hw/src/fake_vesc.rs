@@ -1,0 +1,1 @@
+//! A fake VESC speaking the serial protocol (work in progress).

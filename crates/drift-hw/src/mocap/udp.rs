@@ -1,0 +1,1 @@
+//! Motion-capture reception over UDP (work in progress).

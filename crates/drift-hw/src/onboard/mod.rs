@@ -1,0 +1,3 @@
+//! The onboard program: configuration, failsafes, the 100 Hz loop (work in progress).
+
+pub mod cli;

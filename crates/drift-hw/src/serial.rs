@@ -1,0 +1,1 @@
+//! Serial transport to the VESC (work in progress).
