@@ -198,6 +198,57 @@ fn yes() -> bool {
     true
 }
 
+impl Task {
+    /// Checks the radius and the centre's motion: the offending key and a message naming its
+    /// value.
+    ///
+    /// # Errors
+    /// `(key, message)` for a radius or period that is not finite and > 0, or a non-finite
+    /// centre value.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let positive = |key: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err((key, format!("`{key}` = {value}: must be finite and > 0")))
+            }
+        };
+        let finite = |values: &[f64]| {
+            if values.iter().all(|v| v.is_finite()) {
+                Ok(())
+            } else {
+                Err(("center", "`task.center` values must be finite".to_owned()))
+            }
+        };
+        positive("radius", self.radius)?;
+        match self.center {
+            CenterMotion::Fixed { x, y } => finite(&[x, y]),
+            CenterMotion::Orbit {
+                x,
+                y,
+                radius,
+                speed,
+                start_angle,
+            } => {
+                positive("radius", radius)?;
+                finite(&[x, y, speed, start_angle])
+            }
+            CenterMotion::OrbitJumps {
+                x,
+                y,
+                radius,
+                step_angle,
+                period,
+                start_angle,
+            } => {
+                positive("radius", radius)?;
+                positive("period", period)?;
+                finite(&[x, y, step_angle, start_angle])
+            }
+        }
+    }
+}
+
 /// A named vehicle or explicit parameters (exactly one).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -206,6 +257,21 @@ pub struct VehicleChoice {
     pub preset: Option<VehiclePreset>,
     /// Explicit parameters.
     pub params: Option<VehicleParams>,
+}
+
+impl VehicleChoice {
+    /// The chosen parameters.
+    ///
+    /// # Errors
+    /// A message unless exactly one of `preset` and `params` is given.
+    pub fn params(&self) -> Result<VehicleParams, String> {
+        match (self.preset, self.params) {
+            (Some(VehiclePreset::Fullsize), None) => Ok(VehicleParams::fullsize()),
+            (Some(VehiclePreset::Rc10), None) => Ok(VehicleParams::rc10()),
+            (None, Some(p)) => Ok(p),
+            _ => Err("`vehicle` needs exactly one of `preset` or `params`".into()),
+        }
+    }
 }
 
 /// The vehicle presets.
@@ -241,6 +307,32 @@ pub struct ControllerChoice {
     /// Keys of [`ControllerConfig`] to replace, as nested tables (merged key by key).
     #[serde(default)]
     pub overrides: toml::Table,
+}
+
+impl ControllerChoice {
+    /// The preset with the overrides merged in, and `task`'s radius and direction.
+    ///
+    /// # Errors
+    /// A message naming the override that does not fit the configuration's schema.
+    pub fn config(&self, task: &Task) -> Result<ControllerConfig, String> {
+        let preset = match self.preset {
+            ControllerPreset::Default => ControllerConfig::default(),
+            ControllerPreset::Reference => ControllerConfig::reference(),
+            ControllerPreset::Paper => ControllerConfig::paper(),
+        };
+        let mut config = if self.overrides.is_empty() {
+            preset
+        } else {
+            let mut value = toml::Value::try_from(&preset).map_err(|e| e.to_string())?;
+            merge(&mut value, &toml::Value::Table(self.overrides.clone()));
+            value
+                .try_into::<ControllerConfig>()
+                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))?
+        };
+        config.outer.radius = task.radius;
+        config.outer.direction = task.direction;
+        Ok(config)
+    }
 }
 
 /// The motion-capture system.
@@ -400,7 +492,8 @@ pub struct Scenario {
     pub steps_per_control: u32,
 }
 
-/// A scenario that failed to load: where and why.
+/// A scenario (or another TOML file of the project, such as the car's configuration) that
+/// failed to load: where and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
 pub struct ScenarioError {
@@ -412,17 +505,36 @@ pub struct ScenarioError {
     pub message: String,
 }
 
+impl ScenarioError {
+    /// An error about `key` of the file at `path` whose contents are `text`: the line is
+    /// where `text` first assigns `key` or opens it as a table.
+    #[must_use]
+    pub fn at_key(path: &Path, text: &str, key: &str, message: String) -> Self {
+        Self {
+            path: path.to_owned(),
+            line: find_key_line(text, key),
+            message,
+        }
+    }
+
+    /// A TOML syntax or schema error of the file at `path` whose contents are `text`.
+    #[must_use]
+    pub fn from_toml(path: &Path, text: &str, error: &toml::de::Error) -> Self {
+        Self {
+            path: path.to_owned(),
+            line: error.span().map(|s| line_of(text, s.start)),
+            message: error.message().trim().to_owned(),
+        }
+    }
+}
+
 impl ScenarioFile {
     /// Parses scenario text; `path` is only used in errors.
     ///
     /// # Errors
     /// A [`ScenarioError`] with the line and column of the syntax or type error.
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError {
-            path: path.to_owned(),
-            line: e.span().map(|s| line_of(text, s.start)),
-            message: e.message().trim().to_owned(),
-        })
+        toml::from_str(text).map_err(|e| ScenarioError::from_toml(path, text, &e))
     }
 
     /// Resolves presets and checks every value.
@@ -431,11 +543,7 @@ impl ScenarioFile {
     /// A [`ScenarioError`] naming the key and its value; the line where `text` (the file's
     /// contents) shows the key.
     pub fn validate(self, text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
-        let fail = |key: &str, message: String| ScenarioError {
-            path: path.to_owned(),
-            line: find_key_line(text, key),
-            message,
-        };
+        let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
         let positive = |key: &str, value: f64| {
             if value.is_finite() && value > 0.0 {
                 Ok(value)
@@ -454,17 +562,7 @@ impl ScenarioFile {
                 "`physics_substeps` = 0: must be >= 1".into(),
             ));
         }
-        let params = match (self.vehicle.preset, self.vehicle.params) {
-            (Some(VehiclePreset::Fullsize), None) => VehicleParams::fullsize(),
-            (Some(VehiclePreset::Rc10), None) => VehicleParams::rc10(),
-            (None, Some(p)) => p,
-            _ => {
-                return Err(fail(
-                    "vehicle",
-                    "`vehicle` needs exactly one of `preset` or `params`".into(),
-                ));
-            }
-        };
+        let params = self.vehicle.params().map_err(|m| fail("vehicle", m))?;
         let model_error = |e: drift_model::Error| match e {
             drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
             other => fail("vehicle", other.to_string()),
@@ -504,45 +602,10 @@ impl ScenarioFile {
                 ));
             }
         }
-        positive("radius", self.task.radius)?;
-        match self.task.center {
-            CenterMotion::Fixed { x, y } => {
-                if !(x.is_finite() && y.is_finite()) {
-                    return Err(fail("center", "`task.center` must be finite".into()));
-                }
-            }
-            CenterMotion::Orbit {
-                x,
-                y,
-                radius,
-                speed,
-                start_angle,
-            } => {
-                positive("radius", radius)?;
-                if ![x, y, speed, start_angle].iter().all(|v| v.is_finite()) {
-                    return Err(fail("center", "`task.center` values must be finite".into()));
-                }
-            }
-            CenterMotion::OrbitJumps {
-                x,
-                y,
-                radius,
-                step_angle,
-                period,
-                start_angle,
-            } => {
-                positive("radius", radius)?;
-                positive("period", period)?;
-                if ![x, y, step_angle, start_angle]
-                    .iter()
-                    .all(|v| v.is_finite())
-                {
-                    return Err(fail("center", "`task.center` values must be finite".into()));
-                }
-            }
-        }
+        self.task.check().map_err(|(key, m)| fail(key, m))?;
         let controller = self
-            .controller_config()
+            .controller
+            .config(&self.task)
             .map_err(|m| fail("controller", m))?;
         let ratio = controller.period / self.physics_step;
         let steps_per_control = ratio.round();
@@ -615,30 +678,6 @@ impl ScenarioFile {
             metrics: self.metrics,
             steps_per_control,
         })
-    }
-
-    /// The preset with the overrides merged in, and the task's radius and direction.
-    fn controller_config(&self) -> Result<ControllerConfig, String> {
-        let preset = match self.controller.preset {
-            ControllerPreset::Default => ControllerConfig::default(),
-            ControllerPreset::Reference => ControllerConfig::reference(),
-            ControllerPreset::Paper => ControllerConfig::paper(),
-        };
-        let mut config = if self.controller.overrides.is_empty() {
-            preset
-        } else {
-            let mut value = toml::Value::try_from(&preset).map_err(|e| e.to_string())?;
-            merge(
-                &mut value,
-                &toml::Value::Table(self.controller.overrides.clone()),
-            );
-            value
-                .try_into::<ControllerConfig>()
-                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))?
-        };
-        config.outer.radius = self.task.radius;
-        config.outer.direction = self.task.direction;
-        Ok(config)
     }
 }
 
