@@ -513,6 +513,153 @@ pub fn parse_server_info(packet: &[u8]) -> Result<ServerInfo> {
     })
 }
 
+/// Prefixes `data` with the packet header of `message_id`.
+fn packet(message_id: u16, data: &[u8], what: &'static str) -> Result<Vec<u8>> {
+    let len = u16::try_from(data.len()).map_err(|_| Error::InvalidCommand {
+        name: what,
+        value: data.len() as f64,
+        reason: "a NatNet packet carries at most 65535 data bytes",
+    })?;
+    let mut p = Vec::with_capacity(HEADER_LEN + data.len());
+    p.extend(message_id.to_le_bytes());
+    p.extend(len.to_le_bytes());
+    p.extend(data);
+    Ok(p)
+}
+
+/// An empty list: count 0 and, in NatNet ≥ 4.1, byte size 0.
+fn empty_list(d: &mut Vec<u8>, sized: bool) {
+    d.extend(0i32.to_le_bytes());
+    if sized {
+        d.extend(0i32.to_le_bytes());
+    }
+}
+
+/// Encodes a NAT_FRAMEOFDATA packet (header included) of bitstream `version`, as Motive lays
+/// it out: the frame's rigid bodies, every other list empty, and the suffix.
+///
+/// Values are written as the wire's `f32` (positions \[m\], quaternion, mean error \[m\]), so a
+/// frame whose values are `f32`-exact parses back equal. A rigid body's `params` is written
+/// with bit 0 set from [`RigidBody::tracking_valid`] (the flag wins over the raw bits).
+/// Non-finite values are written as they are, so that tests and simulators can stream them.
+/// The precision timestamp is written for NatNet ≥ 4.1 (zeros when `None`), for 4.0 only when
+/// `Some` (the Python sample's reading; without it, the C++ sample's), and never for 3.x.
+///
+/// # Errors
+/// [`Error::UnsupportedNatNet`] before 3.0; [`Error::InvalidCommand`] when the frame does not
+/// fit one packet (65535 data bytes, about 1700 rigid bodies).
+pub fn encode_frame(frame: &Frame, version: NatNetVersion) -> Result<Vec<u8>> {
+    version.check_supported()?;
+    let sized = version.has_list_sizes();
+    let too_many = || Error::InvalidCommand {
+        name: "rigid_bodies",
+        value: frame.rigid_bodies.len() as f64,
+        reason: "a NatNet packet carries at most 65535 data bytes",
+    };
+    let body_bytes = frame
+        .rigid_bodies
+        .len()
+        .checked_mul(RIGID_BODY_LEN)
+        .filter(|&n| n <= usize::from(u16::MAX))
+        .ok_or_else(too_many)?;
+    let count = i32::try_from(frame.rigid_bodies.len()).map_err(|_| too_many())?;
+    let mut d = Vec::with_capacity(128 + body_bytes);
+    d.extend(frame.frame_number.to_le_bytes());
+    empty_list(&mut d, sized); // marker sets
+    empty_list(&mut d, sized); // legacy markers
+    d.extend(count.to_le_bytes());
+    if sized {
+        // Fits: body_bytes ≤ 65535.
+        d.extend(
+            i32::try_from(body_bytes)
+                .map_err(|_| too_many())?
+                .to_le_bytes(),
+        );
+    }
+    for b in &frame.rigid_bodies {
+        d.extend(b.id.to_le_bytes());
+        let q = &b.orientation;
+        for v in [
+            b.position[0],
+            b.position[1],
+            b.position[2],
+            q.x,
+            q.y,
+            q.z,
+            q.w,
+            b.mean_error,
+        ] {
+            d.extend((v as f32).to_le_bytes());
+        }
+        let params = (b.params & !0x01) | u16::from(b.tracking_valid);
+        d.extend(params.to_le_bytes());
+    }
+    empty_list(&mut d, sized); // skeletons
+    if sized {
+        empty_list(&mut d, sized); // assets
+    }
+    empty_list(&mut d, sized); // labeled markers
+    empty_list(&mut d, sized); // force plates
+    empty_list(&mut d, sized); // devices
+    d.extend(frame.timecode.to_le_bytes());
+    d.extend(frame.timecode_sub.to_le_bytes());
+    d.extend(frame.timestamp.to_le_bytes());
+    d.extend(frame.camera_mid_exposure_ticks.to_le_bytes());
+    d.extend(frame.camera_data_received_ticks.to_le_bytes());
+    d.extend(frame.transmit_ticks.to_le_bytes());
+    let precision = match (version.major, version.minor) {
+        (3, _) => None,
+        (4, 0) => frame.precision_timestamp,
+        _ => Some(frame.precision_timestamp.unwrap_or(PrecisionTimestamp {
+            seconds: 0,
+            fraction: 0,
+        })),
+    };
+    if let Some(p) = precision {
+        d.extend(p.seconds.to_le_bytes());
+        d.extend(p.fraction.to_le_bytes());
+    }
+    d.extend(frame.params.to_le_bytes());
+    packet(NAT_FRAMEOFDATA, &d, "rigid_bodies")
+}
+
+/// Length of the server name field of NAT_SERVERINFO \[bytes\].
+const SERVER_NAME_LEN: usize = 256;
+
+/// Encodes a NAT_SERVERINFO packet (header included): the 256-byte NUL-padded name, the two
+/// versions and, when any of them is `Some`, the NatNet ≥ 3 connection fields (clock
+/// frequency, data port, multicast flag and group; a missing one is written as zero). With
+/// them the packet is 283 bytes, without 268.
+///
+/// # Errors
+/// [`Error::InvalidCommand`] for an application name of 256 bytes or more (it must leave room
+/// for its NUL) or containing a NUL.
+pub fn encode_server_info(info: &ServerInfo) -> Result<Vec<u8>> {
+    let name = info.application.as_bytes();
+    if name.len() >= SERVER_NAME_LEN || name.contains(&0) {
+        return Err(Error::InvalidCommand {
+            name: "application",
+            value: name.len() as f64,
+            reason: "the server name takes at most 255 bytes (UTF-8) and no NUL",
+        });
+    }
+    let mut d = vec![0u8; SERVER_NAME_LEN];
+    d[..name.len()].copy_from_slice(name);
+    d.extend(info.application_version);
+    d.extend([info.natnet_version.major, info.natnet_version.minor, 0, 0]);
+    if info.high_res_clock_frequency.is_some()
+        || info.data_port.is_some()
+        || info.multicast.is_some()
+        || info.multicast_group.is_some()
+    {
+        d.extend(info.high_res_clock_frequency.unwrap_or(0).to_le_bytes());
+        d.extend(info.data_port.unwrap_or(0).to_le_bytes());
+        d.push(u8::from(info.multicast.unwrap_or(false)));
+        d.extend(info.multicast_group.unwrap_or([0; 4]));
+    }
+    packet(NAT_SERVERINFO, &d, "application")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

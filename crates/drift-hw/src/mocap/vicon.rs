@@ -105,3 +105,43 @@ pub fn parse(datagram: &[u8]) -> Result<Packet> {
         objects,
     })
 }
+
+/// Length of an object's name field \[bytes\].
+const NAME_LEN: usize = 24;
+
+/// Encodes one datagram of the object stream: the frame number, the item count and one object
+/// item per [`Object`] (item ID [`ITEM_OBJECT`], [`OBJECT_DATA_LEN`] bytes), as Tracker sends
+/// it. [`parse`] reads it back equal.
+///
+/// # Errors
+/// [`Error::InvalidCommand`] for more than 255 objects, or a name that is empty, longer than
+/// 24 bytes (UTF-8) or contains a NUL.
+pub fn encode(packet: &Packet) -> Result<Vec<u8>> {
+    let items = u8::try_from(packet.objects.len()).map_err(|_| Error::InvalidCommand {
+        name: "objects",
+        value: packet.objects.len() as f64,
+        reason: "a datagram carries at most 255 items",
+    })?;
+    let mut d = Vec::with_capacity(5 + packet.objects.len() * (3 + OBJECT_DATA_LEN));
+    d.extend(packet.frame_number.to_le_bytes());
+    d.push(items);
+    for o in &packet.objects {
+        let name = o.name.as_bytes();
+        if name.is_empty() || name.len() > NAME_LEN || name.contains(&0) {
+            return Err(Error::InvalidCommand {
+                name: "object name",
+                value: name.len() as f64,
+                reason: "must be 1 to 24 bytes (UTF-8) without NUL",
+            });
+        }
+        d.push(ITEM_OBJECT);
+        d.extend((OBJECT_DATA_LEN as u16).to_le_bytes());
+        let mut field = [0u8; NAME_LEN];
+        field[..name.len()].copy_from_slice(name);
+        d.extend(field);
+        for v in o.position_mm.iter().chain(&o.rotation) {
+            d.extend(v.to_le_bytes());
+        }
+    }
+    Ok(d)
+}
