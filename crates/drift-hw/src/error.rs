@@ -92,6 +92,30 @@ pub enum Error {
         /// The packet's message ID.
         found: u16,
     },
+    /// An operating-system I/O error of a transport (serial port, socket). The
+    /// [`std::io::Error`] is kept as its kind and message, so that `Error` stays `Clone` and
+    /// `PartialEq`.
+    #[error("{op}: {message} ({kind:?})")]
+    Io {
+        /// What was being done (for example `serial read`).
+        op: &'static str,
+        /// The error's kind ([`std::io::ErrorKind::BrokenPipe`] for a hung-up line, and so on).
+        kind: std::io::ErrorKind,
+        /// The OS's description.
+        message: String,
+    },
+}
+
+impl Error {
+    /// An [`Error::Io`] from an [`std::io::Error`] raised while doing `op`.
+    #[must_use]
+    pub fn io(op: &'static str, error: &std::io::Error) -> Self {
+        Self::Io {
+            op,
+            kind: error.kind(),
+            message: error.to_string(),
+        }
+    }
 }
 
 /// `Result` with this crate's [`Error`].
