@@ -41,6 +41,7 @@
 pub mod clock;
 mod error;
 pub mod fake_vesc;
+pub mod fuzzing;
 pub mod mocap;
 pub mod onboard;
 pub mod serial;
