@@ -290,6 +290,62 @@ impl Command {
     }
 }
 
+impl Command {
+    /// Decodes a command payload (ID first) as firmware `dialect` reads it: the inverse of
+    /// [`encode_payload_into`](Self::encode_payload_into), for a fake VESC or a bus sniffer.
+    ///
+    /// Scaled arguments come back in their units (`SetCurrent` int32 5000 → 5.0 A). Bytes after
+    /// the arguments are ignored, as the firmware ignores them. Values outside the encoder's
+    /// range (a servo position of 1.2, a duty of 3) are returned as sent; the firmware clamps
+    /// them where it uses them.
+    ///
+    /// # Errors
+    /// [`Error::EmptyPayload`]; [`Error::Truncated`] for missing arguments;
+    /// [`Error::Malformed`] for a command ID this crate does not model in `dialect`'s numbering.
+    pub fn decode(payload: &[u8], dialect: &Dialect) -> Result<Self> {
+        let legacy = dialect.legacy_ids();
+        let mut r = Reader::new(payload);
+        let command_id = r.u8("command ID").map_err(|_| Error::EmptyPayload)?;
+        Ok(match command_id {
+            id::FW_VERSION => Command::FwVersion,
+            id::GET_VALUES => Command::GetValues,
+            id::SET_DUTY => Command::SetDuty {
+                duty: scaled32(&mut r, "duty", 100_000.0)?,
+            },
+            id::SET_CURRENT => Command::SetCurrent {
+                current: scaled32(&mut r, "current", 1000.0)?,
+            },
+            id::SET_CURRENT_BRAKE => Command::SetCurrentBrake {
+                current: scaled32(&mut r, "current", 1000.0)?,
+            },
+            id::SET_RPM => Command::SetRpm {
+                speed_erpm: r.i32_be("speed_erpm")?,
+            },
+            id::LEGACY_SET_SERVO_POS if legacy => Command::SetServoPos {
+                position: scaled16(&mut r, "servo_position", 1000.0)?,
+            },
+            id::SET_SERVO_POS if !legacy => Command::SetServoPos {
+                position: scaled16(&mut r, "servo_position", 1000.0)?,
+            },
+            id::LEGACY_ALIVE if legacy => Command::Alive,
+            id::ALIVE if !legacy => Command::Alive,
+            id::GET_IMU_DATA if !legacy => Command::GetImuData {
+                mask: r.u16_be("IMU mask")?,
+            },
+            other => {
+                return Err(Error::Malformed {
+                    what: "command ID",
+                    offset: 0,
+                    reason: format!(
+                        "{other} is not a command of this crate in the numbering of FW {}.{:02}",
+                        dialect.major, dialect.minor
+                    ),
+                });
+            }
+        })
+    }
+}
+
 /// Checks that a reply payload starts with `expected` and returns a reader past the ID.
 fn reply_reader(payload: &[u8], expected: u8) -> Result<Reader<'_>> {
     let mut r = Reader::new(payload);
@@ -638,6 +694,211 @@ impl ImuData {
     }
 }
 
+/// `value × scale`, rounded to the nearest integer, if it is finite and fits an i16.
+fn scaled_i16(name: &'static str, value: f64, scale: f64) -> Result<i16> {
+    i16::try_from(scaled_i32(name, value, scale)?).map_err(|_| Error::InvalidCommand {
+        name,
+        value,
+        reason: "must be finite and its scaled value must fit an i16",
+    })
+}
+
+fn put16(out: &mut Vec<u8>, name: &'static str, value: f64, scale: f64) -> Result<()> {
+    out.extend_from_slice(&scaled_i16(name, value, scale)?.to_be_bytes());
+    Ok(())
+}
+
+fn put32(out: &mut Vec<u8>, name: &'static str, value: f64, scale: f64) -> Result<()> {
+    out.extend_from_slice(&scaled_i32(name, value, scale)?.to_be_bytes());
+    Ok(())
+}
+
+impl FwVersion {
+    /// Appends this reply's payload (ID first) to `out`: `[0][major][minor]`, then, if
+    /// [`hardware_name`](Self::hardware_name) is set, the name NUL-terminated and, if
+    /// [`uuid`](Self::uuid) is also set, the UUID followed by the rest of the current
+    /// firmware's reply zeroed (8 flag bytes, an empty FW name, hw_crc 0), which decoders
+    /// must skip. The inverse of [`decode`](Self::decode).
+    ///
+    /// # Errors
+    /// [`Error::Malformed`] for a hardware name containing a NUL byte.
+    pub fn encode_payload_into(&self, out: &mut Vec<u8>) -> Result<()> {
+        out.extend_from_slice(&[id::FW_VERSION, self.major, self.minor]);
+        if let Some(name) = &self.hardware_name {
+            if let Some(offset) = name.bytes().position(|b| b == 0) {
+                return Err(Error::Malformed {
+                    what: "hardware name",
+                    offset,
+                    reason: "contains a NUL byte".to_owned(),
+                });
+            }
+            out.extend_from_slice(name.as_bytes());
+            out.push(0);
+            if let Some(uuid) = &self.uuid {
+                out.extend_from_slice(uuid);
+                // pairing_done, FW_TEST_VERSION, HW_TYPE, custom config count, phase filters,
+                // QML hw, QML app, NRF flags; the FW name (empty); hw_crc.
+                out.extend_from_slice(&[0; 8]);
+                out.push(0);
+                out.extend_from_slice(&[0; 4]);
+            }
+        }
+        Ok(())
+    }
+
+    /// This reply's payload (ID first).
+    ///
+    /// # Errors
+    /// As [`encode_payload_into`](Self::encode_payload_into).
+    pub fn encode_payload(&self) -> Result<Vec<u8>> {
+        let mut out = Vec::with_capacity(40);
+        self.encode_payload_into(&mut out)?;
+        Ok(out)
+    }
+}
+
+impl Values {
+    /// Appends this reply's payload (ID first) in `layout` to `out`: the inverse of
+    /// [`decode`](Self::decode), as the firmware's `COMM_GET_VALUES` writes it.
+    ///
+    /// Scaled fields are rounded to the nearest wire unit (the firmware truncates toward zero;
+    /// on values that came from the wire both give the same integer).
+    ///
+    /// [`ValuesLayout::Fw3`]: fields that layout needs and that are `None` (motor temperature,
+    /// d/q currents) are written as 0; the optional tail is written in order up to the first
+    /// absent field (position, controller ID, MOS1–3, vd and vq, status), so a value with
+    /// every field set gives the current firmware's 74 bytes. [`ValuesLayout::Fw2`]: MOS1–6
+    /// are all [`temp_fet_degc`](Self::temp_fet_degc), the PCB temperature is
+    /// [`temp_pcb_degc`](Self::temp_pcb_degc) or else the FET temperature; 56 bytes.
+    ///
+    /// # Errors
+    /// [`Error::InvalidCommand`] naming a field that is non-finite or whose scaled value does
+    /// not fit its wire integer (a temperature above 3276.7 °C, say).
+    pub fn encode_payload_into(&self, layout: ValuesLayout, out: &mut Vec<u8>) -> Result<()> {
+        out.push(id::GET_VALUES);
+        match layout {
+            ValuesLayout::Fw3 => {
+                put16(out, "temp_fet", self.temp_fet_degc, 10.0)?;
+                put16(out, "temp_motor", self.temp_motor_degc.unwrap_or(0.0), 10.0)?;
+                put32(out, "current_motor", self.current_motor, 100.0)?;
+                put32(out, "current_in", self.current_in, 100.0)?;
+                put32(out, "current_d", self.current_d.unwrap_or(0.0), 100.0)?;
+                put32(out, "current_q", self.current_q.unwrap_or(0.0), 100.0)?;
+            }
+            ValuesLayout::Fw2 => {
+                for _ in 0..6 {
+                    put16(out, "temp_mos", self.temp_fet_degc, 10.0)?;
+                }
+                let pcb = self.temp_pcb_degc.unwrap_or(self.temp_fet_degc);
+                put16(out, "temp_pcb", pcb, 10.0)?;
+                put32(out, "current_motor", self.current_motor, 100.0)?;
+                put32(out, "current_in", self.current_in, 100.0)?;
+            }
+        }
+        put16(out, "duty", self.duty, 1000.0)?;
+        out.extend_from_slice(&self.speed_erpm.to_be_bytes());
+        put16(out, "voltage_in", self.voltage_in, 10.0)?;
+        put32(out, "charge_drawn", self.charge_drawn_ah, 1e4)?;
+        put32(out, "charge_regen", self.charge_regen_ah, 1e4)?;
+        put32(out, "energy_drawn", self.energy_drawn_wh, 1e4)?;
+        put32(out, "energy_regen", self.energy_regen_wh, 1e4)?;
+        out.extend_from_slice(&self.tachometer.to_be_bytes());
+        out.extend_from_slice(&self.tachometer_abs.to_be_bytes());
+        out.push(self.fault_code);
+        if layout == ValuesLayout::Fw2 {
+            return Ok(());
+        }
+        let Some(position) = self.position_deg else {
+            return Ok(());
+        };
+        put32(out, "position", position, 1e6)?;
+        let Some(controller_id) = self.controller_id else {
+            return Ok(());
+        };
+        out.push(controller_id);
+        let Some(mos) = self.temp_mos_degc else {
+            return Ok(());
+        };
+        for t in mos {
+            put16(out, "temp_mos", t, 10.0)?;
+        }
+        let (Some(vd), Some(vq)) = (self.voltage_d, self.voltage_q) else {
+            return Ok(());
+        };
+        put32(out, "voltage_d", vd, 1000.0)?;
+        put32(out, "voltage_q", vq, 1000.0)?;
+        if let Some(status) = self.status {
+            out.push(u8::from(status.timeout_active) | u8::from(status.kill_switch_active) << 1);
+        }
+        Ok(())
+    }
+
+    /// This reply's payload (ID first) in `layout`.
+    ///
+    /// # Errors
+    /// As [`encode_payload_into`](Self::encode_payload_into).
+    pub fn encode_payload(&self, layout: ValuesLayout) -> Result<Vec<u8>> {
+        let mut out = Vec::with_capacity(VALUES_LEN_CURRENT);
+        self.encode_payload_into(layout, &mut out)?;
+        Ok(out)
+    }
+}
+
+impl ImuData {
+    /// Appends this reply's payload (ID first) to `out`: `[65][mask]`, one `float32_auto` for
+    /// each set bit of [`mask`](Self::mask) in bit order, then the controller ID if set. The
+    /// inverse of [`decode`](Self::decode).
+    ///
+    /// # Errors
+    /// [`Error::InvalidCommand`] for a field whose mask bit is set and that is `None`, or that
+    /// is not finite as an f32.
+    pub fn encode_payload_into(&self, out: &mut Vec<u8>) -> Result<()> {
+        out.push(id::GET_IMU_DATA);
+        out.extend_from_slice(&self.mask.to_be_bytes());
+        let fields = self
+            .attitude
+            .iter()
+            .chain(&self.accel_g)
+            .chain(&self.gyro_dps)
+            .chain(&self.mag_ut)
+            .chain(&self.quaternion);
+        for (bit, field) in fields.enumerate() {
+            if self.mask & (1 << bit) == 0 {
+                continue;
+            }
+            let value = field.unwrap_or(f64::NAN);
+            // Rounding to the wire's f32 is the intent.
+            #[allow(
+                clippy::cast_possible_truncation,
+                reason = "f64 to the wire's binary32, rounded to nearest"
+            )]
+            let x = value as f32;
+            if !x.is_finite() {
+                return Err(Error::InvalidCommand {
+                    name: "IMU value",
+                    value,
+                    reason: "a field whose mask bit is set must be present and finite as an f32",
+                });
+            }
+            out.extend_from_slice(&x.to_bits().to_be_bytes());
+        }
+        if let Some(controller_id) = self.controller_id {
+            out.push(controller_id);
+        }
+        Ok(())
+    }
+
+    /// This reply's payload (ID first).
+    ///
+    /// # Errors
+    /// As [`encode_payload_into`](Self::encode_payload_into).
+    pub fn encode_payload(&self) -> Result<Vec<u8>> {
+        let mut out = Vec::with_capacity(3 + 16 * 4 + 1);
+        self.encode_payload_into(&mut out)?;
+        Ok(out)
+    }
+}
+
 /// A decoded reply.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Reply {
@@ -818,5 +1079,226 @@ mod tests {
         assert_eq!((v.tachometer, v.tachometer_abs), (123_456, 234_567));
         assert_eq!(fault_name(v.fault_code), Some("UNDER_VOLTAGE"));
         assert!(Values::decode(&p[..55], ValuesLayout::Fw2).is_err());
+    }
+
+    fn dialects() -> [Dialect; 4] {
+        [(2, 18), (3, 6), (3, 7), (6, 5)].map(|(major, minor)| Dialect { major, minor })
+    }
+
+    /// Commands whose arguments lie on the wire's grid, so that a round trip is exact.
+    fn command() -> impl Strategy<Value = Command> {
+        prop_oneof![
+            Just(Command::FwVersion),
+            Just(Command::GetValues),
+            Just(Command::Alive),
+            (-100_000i32..=100_000).prop_map(|k| Command::SetDuty {
+                duty: f64::from(k) / 100_000.0
+            }),
+            any::<i32>().prop_map(|k| Command::SetCurrent {
+                current: f64::from(k) / 1000.0
+            }),
+            any::<i32>().prop_map(|k| Command::SetCurrentBrake {
+                current: f64::from(k) / 1000.0
+            }),
+            any::<i32>().prop_map(|speed_erpm| Command::SetRpm { speed_erpm }),
+            (0i32..=1000).prop_map(|k| Command::SetServoPos {
+                position: f64::from(k) / 1000.0
+            }),
+            any::<u16>().prop_map(|mask| Command::GetImuData { mask }),
+        ]
+    }
+
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn command_decode_inverts_encode(c in command()) {
+            for d in dialects() {
+                match c.encode_payload(&d) {
+                    Ok(payload) => prop_assert_eq!(Command::decode(&payload, &d), Ok(c)),
+                    // Only GET_IMU_DATA is refused, and only by the old numbering.
+                    Err(_) => {
+                        let imu = matches!(c, Command::GetImuData { .. });
+                        prop_assert!(d.legacy_ids() && imu, "{c:?} refused by {d:?}");
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn command_decode_of_any_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..8)) {
+            for d in dialects() {
+                if let Ok(c) = Command::decode(&bytes, &d) {
+                    // What decodes re-encodes to the bytes it was read from (when in range).
+                    if let Ok(again) = c.encode_payload(&d) {
+                        prop_assert_eq!(&bytes[..again.len()], &again[..]);
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn values_round_trip(
+            ints in proptest::collection::vec(-30_000i32..30_000, 22),
+            erpm in any::<i32>(),
+            tacho in any::<(i32, i32)>(),
+            bytes in any::<(u8, u8, u8)>(),
+        ) {
+            let f = |i: usize, scale: f64| f64::from(ints[i]) / scale;
+            let v = Values {
+                temp_fet_degc: f(0, 10.0),
+                temp_motor_degc: Some(f(1, 10.0)),
+                current_motor: f(2, 100.0),
+                current_in: f(3, 100.0),
+                current_d: Some(f(4, 100.0)),
+                current_q: Some(f(5, 100.0)),
+                duty: f(6, 1000.0),
+                speed_erpm: erpm,
+                voltage_in: f(7, 10.0),
+                charge_drawn_ah: f(8, 1e4),
+                charge_regen_ah: f(9, 1e4),
+                energy_drawn_wh: f(10, 1e4),
+                energy_regen_wh: f(11, 1e4),
+                tachometer: tacho.0,
+                tachometer_abs: tacho.1,
+                fault_code: bytes.0,
+                position_deg: Some(f(12, 1e6)),
+                controller_id: Some(bytes.1),
+                temp_pcb_degc: None,
+                temp_mos_degc: Some([f(13, 10.0), f(14, 10.0), f(15, 10.0)]),
+                voltage_d: Some(f(16, 1000.0)),
+                voltage_q: Some(f(17, 1000.0)),
+                status: Some(ValuesStatus {
+                    timeout_active: bytes.2 & 1 != 0,
+                    kill_switch_active: bytes.2 & 2 != 0,
+                }),
+            };
+            let p = v.encode_payload(ValuesLayout::Fw3).unwrap();
+            prop_assert_eq!(p.len(), VALUES_LEN_CURRENT);
+            prop_assert_eq!(Values::decode(&p, ValuesLayout::Fw3).unwrap(), v.clone());
+            // Every shorter tail decodes to the same fields up to where it stops.
+            for (len, cut) in [(54, 0), (58, 1), (59, 2), (65, 3), (73, 4)] {
+                let mut short = v.clone();
+                if cut < 1 { short.position_deg = None; }
+                if cut < 2 { short.controller_id = None; }
+                if cut < 3 { short.temp_mos_degc = None; }
+                if cut < 4 { (short.voltage_d, short.voltage_q) = (None, None); }
+                short.status = None;
+                let p = short.encode_payload(ValuesLayout::Fw3).unwrap();
+                prop_assert_eq!(p.len(), len);
+                prop_assert_eq!(Values::decode(&p, ValuesLayout::Fw3).unwrap(), short);
+            }
+            // FW 2.x keeps the fields that layout has.
+            let fw2 = Values {
+                temp_motor_degc: None,
+                current_d: None,
+                current_q: None,
+                position_deg: None,
+                controller_id: None,
+                temp_pcb_degc: Some(f(18, 10.0)),
+                temp_mos_degc: None,
+                voltage_d: None,
+                voltage_q: None,
+                status: None,
+                ..v
+            };
+            let p = fw2.encode_payload(ValuesLayout::Fw2).unwrap();
+            prop_assert_eq!(p.len(), VALUES_LEN_FW2);
+            prop_assert_eq!(Values::decode(&p, ValuesLayout::Fw2).unwrap(), fw2);
+        }
+
+        #[test]
+        fn imu_round_trip(mask in any::<u16>(), xs in proptest::collection::vec(-1e6f32..1e6, 16), id in proptest::option::of(any::<u8>())) {
+            let x = |i: usize| (mask & (1 << i) != 0).then(|| f64::from(xs[i]));
+            let imu = ImuData {
+                mask,
+                attitude: [x(0), x(1), x(2)],
+                accel_g: [x(3), x(4), x(5)],
+                gyro_dps: [x(6), x(7), x(8)],
+                mag_ut: [x(9), x(10), x(11)],
+                quaternion: [x(12), x(13), x(14), x(15)],
+                controller_id: id,
+            };
+            let p = imu.encode_payload().unwrap();
+            prop_assert_eq!(p.len(), 3 + 4 * mask.count_ones() as usize + usize::from(id.is_some()));
+            // Subnormals read back as 0; the strategy's range has none but 0 itself.
+            prop_assert_eq!(ImuData::decode(&p).unwrap(), imu);
+        }
+    }
+
+    #[test]
+    fn encoders_refuse_what_the_wire_cannot_carry() {
+        let mut p = vec![4];
+        p.extend([0u8; 73]);
+        let mut v = Values::decode(&p, ValuesLayout::Fw3).unwrap();
+        v.temp_fet_degc = 4000.0;
+        assert!(matches!(
+            v.encode_payload(ValuesLayout::Fw3),
+            Err(Error::InvalidCommand {
+                name: "temp_fet",
+                ..
+            })
+        ));
+        v.temp_fet_degc = f64::NAN;
+        assert!(v.encode_payload(ValuesLayout::Fw2).is_err());
+        let imu = ImuData {
+            mask: ImuData::GYRO,
+            ..ImuData::default()
+        };
+        assert!(imu.encode_payload().is_err());
+        let imu = ImuData {
+            mask: 1,
+            attitude: [Some(1e39), None, None],
+            ..ImuData::default()
+        };
+        assert!(imu.encode_payload().is_err());
+        let bad_name = FwVersion {
+            major: 6,
+            minor: 5,
+            hardware_name: Some("6\0x".to_owned()),
+            uuid: None,
+        };
+        assert!(bad_name.encode_payload().is_err());
+        assert!(matches!(
+            Command::decode(&[11, 0, 0], &Dialect::default()),
+            Err(Error::Malformed {
+                what: "command ID",
+                ..
+            })
+        ));
+        assert_eq!(
+            Command::decode(&[], &Dialect::default()),
+            Err(Error::EmptyPayload)
+        );
+        assert!(matches!(
+            Command::decode(&[8, 0, 0], &Dialect::default()),
+            Err(Error::Truncated { .. })
+        ));
+    }
+
+    #[test]
+    fn fw_version_round_trip() {
+        for v in [
+            FwVersion {
+                major: 2,
+                minor: 18,
+                hardware_name: None,
+                uuid: None,
+            },
+            FwVersion {
+                major: 6,
+                minor: 5,
+                hardware_name: Some("60".to_owned()),
+                uuid: None,
+            },
+            FwVersion {
+                major: 6,
+                minor: 5,
+                hardware_name: Some("60_MK6".to_owned()),
+                uuid: Some([9; 12]),
+            },
+        ] {
+            assert_eq!(FwVersion::decode(&v.encode_payload().unwrap()).unwrap(), v);
+        }
     }
 }
