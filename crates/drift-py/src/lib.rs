@@ -10,6 +10,7 @@
 //! load become `ScenarioError` (with `path` and `line`), everything else from Rust `DriftError`.
 //! Wrong array shapes raise `ValueError`, wrong types `TypeError`.
 
+mod columns;
 mod control;
 mod convert;
 mod errors;

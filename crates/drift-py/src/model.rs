@@ -5,6 +5,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use rayon::prelude::*;
 
 use crate::convert::{matrix_of, state_of};
 use crate::errors;
@@ -364,7 +365,8 @@ impl Vehicle {
     }
 
     /// Derivatives of N states (N, 6) under N inputs (N, 2) = [steering, wheel_speed]: an
-    /// (N, 6) float64 array. Runs without the GIL and allocates only the result.
+    /// (N, 6) float64 array. Runs without the GIL, on every core for N ≥ 2048, and allocates
+    /// only the result (for C-contiguous float64 input).
     #[pyo3(signature = (states, inputs, *, tire))]
     fn derivative_batch<'py>(
         &self,
@@ -375,13 +377,14 @@ impl Vehicle {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let tire = self.tire(py, tire)?;
         let vehicle = &self.inner;
-        batch(py, states, inputs, |state, input| {
-            vehicle.derivative(state, input, &tire).to_array()
+        batch(py, states, inputs, DERIVATIVE_ROWS_PER_TASK, |s, u, out| {
+            derivative_rows(vehicle, &tire, s, u, out);
         })
     }
 
     /// One RK4 step (`dt` [s], `substeps`) of N states (N, 6) under N held inputs (N, 2): an
-    /// (N, 6) float64 array. Runs without the GIL and allocates only the result.
+    /// (N, 6) float64 array, equal bit for bit to `step` row by row. Runs without the GIL, on
+    /// every core for N ≥ 256, and allocates only the result (for C-contiguous float64 input).
     #[pyo3(signature = (states, inputs, *, tire, dt, substeps = 1))]
     fn step_batch<'py>(
         &self,
@@ -395,8 +398,8 @@ impl Vehicle {
         let tire = self.tire(py, tire)?;
         let rk4 = Rk4::new(dt, substeps).map_err(|e| errors::model(py, &e))?;
         let vehicle = &self.inner;
-        batch(py, states, inputs, |state, input| {
-            vehicle.step(state, input, &tire, &rk4).to_array()
+        batch(py, states, inputs, STEP_ROWS_PER_TASK, |s, u, out| {
+            step_rows(vehicle, &tire, &rk4, s, u, out);
         })
     }
 
@@ -448,12 +451,23 @@ impl Vehicle {
     }
 }
 
-/// Applies `f` to each (state row, input row) without the GIL, into a new (N, 6) array.
+/// Rows per worker task of `step_batch` (~250 ns of work per row; waking the pool costs a few
+/// microseconds).
+const STEP_ROWS_PER_TASK: usize = 128;
+/// Rows per worker task of `derivative_batch` (~60 ns per row).
+const DERIVATIVE_ROWS_PER_TASK: usize = 1024;
+
+/// Applies `kernel` to the rows of `states` (N, 6) and `inputs` (N, 2) without the GIL, into a
+/// new (N, 6) array: `kernel(states, inputs, out)` gets matching row-major chunks (6, 2 and 6
+/// values per row). Batches of `2 * rows_per_task` rows or more are split over the worker pool
+/// in tasks of `rows_per_task` rows. C-contiguous float64 input is read in place and the kernel writes straight into the
+/// result, the only allocation; other layouts are copied once.
 fn batch<'py>(
     py: Python<'py>,
     states: &Bound<'py, PyAny>,
     inputs: &Bound<'py, PyAny>,
-    f: impl Fn(&VehicleState, &Actuation) -> [f64; 6] + Send + Sync,
+    rows_per_task: usize,
+    kernel: impl Fn(&[f64], &[f64], &mut [f64]) + Send + Sync,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let states = matrix_of(states, "states", 6)?;
     let inputs = matrix_of(inputs, "inputs", 2)?;
@@ -469,27 +483,147 @@ fn batch<'py>(
         let states = states.readonly();
         let inputs = inputs.readonly();
         let mut result = out.readwrite();
-        let (states, inputs, mut result) =
-            (states.as_array(), inputs.as_array(), result.as_array_mut());
+        let (states, inputs) = (states.as_array(), inputs.as_array());
+        let (states, inputs) = (states.as_standard_layout(), inputs.as_standard_layout());
+        let (Some(states), Some(inputs), Ok(result)) =
+            (states.as_slice(), inputs.as_slice(), result.as_slice_mut())
+        else {
+            return Err(errors::DriftError::new_err(
+                "internal error: a standard-layout array is not contiguous",
+            ));
+        };
         py.detach(|| {
-            for ((s, u), mut o) in states
-                .rows()
-                .into_iter()
-                .zip(inputs.rows())
-                .zip(result.rows_mut())
-            {
-                let state = VehicleState::from_array([s[0], s[1], s[2], s[3], s[4], s[5]]);
-                let input = Actuation {
-                    steering: u[0],
-                    wheel_speed: u[1],
-                };
-                for (o, v) in o.iter_mut().zip(f(&state, &input)) {
-                    *o = v;
-                }
+            let pool = if n < 2 * rows_per_task {
+                None
+            } else {
+                pool::get()
+            };
+            if let Some(pool) = pool {
+                pool.install(|| {
+                    result
+                        .par_chunks_mut(6 * rows_per_task)
+                        .zip(states.par_chunks(6 * rows_per_task))
+                        .zip(inputs.par_chunks(2 * rows_per_task))
+                        .for_each(|((o, s), u)| kernel(s, u, o));
+                });
+            } else {
+                kernel(states, inputs, result);
             }
         });
     }
     Ok(out)
+}
+
+/// The input of the row `u` = [steering, wheel_speed].
+fn actuation(u: &[f64]) -> Actuation {
+    Actuation {
+        steering: u[0],
+        wheel_speed: u[1],
+    }
+}
+
+/// A state from the first six values of `s`.
+fn state6(s: &[f64]) -> VehicleState {
+    VehicleState::from_array([s[0], s[1], s[2], s[3], s[4], s[5]])
+}
+
+/// `Vehicle::derivative` of every row.
+fn derivative_rows(
+    vehicle: &drift_model::Vehicle,
+    tire: &TireModel,
+    states: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+) {
+    for ((s, u), o) in states
+        .chunks_exact(6)
+        .zip(inputs.chunks_exact(2))
+        .zip(out.chunks_exact_mut(6))
+    {
+        o.copy_from_slice(
+            &vehicle
+                .derivative(&state6(s), &actuation(u), tire)
+                .to_array(),
+        );
+    }
+}
+
+/// `Vehicle::step` of every row, two rows at a time.
+///
+/// The two states go through one `Rk4::step` on their concatenation, each half's derivative
+/// by `Vehicle::derivative`: exactly what `Vehicle::step` does for each (RK4 combines the
+/// stages component by component, so the result is bit-identical; the tests check it), but
+/// the processor overlaps the two independent chains of divisions of the derivative, ~15 %
+/// faster. An odd last row goes through `Vehicle::step` itself.
+fn step_rows(
+    vehicle: &drift_model::Vehicle,
+    tire: &TireModel,
+    rk4: &Rk4,
+    states: &[f64],
+    inputs: &[f64],
+    out: &mut [f64],
+) {
+    let mut pairs = states
+        .chunks_exact(12)
+        .zip(inputs.chunks_exact(4))
+        .zip(out.chunks_exact_mut(12));
+    for ((s, u), o) in &mut pairs {
+        let (ua, ub) = (actuation(&u[..2]), actuation(&u[2..]));
+        let mut x = [0.0; 12];
+        x.copy_from_slice(s);
+        let next = rk4.step(x, |x| {
+            let a = vehicle.derivative(&state6(&x[..6]), &ua, tire).to_array();
+            let b = vehicle.derivative(&state6(&x[6..]), &ub, tire).to_array();
+            let mut d = [0.0; 12];
+            d[..6].copy_from_slice(&a);
+            d[6..].copy_from_slice(&b);
+            d
+        });
+        o.copy_from_slice(&next);
+    }
+    let rows = states.len() / 6;
+    if rows % 2 == 1 {
+        let last = rows - 1;
+        let next = vehicle.step(
+            &state6(&states[6 * last..]),
+            &actuation(&inputs[2 * last..]),
+            tire,
+            rk4,
+        );
+        out[6 * last..].copy_from_slice(&next.to_array());
+    }
+}
+
+/// The worker pool of the batch calls, one per process.
+mod pool {
+    use std::sync::{Arc, Mutex, PoisonError};
+
+    use rayon::{ThreadPool, ThreadPoolBuilder};
+
+    /// (process id, pool): a forked child (`multiprocessing`) inherits the parent's pool
+    /// without its threads, and builds its own.
+    static POOL: Mutex<Option<(u32, Arc<ThreadPool>)>> = Mutex::new(None);
+
+    /// The pool of this process: `RAYON_NUM_THREADS` threads, default one per core; None if
+    /// no thread can be started (the caller then works alone).
+    pub fn get() -> Option<Arc<ThreadPool>> {
+        let mut slot = POOL.lock().unwrap_or_else(PoisonError::into_inner);
+        let pid = std::process::id();
+        if let Some((owner, pool)) = slot.as_ref()
+            && *owner == pid
+        {
+            return Some(Arc::clone(pool));
+        }
+        // The threads of an inherited pool do not exist here: never touch (or drop) it.
+        std::mem::forget(slot.take());
+        let pool = ThreadPoolBuilder::new()
+            .thread_name(|i| format!("drift-rc-{i}"))
+            .build()
+            .ok()
+            .map(Arc::new)?;
+        *slot = Some((pid, Arc::clone(&pool)));
+        Some(pool)
+    }
 }
 
 /// Every counter-clockwise drift equilibrium of `vehicle` (default the full-size car) on a

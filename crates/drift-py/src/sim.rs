@@ -9,6 +9,7 @@ use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use crate::columns::{self, Columns};
 use crate::errors;
 
 /// The columns of `trace.csv`, in order (the keys of `simulate(...)["trace"]`).
@@ -53,6 +54,7 @@ enum Source {
 enum Failure {
     Scenario(ScenarioError),
     Sim(drift_sim::Error),
+    Telemetry(columns::Error),
 }
 
 /// Runs a scenario (a path, or TOML text) and returns its trace and metrics.
@@ -60,7 +62,9 @@ enum Failure {
 /// A `str` containing a newline or `=` is TOML text; any other `str` or `os.PathLike` is a
 /// path. `seed` and `duration` [s] override the scenario's. The result is a dict:
 /// `name`, `seed`, `duration`, `trace` (a dict of float64 arrays, one per `trace.csv`
-/// column), `metrics` (the dict of `metrics.json`) and `events` (tire-change times [s]).
+/// column), `telemetry` (the controller's telemetry at each control step, one array per
+/// field: float64, or bool for flags; nested fields joined with `_`, as `steering_pid_p`),
+/// `metrics` (the dict of `metrics.json`) and `events` (tire-change times [s]).
 /// The run itself (load, simulate, metrics) holds no GIL.
 #[pyfunction]
 #[pyo3(signature = (scenario, *, seed = None, duration = None))]
@@ -102,11 +106,16 @@ pub fn simulate<'py>(
         }
         let run = drift_sim::runner::run(&scenario).map_err(Failure::Sim)?;
         let metrics = drift_sim::metrics::compute(&run.rows, &scenario.metrics, &run.events);
-        Ok((scenario, run, metrics))
+        let mut telemetry = Columns::default();
+        for step in &run.telemetry {
+            telemetry.push(step).map_err(Failure::Telemetry)?;
+        }
+        Ok((scenario, run, metrics, telemetry))
     });
-    let (scenario, run, metrics) = outcome.map_err(|f| match f {
+    let (scenario, run, metrics, telemetry_columns) = outcome.map_err(|f| match f {
         Failure::Scenario(e) => errors::scenario(py, &e),
         Failure::Sim(e) => errors::sim(py, &e),
+        Failure::Telemetry(e) => errors::DriftError::new_err(format!("telemetry: {e}")),
     })?;
 
     let trace = PyDict::new(py);
@@ -121,11 +130,26 @@ pub fn simulate<'py>(
         values.extend(run.rows.iter().map(get));
         trace.set_item(name, PyArray1::from_slice(py, &values))?;
     }
+    let telemetry = PyDict::new(py);
+    for ((name, is_bool), values) in telemetry_columns
+        .names
+        .iter()
+        .zip(&telemetry_columns.is_bool)
+        .zip(&telemetry_columns.values)
+    {
+        if *is_bool {
+            let flags: Vec<bool> = values.iter().map(|v| *v != 0.0).collect();
+            telemetry.set_item(name, PyArray1::from_vec(py, flags))?;
+        } else {
+            telemetry.set_item(name, PyArray1::from_slice(py, values))?;
+        }
+    }
     let result = PyDict::new(py);
     result.set_item("name", &scenario.name)?;
     result.set_item("seed", scenario.seed)?;
     result.set_item("duration", scenario.duration)?;
     result.set_item("trace", trace)?;
+    result.set_item("telemetry", telemetry)?;
     result.set_item("metrics", pythonize::pythonize(py, &metrics)?)?;
     result.set_item("events", PyList::new(py, &run.events)?)?;
     Ok(result)

@@ -53,6 +53,51 @@ def test_batched_equals_single(car):
         assert np.array_equal(s[i], car.step(states[i], *inputs[i], tire=SNOW, dt=0.01, substeps=2))
 
 
+@pytest.mark.parametrize("n", [1, 3, 255, 256, 1001, 5000])
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_step_batch_is_bit_identical_to_step(car, n, substeps):
+    # Odd and even sizes, below and above the size that goes to the worker pool.
+    states, inputs = random_batch(n, seed=n)
+    s = car.step_batch(states, inputs, tire=SNOW, dt=0.02, substeps=substeps)
+    loop = np.array([car.step(states[i], *inputs[i], tire=SNOW, dt=0.02, substeps=substeps) for i in range(n)])
+    assert np.array_equal(s, loop)
+
+
+def test_big_batches_equal_single_rows(car):
+    # Parallel paths (derivative_batch goes to the pool from 2048 rows), non-contiguous input.
+    states, inputs = random_batch(4099, seed=3)
+    d = car.derivative_batch(states, inputs, tire=SNOW)
+    assert np.array_equal(d, np.array([car.derivative(states[i], *inputs[i], tire=SNOW) for i in range(4099)]))
+    fortran = np.asfortranarray(states)
+    assert np.array_equal(car.derivative_batch(fortran, inputs, tire=SNOW), d)
+    step = car.step_batch(states, inputs, tire=SNOW, dt=0.01)
+    assert np.array_equal(car.step_batch(fortran, inputs[::1], tire=SNOW, dt=0.01), step)
+    assert np.array_equal(car.step_batch(states[::2], inputs[::2], tire=SNOW, dt=0.01), step[::2])
+
+
+def _child_step_batch(queue):
+    car = Vehicle("fullsize")
+    states, inputs = random_batch(1000)
+    queue.put(car.step_batch(states, inputs, tire=SNOW, dt=0.01).tolist())
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_batches_work_in_a_forked_child(car):
+    # The parent's worker pool has no threads in a forked child: the child builds its own.
+    import multiprocessing
+
+    states, inputs = random_batch(1000)
+    want = car.step_batch(states, inputs, tire=SNOW, dt=0.01)  # starts the parent's pool
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_child_step_batch, args=(queue,))
+    child.start()
+    got = queue.get(timeout=60)
+    child.join(timeout=60)
+    assert child.exitcode == 0
+    assert np.array_equal(np.array(got), want)
+
+
 def test_batch_dtypes_and_shapes(car):
     states, inputs = random_batch(7)
     for out in (

@@ -82,6 +82,45 @@ def test_trace_arrays(fixed_circle):
     assert fixed_circle["events"] == []
 
 
+def flat_keys(d, prefix=""):
+    """The keys of a nested dict, nested ones joined with `_` (`steering_pid_p`)."""
+    keys = []
+    for k, v in d.items():
+        name = f"{prefix}_{k}" if prefix else k
+        keys.extend(flat_keys(v, name) if isinstance(v, dict) else [name])
+    return keys
+
+
+def test_telemetry_arrays(fixed_circle):
+    tel = fixed_circle["telemetry"]
+    tr = fixed_circle["trace"]
+    n = fixed_circle["metrics"]["rows"]
+    # One array per field of the controller's telemetry dict, in its order.
+    _, _, one = drift_rc.Controller().step_with_state(0.0, [0, 0, 0, 1, 0, 0], telemetry=True)
+    assert list(tel) == flat_keys(one)
+    assert {"steering_pid_p", "wheel_speed_pid_output", "kappa_cmd", "mu_excited"} <= set(tel)
+    for name, column in tel.items():
+        assert isinstance(column, np.ndarray) and column.shape == (n,), name
+        want = bool if isinstance(flat_value(one, name), bool) else np.float64
+        assert column.dtype == want, name
+    # The same steps as the trace: its commands and references.
+    np.testing.assert_array_equal(tel["t"], tr["t"])
+    np.testing.assert_array_equal(tel["steering"], tr["delta"])
+    np.testing.assert_array_equal(tel["wheel_speed"], tr["omega"])
+    np.testing.assert_array_equal(tel["kappa_ref"], tr["kappa_ref"])
+    np.testing.assert_array_equal(tel["mu_est"], tr["mu_est"])
+    assert tel["state_valid"][-1] and np.all(np.isfinite(tel["steering_pid_output"]))
+
+
+def flat_value(d, name):
+    for k, v in d.items():
+        if k == name:
+            return v
+        if isinstance(v, dict) and name.startswith(k + "_"):
+            return flat_value(v, name[len(k) + 1 :])
+    raise KeyError(name)
+
+
 def test_simulate_is_deterministic(repo_root):
     path = repo_root / "scenarios/fixed_circle.toml"
     a = simulate(path, duration=20.0)
@@ -89,6 +128,9 @@ def test_simulate_is_deterministic(repo_root):
     assert a["trace"].keys() == b["trace"].keys()
     for name in a["trace"]:
         np.testing.assert_array_equal(a["trace"][name], b["trace"][name], err_msg=name)
+    assert a["telemetry"].keys() == b["telemetry"].keys()
+    for name in a["telemetry"]:
+        np.testing.assert_array_equal(a["telemetry"][name], b["telemetry"][name], err_msg=name)
     assert json.dumps(a["metrics"]) == json.dumps(b["metrics"])
 
 

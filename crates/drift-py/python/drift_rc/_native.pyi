@@ -6,7 +6,7 @@ Units are SI. A state is [x, y, yaw, vx, vy, yaw_rate] (world-frame velocities);
 
 import os
 from collections.abc import Sequence
-from typing import Any, Literal, final, overload
+from typing import Any, Literal, TypedDict, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -217,10 +217,25 @@ def drift_equilibria(
     tire: _TireLike,
     vehicle: _VehicleLike | None = None,
 ) -> list[dict[str, Any]]: ...
+class _Simulation(TypedDict):
+    """What `simulate` returns."""
+
+    name: str
+    seed: int
+    duration: float
+    trace: dict[str, _F64Array]
+    """One float64 array per `trace.csv` column (`trace_columns()`), one value per control step."""
+    telemetry: dict[str, _F64Array | npt.NDArray[np.bool_]]
+    """One array per field of the controller's telemetry (as `Controller.telemetry`, nested
+    fields joined with `_`: `steering_pid_p`), one value per control step; float64, bool for
+    `state_valid` and `mu_excited`."""
+    metrics: dict[str, Any]
+    events: list[float]
+
 def simulate(
     scenario: str | os.PathLike[str],
     *,
     seed: int | None = None,
     duration: float | None = None,
-) -> dict[str, Any]: ...
+) -> _Simulation: ...
 def trace_columns() -> list[str]: ...
