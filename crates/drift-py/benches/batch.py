@@ -9,11 +9,15 @@ Prints, for N states: one batched call (`Vehicle.step_batch`, `Vehicle.derivativ
 against a Python loop over the single-state call on the rows of the same numpy arrays
 (`vehicle.step(states[i], inputs[i, 0], inputs[i, 1], tire=..., dt=...)`), best of several
 repeats; and the median cost of one `Controller.step` called from Python.
+
+The batch calls use every core (`RAYON_NUM_THREADS` caps the worker pool); on a shared machine
+the load average printed first says how much of them the run had.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from collections.abc import Callable
@@ -125,7 +129,8 @@ def main() -> None:
     args = parser.parse_args()
     n = args.n
     r = compare(n, args.repeats)
-    print(f"{n} states, best of {args.repeats}:")
+    load = os.getloadavg()[0]
+    print(f"{n} states, best of {args.repeats} ({os.cpu_count()} CPUs, load average {load:.1f}):")
     for name, t in r.items():
         print(f"  {name:30s} {t * 1e6:10.1f} us  {t / n * 1e9:8.0f} ns/state")
     print(f"  step_batch speed-up over the numpy-row loop:       {r['step loop (numpy rows)'] / r['step_batch']:6.1f}x")

@@ -65,9 +65,11 @@ def test_derivative_batch_is_at_least_10x_a_python_loop(capsys):
 
 
 def test_step_batch_beats_a_python_loop(capsys):
-    """One RK4 step is four derivatives (~300 ns of Rust per state), while a Python-level call
-    costs ~0.3-0.6 us: the loop can only be ~3x slower, not 10x, on one thread. The batch
-    therefore is asserted >= 2x; the 10x bound holds for derivative_batch (above)."""
+    """One RK4 step is four derivatives (~250 ns of Rust per state, two states interleaved),
+    while a Python-level call costs ~0.6 us: on one core the loop can only be ~3.7x slower, on
+    this project's two ~7x, not 10x. The batch is therefore asserted >= 2x (a shared machine may
+    leave it one core); benches/batch.py prints the numbers. The 10x bound holds for
+    derivative_batch (above)."""
     car, snow, states, inputs = batch_and_loop()
     ratio = compare(
         "step",
