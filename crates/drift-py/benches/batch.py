@@ -21,13 +21,14 @@ import os
 import statistics
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from drift_rc import Controller, Tire, Vehicle
 
 
-def best_of(fn: Callable[[], object], repeats: int) -> float:
+def best_of(fn: Callable[[], Any], repeats: int) -> float:
     best = float("inf")
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -56,25 +57,25 @@ def compare(n: int, repeats: int) -> dict[str, float]:
     car, snow, states, inputs = problem(n)
     dt = 0.01
 
-    def step_batch() -> object:
+    def step_batch() -> Any:
         return car.step_batch(states, inputs, tire=snow, dt=dt)
 
-    def step_loop() -> object:
+    def step_loop() -> Any:
         # What a user writes: one call per row, results collected into an array.
         out = np.empty((n, 6))
         for i in range(n):
             out[i] = car.step(states[i], inputs[i, 0], inputs[i, 1], tire=snow, dt=dt)
         return out
 
-    def step_loop_list() -> object:
+    def step_loop_list() -> Any:
         # The same loop over plain Python lists (no numpy indexing per row).
         s, u = states.tolist(), inputs.tolist()
         return [car.step(s[i], u[i][0], u[i][1], tire=snow, dt=dt) for i in range(n)]
 
-    def derivative_batch() -> object:
+    def derivative_batch() -> Any:
         return car.derivative_batch(states, inputs, tire=snow)
 
-    def derivative_loop() -> object:
+    def derivative_loop() -> Any:
         out = np.empty((n, 6))
         for i in range(n):
             out[i] = car.derivative(states[i], inputs[i, 0], inputs[i, 1], tire=snow)
