@@ -2,6 +2,7 @@
 //! files, and property tests of the decoders (one binary, C11).
 #![allow(clippy::unwrap_used, reason = "tests fail loudly on unexpected errors")]
 
+mod mocap_udp;
 mod natnet;
 mod units;
 mod vesc_codec;
