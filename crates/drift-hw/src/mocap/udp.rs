@@ -3,7 +3,7 @@
 //! Tracker's object stream, and a small [`NatNetServer`] for the simulated car and tests.
 //!
 //! The receiver timestamps each datagram on arrival with the caller's
-//! [`MonotonicClock`](crate::clock::MonotonicClock), parses it with the sans-IO codecs of
+//! [`MonotonicClock`], parses it with the sans-IO codecs of
 //! [`natnet`] and [`vicon`], drops duplicate and out-of-order frames, and hands a
 //! [`MocapSample`] to a bounded channel without ever blocking (a full queue drops the sample
 //! and counts it). Every discarded datagram is counted ([`MocapCounts`]).
@@ -919,9 +919,7 @@ impl Drop for MocapReceiver {
     }
 }
 
-/// A small NatNet server: what the simulated car streams its pose with, and what the tests
-/// talk to. Sans threads: call [`poll`](Self::poll) from the simulation loop (it never
-/// blocks) and [`send_frame`](Self::send_frame) at the mocap rate.
+/// Where and how a [`NatNetServer`] serves.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NatNetServerConfig {
@@ -990,7 +988,9 @@ pub struct ServerCounts {
     pub io_errors: u64,
 }
 
-/// The server side of NatNet (see [`NatNetServerConfig`]).
+/// A small NatNet server: what the simulated car streams its pose with, and what the tests
+/// talk to. Sans threads: call [`poll`](Self::poll) from the simulation loop (it never
+/// blocks) and [`send_frame`](Self::send_frame) at the mocap rate.
 #[derive(Debug)]
 pub struct NatNetServer {
     config: NatNetServerConfig,
