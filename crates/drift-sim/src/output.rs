@@ -80,13 +80,7 @@ fn write_into(
 
 /// The MCAP log: every control step, the scenario as metadata, the car drawn to its size.
 fn write_log(scenario: &Scenario, run: &Run, path: &Path) -> Result<BTreeMap<String, u64>> {
-    let p = scenario.vehicle.params();
-    // A box around the wheelbase: overhangs of 30 % of it, a track of 63 %, half as tall.
-    let length = 1.6 * p.wheelbase();
-    let options = RecorderOptions {
-        car_size: [length, 0.4 * length, 0.3 * length],
-        ..RecorderOptions::default()
-    };
+    let options = RecorderOptions::for_vehicle(scenario.vehicle.params());
     let mut log = McapRecorder::with_options(path, options)?;
     let mut info = BTreeMap::new();
     info.insert("name".to_owned(), scenario.name.clone());

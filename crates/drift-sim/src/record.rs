@@ -19,7 +19,8 @@
 //!
 //! The file is written as `<path>.partial` and renamed to `path` by [`McapRecorder::finish`];
 //! a recorder dropped without a successful `finish` (an error, a panic) deletes the partial
-//! file, so no half-written log is left behind. Chunks are zstd-compressed (about 10× smaller
+//! file, so no half-written log is left behind (unless [`RecorderOptions::delete_unfinished`]
+//! is off, as on the car, where [`McapRecorder::flush`] bounds what a crash loses). Chunks are zstd-compressed (about 10× smaller
 //! than raw JSON) and at most [`RecorderOptions::chunk_size`] bytes before compression.
 //!
 //! NaN values are written as JSON `null` (serde_json's mapping).
@@ -64,6 +65,8 @@ pub const TOPIC_SCENE: &str = "/scene";
 pub const TOPIC_TELEMETRY: &str = "/telemetry";
 /// Topic of the trace rows.
 pub const TOPIC_TRACE: &str = "/trace";
+/// Topic of discrete events (the car's safety transitions).
+pub const TOPIC_EVENTS: &str = "/events";
 
 /// The fixed frame.
 pub const FRAME_WORLD: &str = "world";
@@ -89,6 +92,10 @@ pub struct RecorderOptions {
     /// Longest interval between two sends of the centre transform and the scene \[s\].
     /// Default 1.
     pub keepalive_period: f64,
+    /// Whether a recorder dropped without a successful `finish` deletes its partial file.
+    /// Default true (a simulation writes all or nothing); the car keeps it (a crash's log is
+    /// the one worth reading).
+    pub delete_unfinished: bool,
 }
 
 impl Default for RecorderOptions {
@@ -98,23 +105,39 @@ impl Default for RecorderOptions {
             car_size: [4.5, 1.8, 1.4],
             circle_points: 128,
             keepalive_period: 1.0,
+            delete_unfinished: true,
+        }
+    }
+}
+
+impl RecorderOptions {
+    /// The defaults with the car drawn to `params`' size: a box around the wheelbase with
+    /// overhangs of 30 % of it, 40 % of its length wide, 30 % tall.
+    #[must_use]
+    pub fn for_vehicle(params: &drift_model::VehicleParams) -> Self {
+        let length = 1.6 * params.wheelbase();
+        Self {
+            car_size: [length, 0.4 * length, 0.3 * length],
+            ..Self::default()
         }
     }
 }
 
 /// The topics in the order of [`McapRecorder::counts`]'s internal array.
-const TOPICS: [&str; 5] = [
+const TOPICS: [&str; 6] = [
     TOPIC_TF,
     TOPIC_POSE,
     TOPIC_SCENE,
     TOPIC_TELEMETRY,
     TOPIC_TRACE,
+    TOPIC_EVENTS,
 ];
 const TF: usize = 0;
 const POSE: usize = 1;
 const SCENE: usize = 2;
 const TELEMETRY: usize = 3;
 const TRACE: usize = 4;
+const EVENTS: usize = 5;
 
 /// What was last sent of something re-sent on change: the value and the time \[ns\].
 #[derive(Debug, Clone, Copy)]
@@ -129,11 +152,11 @@ pub struct McapRecorder {
     path: PathBuf,
     partial: PathBuf,
     options: RecorderOptions,
-    /// Channel ids by topic index; `None` until added (telemetry) or when not written.
-    channels: [Option<u16>; 5],
+    /// Channel ids by topic index; `None` until added (telemetry, events) or when not written.
+    channels: [Option<u16>; 6],
     /// Whether the telemetry channel has been decided (added, or skipped for `null`).
     telemetry_decided: bool,
-    counts: [u64; 5],
+    counts: [u64; 6],
     center_sent: Option<Sent<(f64, f64)>>,
     scene_sent: Option<Sent<f64>>,
     /// Reused serialisation buffer.
@@ -166,9 +189,9 @@ impl McapRecorder {
             path: path.to_path_buf(),
             partial,
             options,
-            channels: [None; 5],
+            channels: [None; 6],
             telemetry_decided: false,
-            counts: [0; 5],
+            counts: [0; 6],
             center_sent: None,
             scene_sent: None,
             buf: Vec::with_capacity(8 * 1024),
@@ -216,13 +239,16 @@ impl McapRecorder {
         &self.path
     }
 
-    /// Messages written so far, by topic (every topic listed, zero included).
+    /// Messages written so far, by topic (every topic of a step listed, zero included;
+    /// `/events` once an event was written).
     #[must_use]
     pub fn counts(&self) -> BTreeMap<String, u64> {
         TOPICS
             .iter()
             .zip(self.counts)
-            .map(|(topic, n)| ((*topic).to_owned(), n))
+            .enumerate()
+            .filter(|(index, _)| *index != EVENTS || self.channels[EVENTS].is_some())
+            .map(|(_, (topic, n))| ((*topic).to_owned(), n))
             .collect()
     }
 
@@ -318,6 +344,31 @@ impl McapRecorder {
             self.write_json(TELEMETRY, ns, telemetry)?;
         }
         self.write_json(TRACE, ns, row)
+    }
+
+    /// Writes `event` on `/events` at `t` \[s\]; the channel's schema is derived from the first
+    /// event (every event should serialise to the same shape).
+    ///
+    /// # Errors
+    /// As [`write_step`](Self::write_step).
+    pub fn write_event<T: Serialize>(&mut self, t: f64, event: &T) -> Result<()> {
+        let ns = self.nanos(t)?;
+        if self.channels[EVENTS].is_none() {
+            let value = serde_json::to_value(event).map_err(|e| self.json_error(e))?;
+            let id = self.add_channel(TOPIC_EVENTS, "drift.Event", &foxglove::schema_of(&value))?;
+            self.channels[EVENTS] = Some(id);
+        }
+        self.write_json(EVENTS, ns, event)
+    }
+
+    /// Closes the open chunk and hands every byte to the OS: a process killed after this
+    /// leaves a log readable up to here (reliability.md §3.2 L1).
+    ///
+    /// # Errors
+    /// [`Error::Mcap`] if writing fails.
+    pub fn flush(&mut self) -> Result<()> {
+        let result = self.writer_mut()?.flush();
+        result.map_err(|e| self.mcap_error(e))
     }
 
     /// Writes an MCAP metadata record (for example the scenario's name and settings).
@@ -524,9 +575,12 @@ impl Drop for McapRecorder {
         if self.partial.as_os_str().is_empty() {
             return;
         }
-        // Not finished: close the writer (its own drop tries to finish) and delete the file.
+        // Not finished: close the writer (its own drop tries to finish) and delete the file,
+        // unless the options keep it.
         drop(self.writer.take());
-        let _ = std::fs::remove_file(&self.partial);
+        if self.options.delete_unfinished {
+            let _ = std::fs::remove_file(&self.partial);
+        }
     }
 }
 
@@ -672,6 +726,58 @@ mod tests {
             schemas.insert(topic, schema);
         }
         (counts, schemas, tf_times)
+    }
+
+    /// A process killed after a flush (modelled by forgetting the recorder: no destructor, no
+    /// finish) leaves every message before the flush readable, the events included.
+    #[test]
+    fn a_killed_writer_keeps_everything_before_its_last_flush() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("car.mcap");
+        let options = RecorderOptions {
+            delete_unfinished: false,
+            ..RecorderOptions::default()
+        };
+        let mut rec = McapRecorder::with_options(&path, options).unwrap();
+        let rows = rows(250);
+        for row in &rows[..200] {
+            rec.write_step(row, &()).unwrap();
+        }
+        rec.write_event(1.99, &serde_json::json!({"to": "stopped"}))
+            .unwrap();
+        rec.flush().unwrap();
+        for row in &rows[200..] {
+            rec.write_step(row, &()).unwrap();
+        }
+        std::mem::forget(rec);
+
+        let bytes = std::fs::read(dir.path().join("car.mcap.partial")).unwrap();
+        let mut traces = 0;
+        let mut events = 0;
+        for msg in mcap::MessageStream::new(&bytes).unwrap() {
+            let Ok(msg) = msg else { break };
+            match msg.channel.topic.as_str() {
+                TOPIC_TRACE => traces += 1,
+                TOPIC_EVENTS => events += 1,
+                _ => {}
+            }
+        }
+        assert!(traces >= 200, "{traces} trace rows readable");
+        assert_eq!(events, 1);
+    }
+
+    #[test]
+    fn an_unfinished_log_is_kept_when_asked() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("car.mcap");
+        let options = RecorderOptions {
+            delete_unfinished: false,
+            ..RecorderOptions::default()
+        };
+        let mut rec = McapRecorder::with_options(&path, options).unwrap();
+        rec.write_step(&rows(1)[0], &()).unwrap();
+        drop(rec);
+        assert!(dir.path().join("car.mcap.partial").exists());
     }
 
     #[test]
