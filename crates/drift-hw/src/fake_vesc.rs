@@ -516,8 +516,8 @@ pub struct PtyStats {
     pub bytes_in: u64,
     /// Reply bytes written \[bytes\].
     pub bytes_out: u64,
-    /// Reply bytes whose bits were flipped by [`PtyVesc::corrupt_replies`] \[bytes\].
-    pub bytes_corrupted: u64,
+    /// Reply frames with a bit flipped by [`PtyVesc::corrupt_replies`].
+    pub frames_corrupted: u64,
     /// Reply bytes dropped because the host was not reading (full queue) \[bytes\].
     pub bytes_dropped: u64,
 }
@@ -607,8 +607,9 @@ impl PtyVesc {
         self.link.as_deref()
     }
 
-    /// From now on flips one random bit of each reply byte with `probability` (0…1), from a
-    /// generator seeded with `seed`; 0 turns it off.
+    /// From now on corrupts each reply frame with `probability` (0…1): one random bit of one
+    /// random byte of the frame is flipped (start, length, payload, CRC or stop byte alike),
+    /// from a generator seeded with `seed`; 0 turns it off.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] for a probability outside 0…1.
@@ -656,11 +657,17 @@ impl PtyVesc {
             self.fake.flush_into(t, &mut self.out);
         }
         if let Some((p, rng)) = &mut self.corruption {
-            for byte in &mut self.out {
+            let mut rest = self.out.as_mut_slice();
+            while !rest.is_empty() {
+                let len = frame_len(rest);
+                let (frame, later) = rest.split_at_mut(len);
                 if rng.random::<f64>() < *p {
-                    *byte ^= 1 << rng.random_range(0..8u32);
-                    self.stats.bytes_corrupted += 1;
+                    if let Some(byte) = frame.get_mut(rng.random_range(0..len)) {
+                        *byte ^= 1 << rng.random_range(0..8u32);
+                    }
+                    self.stats.frames_corrupted += 1;
                 }
+                rest = later;
             }
         }
         let mut written = 0;
@@ -696,6 +703,16 @@ impl PtyVesc {
     pub fn stats(&self) -> PtyStats {
         self.stats
     }
+}
+
+/// The length of the frame the fake wrote at the head of `out` (all of `out` if it is not one).
+fn frame_len(out: &[u8]) -> usize {
+    let len = match out {
+        [0x02, len, ..] => 2 + usize::from(*len) + 3,
+        [0x03, hi, lo, ..] => 3 + usize::from(u16::from_be_bytes([*hi, *lo])) + 3,
+        _ => out.len(),
+    };
+    len.clamp(1, out.len().max(1))
 }
 
 impl Drop for PtyVesc {

@@ -97,8 +97,9 @@ pub struct SerialStats {
     /// The decoder's counters: valid frames, and bytes skipped while resynchronising after a
     /// bad CRC, length or stop byte.
     pub decoder: DecoderStats,
-    /// Reads after which the decoder had skipped bytes: a lower bound of the corrupted frames
-    /// (one corrupted reply per read at 100 Hz polling).
+    /// Reads in which the decoder skipped bytes. A corrupted frame usually shows in one read;
+    /// one whose length byte was hit keeps the decoder waiting for the bytes it announced, and
+    /// the skipping can spread over the next reads.
     pub reads_with_bad_bytes: u64,
     /// Frames with a valid CRC whose payload did not decode as a reply.
     pub undecodable: u64,

@@ -4,6 +4,7 @@
 
 mod mocap_udp;
 mod natnet;
+mod serial_pty;
 mod units;
 mod vesc_codec;
 mod vicon;
