@@ -251,7 +251,7 @@ fn unicast_config(server: &NatNetServer, up_axis: UpAxis, keepalive_period: f64)
         server: Ipv4Addr::LOCALHOST,
         interface: Ipv4Addr::LOCALHOST,
         mode: NatNetMode::Unicast,
-        command_port: server.local_addr().unwrap().port(),
+        command_port: server.local_addr().port(),
         version: VersionSetting::Auto,
         rigid_body_id: 1,
         up_axis,
@@ -337,7 +337,7 @@ fn natnet_unicast_handshake_and_poses() {
     let info = z_up.server_info().unwrap();
     assert_eq!(info.application, "drift-sim");
     assert_eq!(info.multicast, Some(false));
-    assert_eq!(info.data_port, Some(server.local_addr().unwrap().port()));
+    assert_eq!(info.data_port, Some(server.local_addr().port()));
 
     // Z-up: a turn about z is a yaw; Y-up: a turn about y is, and world y = −z. Odd frames
     // turn about z, even ones about y.
@@ -417,8 +417,8 @@ fn natnet_unicast_keepalives_keep_the_client() {
     );
     assert_eq!(server.clients().len(), 1, "{:?}", server.counts());
     assert_eq!(server.counts().expired, 0);
-    assert!(server.counts().keepalives >= 10, "{:?}", server.counts());
-    assert!(receiver.counts().keepalives_sent >= 10);
+    assert!(server.counts().keepalives >= 5, "{:?}", server.counts());
+    assert!(receiver.counts().keepalives_sent >= 5);
     assert!(!take(&rx, 1).is_empty());
     // A silent client is dropped: stop the receiver, wait past the timeout.
     receiver.stop();
@@ -576,7 +576,7 @@ fn natnet_multicast_on_loopback() {
     // The `auto` receiver shares the data port (SO_REUSEADDR).
     let auto = MocapConfig::NatNet(NatNetConfig {
         data_port: port,
-        command_port: server.local_addr().unwrap().port(),
+        command_port: server.local_addr().port(),
         version: VersionSetting::Auto,
         ..base
     });

@@ -996,6 +996,7 @@ pub struct NatNetServer {
     config: NatNetServerConfig,
     clock: MonotonicClock,
     command: UdpSocket,
+    local_addr: SocketAddr,
     multicast: Option<(UdpSocket, SocketAddr)>,
     info: ServerInfo,
     info_packet: Vec<u8>,
@@ -1023,10 +1024,8 @@ impl NatNetServer {
         command
             .set_nonblocking(true)
             .map_err(io_error("set non-blocking"))?;
-        let command_port = command
-            .local_addr()
-            .map_err(io_error("local address"))?
-            .port();
+        let local_addr = command.local_addr().map_err(io_error("local address"))?;
+        let command_port = local_addr.port();
         let multicast = match config.multicast {
             None => None,
             Some(group) => {
@@ -1064,6 +1063,7 @@ impl NatNetServer {
             config,
             clock,
             command,
+            local_addr,
             multicast,
             info,
             info_packet,
@@ -1072,12 +1072,10 @@ impl NatNetServer {
         })
     }
 
-    /// The command socket's address.
-    ///
-    /// # Errors
-    /// [`Error::Io`] if the OS cannot tell.
-    pub fn local_addr(&self) -> Result<SocketAddr> {
-        self.command.local_addr().map_err(io_error("local address"))
+    /// The command socket's address (with the port the OS chose for port 0).
+    #[must_use]
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local_addr
     }
 
     /// What NAT_SERVERINFO advertises.
