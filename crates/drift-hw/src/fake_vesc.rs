@@ -653,7 +653,9 @@ impl PtyVesc {
         }
         if read_any {
             self.last_byte_at = t;
-        } else if self.fake.decoder.buffered() > 0 && t - self.last_byte_at >= 0.01 {
+        } else if self.fake.decoder.buffered() > 0
+            && t - self.last_byte_at >= crate::serial::IDLE_FLUSH
+        {
             self.fake.flush_into(t, &mut self.out);
         }
         if let Some((p, rng)) = &mut self.corruption {

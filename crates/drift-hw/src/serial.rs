@@ -13,23 +13,28 @@
 //! # Errors and disconnects
 //!
 //! Every I/O failure is an [`Error::Io`] carrying the [`std::io::ErrorKind`]; none is retried
-//! silently and none is hidden behind an empty read. What Linux reports when the line goes
-//! away (measured on pseudo-terminals by `tests/serial_pty.rs`; USB CDC-ACM unplug behaves the
-//! same way, the tty is hung up):
+//! silently and none is hidden behind an empty read. What Linux does when the line goes away
+//! (measured on pseudo-terminals, `tests/serial_pty.rs`; a USB CDC-ACM unplug hangs the tty up
+//! the same way, `tty_vhangup`, but that was not measured here):
 //!
-//! - the other end hung up (pty master closed, USB device gone): `ppoll` returns `POLLHUP`,
-//!   which the `serialport` crate reports as [`BrokenPipe`](std::io::ErrorKind::BrokenPipe)
-//!   on read and on write; a write that gets past `ppoll` fails with `EIO`
-//!   ([`Other`](std::io::ErrorKind::Other));
-//! - a readable descriptor whose `read` returns 0 bytes (end of file on a hung-up tty):
-//!   [`UnexpectedEof`](std::io::ErrorKind::UnexpectedEof);
-//! - the output queue stays full for [`WRITE_TIMEOUT`] (the device stopped reading):
-//!   [`TimedOut`](std::io::ErrorKind::TimedOut) from a send;
-//! - the firmware did not answer the handshake in time: `TimedOut` from
+//! - `poll(2)` on the hung-up descriptor reports `POLLIN | POLLERR | POLLHUP` at once, and a
+//!   plain `read(2)` returns 0 bytes, again and again: end of file, which a naive loop takes
+//!   for "no data" and spins on. Unread bytes are discarded. `write(2)` fails with `EIO`. The
+//!   `/dev/pts/N` node disappears, so reopening the path fails with `NotFound`.
+//! - The `serialport` crate polls before each read and write and turns `POLLHUP` into
+//!   [`BrokenPipe`](std::io::ErrorKind::BrokenPipe): that is what [`VescSerial::poll`] and
+//!   [`VescWriter::send`] return, on the first call after the hang-up (measured: 4 µs).
+//! - A readable descriptor whose `read` returns 0 bytes anyway:
+//!   [`UnexpectedEof`](std::io::ErrorKind::UnexpectedEof); `EIO` and other OS errors:
+//!   [`Other`](std::io::ErrorKind::Other).
+//! - The output queue stays full for [`WRITE_TIMEOUT`] (the device stopped reading):
+//!   [`TimedOut`](std::io::ErrorKind::TimedOut) from a send.
+//! - The firmware did not answer the handshake in time: `TimedOut` from
 //!   [`query_firmware`](VescSerial::query_firmware).
 //!
 //! A hung-up line stays hung up: every later call fails at once (no spinning, no blocking), and
-//! the caller reopens the device by path. [`is_disconnect`] tells a hang-up from the rest.
+//! the caller reopens the device by path when it reappears. [`is_disconnect`] tells a hang-up
+//! from the rest.
 //!
 //! Corrupted bytes are not errors: the [`Decoder`] resynchronises, and [`SerialStats`] counts
 //! the bytes it skipped and the payloads that framed correctly but did not decode.

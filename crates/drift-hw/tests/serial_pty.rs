@@ -483,6 +483,18 @@ fn closing_the_fake_fails_the_next_poll_and_send_without_spinning() {
     );
     assert_eq!(errors, 20);
     assert!(inside < 0.01, "{inside} s");
+    // The pts node is gone with the master: a reconnect loop sees NotFound until it is back.
+    let err = VescSerial::open(&served.device, DEFAULT_BAUD).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            drift_hw::Error::Io {
+                kind: std::io::ErrorKind::NotFound,
+                ..
+            }
+        ),
+        "{err}"
+    );
 }
 
 #[test]
