@@ -276,7 +276,8 @@ fn assert_pose(pose: Option<Pose2>, what: &dyn std::fmt::Debug) {
 /// version before 3.0 is refused; a frame holds at most one rigid body per 38 data bytes
 /// (allocation is bounded by the datagram); every pose ([`natnet::RigidBody::pose`], both up
 /// axes) is finite, and there is none for an untracked body; bytes after the header's byte
-/// count do not change the result.
+/// count do not change the result; a parsed frame encodes ([`natnet::encode_frame`]) and parses
+/// back to itself, and so does a server info whose name [`natnet::encode_server_info`] accepts.
 ///
 /// # Panics
 /// When an invariant is broken.
@@ -290,8 +291,16 @@ pub fn natnet_frame(data: &[u8]) {
     padded.extend_from_slice(&[0xA5; 11]);
 
     let info = natnet::parse_server_info(data);
-    if info.is_ok() {
+    if let Ok(info) = &info {
         assert_eq!(id, Some(natnet::NAT_SERVERINFO));
+        // Names the encoder refuses (a NUL after lossy decoding, 256 bytes or more) are skipped.
+        if let Ok(encoded) = natnet::encode_server_info(info) {
+            assert_eq!(
+                natnet::parse_server_info(&encoded).ok().as_ref(),
+                Some(info),
+                "server info round trip changed it"
+            );
+        }
     }
     assert_eq!(
         format!("{:?}", info.ok()),
@@ -324,6 +333,15 @@ pub fn natnet_frame(data: &[u8]) {
             format!("{:?}", natnet::parse_frame(&padded, version).as_ref()),
             "trailing bytes changed the NatNet {version} frame"
         );
+        let encoded = match natnet::encode_frame(&frame, version) {
+            Ok(encoded) => encoded,
+            Err(e) => panic!("a parsed NatNet {version} frame does not encode: {e}"),
+        };
+        assert_eq!(
+            format!("{:?}", natnet::parse_frame(&encoded, version).as_ref()),
+            format!("{:?}", Ok::<_, ()>(&frame)),
+            "NatNet {version} round trip parse(encode(frame)) changed the frame"
+        );
     }
 }
 
@@ -331,7 +349,8 @@ pub fn natnet_frame(data: &[u8]) {
 ///
 /// Invariants: no panic; no more objects than the item count (byte 4) and than 75-byte items
 /// fit after the 5-byte header; names without NUL; every pose ([`vicon::Object::pose`], both
-/// up axes) finite; bytes after the last item do not change the result.
+/// up axes) finite; bytes after the last item do not change the result; a packet that
+/// [`vicon::encode`] accepts parses back to itself.
 ///
 /// # Panics
 /// When an invariant is broken.
@@ -352,6 +371,15 @@ pub fn vicon_packet(data: &[u8]) {
         for up in [UpAxis::YUp, UpAxis::ZUp] {
             assert_pose(object.pose(up), object);
         }
+    }
+    // Names the encoder refuses (empty, or longer than 24 bytes after lossy decoding) are
+    // skipped.
+    if let Ok(encoded) = vicon::encode(&packet) {
+        assert_eq!(
+            format!("{:?}", vicon::parse(&encoded).as_ref()),
+            format!("{:?}", Ok::<_, ()>(&packet)),
+            "round trip parse(encode(packet)) changed the packet"
+        );
     }
     let mut padded = data.to_vec();
     padded.extend_from_slice(&[0x5A; 7]);

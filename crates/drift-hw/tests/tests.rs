@@ -3,6 +3,7 @@
 #![allow(clippy::unwrap_used, reason = "tests fail loudly on unexpected errors")]
 
 mod mocap_udp;
+mod fuzz_corpus;
 mod natnet;
 mod serial_pty;
 mod units;
