@@ -36,3 +36,16 @@ impl MonotonicClock {
         self.start + Duration::try_from_secs_f64(t).unwrap_or(Duration::ZERO)
     }
 }
+
+/// Seconds since the Unix epoch, from the wall clock (for naming files only; 0 if the clock is
+/// before 1970).
+#[must_use]
+#[expect(
+    clippy::disallowed_methods,
+    reason = "the hardware edge's single clock site (CODE_STYLE.md)"
+)]
+pub fn unix_seconds() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs())
+}

@@ -2,9 +2,11 @@
 //! files, and property tests of the decoders (one binary, C11).
 #![allow(clippy::unwrap_used, reason = "tests fail loudly on unexpected errors")]
 
-mod mocap_udp;
+mod failsafe_envelope;
 mod fuzz_corpus;
+mod mocap_udp;
 mod natnet;
+mod onboard_e2e;
 mod serial_pty;
 mod units;
 mod vesc_codec;

@@ -99,6 +99,36 @@ impl UpAxis {
     }
 }
 
+impl UpAxis {
+    /// The stream's position \[m\] and orientation of a level body at world-frame `pose` and
+    /// `height` \[m\] above the ground: the inverse of [`pose`](Self::pose), for the simulated
+    /// car's mocap stream.
+    #[must_use]
+    pub fn stream(self, pose: Pose2, height: f64) -> ([f64; 3], Quaternion) {
+        let (s, c) = (pose.yaw / 2.0).sin_cos();
+        match self {
+            UpAxis::YUp => (
+                [pose.x, height, -pose.y],
+                Quaternion {
+                    x: 0.0,
+                    y: s,
+                    z: 0.0,
+                    w: c,
+                },
+            ),
+            UpAxis::ZUp => (
+                [pose.x, pose.y, height],
+                Quaternion {
+                    x: 0.0,
+                    y: 0.0,
+                    z: s,
+                    w: c,
+                },
+            ),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -124,6 +154,23 @@ mod tests {
                 (p.yaw - yaw).abs() < 1e-12 && p.x == 1.0 && p.y == -3.0,
                 "{p:?}"
             );
+        }
+    }
+
+    #[test]
+    fn stream_inverts_pose() {
+        for up in [UpAxis::YUp, UpAxis::ZUp] {
+            for yaw in [-3.0, -0.7, 0.0, 1.3, 3.1] {
+                let pose = Pose2 {
+                    x: 1.5,
+                    y: -2.5,
+                    yaw,
+                };
+                let (position, q) = up.stream(pose, 0.1);
+                let back = up.pose(position, &q);
+                assert!((back.x - 1.5).abs() < 1e-12 && (back.y + 2.5).abs() < 1e-12);
+                assert!((back.yaw - yaw).abs() < 1e-12, "{up:?} {yaw} {back:?}");
+            }
         }
     }
 

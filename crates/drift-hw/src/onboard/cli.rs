@@ -1,7 +1,226 @@
-//! The `drift-onboard` command line (work in progress).
+//! The `drift-onboard` command line.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand};
+
+use super::config::OnboardConfig;
+use super::heartbeat::{self, HeartbeatSender};
+use super::run::{RunOptions, run};
+use super::sitl::{self, Outage, SitlOptions};
+
+/// The exit code of a file that does not load.
+const EXIT_INVALID: u8 = 2;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "drift-onboard",
+    version,
+    about = "Drift a real car: the 100 Hz drift controller between motion capture and the VESC, with failsafes and an MCAP log.",
+    long_about = "Drift a real car: the 100 Hz drift controller between motion capture and the VESC, \
+with failsafes and an MCAP log.\n\n\
+The car only drives while an operator holds the deadman (`drift-onboard operator`), after a \
+second of healthy inputs. Ctrl-C stops the car, sends the neutral frames and finishes the log.",
+    after_help = "Examples:\n  \
+drift-onboard --config config/car.toml                 # drive (needs `operator` running)\n  \
+drift-onboard operator --to 192.168.1.20:51500         # the deadman, from the operator's laptop\n  \
+drift-onboard check config/car.toml                    # validate a configuration\n  \
+drift-onboard sitl scenarios/rc10_fixed_circle.toml --config config/sitl_car.toml --out runs/sitl",
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true
+)]
+struct Cli {
+    #[command(flatten)]
+    drive: DriveArgs,
+    #[command(subcommand)]
+    command: Option<Commands>,
+}
+
+#[derive(Debug, Args)]
+struct DriveArgs {
+    /// The car's configuration (see config/car.toml).
+    #[arg(long, value_name = "CAR.TOML", required = true)]
+    config: Option<PathBuf>,
+    /// Log file [default: <log.dir>/drift-<unix seconds>.mcap].
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
+    /// Stop after this many seconds, as if interrupted [s].
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Commands {
+    /// Check configuration files (exit 2 naming the file, line, key and value if one is bad).
+    ///
+    /// Example: drift-onboard check config/car.toml config/sitl_car.toml
+    Check {
+        /// The files.
+        #[arg(required = true, value_name = "CAR.TOML")]
+        files: Vec<PathBuf>,
+    },
+    /// Hold the deadman: send enabling heartbeats to the car until Ctrl-C.
+    ///
+    /// The car drives one second after this starts (if everything else is healthy) and stops
+    /// within 0.2 s of it ending, whatever the reason (Ctrl-C, a closed terminal, lost Wi-Fi).
+    /// After any stop, restart it to arm again.
+    ///
+    /// Example: drift-onboard operator --to 192.168.1.20:51500
+    Operator {
+        /// The car's `[operator] listen` address.
+        #[arg(long, value_name = "HOST:PORT")]
+        to: SocketAddr,
+    },
+    /// Play the car: a scenario's vehicle in real time behind a pseudo-terminal VESC (linked at
+    /// the config's `vesc.port`) and a NatNet server (at `mocap.server`:`command_port`).
+    ///
+    /// Start it first, then `drift-onboard --config` with the same file, then `operator`.
+    /// Writes trace.csv (true state), metrics.json and report.json to --out.
+    ///
+    /// Example: drift-onboard sitl scenarios/rc10_fixed_circle.toml --config config/sitl_car.toml --out runs/sitl --duration 40
+    Sitl {
+        /// The scenario (its vehicle, ground, start, sensors noise and task).
+        #[arg(value_name = "SCENARIO.TOML")]
+        scenario: PathBuf,
+        /// The car configuration the onboard program uses.
+        #[arg(long, value_name = "CAR.TOML")]
+        config: PathBuf,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Simulated time after the first drive command [s] (default: the scenario's).
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+        /// Send no mocap frames from START for DURATION seconds after the first drive
+        /// command (repeatable), for example 20:0.15.
+        #[arg(long = "mocap-outage", value_name = "START:DURATION")]
+        outages: Vec<Outage>,
+        /// Close the serial line this many seconds after the first drive command.
+        #[arg(long, value_name = "SECONDS")]
+        close_serial_at: Option<f64>,
+    },
+}
+
+/// Loads a car configuration, printing its error.
+fn load(path: &std::path::Path) -> Result<OnboardConfig, ExitCode> {
+    OnboardConfig::load(path).map_err(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(EXIT_INVALID)
+    })
+}
 
 /// Runs `drift-onboard`.
 #[must_use]
-pub fn main() -> std::process::ExitCode {
-    std::process::ExitCode::FAILURE
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        None => {
+            let Some(path) = cli.drive.config else {
+                return ExitCode::from(EXIT_INVALID);
+            };
+            let config = match load(&path) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let options = RunOptions {
+                log: cli.drive.log,
+                duration: cli.drive.duration,
+            };
+            match run(&config, &options) {
+                Ok(outcome) => {
+                    eprintln!(
+                        "stopped; log {} ({} ticks, {} late, {} log drops, {} watchdog stops)",
+                        outcome.log.display(),
+                        outcome.ticks,
+                        outcome.late_ticks,
+                        outcome.summary.dropped,
+                        outcome.watchdog_stops
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Some(Commands::Check { files }) => {
+            let mut code = ExitCode::SUCCESS;
+            for file in files {
+                match load(&file) {
+                    Ok(_) => println!("ok: {}", file.display()),
+                    Err(c) => code = c,
+                }
+            }
+            code
+        }
+        Some(Commands::Operator { to }) => operator(to),
+        Some(Commands::Sitl {
+            scenario,
+            config,
+            out,
+            duration,
+            outages,
+            close_serial_at,
+        }) => {
+            let scenario = match drift_sim::scenario::load(&scenario) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(EXIT_INVALID);
+                }
+            };
+            let config = match load(&config) {
+                Ok(c) => c,
+                Err(code) => return code,
+            };
+            let options = SitlOptions {
+                duration,
+                out,
+                outages,
+                close_serial_at,
+            };
+            match sitl::run(&scenario, &config, &options) {
+                Ok(_) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("error: {e:#}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+    }
+}
+
+/// The deadman: heartbeats every [`heartbeat::PERIOD`] until Ctrl-C, then one disabling
+/// heartbeat.
+fn operator(to: SocketAddr) -> ExitCode {
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        if let Err(e) = signal_hook::flag::register(signal, Arc::clone(&stop)) {
+            eprintln!("error: installing the signal handlers: {e}");
+            return ExitCode::FAILURE;
+        }
+    }
+    let mut sender = match HeartbeatSender::new(to) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    eprintln!("holding the deadman for {to}; Ctrl-C releases it");
+    while !stop.load(Ordering::Relaxed) {
+        if let Err(e) = sender.send(true) {
+            eprintln!("warning: {e}");
+        }
+        std::thread::sleep(Duration::from_secs_f64(heartbeat::PERIOD));
+    }
+    let _ = sender.send(false);
+    eprintln!("deadman released");
+    ExitCode::SUCCESS
 }

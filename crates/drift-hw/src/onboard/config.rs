@@ -1,0 +1,332 @@
+//! The car's configuration file (`car.toml`): what `drift-onboard --config` reads.
+//!
+//! The vehicle, task and controller tables are the scenario files' (scenarios/README.md), so a
+//! controller tuned in simulation moves to the car by copying its tables. The rest is the car's
+//! own: the drive train and servo calibration (`[car]`, [`CarConfig`]), the VESC link, the
+//! motion-capture stream, the operator's deadman, the failsafes and the log. Every table has
+//! defaults except `[vehicle]`, `[task]`, `[vesc]` and `[mocap]`; see `config/car.toml` for an
+//! annotated example.
+//!
+//! Errors name the file, the line, the key and its value ([`ConfigError`]), like the
+//! simulator's: the config is parsed, then validated once, and the controller (with its
+//! feedforward table) is built here, so that a file that loads is a file the car can run.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+use drift_control::DriftController;
+use drift_model::Vehicle;
+use drift_sim::scenario::{ControllerChoice, Task, VehicleChoice};
+use serde::{Deserialize, Serialize};
+
+use super::failsafe::FailsafeConfig;
+use crate::CarConfig;
+use crate::mocap::udp::MocapConfig;
+
+/// A configuration file that failed to load: file, line, and a message naming key and value.
+pub use drift_sim::scenario::ScenarioError as ConfigError;
+
+/// The `[vesc]` table: the serial link and the stop command.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VescLink {
+    /// The serial device (for example `/dev/ttyACM0`, or the simulated car's link).
+    pub port: PathBuf,
+    /// Baud rate \[bit/s\]; USB CDC ignores it. Default 115 200.
+    #[serde(default = "default_baud")]
+    pub baud: u32,
+    /// Brake current of the stop command \[A\], ≥ 0. Default 4.
+    #[serde(default = "default_brake_current")]
+    pub brake_current: f64,
+    /// Neutral frames (brake and servo centre, one per tick) sent before the program exits
+    /// \[count\]. Default 20.
+    #[serde(default = "default_stop_frames")]
+    pub stop_frames: u32,
+    /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Default true.
+    #[serde(default = "yes")]
+    pub imu: bool,
+}
+
+fn default_baud() -> u32 {
+    115_200
+}
+
+fn default_brake_current() -> f64 {
+    4.0
+}
+
+fn default_stop_frames() -> u32 {
+    20
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// The `[operator]` table: where the deadman's heartbeats arrive
+/// ([`super::heartbeat`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OperatorConfig {
+    /// UDP address the heartbeats are received on. Default `0.0.0.0:51500`.
+    pub listen: SocketAddr,
+}
+
+impl Default for OperatorConfig {
+    fn default() -> Self {
+        Self {
+            listen: SocketAddr::from(([0, 0, 0, 0], 51_500)),
+        }
+    }
+}
+
+/// The `[timing]` table: the delays from capture to arrival that the Kalman filter corrects.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Timing {
+    /// Capture-to-arrival delay of a mocap pose \[s\] (Motive reports its system latency).
+    /// Default 0.01.
+    pub mocap_latency: f64,
+    /// Capture-to-arrival delay of the VESC's IMU reply \[s\]. Default 0.002.
+    pub imu_latency: f64,
+}
+
+impl Default for Timing {
+    fn default() -> Self {
+        Self {
+            mocap_latency: 0.01,
+            imu_latency: 0.002,
+        }
+    }
+}
+
+/// The `[realtime]` table: the scheduling of the loop's threads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Realtime {
+    /// SCHED_FIFO priority (1–99) of the control loop and the threads it starts (mocap,
+    /// heartbeat, watchdog; not the log's), 0 for the normal scheduler. Default 40. Needs root
+    /// or `CAP_SYS_NICE` (or an `rtprio` limit); without them the program warns and runs on the
+    /// normal scheduler, where a loaded machine can stall the loop past the watchdog.
+    pub priority: u8,
+}
+
+impl Default for Realtime {
+    fn default() -> Self {
+        Self { priority: 40 }
+    }
+}
+
+/// The `[log]` table: the run's MCAP log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LogConfig {
+    /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there. Default
+    /// `logs`.
+    pub dir: PathBuf,
+    /// Longest time between two flushes (each closes the MCAP chunk) \[s\]. Default 1.
+    pub flush_period: f64,
+    /// Largest MCAP chunk \[bytes\]. Default 256 KiB.
+    pub chunk_size: u64,
+    /// Messages the loop may queue for the log thread before it drops them \[count\].
+    /// Default 1024 (10 s at 100 Hz).
+    pub queue: usize,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            dir: PathBuf::from("logs"),
+            flush_period: 1.0,
+            chunk_size: 256 * 1024,
+            queue: 1024,
+        }
+    }
+}
+
+/// The file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnboardFile {
+    /// The vehicle (a preset or parameters), as in a scenario.
+    pub vehicle: VehicleChoice,
+    /// The task: radius, direction and centre, as in a scenario.
+    pub task: Task,
+    /// The controller preset and overrides, as in a scenario.
+    #[serde(default)]
+    pub controller: ControllerChoice,
+    /// Drive train and steering calibration.
+    #[serde(default)]
+    pub car: CarConfig,
+    /// The VESC link.
+    pub vesc: VescLink,
+    /// The motion-capture stream.
+    pub mocap: MocapConfig,
+    /// The operator's deadman.
+    #[serde(default)]
+    pub operator: OperatorConfig,
+    /// The failsafes' thresholds.
+    #[serde(default)]
+    pub failsafe: FailsafeConfig,
+    /// Sensor delays.
+    #[serde(default)]
+    pub timing: Timing,
+    /// Thread scheduling.
+    #[serde(default)]
+    pub realtime: Realtime,
+    /// The log.
+    #[serde(default)]
+    pub log: LogConfig,
+}
+
+/// A validated configuration: what the onboard loop runs.
+#[derive(Debug, Clone)]
+pub struct OnboardConfig {
+    /// The file's path.
+    pub path: PathBuf,
+    /// The file's text (recorded in the log's metadata).
+    pub text: String,
+    /// The vehicle model.
+    pub vehicle: Vehicle,
+    /// The task.
+    pub task: Task,
+    /// The controller, built and ready (cloned afresh at every arm).
+    pub controller: DriftController,
+    /// Drive train and steering calibration.
+    pub car: CarConfig,
+    /// The VESC link.
+    pub vesc: VescLink,
+    /// The motion-capture stream.
+    pub mocap: MocapConfig,
+    /// The operator's deadman.
+    pub operator: OperatorConfig,
+    /// The failsafes' thresholds (validated against the controller's period).
+    pub failsafe: FailsafeConfig,
+    /// Sensor delays.
+    pub timing: Timing,
+    /// Thread scheduling.
+    pub realtime: Realtime,
+    /// The log.
+    pub log: LogConfig,
+}
+
+impl OnboardConfig {
+    /// Reads and validates the file at `path`.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] naming the file (unreadable), or the line, key and value.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            path: path.to_owned(),
+            line: None,
+            message: e.to_string(),
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// Parses and validates `text`; `path` names the file in errors.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] with the line of the syntax error or of the offending key, naming the
+    /// key and its value.
+    pub fn from_toml_str(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let file: OnboardFile =
+            toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
+        let fail = |key: &str, message: String| ConfigError::at_key(path, text, key, message);
+        let hw_error = |e: crate::Error| match &e {
+            crate::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            _ => fail("mocap", e.to_string()),
+        };
+
+        let params = file.vehicle.params().map_err(|m| fail("vehicle", m))?;
+        let vehicle = Vehicle::new(params).map_err(|e| match &e {
+            drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            _ => fail("vehicle", e.to_string()),
+        })?;
+        file.task.check().map_err(|(key, m)| fail(key, m))?;
+        let controller_config = file
+            .controller
+            .config(&file.task)
+            .map_err(|m| fail("controller", m))?;
+        let period = controller_config.period;
+        let controller =
+            DriftController::new(controller_config, vehicle).map_err(|e| match &e {
+                drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+                _ => fail("controller", e.to_string()),
+            })?;
+        file.car.validate().map_err(hw_error)?;
+        file.mocap.validate().map_err(hw_error)?;
+        file.failsafe.validate(period).map_err(hw_error)?;
+
+        let v = &file.vesc;
+        if !(v.brake_current.is_finite() && v.brake_current >= 0.0) {
+            return Err(fail(
+                "brake_current",
+                format!(
+                    "`brake_current` = {}: must be finite and >= 0",
+                    v.brake_current
+                ),
+            ));
+        }
+        if v.baud == 0 {
+            return Err(fail("baud", "`baud` = 0: must be > 0".into()));
+        }
+        if v.stop_frames == 0 {
+            return Err(fail(
+                "stop_frames",
+                "`stop_frames` = 0: must be >= 1".into(),
+            ));
+        }
+        for (key, value) in [
+            ("mocap_latency", file.timing.mocap_latency),
+            ("imu_latency", file.timing.imu_latency),
+        ] {
+            if !(value.is_finite() && (0.0..1.0).contains(&value)) {
+                return Err(fail(key, format!("`{key}` = {value}: must be in [0, 1) s")));
+            }
+        }
+        let log = &file.log;
+        if !(log.flush_period.is_finite() && log.flush_period > 0.0) {
+            return Err(fail(
+                "flush_period",
+                format!(
+                    "`flush_period` = {}: must be finite and > 0",
+                    log.flush_period
+                ),
+            ));
+        }
+        if file.realtime.priority > 99 {
+            return Err(fail(
+                "priority",
+                format!(
+                    "`priority` = {}: must be 0 (normal) or 1-99",
+                    file.realtime.priority
+                ),
+            ));
+        }
+        if log.chunk_size == 0 || log.queue == 0 {
+            let (key, value) = if log.queue == 0 {
+                ("queue", 0)
+            } else {
+                ("chunk_size", 0)
+            };
+            return Err(fail(key, format!("`{key}` = {value}: must be > 0")));
+        }
+
+        Ok(Self {
+            path: path.to_owned(),
+            text: text.to_owned(),
+            vehicle,
+            task: file.task,
+            controller,
+            car: file.car,
+            vesc: file.vesc,
+            mocap: file.mocap,
+            operator: file.operator,
+            failsafe: file.failsafe,
+            timing: file.timing,
+            realtime: file.realtime,
+            log: file.log,
+        })
+    }
+}

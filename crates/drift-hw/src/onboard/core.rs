@@ -1,0 +1,456 @@
+//! The onboard loop's logic, without I/O: measurements in with their arrival times, one
+//! [`Core::tick`] per control period, VESC commands and the log's record out.
+//!
+//! A Kalman filter of its own runs all the time and feeds the failsafes (position, speed,
+//! sideslip, yaw rate) whether or not the car drives. The drift controller exists only while
+//! the failsafes allow driving: every arm starts a fresh copy of the configured controller, so
+//! integrators, estimators and the L1 state never carry over from an earlier drive, and the
+//! task's clock (a moving centre) starts at the arm.
+//!
+//! Stop means brake current and the servo centred, every tick, for as long as the car is not
+//! driving: the servo holds its last position without commands (protocols.md §1.9), so the
+//! centre is commanded explicitly.
+
+use drift_control::estimate::kalman::KalmanFilter;
+use drift_control::{DriftController, Target, Telemetry};
+use drift_sim::trace::TraceRow;
+use serde::Serialize;
+
+use super::config::OnboardConfig;
+use super::failsafe::{Failsafe, Inputs, Mode, Motion, StopReason, Transition};
+use super::heartbeat::Arrival;
+use crate::CarConfig;
+use crate::error::Result;
+use crate::mocap::Pose2;
+use crate::vesc::{Command, ImuData, Values};
+
+/// The last valid pose and its arrival time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PoseAt {
+    at: f64,
+    pose: Pose2,
+}
+
+/// What the VESC last reported.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct VescReport {
+    /// Motor speed \[ERPM\].
+    pub speed_erpm: i32,
+    /// Wheel speed from it [rad/s].
+    pub wheel_speed: f64,
+    /// Input (battery) voltage \[V\].
+    pub voltage_in: f64,
+    /// Motor current \[A\].
+    pub current_motor: f64,
+    /// Fault code (0: none).
+    pub fault_code: u8,
+}
+
+/// Counters of rejected inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Rejections {
+    /// Poses missing, tracking-invalid or non-finite \[count\].
+    pub invalid_poses: u64,
+    /// Poses further than `max_pose_jump` from the previous one \[count\].
+    pub jumped_poses: u64,
+    /// Heartbeats older than the last one (reordered) \[count\].
+    pub stale_heartbeats: u64,
+}
+
+/// The commands of one tick, in the VESC's units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Actuators {
+    /// Drive: speed control and a steering position.
+    Drive {
+        /// Motor speed \[ERPM\].
+        speed_erpm: i32,
+        /// Servo position \[1\].
+        servo: f64,
+    },
+    /// Neutral: brake current and the servo centred.
+    Neutral {
+        /// Brake current \[A\].
+        brake_current: f64,
+        /// Servo position \[1\].
+        servo: f64,
+    },
+}
+
+impl Actuators {
+    /// The two VESC commands.
+    #[must_use]
+    pub fn commands(&self) -> [Command; 2] {
+        match *self {
+            Self::Drive { speed_erpm, servo } => [
+                Command::SetRpm { speed_erpm },
+                Command::SetServoPos { position: servo },
+            ],
+            Self::Neutral {
+                brake_current,
+                servo,
+            } => [
+                Command::SetCurrentBrake {
+                    current: brake_current,
+                },
+                Command::SetServoPos { position: servo },
+            ],
+        }
+    }
+
+    /// Whether this is the neutral (stop) command.
+    #[must_use]
+    pub fn is_neutral(&self) -> bool {
+        matches!(self, Self::Neutral { .. })
+    }
+}
+
+/// Everything the log records about one tick besides the trace row.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CarTelemetry {
+    /// The failsafes' mode.
+    pub mode: Mode,
+    /// Why the car is stopped, if it is.
+    pub stop_reason: Option<StopReason>,
+    /// Age of the last valid pose \[s\]; infinite before the first (written as `null`).
+    pub pose_age: f64,
+    /// Age of the last VESC telemetry \[s\].
+    pub vesc_age: f64,
+    /// Age of the last enabling heartbeat \[s\].
+    pub deadman_age: f64,
+    /// The commands sent.
+    pub actuators: Actuators,
+    /// What the VESC last reported.
+    pub vesc: VescReport,
+    /// Rejected inputs so far.
+    pub rejections: Rejections,
+    /// Log steps dropped so far (set by the loop, which owns the log) \[count\].
+    pub log_dropped: u64,
+    /// The controller's signals (its estimates NaN and commands 0 while it is not driving).
+    pub controller: Telemetry,
+}
+
+/// One tick's result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tick {
+    /// The commands to send.
+    pub actuators: Actuators,
+    /// The mode change of this tick, if any.
+    pub transition: Option<Transition>,
+    /// The trace row (the estimate in place of the simulator's true state).
+    pub row: TraceRow,
+    /// The log's record.
+    pub telemetry: CarTelemetry,
+}
+
+/// The onboard loop's state.
+#[derive(Debug, Clone)]
+pub struct Core {
+    template: DriftController,
+    controller: Option<DriftController>,
+    estimator: KalmanFilter,
+    failsafe: Failsafe,
+    car: CarConfig,
+    task: drift_sim::scenario::Task,
+    brake_current: f64,
+    mocap_latency: f64,
+    imu_latency: f64,
+    use_imu: bool,
+    max_pose_jump: f64,
+    last_pose: Option<PoseAt>,
+    last_vesc: Option<f64>,
+    vesc: VescReport,
+    last_enable: Option<f64>,
+    last_sequence: Option<u32>,
+    armed_at: f64,
+    rejections: Rejections,
+}
+
+/// Age at `t` of something that arrived at `at`, infinite if it never did \[s\].
+fn age(t: f64, at: Option<f64>) -> f64 {
+    at.map_or(f64::INFINITY, |a| (t - a).max(0.0))
+}
+
+impl Core {
+    /// A disarmed loop for `config`.
+    ///
+    /// # Errors
+    /// [`crate::Error::InvalidParameter`] if the failsafe thresholds do not fit the
+    /// controller's period (a validated config always fits).
+    pub fn new(config: &OnboardConfig) -> Result<Self> {
+        let period = config.controller.config().period;
+        let estimator = KalmanFilter::new(config.controller.config().kalman).map_err(|_| {
+            crate::Error::InvalidParameter {
+                name: "kalman",
+                value: f64::NAN,
+                reason: "rejected by the Kalman filter",
+            }
+        })?;
+        Ok(Self {
+            template: config.controller.clone(),
+            controller: None,
+            estimator,
+            failsafe: Failsafe::new(config.failsafe, period)?,
+            car: config.car,
+            task: config.task,
+            brake_current: config.vesc.brake_current,
+            mocap_latency: config.timing.mocap_latency,
+            imu_latency: config.timing.imu_latency,
+            use_imu: config.vesc.imu,
+            max_pose_jump: config.failsafe.max_pose_jump,
+            last_pose: None,
+            last_vesc: None,
+            vesc: VescReport::default(),
+            last_enable: None,
+            last_sequence: None,
+            armed_at: 0.0,
+            rejections: Rejections::default(),
+        })
+    }
+
+    /// The failsafes' mode.
+    #[must_use]
+    pub fn mode(&self) -> Mode {
+        self.failsafe.mode()
+    }
+
+    /// A mocap sample that arrived at `at` \[s\]; `None` when the body was missing or not
+    /// tracked. Non-finite poses and jumps beyond `max_pose_jump` are rejected and counted.
+    pub fn on_pose(&mut self, at: f64, pose: Option<Pose2>) {
+        let Some(pose) = pose.filter(|p| p.x.is_finite() && p.y.is_finite() && p.yaw.is_finite())
+        else {
+            self.rejections.invalid_poses += 1;
+            return;
+        };
+        if let Some(last) = self.last_pose
+            && (pose.x - last.pose.x).hypot(pose.y - last.pose.y) > self.max_pose_jump
+        {
+            self.rejections.jumped_poses += 1;
+            return;
+        }
+        self.last_pose = Some(PoseAt { at, pose });
+        let captured = at - self.mocap_latency;
+        let _ = self
+            .estimator
+            .observe_pose(captured, pose.x, pose.y, pose.yaw);
+        if let Some(c) = &mut self.controller {
+            c.observe_pose(captured, pose.x, pose.y, pose.yaw);
+        }
+    }
+
+    /// A GET_VALUES reply that arrived at `at` \[s\].
+    pub fn on_values(&mut self, at: f64, values: &Values) {
+        self.last_vesc = Some(at);
+        self.vesc = VescReport {
+            speed_erpm: values.speed_erpm,
+            wheel_speed: self.car.erpm_to_wheel_speed(f64::from(values.speed_erpm)),
+            voltage_in: values.voltage_in,
+            current_motor: values.current_motor,
+            fault_code: values.fault_code,
+        };
+    }
+
+    /// A GET_IMU_DATA reply that arrived at `at` \[s\].
+    pub fn on_imu(&mut self, at: f64, imu: &ImuData) {
+        if !self.use_imu {
+            return;
+        }
+        let Some(yaw_rate) = self.car.yaw_rate(imu).filter(|r| r.is_finite()) else {
+            return;
+        };
+        let captured = at - self.imu_latency;
+        let _ = self.estimator.observe_yaw_rate(captured, yaw_rate);
+        if let Some(c) = &mut self.controller {
+            c.observe_yaw_rate(captured, yaw_rate);
+        }
+    }
+
+    /// An operator heartbeat. Reordered heartbeats (an older sequence number within the same
+    /// operator session) are ignored.
+    pub fn on_heartbeat(&mut self, arrival: Arrival) {
+        let seq = arrival.heartbeat.sequence;
+        if let Some(last) = self.last_sequence {
+            // A much smaller number is a new operator process (it restarts at 0).
+            let reordered = seq <= last && last - seq < 1000;
+            if reordered {
+                self.rejections.stale_heartbeats += 1;
+                return;
+            }
+        }
+        self.last_sequence = Some(seq);
+        self.last_enable = arrival.heartbeat.enable.then_some(arrival.at);
+    }
+
+    /// Stops the car now (serial failure, shutdown). Returns the transition, if any.
+    pub fn stop(&mut self, reason: StopReason) -> Option<Transition> {
+        self.controller = None;
+        self.failsafe.stop(reason)
+    }
+
+    /// The estimator's motion at `t` \[s\], once it has a pose.
+    fn motion(&self, t: f64) -> Option<Motion> {
+        if !self.estimator.is_initialised() {
+            return None;
+        }
+        let s = self.estimator.estimate_at(t).vehicle_state();
+        Some(Motion {
+            x: s.x,
+            y: s.y,
+            speed: s.speed(),
+            sideslip: s.sideslip(),
+            yaw_rate: s.yaw_rate,
+        })
+        .filter(|m| m.x.is_finite() && m.y.is_finite() && m.speed.is_finite())
+    }
+
+    /// The neutral command.
+    fn neutral(&self) -> Actuators {
+        Actuators::Neutral {
+            brake_current: self.brake_current,
+            servo: self.car.steering_to_servo(0.0),
+        }
+    }
+
+    /// One control tick at `t` \[s\].
+    pub fn tick(&mut self, t: f64) -> Tick {
+        let inputs = Inputs {
+            t,
+            last_pose: self.last_pose.map(|p| p.at),
+            last_vesc: self.last_vesc,
+            last_enable: self.last_enable,
+            motion: self.motion(t),
+        };
+        let mut transition = self.failsafe.update(&inputs);
+        if self.failsafe.mode().drives() && self.controller.is_none() {
+            self.start_controller(t);
+        }
+        let (center, center_velocity) = self.task.center.at(t - self.armed_at);
+        let target = Target {
+            center,
+            center_velocity: self.task.center_velocity_known.then_some(center_velocity),
+        };
+        let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
+            (Some(c), true) => Some(c.step(t, &target)),
+            _ => None,
+        };
+        let mut actuators = self.neutral();
+        if let Some(out) = &output {
+            let (w, d) = (out.command.wheel_speed, out.command.steering);
+            if w.is_finite() && d.is_finite() {
+                actuators = Actuators::Drive {
+                    speed_erpm: self.car.erpm_command(w),
+                    servo: self.car.steering_to_servo(d),
+                };
+            } else {
+                transition = self.stop(StopReason::NonFinite).or(transition);
+                output = None;
+            }
+        }
+        if !self.failsafe.mode().drives() {
+            self.controller = None;
+        }
+
+        let estimate = inputs
+            .motion
+            .map(|_| self.estimator.estimate_at(t).vehicle_state());
+        let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
+        let row = trace_row(
+            t, estimate, &telemetry, &actuators, &self.car, center, &self.task,
+        );
+        Tick {
+            actuators,
+            transition,
+            row,
+            telemetry: CarTelemetry {
+                mode: self.failsafe.mode(),
+                stop_reason: self.failsafe.reason(),
+                pose_age: age(t, inputs.last_pose),
+                vesc_age: age(t, inputs.last_vesc),
+                deadman_age: age(t, inputs.last_enable),
+                actuators,
+                vesc: self.vesc,
+                rejections: self.rejections,
+                log_dropped: 0,
+                controller: telemetry,
+            },
+        }
+    }
+
+    /// A fresh controller at arm time `t` \[s\], fed the last pose so that its filter starts
+    /// from it.
+    fn start_controller(&mut self, t: f64) {
+        let mut controller = self.template.clone();
+        if let Some(p) = self.last_pose {
+            controller.observe_pose(p.at - self.mocap_latency, p.pose.x, p.pose.y, p.pose.yaw);
+        }
+        self.controller = Some(controller);
+        self.armed_at = t;
+    }
+}
+
+/// The controller's telemetry while it does not run: no estimates, no commands.
+fn idle_telemetry(t: f64) -> Telemetry {
+    let nan = f64::NAN;
+    Telemetry {
+        t,
+        x: nan,
+        y: nan,
+        yaw: nan,
+        vx: nan,
+        vy: nan,
+        yaw_rate: nan,
+        speed: nan,
+        beta: nan,
+        beta_ref: nan,
+        kappa_est: nan,
+        fit_center_x: nan,
+        fit_center_y: nan,
+        kappa_ref: nan,
+        kappa_cmd: nan,
+        phi: nan,
+        distance: nan,
+        mu_est: nan,
+        ..Telemetry::default()
+    }
+}
+
+/// The log's trace row: the estimate where the simulator has the truth.
+fn trace_row(
+    t: f64,
+    estimate: Option<drift_model::VehicleState>,
+    tel: &Telemetry,
+    actuators: &Actuators,
+    car: &CarConfig,
+    center: [f64; 2],
+    task: &drift_sim::scenario::Task,
+) -> TraceRow {
+    let s = estimate.unwrap_or_default();
+    let (delta, omega) = match *actuators {
+        Actuators::Drive { speed_erpm, servo } => (
+            car.servo_to_steering(servo),
+            car.erpm_to_wheel_speed(f64::from(speed_erpm)),
+        ),
+        Actuators::Neutral { servo, .. } => (car.servo_to_steering(servo), 0.0),
+    };
+    TraceRow {
+        t,
+        x: s.x,
+        y: s.y,
+        psi: s.yaw,
+        vx: s.vx,
+        vy: s.vy,
+        yaw_rate: s.yaw_rate,
+        beta: s.sideslip(),
+        delta,
+        omega,
+        kappa_est: tel.kappa_est,
+        kappa_ref: tel.kappa_ref,
+        center_x: center[0],
+        center_y: center[1],
+        radius_ref: task.radius,
+        beta_ref: tel.beta_ref,
+        fit_center_x: tel.fit_center_x,
+        fit_center_y: tel.fit_center_y,
+        mu_est: tel.mu_est,
+    }
+}

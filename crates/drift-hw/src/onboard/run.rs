@@ -1,0 +1,316 @@
+//! The onboard program's I/O around [`Core`]: the serial link, the mocap and heartbeat
+//! threads, the log thread, the watchdog thread, signals, and the 100 Hz schedule.
+//!
+//! Each tick: drain the mocap and heartbeat queues, read the VESC's replies, [`Core::tick`],
+//! then one write with the two actuator commands and the GET_VALUES and GET_IMU_DATA requests
+//! whose replies the next tick reads. The watchdog thread shares a copy of the serial
+//! descriptor: if the loop misses its tick by more than `watchdog` (a stall in the estimator,
+//! the log, the OS), it sends the neutral command itself every period until the loop is back.
+//!
+//! Exit: SIGINT or SIGTERM (or `--duration`) stops the car, sends `stop_frames` neutral frames
+//! one period apart, finishes the log and returns success; a failed serial link stops the car,
+//! finishes the log and returns an error (a non-zero exit).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use anyhow::Context;
+use drift_sim::record::RecorderOptions;
+
+use super::config::OnboardConfig;
+use super::core::{Actuators, Core};
+use super::failsafe::StopReason;
+use super::heartbeat::HeartbeatReceiver;
+use super::log::{Event, LogSummary, LogThread, Step};
+use crate::clock::MonotonicClock;
+use crate::mocap::udp::MocapReceiver;
+use crate::serial::{VescSerial, VescWriter};
+use crate::vesc::{Command, ImuData, Reply};
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// The log's path.
+    pub log: PathBuf,
+    /// What the log thread wrote.
+    pub summary: LogSummary,
+    /// Ticks run \[count\].
+    pub ticks: u64,
+    /// Ticks that started more than 20 % of a period late \[count\].
+    pub late_ticks: u64,
+    /// Times the watchdog thread sent the stop on its own \[count\].
+    pub watchdog_stops: u64,
+}
+
+/// Options of one run besides the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// The log file; default `<log.dir>/drift-<unix seconds>.mcap`.
+    pub log: Option<PathBuf>,
+    /// Stop after this long \[s\] (as if interrupted); default: run until a signal.
+    pub duration: Option<f64>,
+}
+
+/// The watchdog thread: sends neutral frames while the loop's tick is overdue.
+struct Watchdog {
+    stop: Arc<AtomicBool>,
+    fired: Arc<AtomicU64>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Watchdog {
+    fn spawn(
+        mut writer: VescWriter,
+        neutral: [Command; 2],
+        last_tick: Arc<AtomicU64>,
+        clock: MonotonicClock,
+        limit: f64,
+        period: f64,
+    ) -> anyhow::Result<Self> {
+        let stop = Arc::new(AtomicBool::new(false));
+        let fired = Arc::new(AtomicU64::new(0));
+        let thread = {
+            let (stop, fired) = (Arc::clone(&stop), Arc::clone(&fired));
+            std::thread::Builder::new()
+                .name("watchdog".into())
+                .spawn(move || {
+                    let nap = Duration::from_secs_f64(period);
+                    while !stop.load(Ordering::Relaxed) {
+                        std::thread::sleep(nap);
+                        let last = f64::from_bits(last_tick.load(Ordering::Relaxed));
+                        if clock.now() - last > limit && !stop.load(Ordering::Relaxed) {
+                            fired.fetch_add(1, Ordering::Relaxed);
+                            let _ = writer.send_all(&neutral);
+                        }
+                    }
+                })?
+        };
+        Ok(Self {
+            stop,
+            fired,
+            thread: Some(thread),
+        })
+    }
+
+    fn finish(mut self) -> u64 {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(thread) = self.thread.take() {
+            let _ = thread.join();
+        }
+        self.fired.load(Ordering::Relaxed)
+    }
+}
+
+/// The run's metadata: the configuration and what the VESC said about itself.
+fn metadata(config: &OnboardConfig, firmware: &str) -> BTreeMap<String, String> {
+    BTreeMap::from([
+        ("config_path".to_owned(), config.path.display().to_string()),
+        ("config".to_owned(), config.text.clone()),
+        ("vesc_firmware".to_owned(), firmware.to_owned()),
+        (
+            "program".to_owned(),
+            format!("drift-onboard {}", env!("CARGO_PKG_VERSION")),
+        ),
+    ])
+}
+
+/// Sleeps until `t` \[s\] on `clock`.
+fn sleep_until(clock: &MonotonicClock, t: f64) {
+    let wait = t - clock.now();
+    if wait > 0.0 {
+        std::thread::sleep(Duration::from_secs_f64(wait));
+    }
+}
+
+/// Runs the car until a signal, `options.duration`, or a serial failure.
+///
+/// # Errors
+/// Setup failures (serial port, firmware handshake, sockets, log file) before the loop starts,
+/// with the car never commanded; a serial failure during the run (after the stop and the log's
+/// finish); a log that could not be finished.
+#[expect(
+    clippy::too_many_lines,
+    reason = "one schedule, read top to bottom; its parts are the modules it calls"
+)]
+pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outcome> {
+    let clock = MonotonicClock::start();
+    let shutdown = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&shutdown))
+            .context("installing the signal handlers")?;
+    }
+    let port = config.vesc.port.to_string_lossy().into_owned();
+    let mut serial = VescSerial::open(&port, config.vesc.baud)
+        .with_context(|| format!("opening the VESC at {port}"))?;
+    let dialect = serial
+        .query_firmware(Duration::from_secs(1))
+        .with_context(|| format!("asking the VESC at {port} for its firmware"))?;
+    let firmware = format!("{}.{:02}", dialect.major, dialect.minor);
+    let log_path = match &options.log {
+        Some(path) => path.clone(),
+        None => {
+            std::fs::create_dir_all(&config.log.dir)
+                .with_context(|| format!("creating {}", config.log.dir.display()))?;
+            config
+                .log
+                .dir
+                .join(format!("drift-{}.mcap", crate::clock::unix_seconds()))
+        }
+    };
+    let recorder = RecorderOptions {
+        chunk_size: config.log.chunk_size,
+        ..RecorderOptions::for_vehicle(config.vehicle.params())
+    };
+    let mut log = LogThread::spawn(
+        &log_path,
+        recorder,
+        config.log.flush_period,
+        config.log.queue,
+        metadata(config, &firmware),
+    )
+    .with_context(|| format!("creating the log {}", log_path.display()))?;
+    // The log thread (compression, disk) keeps the normal scheduler; the loop and the threads
+    // started from here on (mocap, heartbeat, watchdog) inherit the real-time one.
+    super::realtime::try_set_fifo(config.realtime.priority, "the control loop");
+    let (mocap, poses) = MocapReceiver::start(&config.mocap, clock)
+        .context("starting the motion-capture receiver")?;
+    let heartbeats = HeartbeatReceiver::spawn(config.operator.listen, clock)
+        .with_context(|| format!("listening for the operator on {}", config.operator.listen))?;
+
+    let mut core = Core::new(config)?;
+    let period = config.controller.config().period;
+    let neutral = Actuators::Neutral {
+        brake_current: config.vesc.brake_current,
+        servo: config.car.steering_to_servo(0.0),
+    }
+    .commands();
+    let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
+    let watchdog = Watchdog::spawn(
+        serial.try_clone_writer()?,
+        neutral,
+        Arc::clone(&last_tick),
+        clock,
+        config.failsafe.watchdog,
+        period,
+    )?;
+
+    let requests = [
+        Command::GetValues,
+        Command::GetImuData {
+            mask: ImuData::GYRO,
+        },
+    ];
+    let mut replies = Vec::with_capacity(8);
+    let mut ticks = 0u64;
+    let mut late_ticks = 0u64;
+    let mut serial_error = None;
+    eprintln!(
+        "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
+        1.0 / period,
+        log_path.display()
+    );
+    let mut next = clock.now();
+    let end = options.duration.map(|d| next + d);
+    loop {
+        sleep_until(&clock, next);
+        let t = clock.now();
+        if t - next > 0.2 * period {
+            late_ticks += 1;
+        }
+        last_tick.store(t.to_bits(), Ordering::Relaxed);
+        if shutdown.load(Ordering::Relaxed) || end.is_some_and(|e| t >= e) {
+            break;
+        }
+        for sample in poses.try_iter() {
+            core.on_pose(sample.received_at, sample.pose);
+        }
+        for arrival in heartbeats.drain() {
+            core.on_heartbeat(arrival);
+        }
+        replies.clear();
+        if let Err(e) = serial.poll_into(&mut replies) {
+            serial_error = Some(e);
+            break;
+        }
+        for reply in &replies {
+            match reply {
+                Reply::Values(values) => core.on_values(t, values),
+                Reply::Imu(imu) => core.on_imu(t, imu),
+                Reply::FwVersion(_) | Reply::Other { .. } => {}
+            }
+        }
+        let mut tick = core.tick(t);
+        let [a, b] = tick.actuators.commands();
+        if let Err(e) = serial.send_all(&[a, b, requests[0], requests[1]]) {
+            serial_error = Some(e);
+            break;
+        }
+        tick.telemetry.log_dropped = log.dropped();
+        let event = tick.transition.map(|transition| Event { t, transition });
+        log.step(
+            Step {
+                row: tick.row,
+                telemetry: tick.telemetry,
+            },
+            event,
+        );
+        ticks += 1;
+        next += period;
+        if clock.now() > next + period {
+            next = clock.now(); // fell more than a period behind: restart the schedule
+        }
+    }
+
+    let t = clock.now();
+    let reason = if serial_error.is_some() {
+        StopReason::SerialLost
+    } else {
+        StopReason::Shutdown
+    };
+    let transition = core.stop(reason);
+    let tick = core.tick(t);
+    log.step(
+        Step {
+            row: tick.row,
+            telemetry: tick.telemetry,
+        },
+        transition.map(|transition| Event { t, transition }),
+    );
+    if serial_error.is_none() {
+        // The stop sequence: neutral frames one period apart, still reading the replies.
+        let mut next = clock.now();
+        for _ in 0..config.vesc.stop_frames {
+            sleep_until(&clock, next);
+            last_tick.store(clock.now().to_bits(), Ordering::Relaxed);
+            let _ = serial.poll_into(&mut replies);
+            if let Err(e) = serial.send_all(&neutral) {
+                serial_error = Some(e);
+                break;
+            }
+            next += period;
+        }
+    }
+    let watchdog_stops = watchdog.finish();
+    drop(mocap);
+    drop(heartbeats);
+    let summary = log
+        .finish()
+        .with_context(|| format!("finishing the log {}", log_path.display()))?;
+    if let Some(e) = serial_error {
+        return Err(anyhow::Error::new(e).context(format!(
+            "the VESC link at {port} failed; the car was stopped and the log {} finished",
+            log_path.display()
+        )));
+    }
+    Ok(Outcome {
+        log: log_path,
+        summary,
+        ticks,
+        late_ticks,
+        watchdog_stops,
+    })
+}

@@ -1,0 +1,397 @@
+//! End to end: the real `drift-onboard` binary drives the simulated car (`drift-onboard sitl`)
+//! over a real pseudo-terminal and real UDP sockets on 127.0.0.1, in real time, with the
+//! operator's deadman sent from the test. Faults: mocap silence, a closed serial line, SIGINT,
+//! SIGKILL. Logs are read back with the Python `mcap` package.
+//!
+//! The rigs run one at a time (they are real-time programs on a 2-core machine).
+
+use std::hash::BuildHasher;
+use std::io::Read;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
+use serde_json::Value;
+
+static RIG: Mutex<()> = Mutex::new(());
+
+const BIN: &str = env!("CARGO_BIN_EXE_drift-onboard");
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(path)
+}
+
+/// A free UDP port on 127.0.0.1 (bound and released).
+fn free_port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+#[expect(
+    clippy::disallowed_methods,
+    reason = "the tests time real processes against the wall clock"
+)]
+fn now() -> Instant {
+    Instant::now()
+}
+
+/// The deadman, held by a thread until dropped.
+struct Operator {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl Operator {
+    fn hold(to: SocketAddr) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let stop = Arc::clone(&stop);
+            std::thread::spawn(move || {
+                let mut sender = HeartbeatSender::new(to).unwrap();
+                while !stop.load(Ordering::Relaxed) {
+                    sender.send(true).unwrap();
+                    std::thread::sleep(Duration::from_secs_f64(PERIOD));
+                }
+            })
+        };
+        Self {
+            stop,
+            thread: Some(thread),
+        }
+    }
+}
+
+impl Drop for Operator {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The simulated car, the onboard program and the operator, in a temporary directory.
+struct Rig {
+    dir: tempfile::TempDir,
+    sitl: Child,
+    onboard: Child,
+    operator: Option<Operator>,
+    /// When the onboard program said it is running.
+    running_at: Instant,
+}
+
+impl Rig {
+    /// Starts the simulated car with `sitl_args`, then `drift-onboard`, then the deadman.
+    fn start(sitl_args: &[&str]) -> Self {
+        let dir = tempfile::tempdir().unwrap();
+        let heartbeat_port = free_port();
+        let command_port = free_port();
+        let link = dir.path().join("vesc");
+        let config = std::fs::read_to_string(repo("config/sitl_car.toml"))
+            .unwrap()
+            .replace("/tmp/drift-sitl-vesc", link.to_str().unwrap())
+            .replace(
+                "command_port = 51510",
+                &format!("command_port = {command_port}"),
+            )
+            .replace("127.0.0.1:51500", &format!("127.0.0.1:{heartbeat_port}"))
+            .replace(
+                "dir = \"runs/sitl\"",
+                &format!("dir = {:?}", dir.path().join("logs")),
+            );
+        let config_path = dir.path().join("car.toml");
+        std::fs::write(&config_path, config).unwrap();
+        let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
+
+        let sitl = Command::new(BIN)
+            .arg("sitl")
+            .arg(repo("scenarios/rc10_fixed_circle.toml"))
+            .arg("--config")
+            .arg(&config_path)
+            .arg("--out")
+            .arg(dir.path().join("sitl"))
+            .args(sitl_args)
+            .stdout(log("sitl.out"))
+            .stderr(log("sitl.err"))
+            .spawn()
+            .unwrap();
+        wait_for(|| link.exists(), 10.0, "the simulated VESC's link");
+        let onboard = Command::new(BIN)
+            .arg("--config")
+            .arg(&config_path)
+            .arg("--log")
+            .arg(dir.path().join("car.mcap"))
+            .stdout(log("onboard.out"))
+            .stderr(log("onboard.err"))
+            .spawn()
+            .unwrap();
+        let err = dir.path().join("onboard.err");
+        wait_for(
+            || read(&err).contains("running at"),
+            10.0,
+            "drift-onboard to start",
+        );
+        let running_at = now();
+        let operator = Some(Operator::hold(SocketAddr::from((
+            [127, 0, 0, 1],
+            heartbeat_port,
+        ))));
+        Self {
+            dir,
+            sitl,
+            onboard,
+            operator,
+            running_at,
+        }
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// The simulated car's exit, within `timeout` \[s\].
+    fn wait_sitl(&mut self, timeout: f64) -> ExitStatus {
+        wait_child(&mut self.sitl, timeout, "drift-onboard sitl")
+    }
+
+    fn report(&self) -> Value {
+        serde_json::from_str(&read(&self.path("sitl/report.json"))).unwrap()
+    }
+
+    fn signal(&self, child: &Child, signal: &str) {
+        let status = Command::new("kill")
+            .arg(format!("-{signal}"))
+            .arg(child.id().to_string())
+            .status()
+            .unwrap();
+        assert!(status.success());
+    }
+
+    fn logs(&self) -> String {
+        ["sitl.err", "sitl.out", "onboard.err", "onboard.out"]
+            .iter()
+            .map(|n| format!("--- {n}\n{}", read(&self.path(n))))
+            .collect()
+    }
+}
+
+impl Drop for Rig {
+    fn drop(&mut self) {
+        self.operator.take();
+        let _ = self.onboard.kill();
+        let _ = self.sitl.kill();
+        let _ = self.onboard.wait();
+        let _ = self.sitl.wait();
+    }
+}
+
+fn read(path: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(mut f) = std::fs::File::open(path) {
+        let _ = f.read_to_string(&mut s);
+    }
+    s
+}
+
+fn wait_for(mut ok: impl FnMut() -> bool, timeout: f64, what: &str) {
+    let start = now();
+    while !ok() {
+        assert!(
+            start.elapsed().as_secs_f64() < timeout,
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn wait_child(child: &mut Child, timeout: f64, what: &str) -> ExitStatus {
+    let start = now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        assert!(
+            start.elapsed().as_secs_f64() < timeout,
+            "{what} did not exit within {timeout} s"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The log read back by the Python `mcap` package (`mode` complete or prefix).
+fn read_log(mode: &str, path: &Path) -> Value {
+    let python = std::env::var("DRIFT_PYTHON").unwrap_or_else(|_| "python3".into());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/read_car_log.py");
+    let out = Command::new(&python)
+        .arg(script)
+        .arg(mode)
+        .arg(path)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {python}: {e}"));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !stderr.contains("No module named 'mcap'"),
+        "{python} lacks `mcap`: pip install -r requirements-dev.txt (or run scripts/check.sh)"
+    );
+    assert!(out.status.success(), "read_car_log.py {mode}: {stderr}");
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn reasons(log: &Value) -> Vec<String> {
+    log["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| e["reason"].as_str().map(str::to_owned))
+        .collect()
+}
+
+/// The drift holds on the simulated car; SIGINT then stops it with the neutral frames and a
+/// complete log.
+#[test]
+fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
+    let _rig = RIG
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let mut rig = Rig::start(&["--duration", "45"]);
+    // The car is released at its first SET_RPM, about a second after the deadman is held.
+    let released = rig.running_at + Duration::from_secs_f64(1.2);
+    let until = released + Duration::from_secs(42);
+    while now() < until {
+        assert!(rig.sitl.try_wait().unwrap().is_none(), "{}", rig.logs());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    let status = rig.wait_sitl(10.0);
+    assert!(status.success(), "{}", rig.logs());
+
+    // The radius error of the true trajectory from 30 s to the interrupt (at about 42 s).
+    let rows = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
+    let window: Vec<f64> = rows
+        .iter()
+        .filter(|r| (30.0..=41.0).contains(&r.t))
+        .map(drift_sim::trace::TraceRow::radius_error)
+        .collect();
+    assert!(
+        window.len() > 1000,
+        "{} rows in [30, 41] s\n{}",
+        window.len(),
+        rig.logs()
+    );
+    let max = window.iter().copied().fold(0.0, f64::max);
+    #[expect(clippy::cast_precision_loss, reason = "a thousand samples")]
+    let rms = (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt();
+    println!(
+        "radius error from 30 s to 41 s: max {:.2} %, RMS {:.2} %",
+        100.0 * max,
+        100.0 * rms
+    );
+    assert!(max <= 0.05, "max radius error {max}\n{}", rig.logs());
+
+    let report = rig.report();
+    println!("sitl report: {report}");
+    assert!(
+        report["neutral_after_last_drive"].as_u64().unwrap() >= 20,
+        "{report}"
+    );
+    let log = read_log("complete", &rig.path("car.mcap"));
+    assert!(log["complete"].as_bool().unwrap());
+    assert!(log["counts"]["/trace"].as_u64().unwrap() > 4000, "{log}");
+    assert_eq!(
+        reasons(&log).last().map(String::as_str),
+        Some("shutdown"),
+        "{log}"
+    );
+}
+
+/// 150 ms of mocap silence: the neutral frame reaches the VESC within 100 ms of the last frame.
+#[test]
+fn mocap_silence_stops_the_car_within_100_ms() {
+    let _rig = RIG
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let mut rig = Rig::start(&["--duration", "8", "--mocap-outage", "6:0.15"]);
+    let status = rig.wait_sitl(30.0);
+    assert!(status.success(), "{}", rig.logs());
+    let report = rig.report();
+    let outage = &report["outages"][0];
+    let last = outage["last_frame"].as_f64().unwrap();
+    let stop = outage["first_neutral"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no stop: {report}\n{}", rig.logs()));
+    println!(
+        "last frame {last:.4} s, first neutral {stop:.4} s: {:.1} ms",
+        1e3 * (stop - last)
+    );
+    assert!(stop > last && stop - last <= 0.100, "{report}");
+    // The simulated car has ended (its line closed): the onboard program stops on that.
+    wait_child(&mut rig.onboard, 5.0, "drift-onboard");
+    let log = read_log("complete", &rig.path("car.mcap"));
+    assert_eq!(reasons(&log)[..1], ["mocap_lost".to_owned()], "{log}");
+}
+
+/// The serial line closes under the car: it stops, finishes its log and exits non-zero.
+#[test]
+fn a_closed_serial_port_stops_with_a_non_zero_exit() {
+    let _rig = RIG
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let mut rig = Rig::start(&["--duration", "10", "--close-serial-at", "4"]);
+    let status = wait_child(
+        &mut rig.onboard,
+        20.0,
+        "drift-onboard after the line closed",
+    );
+    assert!(!status.success(), "{}", rig.logs());
+    assert!(
+        read(&rig.path("onboard.err")).contains("VESC link"),
+        "{}",
+        rig.logs()
+    );
+    let log = read_log("complete", &rig.path("car.mcap"));
+    assert_eq!(
+        reasons(&log).last().map(String::as_str),
+        Some("serial_lost"),
+        "{log}"
+    );
+}
+
+/// SIGKILL at a random time: the log is readable up to at most 1 s before the kill.
+#[test]
+fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
+    let _rig = RIG
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let seed = std::collections::hash_map::RandomState::new().hash_one(0u8);
+    #[expect(clippy::cast_precision_loss, reason = "a small random fraction")]
+    let delay = 3.0 + 4.0 * ((seed % 1000) as f64 / 1000.0);
+    println!("SIGKILL {delay:.3} s after the loop started (seed {seed})");
+    let mut rig = Rig::start(&["--duration", "20"]);
+    let kill_at = rig.running_at + Duration::from_secs_f64(delay);
+    while now() < kill_at {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    rig.signal(&rig.onboard, "KILL");
+    let killed_after = rig.running_at.elapsed().as_secs_f64();
+    wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGKILL");
+    let log = read_log("prefix", &rig.path("car.mcap.partial"));
+    let last = log["last_time"].as_f64().unwrap();
+    println!("killed {killed_after:.3} s after the start; log readable to {last:.3} s: {log}");
+    assert!(last >= killed_after - 1.0, "{log}");
+    assert!(log["counts"]["/trace"].as_u64().unwrap() > 100, "{log}");
+}
