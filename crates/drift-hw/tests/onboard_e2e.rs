@@ -395,3 +395,39 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
     assert!(last >= killed_after - 1.0, "{log}");
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 100, "{log}");
 }
+
+/// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an
+/// error naming the file, line, key and value.
+#[test]
+fn check_names_the_bad_key_and_exits_2() {
+    let ok = Command::new(BIN)
+        .arg("check")
+        .arg(repo("config/car.toml"))
+        .arg(repo("config/sitl_car.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(repo("config/sitl_car.toml"))
+        .unwrap()
+        .replace("[failsafe]\n", "[failsafe]\ndeadman_timeout = -0.2\n");
+    std::fs::write(&bad, &text).unwrap();
+    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("deadman_timeout"))
+        .unwrap()
+        + 1;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("bad.toml:{line}:")) && stderr.contains("deadman_timeout"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("-0.2"), "{stderr}");
+}

@@ -1,14 +1,15 @@
 //! The serial transport against a fake VESC on a real pseudo-terminal: handshake, setpoints,
 //! telemetry, raw mode, corruption, the command timeout, hang-up detection, round-trip latency;
-//! and the reply encoders against the golden GET_VALUES frame.
+//! the loop watchdog; and the reply encoders against the golden GET_VALUES frame.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use drift_hw::clock::MonotonicClock;
 use drift_hw::fake_vesc::{CommandKind, FakeVesc, FakeVescConfig, MotorCommand, PtyVesc};
+use drift_hw::onboard::watchdog::Watchdog;
 use drift_hw::serial::{DEFAULT_BAUD, VescSerial, is_disconnect};
 use drift_hw::vesc::{Command, Decoder, Dialect, ImuData, Reply, Values, ValuesLayout, encode};
 use serialport::SerialPort as _;
@@ -546,4 +547,48 @@ fn round_trip_latency_at_100_hz() {
     assert!(latencies.len() >= 95, "{} of 100", latencies.len());
     assert!(at(0.5) < 5.0);
     assert_eq!(served.with(|p| p.fake().count(CommandKind::SetRpm)), 100);
+}
+
+/// The loop stalls (its tick stops advancing): the watchdog thread sends the brake through its
+/// own copy of the descriptor within the 50 ms limit plus one watchdog period; a live loop
+/// never sees it.
+#[test]
+fn the_watchdog_brakes_while_the_loop_is_stalled() {
+    let _lock = pty_lock();
+    let served = Served::start(FakeVescConfig::default());
+    let client = served.open_client();
+    let clock = served.clock;
+    let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
+    let neutral = [
+        Command::SetCurrentBrake { current: 4.0 },
+        Command::SetServoPos { position: 0.5 },
+    ];
+    let watchdog = Watchdog::spawn(
+        client.try_clone_writer().unwrap(),
+        neutral,
+        Arc::clone(&last_tick),
+        clock,
+        0.05,
+        0.01,
+    )
+    .unwrap();
+    for _ in 0..30 {
+        last_tick.store(clock.now().to_bits(), Ordering::Relaxed);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let brakes = || served.with(|p| p.fake().count(CommandKind::SetCurrentBrake));
+    assert_eq!(brakes(), 0, "a live loop was braked");
+    let stalled_at = f64::from_bits(last_tick.load(Ordering::Relaxed));
+    while brakes() == 0 {
+        assert!(
+            clock.now() - stalled_at < 1.0,
+            "no brake within 1 s of the stall"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let first = served.with(|p| p.fake().last(CommandKind::SetCurrentBrake).unwrap().t);
+    let after = first - stalled_at;
+    println!("watchdog brake {:.1} ms after the last tick", 1e3 * after);
+    assert!(after > 0.05 && after <= 0.05 + 0.01 + 0.01, "{after}");
+    assert!(watchdog.finish() >= 1);
 }

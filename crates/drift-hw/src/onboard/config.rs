@@ -330,3 +330,69 @@ impl OnboardConfig {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SITL: &str = include_str!("../../../../config/sitl_car.toml");
+    const CAR: &str = include_str!("../../../../config/car.toml");
+
+    fn load(text: &str) -> Result<OnboardConfig, ConfigError> {
+        OnboardConfig::from_toml_str(text, Path::new("car.toml"))
+    }
+
+    #[test]
+    fn the_shipped_configs_load() {
+        for text in [SITL, CAR] {
+            let c = load(text).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(c.controller.config().period, 0.01);
+        }
+    }
+
+    #[test]
+    fn errors_name_the_file_line_key_and_value() {
+        let cases = [
+            (
+                SITL.replace("[vesc]\n", "[vesc]\nbrake_curent = 4.0\n"),
+                "brake_curent",
+                Some("brake_curent = 4.0"),
+            ),
+            (
+                SITL.replace("[vesc]\n", "[vesc]\nbrake_current = -1.0\n"),
+                "`brake_current` = -1",
+                Some("brake_current = -1.0"),
+            ),
+            (
+                SITL.replace("[failsafe]\n", "[failsafe]\nmocap_stop_after = 0.005\n"),
+                "mocap_stop_after",
+                Some("mocap_stop_after = 0.005"),
+            ),
+            (
+                SITL.replace("[car]\n", "[car]\npole_pairs = 0\n"),
+                "pole_pairs",
+                Some("pole_pairs = 0"),
+            ),
+            (
+                SITL.replace("radius = 1.0", "radius = -1.0"),
+                "`radius` = -1",
+                Some("radius = -1.0"),
+            ),
+            (
+                SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),
+                "`priority` = 120",
+                Some("priority = 120"),
+            ),
+        ];
+        for (text, needle, line_text) in cases {
+            let e = load(&text).map(|_| ()).unwrap_err();
+            let message = e.to_string();
+            assert!(message.starts_with("car.toml:"), "{message}");
+            assert!(message.contains(needle), "{needle}: {message}");
+            if let Some(line_text) = line_text {
+                let line = text.lines().position(|l| l.starts_with(line_text)).unwrap() + 1;
+                assert_eq!(e.line, Some(line), "{message}");
+            }
+        }
+    }
+}

@@ -112,12 +112,12 @@ pub struct CarTelemetry {
     pub mode: Mode,
     /// Why the car is stopped, if it is.
     pub stop_reason: Option<StopReason>,
-    /// Age of the last valid pose \[s\]; infinite before the first (written as `null`).
-    pub pose_age: f64,
-    /// Age of the last VESC telemetry \[s\].
-    pub vesc_age: f64,
-    /// Age of the last enabling heartbeat \[s\].
-    pub deadman_age: f64,
+    /// Age of the last valid pose \[s\]; `None` before the first.
+    pub pose_age: Option<f64>,
+    /// Age of the last VESC telemetry \[s\]; `None` before the first.
+    pub vesc_age: Option<f64>,
+    /// Age of the last enabling heartbeat \[s\]; `None` while the deadman is released.
+    pub deadman_age: Option<f64>,
     /// The commands sent.
     pub actuators: Actuators,
     /// What the VESC last reported.
@@ -166,9 +166,9 @@ pub struct Core {
     rejections: Rejections,
 }
 
-/// Age at `t` of something that arrived at `at`, infinite if it never did \[s\].
-fn age(t: f64, at: Option<f64>) -> f64 {
-    at.map_or(f64::INFINITY, |a| (t - a).max(0.0))
+/// Age at `t` of something that arrived at `at` \[s\], if it did.
+fn age(t: f64, at: Option<f64>) -> Option<f64> {
+    at.map(|a| (t - a).max(0.0))
 }
 
 impl Core {
@@ -452,5 +452,150 @@ fn trace_row(
         fit_center_x: tel.fit_center_x,
         fit_center_y: tel.fit_center_y,
         mu_est: tel.mu_est,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fake_vesc::{FakeVesc, FakeVescConfig};
+    use crate::onboard::heartbeat::Heartbeat;
+    use crate::vesc::{Decoder, Dialect, Reply};
+
+    const PERIOD: f64 = 0.01;
+
+    fn core() -> Core {
+        let text = include_str!("../../../../config/sitl_car.toml");
+        let config = OnboardConfig::from_toml_str(text, std::path::Path::new("sitl_car.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        Core::new(&config).unwrap()
+    }
+
+    /// A GET_VALUES reply as the fake VESC sends it.
+    fn values() -> Values {
+        let mut fake = FakeVesc::new(FakeVescConfig::default()).unwrap();
+        let d = Dialect::default();
+        let reply = fake.push(&Command::GetValues.encode_frame(&d).unwrap(), 0.0);
+        let payloads = Decoder::new().push(&reply);
+        match Reply::decode(&payloads[0], &d).unwrap() {
+            Reply::Values(v) => v,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Feeds `core` fresh inputs at `t`: a pose (unless `pose` is false), telemetry, and a
+    /// heartbeat with sequence `seq`.
+    fn feed(core: &mut Core, t: f64, pose: bool, seq: u32) -> Tick {
+        if pose {
+            core.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+        }
+        core.on_values(t, &values());
+        core.on_heartbeat(Arrival {
+            at: t,
+            heartbeat: Heartbeat {
+                enable: true,
+                sequence: seq,
+            },
+        });
+        core.tick(t)
+    }
+
+    #[test]
+    fn neutral_until_armed_then_drives() {
+        let mut c = core();
+        let first = feed(&mut c, 0.0, true, 0);
+        assert!(matches!(
+            first.actuators,
+            Actuators::Neutral { brake_current, servo }
+                if (brake_current - 4.0).abs() < 1e-12 && (servo - 0.5304).abs() < 1e-12
+        ));
+        let armed = (1..200).find_map(|k| {
+            let t = f64::from(k) * PERIOD;
+            let tick = feed(&mut c, t, true, k);
+            (!tick.actuators.is_neutral()).then_some((t, tick))
+        });
+        let (t, tick) = armed.expect("never armed");
+        assert!((1.0..1.1).contains(&t), "armed at {t} s");
+        assert_eq!(c.mode(), Mode::Driving);
+        assert!(tick.telemetry.controller.state_valid);
+    }
+
+    #[test]
+    fn jumps_and_invalid_poses_are_rejected_and_do_not_refresh_the_pose() {
+        let mut c = core();
+        c.on_pose(
+            0.0,
+            Some(Pose2 {
+                x: 0.0,
+                y: -1.0,
+                yaw: 0.0,
+            }),
+        );
+        c.on_pose(
+            0.01,
+            Some(Pose2 {
+                x: 0.5,
+                y: -1.0,
+                yaw: 0.0,
+            }),
+        );
+        c.on_pose(0.02, None);
+        c.on_pose(
+            0.03,
+            Some(Pose2 {
+                x: f64::NAN,
+                y: -1.0,
+                yaw: 0.0,
+            }),
+        );
+        let tick = c.tick(0.04);
+        assert_eq!(tick.telemetry.rejections.jumped_poses, 1);
+        assert_eq!(tick.telemetry.rejections.invalid_poses, 2);
+        assert!((tick.telemetry.pose_age.unwrap() - 0.04).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_pose_gap_while_driving_stops_with_the_neutral_command() {
+        let mut c = core();
+        let mut k = 0;
+        while c.mode() != Mode::Driving {
+            feed(&mut c, f64::from(k) * PERIOD, true, k);
+            k += 1;
+            assert!(k < 200);
+        }
+        for _ in 0..15 {
+            let tick = feed(&mut c, f64::from(k) * PERIOD, false, k);
+            k += 1;
+            if tick.actuators.is_neutral() {
+                assert_eq!(c.failsafe.reason(), Some(StopReason::MocapLost));
+                return;
+            }
+        }
+        panic!("still driving 150 ms after the last pose");
+    }
+
+    #[test]
+    fn reordered_heartbeats_are_ignored_and_a_new_operator_restarts_the_count() {
+        let mut c = core();
+        let beat = |seq, enable| Arrival {
+            at: 0.0,
+            heartbeat: Heartbeat {
+                enable,
+                sequence: seq,
+            },
+        };
+        c.on_heartbeat(beat(5000, true));
+        c.on_heartbeat(beat(4999, false));
+        assert_eq!(c.rejections.stale_heartbeats, 1);
+        assert!(c.last_enable.is_some());
+        c.on_heartbeat(beat(0, false)); // a restarted operator
+        assert!(c.last_enable.is_none());
     }
 }

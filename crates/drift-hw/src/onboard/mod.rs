@@ -10,3 +10,4 @@ pub mod log;
 pub mod realtime;
 pub mod run;
 pub mod sitl;
+pub mod watchdog;

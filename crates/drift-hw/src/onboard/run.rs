@@ -15,7 +15,6 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use anyhow::Context;
@@ -26,9 +25,10 @@ use super::core::{Actuators, Core};
 use super::failsafe::StopReason;
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
+use super::watchdog::Watchdog;
 use crate::clock::MonotonicClock;
 use crate::mocap::udp::MocapReceiver;
-use crate::serial::{VescSerial, VescWriter};
+use crate::serial::VescSerial;
 use crate::vesc::{Command, ImuData, Reply};
 
 /// How a run ended.
@@ -53,56 +53,6 @@ pub struct RunOptions {
     pub log: Option<PathBuf>,
     /// Stop after this long \[s\] (as if interrupted); default: run until a signal.
     pub duration: Option<f64>,
-}
-
-/// The watchdog thread: sends neutral frames while the loop's tick is overdue.
-struct Watchdog {
-    stop: Arc<AtomicBool>,
-    fired: Arc<AtomicU64>,
-    thread: Option<JoinHandle<()>>,
-}
-
-impl Watchdog {
-    fn spawn(
-        mut writer: VescWriter,
-        neutral: [Command; 2],
-        last_tick: Arc<AtomicU64>,
-        clock: MonotonicClock,
-        limit: f64,
-        period: f64,
-    ) -> anyhow::Result<Self> {
-        let stop = Arc::new(AtomicBool::new(false));
-        let fired = Arc::new(AtomicU64::new(0));
-        let thread = {
-            let (stop, fired) = (Arc::clone(&stop), Arc::clone(&fired));
-            std::thread::Builder::new()
-                .name("watchdog".into())
-                .spawn(move || {
-                    let nap = Duration::from_secs_f64(period);
-                    while !stop.load(Ordering::Relaxed) {
-                        std::thread::sleep(nap);
-                        let last = f64::from_bits(last_tick.load(Ordering::Relaxed));
-                        if clock.now() - last > limit && !stop.load(Ordering::Relaxed) {
-                            fired.fetch_add(1, Ordering::Relaxed);
-                            let _ = writer.send_all(&neutral);
-                        }
-                    }
-                })?
-        };
-        Ok(Self {
-            stop,
-            fired,
-            thread: Some(thread),
-        })
-    }
-
-    fn finish(mut self) -> u64 {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(thread) = self.thread.take() {
-            let _ = thread.join();
-        }
-        self.fired.load(Ordering::Relaxed)
-    }
 }
 
 /// The run's metadata: the configuration and what the VESC said about itself.
