@@ -1,12 +1,16 @@
-//! The car's hardware edge, sans-IO: the VESC serial protocol (framing with CRC-16/XMODEM,
-//! commands, telemetry replies for every firmware generation), motion-capture datagrams
-//! (OptiTrack NatNet 3.x/4.x frames, Vicon Tracker's UDP object stream), and the conversions
-//! between the hardware's units and the controller's SI values.
+//! The car's hardware edge: the VESC serial protocol (framing with CRC-16/XMODEM, commands,
+//! telemetry replies for every firmware generation), motion-capture datagrams (OptiTrack NatNet
+//! 3.x/4.x frames, Vicon Tracker's UDP object stream), the conversions between the hardware's
+//! units and the controller's SI values; the transports over them ([`serial`], [`mocap::udp`]);
+//! and the onboard program ([`onboard`]: `drift-onboard`, its failsafes, log and the simulated
+//! car that speaks the same wires, with [`fake_vesc`]).
 //!
 //! # Conventions
 //!
-//! - Everything here is a pure function over bytes or a state machine fed bytes: no serial
-//!   port, socket, thread or clock. Transports wrap these codecs.
+//! - The codecs ([`vesc`], [`mocap::natnet`], [`mocap::vicon`], [`units`]) are pure functions
+//!   over bytes or state machines fed bytes: no port, socket, thread or clock. The transports
+//!   and the onboard loop wrap them; [`onboard::core`] and [`onboard::failsafe`] are the loop's
+//!   logic without I/O, driven by explicit time. The one clock is [`clock::MonotonicClock`].
 //! - Non-SI quantities exist only in this crate and carry a unit suffix (`speed_erpm`,
 //!   `position_mm`, `gyro_dps`); [`units`] converts them, in one place.
 //! - The world frame is drift-model's: x and y horizontal, z up, yaw counter-clockwise from +x
