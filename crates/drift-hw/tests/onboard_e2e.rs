@@ -259,13 +259,9 @@ fn reasons(log: &Value) -> Vec<String> {
         .collect()
 }
 
-/// The drift holds on the simulated car; SIGINT then stops it with the neutral frames and a
-/// complete log.
-#[test]
-fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
-    let _rig = RIG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+/// One drive of the simulated car for 42 s, then SIGINT: the rig (both programs exited), the
+/// car's log, and the radius error's max and RMS from 30 s to 41 s.
+fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
     let mut rig = Rig::start(&["--duration", "45"]);
     // The car is released at its first SET_RPM, about a second after the deadman is held.
     let released = rig.running_at + Duration::from_secs_f64(1.2);
@@ -279,7 +275,7 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
     assert!(status.success(), "{status}\n{}", rig.logs());
     let status = rig.wait_sitl(10.0);
     assert!(status.success(), "{}", rig.logs());
-
+    let log = read_log("complete", &rig.path("car.mcap"));
     // The radius error of the true trajectory from 30 s to the interrupt (at about 42 s).
     let rows = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
     let window: Vec<f64> = rows
@@ -296,27 +292,54 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
     let max = window.iter().copied().fold(0.0, f64::max);
     #[expect(clippy::cast_precision_loss, reason = "a thousand samples")]
     let rms = (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt();
+    (rig, log, max, rms)
+}
+
+/// The drift holds on the simulated car; SIGINT then stops it with the neutral frames and a
+/// complete log.
+///
+/// The failsafes are real, so a stall of this shared virtual machine longer than the loop
+/// watchdog (50 ms) or the mocap timeout (100 ms) stops the car, as it must; such a drive is
+/// reported and driven once more. A drive that is not stopped must hold the circle.
+#[test]
+fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
+    let _rig = RIG
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let stalls = ["watchdog", "mocap_lost", "vesc_lost"];
+    let mut attempt = 1;
+    let (rig, log, max, rms) = loop {
+        let (rig, log, max, rms) = drive_and_interrupt();
+        let stops = reasons(&log);
+        let stalled = stops.iter().any(|r| stalls.contains(&r.as_str()));
+        if stalled && attempt == 1 {
+            println!("drive {attempt} was stopped by {stops:?} (a machine stall): driving again");
+            attempt += 1;
+            continue;
+        }
+        break (rig, log, max, rms);
+    };
     println!(
-        "radius error from 30 s to 41 s: max {:.2} %, RMS {:.2} %",
+        "radius error from 30 s to 41 s: max {:.2} %, RMS {:.2} % (drive {attempt})",
         100.0 * max,
         100.0 * rms
     );
-    assert!(max <= 0.05, "max radius error {max}\n{}", rig.logs());
-
+    assert!(
+        max <= 0.05,
+        "max radius error {max}; events {}\n{}",
+        log["events"],
+        rig.logs()
+    );
     let report = rig.report();
     println!("sitl report: {report}");
+    println!("onboard: {}", read(&rig.path("onboard.err")).trim());
     assert!(
         report["neutral_after_last_drive"].as_u64().unwrap() >= 20,
         "{report}"
     );
-    let log = read_log("complete", &rig.path("car.mcap"));
     assert!(log["complete"].as_bool().unwrap());
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 4000, "{log}");
-    assert_eq!(
-        reasons(&log).last().map(String::as_str),
-        Some("shutdown"),
-        "{log}"
-    );
+    assert_eq!(reasons(&log), ["shutdown"], "{log}");
 }
 
 /// 150 ms of mocap silence: the neutral frame reaches the VESC within 100 ms of the last frame.

@@ -87,7 +87,9 @@ pub struct Timing {
     /// Capture-to-arrival delay of a mocap pose \[s\] (Motive reports its system latency).
     /// Default 0.01.
     pub mocap_latency: f64,
-    /// Capture-to-arrival delay of the VESC's IMU reply \[s\]. Default 0.002.
+    /// Age of the VESC's IMU sample at the moment its GET_IMU_DATA request is sent (replies
+    /// are stamped with their request's time; the VESC answers within a millisecond) \[s\].
+    /// Default 0.
     pub imu_latency: f64,
 }
 
@@ -95,7 +97,7 @@ impl Default for Timing {
     fn default() -> Self {
         Self {
             mocap_latency: 0.01,
-            imu_latency: 0.002,
+            imu_latency: 0.0,
         }
     }
 }

@@ -238,7 +238,7 @@ impl Core {
         }
     }
 
-    /// A GET_VALUES reply that arrived at `at` \[s\].
+    /// A GET_VALUES reply to a request sent at `at` \[s\].
     pub fn on_values(&mut self, at: f64, values: &Values) {
         self.last_vesc = Some(at);
         self.vesc = VescReport {
@@ -250,7 +250,7 @@ impl Core {
         };
     }
 
-    /// A GET_IMU_DATA reply that arrived at `at` \[s\].
+    /// A GET_IMU_DATA reply to a request sent at `at` \[s\].
     pub fn on_imu(&mut self, at: f64, imu: &ImuData) {
         if !self.use_imu {
             return;

@@ -3,7 +3,8 @@
 //!
 //! Each tick: drain the mocap and heartbeat queues, read the VESC's replies, [`Core::tick`],
 //! then one write with the two actuator commands and the GET_VALUES and GET_IMU_DATA requests
-//! whose replies the next tick reads. The watchdog thread shares a copy of the serial
+//! whose replies the next tick reads (stamped with the time of their request: the VESC answers
+//! within a millisecond, so the IMU sample is that old, not a period). The watchdog thread shares a copy of the serial
 //! descriptor: if the loop misses its tick by more than `watchdog` (a stall in the estimator,
 //! the log, the OS), it sends the neutral command itself every period until the loop is back.
 //!
@@ -158,6 +159,9 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
     let mut ticks = 0u64;
     let mut late_ticks = 0u64;
     let mut serial_error = None;
+    // When this tick's requests went out: the VESC answers within a millisecond, sampling its
+    // IMU as it does, and the next tick reads the replies; they are stamped with this time.
+    let mut asked = clock.now();
     eprintln!(
         "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
         1.0 / period,
@@ -188,8 +192,8 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
         }
         for reply in &replies {
             match reply {
-                Reply::Values(values) => core.on_values(t, values),
-                Reply::Imu(imu) => core.on_imu(t, imu),
+                Reply::Values(values) => core.on_values(asked, values),
+                Reply::Imu(imu) => core.on_imu(asked, imu),
                 Reply::FwVersion(_) | Reply::Other { .. } => {}
             }
         }
@@ -199,6 +203,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
             serial_error = Some(e);
             break;
         }
+        asked = clock.now();
         tick.telemetry.log_dropped = log.dropped();
         let event = tick.transition.map(|transition| Event { t, transition });
         log.step(
