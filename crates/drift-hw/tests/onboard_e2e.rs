@@ -116,7 +116,7 @@ impl Rig {
 
         let sitl = Command::new(BIN)
             .arg("sitl")
-            .arg(repo("scenarios/rc10_fixed_circle.toml"))
+            .arg(repo("scenarios/fixed_circle.toml"))
             .arg("--config")
             .arg(&config_path)
             .arg("--out")

@@ -30,7 +30,7 @@ second of healthy inputs. Ctrl-C stops the car, sends the neutral frames and fin
 drift-onboard --config config/car.toml                 # drive (needs `operator` running)\n  \
 drift-onboard operator --to 192.168.1.20:51500         # the deadman, from the operator's laptop\n  \
 drift-onboard check config/car.toml                    # validate a configuration\n  \
-drift-onboard sitl scenarios/rc10_fixed_circle.toml --config config/sitl_car.toml --out runs/sitl",
+drift-onboard sitl scenarios/fixed_circle.toml --config config/sitl_car.toml --out runs/sitl",
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true
 )]
@@ -82,7 +82,7 @@ enum Commands {
     /// Start it first, then `drift-onboard --config` with the same file, then `operator`.
     /// Writes trace.csv (true state), metrics.json and report.json to --out.
     ///
-    /// Example: drift-onboard sitl scenarios/rc10_fixed_circle.toml --config config/sitl_car.toml --out runs/sitl --duration 40
+    /// Example: drift-onboard sitl scenarios/fixed_circle.toml --config config/sitl_car.toml --out runs/sitl --duration 40
     Sitl {
         /// The scenario (its vehicle, ground, start, sensors noise and task).
         #[arg(value_name = "SCENARIO.TOML")]

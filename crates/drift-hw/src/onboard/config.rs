@@ -126,7 +126,9 @@ pub struct LogConfig {
     /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there. Default
     /// `logs`.
     pub dir: PathBuf,
-    /// Longest time between two flushes (each closes the MCAP chunk) \[s\]. Default 1.
+    /// Longest time between two flushes (each closes the MCAP chunk) \[s\]. Default 0.5, so
+    /// that a killed process loses at most the last second even when it dies just before a
+    /// flush that is late.
     pub flush_period: f64,
     /// Largest MCAP chunk \[bytes\]. Default 256 KiB.
     pub chunk_size: u64,
@@ -139,7 +141,7 @@ impl Default for LogConfig {
     fn default() -> Self {
         Self {
             dir: PathBuf::from("logs"),
-            flush_period: 1.0,
+            flush_period: 0.5,
             chunk_size: 256 * 1024,
             queue: 1024,
         }
@@ -376,9 +378,9 @@ mod tests {
                 Some("pole_pairs = 0"),
             ),
             (
-                SITL.replace("radius = 1.0", "radius = -1.0"),
-                "`radius` = -1",
-                Some("radius = -1.0"),
+                SITL.replace("radius = 10.0", "radius = -10.0"),
+                "`radius` = -10",
+                Some("radius = -10.0"),
             ),
             (
                 SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),

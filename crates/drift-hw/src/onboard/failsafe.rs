@@ -12,8 +12,9 @@
 //! ```
 //!
 //! Timeouts are deadlines for the stop command on the wire: a check trips at the first tick at
-//! which its input would be older than the timeout by the next tick (age > timeout − period), so
-//! on-time ticks put the neutral frame out no later than the timeout after the last input.
+//! which its input would be older than the timeout by the next tick, allowing that tick to be
+//! 20 % of a period late (age > timeout − 1.2 period), so the neutral frame goes out no later
+//! than the timeout after the last input.
 //! A stop latches: only an explicit arm (a rising edge of the deadman's enable flag, seen while
 //! stopped or disarmed) after at least `rearm_healthy` seconds of continuous health drives
 //! again; [`StopReason::Shutdown`] is final.
@@ -331,7 +332,7 @@ impl Failsafe {
 
     /// Whether a stop of `timeout` \[s\] trips for an input of `age` \[s\] (see the module docs).
     fn late(&self, age: f64, timeout: f64) -> bool {
-        age > timeout - self.period
+        age > timeout - 1.2 * self.period
     }
 
     /// Age of an input that arrived at `at` \[s\], infinite if it never did.
