@@ -3,7 +3,7 @@
 
 Seeds come from real data: the shared golden files (/work/shared/data/*.bin, or $DRIFT_SHARED_DATA),
 the example packets of protocols.md §1.12 and §2.6, frames laid out like the ones drift-hw's
-tests build, and example car config TOML. Run from anywhere: `python3 fuzz/seeds.py`.
+tests build, and example car config TOML (config/*.toml and hand-written [car] tables). Run from anywhere: `python3 fuzz/seeds.py`.
 """
 
 import os
@@ -212,6 +212,9 @@ def main() -> None:
 
     for name, text in CAR_CONFIGS.items():
         seeds["car_config"][name] = text.encode()
+    # drift-onboard's example configs (OnboardConfig::from_toml_str).
+    for path in sorted((FUZZ.parent / "config").glob("*.toml")):
+        seeds["car_config"]["onboard-" + path.stem] = path.read_bytes()
 
     for target, files in seeds.items():
         out = FUZZ / "corpus" / target

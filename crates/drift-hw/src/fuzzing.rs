@@ -12,11 +12,14 @@
 //! | [`vesc_reply`] | [`Reply::decode`] for every firmware generation | one payload (ID first) |
 //! | [`natnet_frame`] | [`natnet::parse_frame`] for every version, [`natnet::parse_server_info`], [`natnet::message_id`] | one datagram |
 //! | [`vicon_packet`] | [`vicon::parse`] | one datagram |
-//! | [`car_config`] | `toml` into [`CarConfig`], then [`CarConfig::validate`] | UTF-8 TOML text |
+//! | [`car_config`] | [`OnboardConfig::from_toml_str`]; `toml` into [`CarConfig`], then [`CarConfig::validate`] | UTF-8 TOML text |
+
+use std::path::Path;
 
 use crate::CarConfig;
 use crate::mocap::natnet::{self, NatNetVersion};
 use crate::mocap::{Pose2, UpAxis, vicon};
+use crate::onboard::config::OnboardConfig;
 use crate::vesc::packet::{MAX_FRAME_LEN, MAX_PAYLOAD_LEN};
 use crate::vesc::{self, Dialect, Reply, Values};
 
@@ -276,7 +279,7 @@ fn assert_pose(pose: Option<Pose2>, what: &dyn std::fmt::Debug) {
 /// version before 3.0 is refused; a frame holds at most one rigid body per 38 data bytes
 /// (allocation is bounded by the datagram); every pose ([`natnet::RigidBody::pose`], both up
 /// axes) is finite, and there is none for an untracked body; bytes after the header's byte
-/// count do not change the result; a parsed frame encodes ([`natnet::encode_frame`]) and parses
+/// count do not change a parsed frame or server info; a parsed frame encodes ([`natnet::encode_frame`]) and parses
 /// back to itself, and so does a server info whose name [`natnet::encode_server_info`] accepts.
 ///
 /// # Panics
@@ -290,23 +293,22 @@ pub fn natnet_frame(data: &[u8]) {
     let mut padded = data.to_vec();
     padded.extend_from_slice(&[0xA5; 11]);
 
-    let info = natnet::parse_server_info(data);
-    if let Ok(info) = &info {
+    if let Ok(info) = natnet::parse_server_info(data) {
         assert_eq!(id, Some(natnet::NAT_SERVERINFO));
+        assert_eq!(
+            natnet::parse_server_info(&padded).ok().as_ref(),
+            Some(&info),
+            "trailing bytes changed the server info"
+        );
         // Names the encoder refuses (a NUL after lossy decoding, 256 bytes or more) are skipped.
-        if let Ok(encoded) = natnet::encode_server_info(info) {
+        if let Ok(encoded) = natnet::encode_server_info(&info) {
             assert_eq!(
                 natnet::parse_server_info(&encoded).ok().as_ref(),
-                Some(info),
+                Some(&info),
                 "server info round trip changed it"
             );
         }
     }
-    assert_eq!(
-        format!("{:?}", info.ok()),
-        format!("{:?}", natnet::parse_server_info(&padded).ok()),
-        "trailing bytes changed the server info"
-    );
 
     for version in NATNET_VERSIONS {
         let frame = natnet::parse_frame(data, version);
@@ -390,13 +392,17 @@ pub fn vicon_packet(data: &[u8]) {
     );
 }
 
-/// The car config loader on arbitrary text: TOML into [`CarConfig`], then
-/// [`CarConfig::validate`]. Inputs that are not UTF-8 are skipped.
+/// The onboard config loader ([`OnboardConfig::from_toml_str`]) on arbitrary text, and the
+/// `[car]` table alone (TOML into [`CarConfig`], then [`CarConfig::validate`]). Inputs that
+/// are not UTF-8 are skipped.
 ///
-/// Invariants: no panic; a config that validates converts every wheel speed (NaN and ±∞
-/// included) to an ERPM command within ±`max_erpm`, and every steering angle to a servo
-/// position within `[servo_min, servo_max]`; it serialises back to TOML that parses to the
-/// same config.
+/// Invariants: no panic; an error names the file and, when it has a line, a line of the text
+/// (1-based, at most one past the last); an Ok config keeps the text and validates again (its
+/// car, mocap and failsafe sections, the failsafes against the controller's period); a car
+/// config that validates (the loaded one, or the text as a bare `[car]` table) converts every
+/// wheel speed (NaN and ±∞ included) to an ERPM command within ±`max_erpm` and every steering
+/// angle to a servo position within `[servo_min, servo_max]`, and serialises back to TOML that
+/// parses to the same config.
 ///
 /// # Panics
 /// When an invariant is broken.
@@ -404,12 +410,43 @@ pub fn car_config(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(config) = toml::from_str::<CarConfig>(text) else {
-        return;
-    };
-    if config.validate().is_err() {
-        return;
+    let path = Path::new("fuzz/car.toml");
+    match OnboardConfig::from_toml_str(text, path) {
+        Ok(config) => {
+            assert_eq!(config.text, text, "the loaded config lost its text");
+            let period = config.controller.config().period;
+            for (section, check) in [
+                ("car", config.car.validate()),
+                ("mocap", config.mocap.validate()),
+                ("failsafe", config.failsafe.validate(period)),
+            ] {
+                if let Err(e) = check {
+                    panic!("a loaded config's [{section}] does not validate: {e}");
+                }
+            }
+            assert_car_config(&config.car);
+        }
+        Err(e) => {
+            assert_eq!(e.path, path, "the error names another file");
+            if let Some(line) = e.line {
+                let lines = text.lines().count();
+                assert!(
+                    (1..=lines + 1).contains(&line),
+                    "error at line {line} of a {lines}-line text: {}",
+                    e.message
+                );
+            }
+        }
     }
+    if let Ok(car) = toml::from_str::<CarConfig>(text)
+        && car.validate().is_ok()
+    {
+        assert_car_config(&car);
+    }
+}
+
+/// The checks of [`car_config`] on a car config that validates.
+fn assert_car_config(config: &CarConfig) {
     let probes = [
         0.0,
         1.0,
@@ -432,12 +469,12 @@ pub fn car_config(data: &[u8]) {
             "servo {servo} for {x} rad out of range of {config:?}"
         );
     }
-    let text = match toml::to_string(&config) {
+    let text = match toml::to_string(config) {
         Ok(text) => text,
         Err(e) => panic!("a valid config does not serialise: {e}"),
     };
     match toml::from_str::<CarConfig>(&text) {
-        Ok(back) => assert_eq!(back, config, "TOML round trip changed the config"),
+        Ok(back) => assert_eq!(&back, config, "TOML round trip changed the config"),
         Err(e) => panic!("a serialised config does not parse: {e}\n{text}"),
     }
 }
