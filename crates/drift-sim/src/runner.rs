@@ -149,8 +149,14 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
                 controller.step(t, &target)
             }
         };
-        run.rows
-            .push(row(t, &state, &output, center, scenario.task.radius));
+        run.rows.push(TraceRow::new(
+            t,
+            &state,
+            &output.command,
+            Some(&output.telemetry),
+            center,
+            scenario.task.radius,
+        ));
         run.telemetry.push(output.telemetry);
 
         for _ in 0..scenario.steps_per_control {
@@ -174,31 +180,6 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
         }
     }
     Ok(run)
-}
-
-fn row(t: f64, s: &VehicleState, out: &Output, center: [f64; 2], radius: f64) -> TraceRow {
-    let tel = &out.telemetry;
-    TraceRow {
-        t,
-        x: s.x,
-        y: s.y,
-        psi: s.yaw,
-        vx: s.vx,
-        vy: s.vy,
-        yaw_rate: s.yaw_rate,
-        beta: s.sideslip(),
-        delta: out.command.steering,
-        omega: out.command.wheel_speed,
-        kappa_est: tel.kappa_est,
-        kappa_ref: tel.kappa_ref,
-        center_x: center[0],
-        center_y: center[1],
-        radius_ref: radius,
-        beta_ref: tel.beta_ref,
-        fit_center_x: tel.fit_center_x,
-        fit_center_y: tel.fit_center_y,
-        mu_est: tel.mu_est,
-    }
 }
 
 /// One physics step, for interpolating sensor samples inside it.

@@ -1,5 +1,7 @@
 //! The record of one simulated run: one row per control step.
 
+use drift_control::Telemetry;
+use drift_model::{Actuation, VehicleState};
 use serde::{Deserialize, Serialize};
 
 /// One control step of a run: the true simulated state, what the controller did and what the
@@ -47,6 +49,41 @@ pub struct TraceRow {
 }
 
 impl TraceRow {
+    /// The row at `t` \[s\] of `state` under `actuation`, with the estimator signals of
+    /// `telemetry` (NaN without it), the task's `center` \[m\] and `radius` \[m\].
+    #[must_use]
+    pub fn new(
+        t: f64,
+        state: &VehicleState,
+        actuation: &Actuation,
+        telemetry: Option<&Telemetry>,
+        center: [f64; 2],
+        radius: f64,
+    ) -> Self {
+        let signal = |f: fn(&Telemetry) -> f64| telemetry.map_or(f64::NAN, f);
+        Self {
+            t,
+            x: state.x,
+            y: state.y,
+            psi: state.yaw,
+            vx: state.vx,
+            vy: state.vy,
+            yaw_rate: state.yaw_rate,
+            beta: state.sideslip(),
+            delta: actuation.steering,
+            omega: actuation.wheel_speed,
+            kappa_est: signal(|t| t.kappa_est),
+            kappa_ref: signal(|t| t.kappa_ref),
+            center_x: center[0],
+            center_y: center[1],
+            radius_ref: radius,
+            beta_ref: signal(|t| t.beta_ref),
+            fit_center_x: signal(|t| t.fit_center_x),
+            fit_center_y: signal(|t| t.fit_center_y),
+            mu_est: signal(|t| t.mu_est),
+        }
+    }
+
     /// Speed V [m/s].
     #[must_use]
     pub fn speed(&self) -> f64 {

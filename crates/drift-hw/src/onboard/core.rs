@@ -13,6 +13,7 @@
 
 use drift_control::estimate::kalman::KalmanFilter;
 use drift_control::{DriftController, Target, Telemetry};
+use drift_model::Actuation;
 use drift_sim::trace::TraceRow;
 use serde::Serialize;
 
@@ -95,6 +96,21 @@ impl Actuators {
                 },
                 Command::SetServoPos { position: servo },
             ],
+        }
+    }
+
+    /// The steering \[rad\] and wheel speed [rad/s] these commands mean (0 for the brake).
+    #[must_use]
+    pub fn actuation(&self, car: &CarConfig) -> Actuation {
+        match *self {
+            Self::Drive { speed_erpm, servo } => Actuation {
+                steering: car.servo_to_steering(servo),
+                wheel_speed: car.erpm_to_wheel_speed(f64::from(speed_erpm)),
+            },
+            Self::Neutral { servo, .. } => Actuation {
+                steering: car.servo_to_steering(servo),
+                wheel_speed: 0.0,
+            },
         }
     }
 
@@ -354,8 +370,14 @@ impl Core {
             .motion
             .map(|_| self.estimator.estimate_at(t).vehicle_state());
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
-        let row = trace_row(
-            t, estimate, &telemetry, &actuators, &self.car, center, &self.task,
+        // The estimate where the simulator's row has the truth.
+        let row = TraceRow::new(
+            t,
+            &estimate.unwrap_or_default(),
+            &actuators.actuation(&self.car),
+            Some(&telemetry),
+            center,
+            self.task.radius,
         );
         Tick {
             actuators,
@@ -411,47 +433,6 @@ fn idle_telemetry(t: f64) -> Telemetry {
         distance: nan,
         mu_est: nan,
         ..Telemetry::default()
-    }
-}
-
-/// The log's trace row: the estimate where the simulator has the truth.
-fn trace_row(
-    t: f64,
-    estimate: Option<drift_model::VehicleState>,
-    tel: &Telemetry,
-    actuators: &Actuators,
-    car: &CarConfig,
-    center: [f64; 2],
-    task: &drift_sim::scenario::Task,
-) -> TraceRow {
-    let s = estimate.unwrap_or_default();
-    let (delta, omega) = match *actuators {
-        Actuators::Drive { speed_erpm, servo } => (
-            car.servo_to_steering(servo),
-            car.erpm_to_wheel_speed(f64::from(speed_erpm)),
-        ),
-        Actuators::Neutral { servo, .. } => (car.servo_to_steering(servo), 0.0),
-    };
-    TraceRow {
-        t,
-        x: s.x,
-        y: s.y,
-        psi: s.yaw,
-        vx: s.vx,
-        vy: s.vy,
-        yaw_rate: s.yaw_rate,
-        beta: s.sideslip(),
-        delta,
-        omega,
-        kappa_est: tel.kappa_est,
-        kappa_ref: tel.kappa_ref,
-        center_x: center[0],
-        center_y: center[1],
-        radius_ref: task.radius,
-        beta_ref: tel.beta_ref,
-        fit_center_x: tel.fit_center_x,
-        fit_center_y: tel.fit_center_y,
-        mu_est: tel.mu_est,
     }
 }
 

@@ -401,29 +401,13 @@ pub fn run(
     Ok(report)
 }
 
-/// A trace row of the true state.
+/// A trace row of the true state (no estimator signals; the task's β_ref for the settling
+/// metric).
 fn true_row(t: f64, s: &VehicleState, a: &Actuation, scenario: &Scenario) -> TraceRow {
     let (center, _) = scenario.task.center.at(t);
     TraceRow {
-        t,
-        x: s.x,
-        y: s.y,
-        psi: s.yaw,
-        vx: s.vx,
-        vy: s.vy,
-        yaw_rate: s.yaw_rate,
-        beta: s.sideslip(),
-        delta: a.steering,
-        omega: a.wheel_speed,
-        kappa_est: f64::NAN,
-        kappa_ref: f64::NAN,
-        center_x: center[0],
-        center_y: center[1],
-        radius_ref: scenario.task.radius,
         beta_ref: scenario.controller.sideslip.beta_ref * scenario.task.direction.sign(),
-        fit_center_x: f64::NAN,
-        fit_center_y: f64::NAN,
-        mu_est: f64::NAN,
+        ..TraceRow::new(t, s, a, None, center, scenario.task.radius)
     }
 }
 
