@@ -183,6 +183,98 @@ impl Default for CurvatureLoop {
     }
 }
 
+/// What the curvature loop does after a detected loss of grip (spec.md §9: switch the
+/// feedforward to the new equilibrium and lower the bottom wheel-speed clamp).
+///
+/// A drop is detected when μ̂ falls below `drop_ratio` times the grip it has been tracking (a
+/// first-order filter of μ̂ with time constant `reference_time_constant`). For `duration`
+/// seconds after that the curvature loop uses its own wheel-speed limits and the PID output is
+/// multiplied by `gain_scale`; at the detection the PID can be re-seeded so that ω starts from
+/// the new equilibrium's ω_ff plus `reseed_offset`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GripDropRecovery {
+    /// Whether the recovery runs. Default false.
+    pub enabled: bool,
+    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.8.
+    pub drop_ratio: f64,
+    /// Time constant of the tracked grip \[s\], > 0. Default 5.
+    pub reference_time_constant: f64,
+    /// Length of the recovery \[s\], ≥ 0. Default 15.
+    pub duration: f64,
+    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.
+    pub wheel_speed_min: f64,
+    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 45.
+    pub wheel_speed_max: f64,
+    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 1.
+    pub gain_scale: f64,
+    /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
+    /// Default false.
+    pub reseed: bool,
+    /// The re-seeded PID output [rad/s]. Default 0 (ω = ω_ff of the new grip).
+    pub reseed_offset: f64,
+}
+
+impl Default for GripDropRecovery {
+    /// Off. With it on, the best settings found for the full-size car's snow-to-ice task
+    /// (`varying_interaction`, seed 1) were `wheel_speed_min` 11.5, `wheel_speed_max` 50,
+    /// `gain_scale` 0.75, `duration` 25: radius error from 15 s after the drop 2.1 % (realistic
+    /// sensors) and 2.2 % (ideal state) instead of 9.3 % and 10.1 %, but a peak of 29.2 % and
+    /// 28.8 % instead of 28.8 % and 28.3 %. Re-seeding the PID to the new ω_ff made the peak
+    /// worse (30–45 %: a higher wheel speed right after the drop drives the car outwards), and
+    /// a recovery floor below 11 rad/s lost the drift (32–77 %).
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            drop_ratio: 0.8,
+            reference_time_constant: 5.0,
+            duration: 15.0,
+            wheel_speed_min: 10.0,
+            wheel_speed_max: 45.0,
+            gain_scale: 1.0,
+            reseed: false,
+            reseed_offset: 0.0,
+        }
+    }
+}
+
+impl GripDropRecovery {
+    /// Checks the ratios, times and limits.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.drop_ratio > 0.0 && self.drop_ratio < 1.0) {
+            return Err(Error::InvalidParameter {
+                name: "drop_ratio",
+                value: self.drop_ratio,
+                reason: "must lie in (0, 1)",
+            });
+        }
+        positive("reference_time_constant", self.reference_time_constant)?;
+        finite("duration", self.duration)?;
+        if self.duration < 0.0 {
+            return Err(Error::InvalidParameter {
+                name: "duration",
+                value: self.duration,
+                reason: "must be >= 0",
+            });
+        }
+        finite("wheel_speed_min", self.wheel_speed_min)?;
+        positive("wheel_speed_max", self.wheel_speed_max)?;
+        if self.wheel_speed_min > self.wheel_speed_max {
+            return Err(Error::InvalidParameter {
+                name: "wheel_speed_min",
+                value: self.wheel_speed_min,
+                reason: "must not exceed wheel_speed_max",
+            });
+        }
+        positive("gain_scale", self.gain_scale)?;
+        finite("reseed_offset", self.reseed_offset)?;
+        Ok(())
+    }
+}
+
 /// Everything the controller needs, validated once by [`DriftController::new`].
 ///
 /// In TOML every key is optional; unknown keys are errors.
@@ -216,6 +308,8 @@ pub struct ControllerConfig {
     /// window takes a sample every step). Default 10: μ̂ then lags a grip change by at most
     /// 0.1 s more than its 0.5 s window.
     pub friction_every: u32,
+    /// The curvature loop's response to a detected loss of grip.
+    pub grip_drop: GripDropRecovery,
 }
 
 impl Default for ControllerConfig {
@@ -243,6 +337,7 @@ impl Default for ControllerConfig {
             outer: OuterParams::default(),
             l1_hold_while_saturated: true,
             friction_every: 10,
+            grip_drop: GripDropRecovery::default(),
         }
     }
 }
@@ -352,6 +447,12 @@ pub struct DriftController {
     wheel_speed_saturated: bool,
     /// The last circle fit.
     fit: Option<CurvatureEstimate>,
+    /// The grip tracked for drop detection [-].
+    grip_reference: f64,
+    /// End of the current grip-drop recovery \[s\] (−∞ when none ran).
+    recovery_until: f64,
+    /// Whether the curvature PID is to be re-seeded at its next update.
+    reseed_pending: bool,
 }
 
 impl DriftController {
@@ -405,6 +506,7 @@ impl DriftController {
             });
         }
 
+        config.grip_drop.validate()?;
         let outer = OuterLoop::new(config.outer)?;
         let table = build_table(&config, &vehicle, outer.kappa0())?;
         let friction = match config.grip {
@@ -448,6 +550,9 @@ impl DriftController {
             l1_started: false,
             wheel_speed_saturated: false,
             fit: None,
+            grip_reference: friction_estimate.mu,
+            recovery_until: f64::NEG_INFINITY,
+            reseed_pending: false,
             config,
         })
     }
@@ -529,6 +634,19 @@ impl DriftController {
             }
         }
         let mu = self.friction_estimate.mu;
+        let recovery = self.config.grip_drop;
+        let recovering = recovery.enabled && t < self.recovery_until;
+        if recovery.enabled && !recovering {
+            if mu < recovery.drop_ratio * self.grip_reference {
+                self.recovery_until = t + recovery.duration;
+                self.reseed_pending = recovery.reseed;
+                self.grip_reference = mu;
+            } else {
+                let a = (dt / recovery.reference_time_constant).min(1.0);
+                self.grip_reference += a * (mu - self.grip_reference);
+            }
+        }
+        let recovering = recovery.enabled && t < self.recovery_until;
 
         // Outer loop.
         let outer: OuterOutput = self.outer.update(
@@ -587,6 +705,11 @@ impl DriftController {
             };
             #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
             let loop_dt = dt * every as f64;
+            if self.reseed_pending {
+                self.curvature_pid
+                    .reset_to(recovery.reseed_offset, error, measurement);
+                self.reseed_pending = false;
+            }
             self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
             let c = &cfg.curvature;
             let scale = if c.scale_limits_with_grip {
@@ -594,9 +717,17 @@ impl DriftController {
             } else {
                 1.0
             };
-            let unclamped = ff.wheel_speed + self.wheel_speed_pid.output;
-            self.wheel_speed =
-                unclamped.clamp(scale * c.wheel_speed_min, scale * c.wheel_speed_max);
+            let (low, high, gain) = if recovering {
+                (
+                    recovery.wheel_speed_min,
+                    recovery.wheel_speed_max,
+                    recovery.gain_scale,
+                )
+            } else {
+                (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0)
+            };
+            let unclamped = ff.wheel_speed + gain * self.wheel_speed_pid.output;
+            self.wheel_speed = unclamped.clamp(low, high);
             self.wheel_speed_saturated = self.wheel_speed != unclamped;
         }
 
@@ -683,4 +814,49 @@ fn build_table(
         ff.grips.clone(),
         curvatures,
     )?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grip_drop_recovery_is_validated() {
+        assert!(GripDropRecovery::default().validate().is_ok());
+        for bad in [
+            GripDropRecovery {
+                drop_ratio: 1.0,
+                ..GripDropRecovery::default()
+            },
+            GripDropRecovery {
+                duration: -1.0,
+                ..GripDropRecovery::default()
+            },
+            GripDropRecovery {
+                wheel_speed_min: 50.0,
+                ..GripDropRecovery::default()
+            },
+            GripDropRecovery {
+                gain_scale: 0.0,
+                ..GripDropRecovery::default()
+            },
+            GripDropRecovery {
+                reference_time_constant: f64::NAN,
+                ..GripDropRecovery::default()
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn grip_drop_recovery_parses_from_toml() {
+        let config: ControllerConfig = toml::from_str(
+            "grip_drop = { enabled = true, wheel_speed_min = 11.5, gain_scale = 0.75 }",
+        )
+        .expect("parses");
+        assert!(config.grip_drop.enabled);
+        assert!((config.grip_drop.gain_scale - 0.75).abs() < 1e-12);
+        assert!(toml::from_str::<ControllerConfig>("grip_drop = { typo = 1 }").is_err());
+    }
 }

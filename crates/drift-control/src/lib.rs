@@ -12,6 +12,7 @@ mod presets;
 
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, GripSource, L1Setting, Output, SideslipLoop, Target, Telemetry,
+    FeedforwardCurvature, GripDropRecovery, GripSource, L1Setting, Output, SideslipLoop, Target,
+    Telemetry,
 };
 pub use error::{Error, Result};
