@@ -134,10 +134,12 @@ pub fn main() -> ExitCode {
             match run(&config, &options) {
                 Ok(outcome) => {
                     eprintln!(
-                        "stopped; log {} ({} ticks, {} late, {} log drops, {} watchdog stops)",
+                        "stopped; log {} ({} ticks, {} late, longest gap {:.1} ms, {} log drops, \
+                         {} watchdog stops)",
                         outcome.log.display(),
                         outcome.ticks,
                         outcome.late_ticks,
+                        1e3 * outcome.max_period,
                         outcome.summary.dropped,
                         outcome.watchdog_stops
                     );

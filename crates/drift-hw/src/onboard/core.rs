@@ -142,6 +142,11 @@ pub struct CarTelemetry {
     pub rejections: Rejections,
     /// Log steps dropped so far (set by the loop, which owns the log) \[count\].
     pub log_dropped: u64,
+    /// Time since the previous tick (set by the loop) \[s\].
+    pub loop_period: f64,
+    /// Time this tick took from its wake-up to its commands on the wire (set by the loop)
+    /// \[s\].
+    pub loop_compute: f64,
     /// The controller's signals (its estimates NaN and commands 0 while it is not driving).
     pub controller: Telemetry,
 }
@@ -393,6 +398,8 @@ impl Core {
                 vesc: self.vesc,
                 rejections: self.rejections,
                 log_dropped: 0,
+                loop_period: 0.0,
+                loop_compute: 0.0,
                 controller: telemetry,
             },
         }

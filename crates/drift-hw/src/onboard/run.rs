@@ -43,6 +43,8 @@ pub struct Outcome {
     pub ticks: u64,
     /// Ticks that started more than 20 % of a period late \[count\].
     pub late_ticks: u64,
+    /// Longest time between two ticks \[s\].
+    pub max_period: f64,
     /// Times the watchdog thread sent the stop on its own \[count\].
     pub watchdog_stops: u64,
 }
@@ -162,6 +164,8 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
     // When this tick's requests went out: the VESC answers within a millisecond, sampling its
     // IMU as it does, and the next tick reads the replies; they are stamped with this time.
     let mut asked = clock.now();
+    let mut previous = asked;
+    let mut max_period = 0.0_f64;
     eprintln!(
         "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
         1.0 / period,
@@ -205,6 +209,10 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
         }
         asked = clock.now();
         tick.telemetry.log_dropped = log.dropped();
+        tick.telemetry.loop_period = t - previous;
+        max_period = max_period.max(t - previous);
+        tick.telemetry.loop_compute = clock.now() - t;
+        previous = t;
         let event = tick.transition.map(|transition| Event { t, transition });
         log.step(
             Step {
@@ -266,6 +274,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
         summary,
         ticks,
         late_ticks,
+        max_period,
         watchdog_stops,
     })
 }
