@@ -86,6 +86,32 @@ pub struct Kinetics {
     pub yaw_moment: f64,
 }
 
+/// The terms of the model that depend on the car and a held input but not on the state: what
+/// [`Vehicle::step`] computes once and its four RK4 stages share.
+///
+/// Built by [`Vehicle::hold`]; [`Vehicle::derivative_held`] with it gives the same bits as
+/// [`Vehicle::derivative`] with the input it was built from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldInput {
+    /// sin δ [-].
+    sin_steering: f64,
+    /// cos δ [-].
+    cos_steering: f64,
+    /// The front wheel.
+    front: WheelSurface,
+    /// The rear wheel.
+    rear: WheelSurface,
+}
+
+/// A wheel's surface speed and the slip denominator it gives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WheelSurface {
+    /// Surface speed ω r [m/s].
+    speed: f64,
+    /// Slip denominator max(|ω r|, floor) [m/s].
+    slip_den: f64,
+}
+
 /// Body-frame resultant of the tire forces and the per-axle details.
 struct BodyForces {
     fx: f64,
@@ -119,6 +145,28 @@ impl Vehicle {
         self.params.check_tire(tire)
     }
 
+    /// The input-only terms of the model for `input`, for repeated
+    /// [`derivative_held`](Self::derivative_held) calls under the same input.
+    #[inline]
+    #[must_use]
+    pub fn hold(&self, input: &Actuation) -> HeldInput {
+        let p = &self.params;
+        let (sin_steering, cos_steering) = input.steering.sin_cos();
+        let wheel = |radius: f64| {
+            let speed = input.wheel_speed * radius;
+            WheelSurface {
+                speed,
+                slip_den: speed.abs().max(p.slip_speed_floor),
+            }
+        };
+        HeldInput {
+            sin_steering,
+            cos_steering,
+            front: wheel(p.wheel_radius_front),
+            rear: wheel(p.wheel_radius_rear),
+        }
+    }
+
     /// The state derivative Ẋ = f(X, U).
     ///
     /// `tire` must have passed [`check_tire`](Self::check_tire); the result is then finite for
@@ -131,13 +179,28 @@ impl Vehicle {
         input: &Actuation,
         tire: &TireModel,
     ) -> StateDerivative {
+        self.derivative_held(state, &self.hold(input), tire)
+    }
+
+    /// [`derivative`](Self::derivative) under the input that `held` was built from, without
+    /// recomputing its input-only terms: the same bits.
+    // Always inlined: the four RK4 stages of a step then form one function whose stages the
+    // processor overlaps (with `hold`, one step of the drift bench costs ~190 ns instead of ~300).
+    #[inline(always)]
+    #[must_use]
+    pub fn derivative_held(
+        &self,
+        state: &VehicleState,
+        held: &HeldInput,
+        tire: &TireModel,
+    ) -> StateDerivative {
         let (sin_yaw, cos_yaw) = state.yaw.sin_cos();
         let body = BodyVelocity {
             forward: state.vx * cos_yaw + state.vy * sin_yaw,
             left: -state.vx * sin_yaw + state.vy * cos_yaw,
             yaw_rate: state.yaw_rate,
         };
-        let f = self.body_forces(&body, input, tire);
+        let f = self.body_forces(&body, held, tire);
         let p = &self.params;
         StateDerivative {
             vx: state.vx,
@@ -158,8 +221,8 @@ impl Vehicle {
         input: &Actuation,
         tire: &TireModel,
     ) -> (StateDerivative, Kinetics) {
-        let body = state.body_velocity();
-        let f = self.body_forces(&body, input, tire);
+        let held = self.hold(input);
+        let f = self.body_forces(&state.body_velocity(), &held, tire);
         let kinetics = Kinetics {
             speed: state.speed(),
             sideslip: state.sideslip(),
@@ -169,7 +232,7 @@ impl Vehicle {
             body_force_y: f.fy,
             yaw_moment: f.mz,
         };
-        (self.derivative(state, input, tire), kinetics)
+        (self.derivative_held(state, &held, tire), kinetics)
     }
 
     /// The body-frame dynamics (u̇, v̇, ṙ) of the body velocity with the inputs held:
@@ -184,7 +247,7 @@ impl Vehicle {
         input: &Actuation,
         tire: &TireModel,
     ) -> [f64; 3] {
-        let f = self.body_forces(body, input, tire);
+        let f = self.body_forces(body, &self.hold(input), tire);
         let p = &self.params;
         [
             f.fx / p.mass + body.yaw_rate * body.left,
@@ -193,7 +256,9 @@ impl Vehicle {
         ]
     }
 
-    /// One integrator step of the world-frame state with the inputs held.
+    /// One integrator step of the world-frame state with the inputs held: the input-only terms
+    /// once ([`hold`](Self::hold)), then RK4 over [`derivative_held`](Self::derivative_held),
+    /// bit for bit RK4 over [`derivative`](Self::derivative).
     #[inline]
     #[must_use]
     pub fn step(
@@ -203,8 +268,9 @@ impl Vehicle {
         tire: &TireModel,
         integrator: &Rk4,
     ) -> VehicleState {
+        let held = self.hold(input);
         let next = integrator.step(state.to_array(), |x| {
-            self.derivative(&VehicleState::from_array(*x), input, tire)
+            self.derivative_held(&VehicleState::from_array(*x), &held, tire)
                 .to_array()
         });
         VehicleState::from_array(next)
@@ -216,14 +282,14 @@ impl Vehicle {
         body: &BodyVelocity,
         input: &Actuation,
     ) -> (AxleKinetics, AxleKinetics) {
-        let f = self.body_forces(body, input, &TireModel::Constant { mu: 1.0 });
+        let f = self.body_forces(body, &self.hold(input), &TireModel::Constant { mu: 1.0 });
         (f.front, f.rear)
     }
 
     #[inline]
-    fn body_forces(&self, body: &BodyVelocity, input: &Actuation, tire: &TireModel) -> BodyForces {
+    fn body_forces(&self, body: &BodyVelocity, held: &HeldInput, tire: &TireModel) -> BodyForces {
         let p = &self.params;
-        let (sin_d, cos_d) = input.steering.sin_cos();
+        let (sin_d, cos_d) = (held.sin_steering, held.cos_steering);
         let (u, v, r) = (body.forward, body.left, body.yaw_rate);
 
         // Contact-point velocities: front in the wheel frame, rear in the body frame.
@@ -233,9 +299,8 @@ impl Vehicle {
         );
         let rear_v = (u, v - r * p.lr);
 
-        let mut front =
-            slip_and_friction(front_v, input.wheel_speed * p.wheel_radius_front, p, tire);
-        let mut rear = slip_and_friction(rear_v, input.wheel_speed * p.wheel_radius_rear, p, tire);
+        let mut front = slip_and_friction(front_v, &held.front, tire);
+        let mut rear = slip_and_friction(rear_v, &held.rear, tire);
 
         // Load transfer.
         let front_long = front.mu_x * cos_d - front.mu_y * sin_d;
@@ -258,18 +323,12 @@ impl Vehicle {
     }
 }
 
-/// Slips and friction coefficients of one axle from its contact velocity [m/s] and its wheel
-/// surface speed ω r [m/s]; the normal and tire forces are filled in by the caller.
+/// Slips and friction coefficients of one axle from its contact velocity [m/s] and its wheel;
+/// the normal and tire forces are filled in by the caller.
 #[inline]
-pub(crate) fn slip_and_friction(
-    contact: (f64, f64),
-    surface_speed: f64,
-    p: &VehicleParams,
-    tire: &TireModel,
-) -> AxleKinetics {
-    let den = surface_speed.abs().max(p.slip_speed_floor);
-    let slip_x = (contact.0 - surface_speed) / den;
-    let slip_y = contact.1 / den;
+fn slip_and_friction(contact: (f64, f64), wheel: &WheelSurface, tire: &TireModel) -> AxleKinetics {
+    let slip_x = (contact.0 - wheel.speed) / wheel.slip_den;
+    let slip_y = contact.1 / wheel.slip_den;
     #[expect(
         clippy::imprecise_flops,
         reason = "slips stay far below hypot's overflow guard, which costs as much as the tire"
@@ -292,6 +351,7 @@ pub(crate) fn slip_and_friction(
 mod tests {
     use super::*;
     use crate::TireParams;
+    use proptest::prelude::*;
     use std::f64::consts::PI;
 
     fn fullsize() -> Vehicle {
@@ -437,5 +497,53 @@ mod tests {
         };
         let d = car.derivative(&VehicleState::default(), &input, &TireParams::SNOW.into());
         assert!(d.ax < 0.0);
+    }
+
+    /// Any state, input, tire and integrator, far beyond what a drift visits: both preset cars,
+    /// the magic formula with C = 2 (the shortcut) and any other C, the constant model, ω = 0.
+    fn any_case() -> impl Strategy<Value = (Vehicle, VehicleState, Actuation, TireModel, Rk4)> {
+        let car = prop_oneof![Just(VehicleParams::fullsize()), Just(VehicleParams::rc10())]
+            .prop_map(|p| Vehicle::new(p).unwrap());
+        let state = [
+            -1e4..1e4f64,
+            -1e4..1e4,
+            -100.0..100.0,
+            -100.0..100.0,
+            -100.0..100.0,
+            -50.0..50.0,
+        ]
+        .prop_map(VehicleState::from_array);
+        let input = (
+            -1.5..1.5f64,
+            prop_oneof![1 => Just(0.0), 9 => -500.0..500.0f64],
+        )
+            .prop_map(|(steering, wheel_speed)| Actuation {
+                steering,
+                wheel_speed,
+            });
+        // D < 1.6 suits both cars (h·D < min(l_f, l_r)).
+        let tire = prop_oneof![
+            (0.1..20.0f64, 0.01..1.6f64).prop_map(|(b, d)| TireParams { b, c: 2.0, d }.into()),
+            (0.1..20.0f64, 0.1..=2.0f64, 0.01..1.6f64)
+                .prop_map(|(b, c, d)| TireParams { b, c, d }.into()),
+            (0.01..1.6f64).prop_map(|mu| TireModel::Constant { mu }),
+        ];
+        let rk4 = (1e-4..0.1f64, 1..4u32).prop_map(|(dt, n)| Rk4::new(dt, n).unwrap());
+        (car, state, input, tire, rk4)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 5000, failure_persistence: None, ..ProptestConfig::default() })]
+
+        #[test]
+        fn step_is_rk4_over_derivative_bit_for_bit(
+            (car, state, input, tire, rk4) in any_case()
+        ) {
+            let plain = rk4.step(state.to_array(), |x| {
+                car.derivative(&VehicleState::from_array(*x), &input, &tire).to_array()
+            });
+            let step = car.step(&state, &input, &tire, &rk4).to_array();
+            prop_assert_eq!(step.map(f64::to_bits), plain.map(f64::to_bits), "{:?}", step);
+        }
     }
 }

@@ -53,7 +53,7 @@ mod table;
 mod tire;
 
 pub use angle::wrap_angle;
-pub use bicycle::{AxleKinetics, Kinetics, Vehicle};
+pub use bicycle::{AxleKinetics, HeldInput, Kinetics, Vehicle};
 pub use equilibrium::{Eigenvalue, Equilibrium, EquilibriumSearch};
 pub use error::{Error, Result};
 pub use integrate::Rk4;
