@@ -451,7 +451,7 @@ impl Vehicle {
     }
 }
 
-/// Rows per worker task of `step_batch` (~250 ns of work per row; waking the pool costs a few
+/// Rows per worker task of `step_batch` (~165 ns of work per row; waking the pool costs a few
 /// microseconds).
 const STEP_ROWS_PER_TASK: usize = 128;
 /// Rows per worker task of `derivative_batch` (~60 ns per row).
@@ -551,10 +551,10 @@ fn derivative_rows(
 /// `Vehicle::step` of every row, two rows at a time.
 ///
 /// The two states go through one `Rk4::step` on their concatenation, each half's derivative
-/// by `Vehicle::derivative`: exactly what `Vehicle::step` does for each (RK4 combines the
-/// stages component by component, so the result is bit-identical; the tests check it), but
-/// the processor overlaps the two independent chains of divisions of the derivative, ~15 %
-/// faster. An odd last row goes through `Vehicle::step` itself.
+/// by `Vehicle::derivative_held` on its row's `Vehicle::hold`: exactly what `Vehicle::step`
+/// does for each (RK4 combines the stages component by component, so the result is
+/// bit-identical; the tests check it), but the processor overlaps the two independent chains
+/// of divisions of the derivative. An odd last row goes through `Vehicle::step` itself.
 fn step_rows(
     vehicle: &drift_model::Vehicle,
     tire: &TireModel,
@@ -568,12 +568,19 @@ fn step_rows(
         .zip(inputs.chunks_exact(4))
         .zip(out.chunks_exact_mut(12));
     for ((s, u), o) in &mut pairs {
-        let (ua, ub) = (actuation(&u[..2]), actuation(&u[2..]));
+        let (held_a, held_b) = (
+            vehicle.hold(&actuation(&u[..2])),
+            vehicle.hold(&actuation(&u[2..])),
+        );
         let mut x = [0.0; 12];
         x.copy_from_slice(s);
         let next = rk4.step(x, |x| {
-            let a = vehicle.derivative(&state6(&x[..6]), &ua, tire).to_array();
-            let b = vehicle.derivative(&state6(&x[6..]), &ub, tire).to_array();
+            let a = vehicle
+                .derivative_held(&state6(&x[..6]), &held_a, tire)
+                .to_array();
+            let b = vehicle
+                .derivative_held(&state6(&x[6..]), &held_b, tire)
+                .to_array();
             let mut d = [0.0; 12];
             d[..6].copy_from_slice(&a);
             d[6..].copy_from_slice(&b);
