@@ -330,8 +330,10 @@ fn close(a: f64, b: f64) -> bool {
 fn natnet_unicast_handshake_and_poses() {
     let clock = MonotonicClock::start();
     let mut server = unicast_server(clock);
-    let (z_up, z_rx) = connect(&mut server, |s| unicast_config(s, UpAxis::ZUp, 1.0), clock);
-    let (y_up, y_rx) = connect(&mut server, |s| unicast_config(s, UpAxis::YUp, 1.0), clock);
+    // A keep-alive period far longer than the test, so that a slow machine cannot make the
+    // receivers re-send NAT_CONNECT (after two periods without frames) before the frames come.
+    let (z_up, z_rx) = connect(&mut server, |s| unicast_config(s, UpAxis::ZUp, 30.0), clock);
+    let (y_up, y_rx) = connect(&mut server, |s| unicast_config(s, UpAxis::YUp, 30.0), clock);
     assert_eq!(server.clients().len(), 2);
     assert_eq!(z_up.natnet_version(), Some(V41));
     let info = z_up.server_info().unwrap();
