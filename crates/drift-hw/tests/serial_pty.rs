@@ -447,8 +447,18 @@ fn closing_the_fake_fails_the_next_poll_and_send_without_spinning() {
     // A request in flight, then the VESC goes away.
     client.send(&Command::GetValues).unwrap();
     served.close();
+    // The kernel hangs the line up from a work queue, so on a loaded machine the first poll
+    // can still come back empty: the error must come within one 10 ms period of the loop.
     let clock = MonotonicClock::start();
-    let err = client.poll().unwrap_err();
+    let err = loop {
+        match client.poll() {
+            Err(e) => break e,
+            Ok(_) => {
+                assert!(clock.now() < 0.010, "no error within 10 ms of the hang-up");
+                std::thread::sleep(Duration::from_micros(100));
+            }
+        }
+    };
     let detect = clock.now();
     println!(
         "poll after hang-up: {err} (detected in {:.0} µs)",
@@ -483,7 +493,8 @@ fn closing_the_fake_fails_the_next_poll_and_send_without_spinning() {
         inside * 1e6
     );
     assert_eq!(errors, 20);
-    assert!(inside < 0.01, "{inside} s");
+    // A send that blocked would wait its 2 ms write timeout: 20 of them would take 40 ms.
+    assert!(inside < 0.02, "{inside} s");
     // The pts node is gone with the master: a reconnect loop sees NotFound until it is back.
     let err = VescSerial::open(&served.device, DEFAULT_BAUD).unwrap_err();
     assert!(
