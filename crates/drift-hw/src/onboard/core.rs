@@ -13,7 +13,7 @@
 
 use drift_control::estimate::kalman::KalmanFilter;
 use drift_control::{DriftController, Target, Telemetry};
-use drift_model::Actuation;
+use drift_model::{Actuation, VehicleState};
 use drift_sim::trace::TraceRow;
 use serde::Serialize;
 
@@ -177,7 +177,6 @@ pub struct Core {
     mocap_latency: f64,
     imu_latency: f64,
     use_imu: bool,
-    max_pose_jump: f64,
     last_pose: Option<PoseAt>,
     last_vesc: Option<f64>,
     vesc: VescReport,
@@ -218,7 +217,6 @@ impl Core {
             mocap_latency: config.timing.mocap_latency,
             imu_latency: config.timing.imu_latency,
             use_imu: config.vesc.imu,
-            max_pose_jump: config.failsafe.max_pose_jump,
             last_pose: None,
             last_vesc: None,
             vesc: VescReport::default(),
@@ -244,7 +242,8 @@ impl Core {
             return;
         };
         if let Some(last) = self.last_pose
-            && (pose.x - last.pose.x).hypot(pose.y - last.pose.y) > self.max_pose_jump
+            && (pose.x - last.pose.x).hypot(pose.y - last.pose.y)
+                > self.failsafe.config().max_pose_jump
         {
             self.rejections.jumped_poses += 1;
             return;
@@ -308,24 +307,17 @@ impl Core {
         self.failsafe.stop(reason)
     }
 
-    /// The estimator's motion at `t` \[s\], once it has a pose.
-    fn motion(&self, t: f64) -> Option<Motion> {
-        if !self.estimator.is_initialised() {
-            return None;
-        }
-        let s = self.estimator.estimate_at(t).vehicle_state();
-        Some(Motion {
-            x: s.x,
-            y: s.y,
-            speed: s.speed(),
-            sideslip: s.sideslip(),
-            yaw_rate: s.yaw_rate,
-        })
-        .filter(|m| m.x.is_finite() && m.y.is_finite() && m.speed.is_finite())
+    /// The estimator's state at `t` \[s\], once it has a pose and while it is finite.
+    fn estimate(&self, t: f64) -> Option<VehicleState> {
+        self.estimator
+            .is_initialised()
+            .then(|| self.estimator.estimate_at(t).vehicle_state())
+            .filter(|s| s.x.is_finite() && s.y.is_finite() && s.speed().is_finite())
     }
 
-    /// The neutral command.
-    fn neutral(&self) -> Actuators {
+    /// The neutral command: the configured brake current, the servo centred.
+    #[must_use]
+    pub fn neutral(&self) -> Actuators {
         Actuators::Neutral {
             brake_current: self.brake_current,
             servo: self.car.steering_to_servo(0.0),
@@ -334,12 +326,19 @@ impl Core {
 
     /// One control tick at `t` \[s\].
     pub fn tick(&mut self, t: f64) -> Tick {
+        let estimate = self.estimate(t);
         let inputs = Inputs {
             t,
             last_pose: self.last_pose.map(|p| p.at),
             last_vesc: self.last_vesc,
             last_enable: self.last_enable,
-            motion: self.motion(t),
+            motion: estimate.map(|s| Motion {
+                x: s.x,
+                y: s.y,
+                speed: s.speed(),
+                sideslip: s.sideslip(),
+                yaw_rate: s.yaw_rate,
+            }),
         };
         let mut transition = self.failsafe.update(&inputs);
         if self.failsafe.mode().drives() && self.controller.is_none() {
@@ -371,9 +370,6 @@ impl Core {
             self.controller = None;
         }
 
-        let estimate = inputs
-            .motion
-            .map(|_| self.estimator.estimate_at(t).vehicle_state());
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
         // The estimate where the simulator's row has the truth.
         let row = TraceRow::new(

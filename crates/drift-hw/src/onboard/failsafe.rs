@@ -393,7 +393,8 @@ impl Failsafe {
         } else {
             self.trip(inputs)
         };
-        let healthy = trip.is_none() && !self.outside_envelope(inputs.motion);
+        let outside = self.outside_envelope(inputs.motion);
+        let healthy = trip.is_none() && !outside;
         if healthy {
             self.healthy_since.get_or_insert(t);
         } else {
@@ -403,7 +404,6 @@ impl Failsafe {
         let from = self.mode;
         match self.mode {
             Mode::Driving | Mode::Degraded => {
-                let outside = self.outside_envelope(inputs.motion);
                 if outside {
                     self.outside_since.get_or_insert(t);
                 } else {

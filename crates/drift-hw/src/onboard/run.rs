@@ -22,7 +22,7 @@ use anyhow::Context;
 use drift_sim::record::RecorderOptions;
 
 use super::config::OnboardConfig;
-use super::core::{Actuators, Core};
+use super::core::Core;
 use super::failsafe::StopReason;
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
@@ -136,11 +136,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
 
     let mut core = Core::new(config)?;
     let period = config.controller.config().period;
-    let neutral = Actuators::Neutral {
-        brake_current: config.vesc.brake_current,
-        servo: config.car.steering_to_servo(0.0),
-    }
-    .commands();
+    let neutral = core.neutral().commands();
     let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
     let watchdog = Watchdog::spawn(
         serial.try_clone_writer()?,
@@ -211,7 +207,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
         tick.telemetry.log_dropped = log.dropped();
         tick.telemetry.loop_period = t - previous;
         max_period = max_period.max(t - previous);
-        tick.telemetry.loop_compute = clock.now() - t;
+        tick.telemetry.loop_compute = asked - t;
         previous = t;
         let event = tick.transition.map(|transition| Event { t, transition });
         log.step(

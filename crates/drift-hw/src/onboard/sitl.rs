@@ -242,7 +242,6 @@ pub fn run(
     let mut released: Option<f64> = None;
     let mut steps: u64 = 0;
     let mut frames: u64 = 0;
-    let mut counts = (0u64, 0u64); // SET_RPM, SET_CURRENT_BRAKE seen so far
     let mut next = clock.now();
     while !shutdown.load(Ordering::Relaxed) {
         let wait = next - clock.now();
@@ -275,13 +274,14 @@ pub fn run(
                 fake.count(CommandKind::SetRpm),
                 fake.count(CommandKind::SetCurrentBrake),
             );
-            if rpm > counts.0 {
+            // The report's counts are the previous step's: what is new arrived in this poll.
+            if rpm > report.set_rpm {
                 released.get_or_insert(wall);
                 report.last_drive = Some(since(released));
                 report.neutral_after_last_drive = 0;
             }
-            if brake > counts.1 && released.is_some() {
-                report.neutral_after_last_drive += brake - counts.1;
+            if brake > report.set_current_brake && released.is_some() {
+                report.neutral_after_last_drive += brake - report.set_current_brake;
                 let t = since(released);
                 for o in &mut outages {
                     if t >= o.outage.start && o.first_neutral.is_none() {
@@ -289,7 +289,6 @@ pub fn run(
                     }
                 }
             }
-            counts = (rpm, brake);
             actuation = Actuation {
                 steering: fake.servo().map_or(0.0, |s| car.servo_to_steering(s)),
                 wheel_speed: wheel_speed(fake.motor(wall), &car, &state, radius),
