@@ -3,7 +3,9 @@
 //! operator's deadman sent from the test. Faults: mocap silence, a closed serial line, SIGINT,
 //! SIGKILL. Logs are read back with the Python `mcap` package.
 //!
-//! The rigs run one at a time (they are real-time programs on a 2-core machine).
+//! The rigs run one at a time (they are real-time programs on a 2-core machine), and never
+//! beside the pty tests: a child spawned while those hold a pty pair would inherit its master
+//! (see `serial_pty::pty_lock`).
 
 use std::hash::BuildHasher;
 use std::io::Read;
@@ -11,15 +13,12 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
 use serde_json::Value;
-
-static RIG: Mutex<()> = Mutex::new(());
 
 const BIN: &str = env!("CARGO_BIN_EXE_drift-onboard");
 
@@ -303,9 +302,7 @@ fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
 /// reported and driven once more. A drive that is not stopped must hold the circle.
 #[test]
 fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
-    let _rig = RIG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _rig = crate::serial_pty::pty_lock();
     let stalls = ["watchdog", "mocap_lost", "vesc_lost"];
     let mut attempt = 1;
     let (rig, log, max, rms) = loop {
@@ -345,9 +342,7 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
 /// 150 ms of mocap silence: the neutral frame reaches the VESC within 100 ms of the last frame.
 #[test]
 fn mocap_silence_stops_the_car_within_100_ms() {
-    let _rig = RIG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _rig = crate::serial_pty::pty_lock();
     let mut rig = Rig::start(&["--duration", "8", "--mocap-outage", "6:0.15"]);
     let status = rig.wait_sitl(30.0);
     assert!(status.success(), "{}", rig.logs());
@@ -371,9 +366,7 @@ fn mocap_silence_stops_the_car_within_100_ms() {
 /// The serial line closes under the car: it stops, finishes its log and exits non-zero.
 #[test]
 fn a_closed_serial_port_stops_with_a_non_zero_exit() {
-    let _rig = RIG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _rig = crate::serial_pty::pty_lock();
     let mut rig = Rig::start(&["--duration", "10", "--close-serial-at", "4"]);
     let status = wait_child(
         &mut rig.onboard,
@@ -397,9 +390,7 @@ fn a_closed_serial_port_stops_with_a_non_zero_exit() {
 /// SIGKILL at a random time: the log is readable up to at most 1 s before the kill.
 #[test]
 fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
-    let _rig = RIG
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    let _rig = crate::serial_pty::pty_lock();
     let seed = std::collections::hash_map::RandomState::new().hash_one(0u8);
     #[expect(clippy::cast_precision_loss, reason = "a small random fraction")]
     let delay = 3.0 + 4.0 * ((seed % 1000) as f64 / 1000.0);
@@ -423,6 +414,7 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
 /// error naming the file, line, key and value.
 #[test]
 fn check_names_the_bad_key_and_exits_2() {
+    let _children = crate::serial_pty::pty_lock();
     let ok = Command::new(BIN)
         .arg("check")
         .arg(repo("config/car.toml"))

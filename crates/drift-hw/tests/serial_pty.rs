@@ -17,10 +17,12 @@ use serialport::SerialPort as _;
 use crate::shared_data;
 
 /// `TTYPort::pair` is not thread-safe, and the timing tests should not compete: one pty test
-/// at a time.
+/// at a time. The end-to-end rigs take the same lock, because `TTYPort::pair` opens the master
+/// without `O_CLOEXEC`: a child process spawned meanwhile inherits it, keeps the line up after
+/// the fake closes, and the hang-up never comes (seen in CI).
 static PTY_LOCK: Mutex<()> = Mutex::new(());
 
-fn pty_lock() -> MutexGuard<'static, ()> {
+pub(crate) fn pty_lock() -> MutexGuard<'static, ()> {
     PTY_LOCK
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -447,26 +449,15 @@ fn closing_the_fake_fails_the_next_poll_and_send_without_spinning() {
     // A request in flight, then the VESC goes away.
     client.send(&Command::GetValues).unwrap();
     served.close();
-    // The kernel hangs the line up from a work queue: usually the very next poll fails (4 µs),
-    // but in two clean-clone CI runs the polls still came back empty for more than 10 ms. The
-    // car's bound is its VESC-telemetry deadline (100 ms: the loop stops on stale telemetry
-    // anyway), so that is what the error must beat.
     let clock = MonotonicClock::start();
-    let err = loop {
-        match client.poll() {
-            Err(e) => break e,
-            Ok(_) => {
-                assert!(clock.now() < 0.1, "no error within 100 ms of the hang-up");
-                std::thread::sleep(Duration::from_micros(100));
-            }
-        }
-    };
+    let err = client.poll().unwrap_err();
     let detect = clock.now();
     println!(
         "poll after hang-up: {err} (detected in {:.0} µs)",
         detect * 1e6
     );
     assert!(is_disconnect(&err), "{err}");
+    assert!(detect < 0.010, "{detect} s");
     let err = client
         .send(&Command::SetCurrent { current: 0.0 })
         .unwrap_err();
@@ -494,8 +485,7 @@ fn closing_the_fake_fails_the_next_poll_and_send_without_spinning() {
         inside * 1e6
     );
     assert_eq!(errors, 20);
-    // A send that blocked would wait its 2 ms write timeout: 20 of them would take 40 ms.
-    assert!(inside < 0.02, "{inside} s");
+    assert!(inside < 0.01, "{inside} s");
     // The pts node is gone with the master: a reconnect loop sees NotFound until it is back.
     let err = VescSerial::open(&served.device, DEFAULT_BAUD).unwrap_err();
     assert!(
