@@ -190,55 +190,88 @@ impl Default for CurvatureLoop {
 /// first-order filter of μ̂ with time constant `reference_time_constant`). For `duration`
 /// seconds after that the curvature loop uses its own wheel-speed limits and the PID output is
 /// multiplied by `gain_scale`; at the detection the PID can be re-seeded so that ω starts from
-/// the new equilibrium's ω_ff plus `reseed_offset`.
+/// the new equilibrium's ω_ff plus `reseed_offset`. The sideslip loop's β_ref is offset by
+/// `beta_ref_offset` for `beta_ref_hold` seconds, then the offset ramps out over
+/// `beta_ref_ramp` seconds. Detection is armed once the drift is established (see
+/// `armed_band`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GripDropRecovery {
-    /// Whether the recovery runs. Default false.
+    /// Whether the recovery runs. Default true.
     pub enabled: bool,
-    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.8.
+    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.76.
     pub drop_ratio: f64,
     /// Time constant of the tracked grip \[s\], > 0. Default 5.
     pub reference_time_constant: f64,
+    /// Detection is armed only once |β − β_ref| has stayed within `armed_band` \[rad\] for
+    /// `armed_time` \[s\] (an established drift), so that the start-up's swings of μ̂ do not
+    /// trigger it. Default 0.05.
+    pub armed_band: f64,
+    /// See `armed_band` \[s\], ≥ 0. Default 5.
+    pub armed_time: f64,
     /// Length of the recovery \[s\], ≥ 0. Default 15.
     pub duration: f64,
-    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.
+    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.4.
     pub wheel_speed_min: f64,
-    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 45.
+    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 28.
     pub wheel_speed_max: f64,
-    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 1.
+    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 0.73.
     pub gain_scale: f64,
     /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
     /// Default false.
     pub reseed: bool,
     /// The re-seeded PID output [rad/s]. Default 0 (ω = ω_ff of the new grip).
     pub reseed_offset: f64,
+    /// Added to β_ref at the detection \[rad\] (counter-clockwise frame: > 0 is a shallower
+    /// drift). Default 0.19.
+    pub beta_ref_offset: f64,
+    /// How long the β_ref offset is held after the detection \[s\], ≥ 0. Default 2.9.
+    pub beta_ref_hold: f64,
+    /// After the hold, the offset falls linearly to 0 over this time \[s\], ≥ 0. Default 3.8.
+    pub beta_ref_ramp: f64,
 }
 
 impl Default for GripDropRecovery {
-    /// Off. With it on, the best settings found for the full-size car's snow-to-ice task
-    /// (`varying_interaction`, seed 1) were `wheel_speed_min` 11.5, `wheel_speed_max` 50,
-    /// `gain_scale` 0.75, `duration` 25: radius error from 15 s after the drop 2.1 % (realistic
-    /// sensors) and 2.2 % (ideal state) instead of 9.3 % and 10.1 %, but a peak of 29.2 % and
-    /// 28.8 % instead of 28.8 % and 28.3 %. Re-seeding the PID to the new ω_ff made the peak
-    /// worse (30–45 %: a higher wheel speed right after the drop drives the car outwards), and
-    /// a recovery floor below 11 rad/s lost the drift (32–77 %).
+    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seed 1): for
+    /// 15 s after a detected drop ω ∈ [10.4, 28] rad/s, the PID output times 0.73, and β_ref
+    /// 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
+    /// sideslip loop counter-steer at its limit for about 3.5 s while the car brakes on the
+    /// floor (spec.md §9: briefly leaving the deep drift), and the 28 rad/s cap stops the
+    /// overshoot after it. Peak radius error after the drop 26.9 % (realistic sensors) and
+    /// 26.5 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
+    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–5 of the realistic sensors peak at 26.6–27.1 %. A
+    /// floor below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the
+    /// PID to the new ω_ff made the peak worse (30–45 %).
     fn default() -> Self {
         Self {
-            enabled: false,
-            drop_ratio: 0.8,
+            enabled: true,
+            drop_ratio: 0.76,
             reference_time_constant: 5.0,
+            armed_band: 0.05,
+            armed_time: 5.0,
             duration: 15.0,
-            wheel_speed_min: 10.0,
-            wheel_speed_max: 45.0,
-            gain_scale: 1.0,
+            wheel_speed_min: 10.4,
+            wheel_speed_max: 28.0,
+            gain_scale: 0.73,
             reseed: false,
             reseed_offset: 0.0,
+            beta_ref_offset: 0.19,
+            beta_ref_hold: 2.9,
+            beta_ref_ramp: 3.8,
         }
     }
 }
 
 impl GripDropRecovery {
+    /// The default settings, switched off (the authors' controller had no recovery).
+    #[must_use]
+    pub fn disabled() -> Self {
+        Self {
+            enabled: false,
+            ..Self::default()
+        }
+    }
+
     /// Checks the ratios, times and limits.
     ///
     /// # Errors
@@ -271,7 +304,34 @@ impl GripDropRecovery {
         }
         positive("gain_scale", self.gain_scale)?;
         finite("reseed_offset", self.reseed_offset)?;
+        finite("beta_ref_offset", self.beta_ref_offset)?;
+        positive("armed_band", self.armed_band)?;
+        for (name, value) in [
+            ("armed_time", self.armed_time),
+            ("beta_ref_hold", self.beta_ref_hold),
+            ("beta_ref_ramp", self.beta_ref_ramp),
+        ] {
+            finite(name, value)?;
+            if value < 0.0 {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value,
+                    reason: "must be >= 0",
+                });
+            }
+        }
         Ok(())
+    }
+
+    /// The β_ref offset \[rad\] at `elapsed` seconds after a detection \[s\].
+    fn beta_ref_offset_at(&self, elapsed: f64) -> f64 {
+        if elapsed <= self.beta_ref_hold {
+            self.beta_ref_offset
+        } else if elapsed < self.beta_ref_hold + self.beta_ref_ramp {
+            self.beta_ref_offset * (1.0 - (elapsed - self.beta_ref_hold) / self.beta_ref_ramp)
+        } else {
+            0.0
+        }
     }
 }
 
@@ -449,8 +509,13 @@ pub struct DriftController {
     fit: Option<CurvatureEstimate>,
     /// The grip tracked for drop detection [-].
     grip_reference: f64,
-    /// End of the current grip-drop recovery \[s\] (−∞ when none ran).
-    recovery_until: f64,
+    /// Start of the last grip-drop recovery \[s\] (−∞ when none ran).
+    recovery_start: f64,
+    /// Since when |β − β_ref| has stayed within the recovery's `armed_band` \[s\] (+∞ while
+    /// outside).
+    drifting_since: f64,
+    /// Whether drop detection is armed (latched once the drift was established).
+    drop_armed: bool,
     /// Whether the curvature PID is to be re-seeded at its next update.
     reseed_pending: bool,
 }
@@ -551,7 +616,9 @@ impl DriftController {
             wheel_speed_saturated: false,
             fit: None,
             grip_reference: friction_estimate.mu,
-            recovery_until: f64::NEG_INFINITY,
+            recovery_start: f64::NEG_INFINITY,
+            drifting_since: f64::INFINITY,
+            drop_armed: false,
             reseed_pending: false,
             config,
         })
@@ -602,6 +669,18 @@ impl DriftController {
         self.step_with_state(t, &state, target)
     }
 
+    /// Arms the grip-drop detection once β \[rad\] (counter-clockwise frame) has stayed within
+    /// the recovery's `armed_band` of β_ref for its `armed_time`, at time `t` \[s\].
+    fn arm_drop_detection(&mut self, t: f64, beta: f64) {
+        let recovery = &self.config.grip_drop;
+        if wrap_angle(beta - self.config.sideslip.beta_ref).abs() > recovery.armed_band {
+            self.drifting_since = f64::INFINITY;
+        } else if self.drifting_since.is_infinite() {
+            self.drifting_since = t;
+        }
+        self.drop_armed = t - self.drifting_since >= recovery.armed_time;
+    }
+
     /// One control step at time `t` \[s\] on a given state estimate (for example the true state
     /// in simulation).
     pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
@@ -635,10 +714,14 @@ impl DriftController {
         }
         let mu = self.friction_estimate.mu;
         let recovery = self.config.grip_drop;
-        let recovering = recovery.enabled && t < self.recovery_until;
+        let cfg_beta_ref = self.config.sideslip.beta_ref;
+        let recovering = recovery.enabled && t < self.recovery_start + recovery.duration;
+        if recovery.enabled && !self.drop_armed {
+            self.arm_drop_detection(t, self.sign * state.sideslip());
+        }
         if recovery.enabled && !recovering {
-            if mu < recovery.drop_ratio * self.grip_reference {
-                self.recovery_until = t + recovery.duration;
+            if self.drop_armed && mu < recovery.drop_ratio * self.grip_reference {
+                self.recovery_start = t;
                 self.reseed_pending = recovery.reseed;
                 self.grip_reference = mu;
             } else {
@@ -646,7 +729,12 @@ impl DriftController {
                 self.grip_reference += a * (mu - self.grip_reference);
             }
         }
-        let recovering = recovery.enabled && t < self.recovery_until;
+        let recovering = recovery.enabled && t < self.recovery_start + recovery.duration;
+        let beta_ref = if recovery.enabled {
+            cfg_beta_ref + recovery.beta_ref_offset_at(t - self.recovery_start)
+        } else {
+            cfg_beta_ref
+        };
 
         // Outer loop.
         let outer: OuterOutput = self.outer.update(
@@ -686,7 +774,7 @@ impl DriftController {
         // Sideslip loop.
         let cfg = &self.config;
         let beta = sign * state.sideslip();
-        let beta_error = wrap_angle(beta - cfg.sideslip.beta_ref);
+        let beta_error = wrap_angle(beta - beta_ref);
         // e = β − β_ref is measurement − setpoint: the PID's measurement is −β.
         let steering_pid = self.sideslip_pid.update(beta_error, -beta, dt);
         let steering = (steering_ff + steering_pid.output)
@@ -752,7 +840,7 @@ impl DriftController {
                 yaw_rate: state.yaw_rate,
                 speed: state.speed(),
                 beta: sign * beta,
-                beta_ref: sign * cfg.sideslip.beta_ref,
+                beta_ref: sign * beta_ref,
                 kappa_est: nan_or(kappa_est.map(|k| sign * k)),
                 fit_center_x: nan_or(fit.map(|f| f.center[0])),
                 fit_center_y: nan_or(fit.map(|f| f.center[1])),
@@ -844,9 +932,58 @@ mod tests {
                 reference_time_constant: f64::NAN,
                 ..GripDropRecovery::default()
             },
+            GripDropRecovery {
+                beta_ref_hold: -1.0,
+                ..GripDropRecovery::default()
+            },
+            GripDropRecovery {
+                armed_band: 0.0,
+                ..GripDropRecovery::default()
+            },
         ] {
             assert!(bad.validate().is_err(), "{bad:?}");
         }
+    }
+
+    #[test]
+    fn beta_ref_offset_is_held_then_ramped_out() {
+        let r = GripDropRecovery {
+            beta_ref_offset: 0.2,
+            beta_ref_hold: 3.0,
+            beta_ref_ramp: 4.0,
+            ..GripDropRecovery::default()
+        };
+        assert!((r.beta_ref_offset_at(0.0) - 0.2).abs() < 1e-12);
+        assert!((r.beta_ref_offset_at(3.0) - 0.2).abs() < 1e-12);
+        assert!((r.beta_ref_offset_at(5.0) - 0.1).abs() < 1e-12);
+        assert!(r.beta_ref_offset_at(7.0).abs() < 1e-12);
+        assert!(r.beta_ref_offset_at(f64::INFINITY).abs() < 1e-12);
+        let step = GripDropRecovery {
+            beta_ref_ramp: 0.0,
+            ..r
+        };
+        assert!(step.beta_ref_offset_at(3.001).abs() < 1e-12);
+    }
+
+    #[test]
+    fn drop_detection_arms_after_an_established_drift() {
+        let config = ControllerConfig::default();
+        let beta_ref = config.sideslip.beta_ref;
+        let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+        let mut c = DriftController::new(config, vehicle).expect("builds");
+        c.arm_drop_detection(0.0, beta_ref + 0.2);
+        c.arm_drop_detection(1.0, beta_ref + 0.01);
+        c.arm_drop_detection(5.9, beta_ref - 0.01);
+        assert!(!c.drop_armed, "armed before 5 s inside the band");
+        c.arm_drop_detection(6.0, beta_ref);
+        assert!(c.drop_armed);
+    }
+
+    #[test]
+    fn presets_of_the_authors_have_no_recovery() {
+        assert!(ControllerConfig::default().grip_drop.enabled);
+        assert!(!ControllerConfig::reference().grip_drop.enabled);
+        assert!(!ControllerConfig::paper().grip_drop.enabled);
     }
 
     #[test]

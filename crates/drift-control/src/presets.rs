@@ -7,7 +7,7 @@ use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    GripSource, L1Setting, SideslipLoop,
+    GripDropRecovery, GripSource, L1Setting, SideslipLoop,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
 
@@ -61,6 +61,7 @@ impl ControllerConfig {
                 use_center_velocity: false,
                 ..OuterParams::default()
             },
+            grip_drop: GripDropRecovery::disabled(),
             ..Self::default()
         }
     }
@@ -111,6 +112,7 @@ impl ControllerConfig {
                 law: OuterLaw::PaperCurvature { gain: 1.2 },
                 ..OuterParams::default()
             },
+            grip_drop: GripDropRecovery::disabled(),
             ..Self::default()
         }
     }
