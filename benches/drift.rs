@@ -3,6 +3,7 @@
 //! ```text
 //! cargo bench --bench drift              # everything
 //! cargo bench --bench drift -- model/    # one group
+//! cargo bench --bench drift -- batch/    # the model on 1000 states at once
 //! ```
 
 use std::f64::consts::PI;
@@ -11,7 +12,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use drift::control::{ControllerConfig, DriftController, Target};
 use drift::model::{
     Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
@@ -53,6 +54,74 @@ fn model(c: &mut Criterion) {
     let near = car.drift_equilibria(10.0, beta, &snow).expect("solvable")[0];
     group.bench_function("equilibrium_solve_near", |b| {
         b.iter(|| EquilibriumSearch::solve_near(&car, black_box(10.5), beta, &snow, &near));
+    });
+    group.finish();
+}
+
+/// 1000 states about the drift point (positions, heading, velocities and inputs spread), as
+/// rows for the batch calls.
+fn drift_rows() -> (Vec<[f64; 6]>, Vec<[f64; 2]>) {
+    let (_, _, state, input) = drift_point();
+    let spread = |i: u32, k: f64| (f64::from(i) * k).sin();
+    (0..1000)
+        .map(|i| {
+            let s = state.to_array();
+            (
+                [
+                    s[0] + spread(i, 0.1),
+                    s[1] + spread(i, 0.2),
+                    s[2] + spread(i, 0.3),
+                    s[3] + 0.5 * spread(i, 0.4),
+                    s[4] + 0.5 * spread(i, 0.5),
+                    s[5] + 0.1 * spread(i, 0.6),
+                ],
+                [
+                    input.steering + 0.05 * spread(i, 0.7),
+                    input.wheel_speed + 5.0 * spread(i, 0.8),
+                ],
+            )
+        })
+        .unzip()
+}
+
+fn batch(c: &mut Criterion) {
+    let (car, snow, _, _) = drift_point();
+    let rk4 = Rk4::new(0.01, 1).expect("valid step");
+    let (states, inputs) = drift_rows();
+    let mut out = vec![[0.0; 6]; states.len()];
+    let mut group = c.benchmark_group("batch");
+    group.throughput(Throughput::Elements(states.len() as u64));
+    group.bench_function("step_1000", |b| {
+        b.iter(|| {
+            car.step_batch(
+                black_box(&states),
+                black_box(&inputs),
+                &snow,
+                &rk4,
+                &mut out,
+            )
+        });
+    });
+    group.bench_function("step_1000_one_by_one", |b| {
+        b.iter(|| {
+            for ((s, u), o) in states.iter().zip(&inputs).zip(out.iter_mut()) {
+                let input = Actuation {
+                    steering: u[0],
+                    wheel_speed: u[1],
+                };
+                *o = car
+                    .step(
+                        &VehicleState::from_array(*black_box(s)),
+                        &input,
+                        &snow,
+                        &rk4,
+                    )
+                    .to_array();
+            }
+        });
+    });
+    group.bench_function("derivative_1000", |b| {
+        b.iter(|| car.derivative_batch(black_box(&states), black_box(&inputs), &snow, &mut out));
     });
     group.finish();
 }
@@ -183,5 +252,5 @@ fn kalman(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, model, controller, simulation, kalman);
+criterion_group!(benches, model, batch, controller, simulation, kalman);
 criterion_main!(benches);

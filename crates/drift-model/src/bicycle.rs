@@ -4,6 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::integrate::Rk4;
+use crate::lanes::Real;
 use crate::params::VehicleParams;
 use crate::state::{Actuation, BodyVelocity, StateDerivative, VehicleState};
 use crate::tire::TireModel;
@@ -43,28 +44,30 @@ pub struct Vehicle {
 }
 
 /// Everything about one axle that the derivative computes, for telemetry.
+///
+/// `T` is `f64` outside this crate (the model computes batches of states in lanes of `T`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct AxleKinetics {
+pub struct AxleKinetics<T = f64> {
     /// Contact-point velocity along the wheel [m/s] (front: wheel frame; rear: body frame).
-    pub contact_vx: f64,
+    pub contact_vx: T,
     /// Contact-point velocity across the wheel, positive left [m/s].
-    pub contact_vy: f64,
+    pub contact_vy: T,
     /// Longitudinal slip s_x [-].
-    pub slip_x: f64,
+    pub slip_x: T,
     /// Lateral slip s_y [-].
-    pub slip_y: f64,
+    pub slip_y: T,
     /// Combined slip s = |(s_x, s_y)| [-].
-    pub slip: f64,
+    pub slip: T,
     /// Longitudinal friction coefficient μ_x [-].
-    pub mu_x: f64,
+    pub mu_x: T,
     /// Lateral friction coefficient μ_y [-].
-    pub mu_y: f64,
+    pub mu_y: T,
     /// Normal force f_z \[N\].
-    pub normal_force: f64,
+    pub normal_force: T,
     /// Longitudinal force f_x \[N\].
-    pub force_x: f64,
+    pub force_x: T,
     /// Lateral force f_y \[N\].
-    pub force_y: f64,
+    pub force_y: T,
 }
 
 /// The extended quantities of one model evaluation.
@@ -91,34 +94,40 @@ pub struct Kinetics {
 ///
 /// Built by [`Vehicle::hold`]; [`Vehicle::derivative_held`] with it gives the same bits as
 /// [`Vehicle::derivative`] with the input it was built from.
+///
+/// `T` is `f64` outside this crate (inside, the input of a batch of states in lanes).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HeldInput {
+pub struct HeldInput<T = f64> {
     /// sin δ [-].
-    sin_steering: f64,
+    sin_steering: T,
     /// cos δ [-].
-    cos_steering: f64,
+    cos_steering: T,
     /// The front wheel.
-    front: WheelSurface,
+    front: WheelSurface<T>,
     /// The rear wheel.
-    rear: WheelSurface,
+    rear: WheelSurface<T>,
+    /// 1/m [1/kg].
+    inv_mass: f64,
+    /// 1/I_z [1/(kg·m²)].
+    inv_yaw_inertia: f64,
 }
 
 /// A wheel's surface speed and the slip denominator it gives.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct WheelSurface {
+struct WheelSurface<T> {
     /// Surface speed ω r [m/s].
-    speed: f64,
-    /// Slip denominator max(|ω r|, floor) [m/s].
-    slip_den: f64,
+    speed: T,
+    /// Reciprocal of the slip denominator, 1/max(|ω r|, floor) [s/m].
+    inv_slip_den: T,
 }
 
 /// Body-frame resultant of the tire forces and the per-axle details.
-struct BodyForces {
-    fx: f64,
-    fy: f64,
-    mz: f64,
-    front: AxleKinetics,
-    rear: AxleKinetics,
+struct BodyForces<T> {
+    fx: T,
+    fy: T,
+    mz: T,
+    front: AxleKinetics<T>,
+    rear: AxleKinetics<T>,
 }
 
 impl Vehicle {
@@ -150,13 +159,19 @@ impl Vehicle {
     #[inline]
     #[must_use]
     pub fn hold(&self, input: &Actuation) -> HeldInput {
+        self.hold_lanes(input.steering, input.wheel_speed)
+    }
+
+    /// [`hold`](Self::hold) of inputs in lanes: steering δ \[rad\], wheel speed ω \[rad/s\].
+    #[inline(always)]
+    pub(crate) fn hold_lanes<T: Real>(&self, steering: T, wheel_speed: T) -> HeldInput<T> {
         let p = &self.params;
-        let (sin_steering, cos_steering) = input.steering.sin_cos();
+        let (sin_steering, cos_steering) = steering.sin_cos();
         let wheel = |radius: f64| {
-            let speed = input.wheel_speed * radius;
+            let speed = wheel_speed * radius;
             WheelSurface {
                 speed,
-                slip_den: speed.abs().max(p.slip_speed_floor),
+                inv_slip_den: T::splat(1.0) / speed.abs().max(T::splat(p.slip_speed_floor)),
             }
         };
         HeldInput {
@@ -164,6 +179,8 @@ impl Vehicle {
             cos_steering,
             front: wheel(p.wheel_radius_front),
             rear: wheel(p.wheel_radius_rear),
+            inv_mass: 1.0 / p.mass,
+            inv_yaw_inertia: 1.0 / p.yaw_inertia,
         }
     }
 
@@ -194,22 +211,31 @@ impl Vehicle {
         held: &HeldInput,
         tire: &TireModel,
     ) -> StateDerivative {
-        let (sin_yaw, cos_yaw) = state.yaw.sin_cos();
-        let body = BodyVelocity {
-            forward: state.vx * cos_yaw + state.vy * sin_yaw,
-            left: -state.vx * sin_yaw + state.vy * cos_yaw,
-            yaw_rate: state.yaw_rate,
-        };
-        let f = self.body_forces(&body, held, tire);
-        let p = &self.params;
-        StateDerivative {
-            vx: state.vx,
-            vy: state.vy,
-            yaw_rate: state.yaw_rate,
-            ax: (f.fx * cos_yaw - f.fy * sin_yaw) / p.mass,
-            ay: (f.fx * sin_yaw + f.fy * cos_yaw) / p.mass,
-            yaw_accel: f.mz / p.yaw_inertia,
-        }
+        StateDerivative::from_array(self.rates(&state.to_array(), held, tire))
+    }
+
+    /// [`derivative_held`](Self::derivative_held) of states in lanes, as arrays in the order
+    /// of [`VehicleState::to_array`] and [`StateDerivative::to_array`].
+    #[inline(always)]
+    pub(crate) fn rates<T: Real>(
+        &self,
+        x: &[T; 6],
+        held: &HeldInput<T>,
+        tire: &TireModel,
+    ) -> [T; 6] {
+        let [_, _, yaw, vx, vy, yaw_rate] = *x;
+        let (sin_yaw, cos_yaw) = yaw.sin_cos();
+        let forward = vx * cos_yaw + vy * sin_yaw;
+        let left = -vx * sin_yaw + vy * cos_yaw;
+        let f = self.body_forces(forward, left, yaw_rate, held, tire);
+        [
+            vx,
+            vy,
+            yaw_rate,
+            (f.fx * cos_yaw - f.fy * sin_yaw) * held.inv_mass,
+            (f.fx * sin_yaw + f.fy * cos_yaw) * held.inv_mass,
+            f.mz * held.inv_yaw_inertia,
+        ]
     }
 
     /// The state derivative together with the extended quantities (speed, sideslip, contact
@@ -222,7 +248,8 @@ impl Vehicle {
         tire: &TireModel,
     ) -> (StateDerivative, Kinetics) {
         let held = self.hold(input);
-        let f = self.body_forces(&state.body_velocity(), &held, tire);
+        let body = state.body_velocity();
+        let f = self.body_forces(body.forward, body.left, body.yaw_rate, &held, tire);
         let kinetics = Kinetics {
             speed: state.speed(),
             sideslip: state.sideslip(),
@@ -247,7 +274,13 @@ impl Vehicle {
         input: &Actuation,
         tire: &TireModel,
     ) -> [f64; 3] {
-        let f = self.body_forces(body, &self.hold(input), tire);
+        let f = self.body_forces(
+            body.forward,
+            body.left,
+            body.yaw_rate,
+            &self.hold(input),
+            tire,
+        );
         let p = &self.params;
         [
             f.fx / p.mass + body.yaw_rate * body.left,
@@ -269,10 +302,7 @@ impl Vehicle {
         integrator: &Rk4,
     ) -> VehicleState {
         let held = self.hold(input);
-        let next = integrator.step(state.to_array(), |x| {
-            self.derivative_held(&VehicleState::from_array(*x), &held, tire)
-                .to_array()
-        });
+        let next = integrator.advance(state.to_array(), |x| self.rates(x, &held, tire));
         VehicleState::from_array(next)
     }
 
@@ -282,15 +312,28 @@ impl Vehicle {
         body: &BodyVelocity,
         input: &Actuation,
     ) -> (AxleKinetics, AxleKinetics) {
-        let f = self.body_forces(body, &self.hold(input), &TireModel::Constant { mu: 1.0 });
+        let f = self.body_forces(
+            body.forward,
+            body.left,
+            body.yaw_rate,
+            &self.hold(input),
+            &TireModel::Constant { mu: 1.0 },
+        );
         (f.front, f.rear)
     }
 
+    /// The tire forces at body velocity (u, v) [m/s] and yaw rate r \[rad/s\].
     #[inline]
-    fn body_forces(&self, body: &BodyVelocity, held: &HeldInput, tire: &TireModel) -> BodyForces {
+    fn body_forces<T: Real>(
+        &self,
+        u: T,
+        v: T,
+        r: T,
+        held: &HeldInput<T>,
+        tire: &TireModel,
+    ) -> BodyForces<T> {
         let p = &self.params;
         let (sin_d, cos_d) = (held.sin_steering, held.cos_steering);
-        let (u, v, r) = (body.forward, body.left, body.yaw_rate);
 
         // Contact-point velocities: front in the wheel frame, rear in the body frame.
         let front_v = (
@@ -305,9 +348,10 @@ impl Vehicle {
         // Load transfer.
         let front_long = front.mu_x * cos_d - front.mu_y * sin_d;
         let weight = p.mass * p.gravity;
-        let den = p.wheelbase() + p.cg_height * (front_long - rear.mu_x);
-        front.normal_force = (p.lr - rear.mu_x * p.cg_height) * weight / den;
-        rear.normal_force = (p.lf + front_long * p.cg_height) * weight / den;
+        let den = T::splat(p.wheelbase()) + (front_long - rear.mu_x) * p.cg_height;
+        let weight_per_den = T::splat(weight) / den;
+        front.normal_force = (T::splat(p.lr) - rear.mu_x * p.cg_height) * weight_per_den;
+        rear.normal_force = (T::splat(p.lf) + front_long * p.cg_height) * weight_per_den;
         for axle in [&mut front, &mut rear] {
             axle.force_x = axle.mu_x * axle.normal_force;
             axle.force_y = axle.mu_y * axle.normal_force;
@@ -324,17 +368,19 @@ impl Vehicle {
 }
 
 /// Slips and friction coefficients of one axle from its contact velocity [m/s] and its wheel;
-/// the normal and tire forces are filled in by the caller.
-#[inline]
-fn slip_and_friction(contact: (f64, f64), wheel: &WheelSurface, tire: &TireModel) -> AxleKinetics {
-    let slip_x = (contact.0 - wheel.speed) / wheel.slip_den;
-    let slip_y = contact.1 / wheel.slip_den;
-    #[expect(
-        clippy::imprecise_flops,
-        reason = "slips stay far below hypot's overflow guard, which costs as much as the tire"
-    )]
-    let slip = (slip_x * slip_x + slip_y * slip_y).sqrt();
-    let ratio = tire.ratio(slip);
+/// the normal and tire forces are left at zero for the caller.
+#[inline(always)]
+fn slip_and_friction<T: Real>(
+    contact: (T, T),
+    wheel: &WheelSurface<T>,
+    tire: &TireModel,
+) -> AxleKinetics<T> {
+    let slip_x = (contact.0 - wheel.speed) * wheel.inv_slip_den;
+    let slip_y = contact.1 * wheel.inv_slip_den;
+    let slip_squared = slip_x * slip_x + slip_y * slip_y;
+    let slip = slip_squared.sqrt();
+    let ratio = tire.ratio_lanes(slip, slip_squared);
+    let zero = T::splat(0.0);
     AxleKinetics {
         contact_vx: contact.0,
         contact_vy: contact.1,
@@ -343,7 +389,9 @@ fn slip_and_friction(contact: (f64, f64), wheel: &WheelSurface, tire: &TireModel
         slip,
         mu_x: -slip_x * ratio,
         mu_y: -slip_y * ratio,
-        ..AxleKinetics::default()
+        normal_force: zero,
+        force_x: zero,
+        force_y: zero,
     }
 }
 

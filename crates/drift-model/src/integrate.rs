@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
+use crate::lanes::Real;
 
 /// Classical fourth-order Runge–Kutta with a fixed step, optionally split into substeps.
 ///
@@ -51,8 +52,19 @@ impl Rk4 {
     pub fn step<const N: usize>(
         &self,
         x: [f64; N],
-        mut f: impl FnMut(&[f64; N]) -> [f64; N],
+        f: impl FnMut(&[f64; N]) -> [f64; N],
     ) -> [f64; N] {
+        self.advance(x, f)
+    }
+
+    /// [`step`](Self::step) on values in lanes: lane i of the result has the bits of `step`
+    /// on lane i.
+    #[inline(always)]
+    pub(crate) fn advance<T: Real, const N: usize>(
+        &self,
+        x: [T; N],
+        mut f: impl FnMut(&[T; N]) -> [T; N],
+    ) -> [T; N] {
         let h = self.dt / f64::from(self.substeps);
         let mut x = x;
         for _ in 0..self.substeps {
@@ -61,7 +73,7 @@ impl Rk4 {
             let k3 = f(&axpy(&x, 0.5 * h, &k2));
             let k4 = f(&axpy(&x, h, &k3));
             x = std::array::from_fn(|i| {
-                x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * (h / 6.0)
             });
         }
         x
@@ -69,9 +81,9 @@ impl Rk4 {
 }
 
 /// x + a·k.
-#[inline]
-fn axpy<const N: usize>(x: &[f64; N], a: f64, k: &[f64; N]) -> [f64; N] {
-    std::array::from_fn(|i| x[i] + a * k[i])
+#[inline(always)]
+fn axpy<T: Real, const N: usize>(x: &[T; N], a: f64, k: &[T; N]) -> [T; N] {
+    std::array::from_fn(|i| x[i] + k[i] * a)
 }
 
 #[cfg(test)]

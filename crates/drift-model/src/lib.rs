@@ -42,15 +42,18 @@
 //! ```
 
 mod angle;
+mod batch;
 mod bicycle;
 mod equilibrium;
 mod error;
 mod integrate;
+mod lanes;
 mod mu_response;
 mod params;
 mod state;
 mod table;
 mod tire;
+mod trig;
 
 pub use angle::wrap_angle;
 pub use bicycle::{AxleKinetics, HeldInput, Kinetics, Vehicle};

@@ -136,6 +136,20 @@ impl StateDerivative {
             self.yaw_accel,
         ]
     }
+
+    /// The derivative from an array in the layout of [`to_array`](Self::to_array).
+    #[inline]
+    #[must_use]
+    pub fn from_array([vx, vy, yaw_rate, ax, ay, yaw_accel]: [f64; 6]) -> Self {
+        Self {
+            vx,
+            vy,
+            yaw_rate,
+            ax,
+            ay,
+            yaw_accel,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
+use crate::lanes::Real;
 
 /// Slip below which the constant-μ model's coefficient ramps linearly to zero [-].
 const COULOMB_RAMP_SLIP: f64 = 1e-6;
@@ -67,6 +68,17 @@ impl TireParams {
             });
         }
         Ok(())
+    }
+
+    /// The magic formula's |μ(s)| / s at slip `s` ≥ 0 for any C, its limit D·C·B at s = 0.
+    fn ratio(&self, slip: f64) -> f64 {
+        // Below this slip the ratio equals its limit to within 1e-15 relative.
+        const SMALL_SLIP: f64 = 1e-9;
+        if slip < SMALL_SLIP {
+            self.d * self.c * self.b
+        } else {
+            self.d * (self.c * (self.b * slip).atan()).sin() / slip
+        }
     }
 }
 
@@ -132,22 +144,20 @@ impl TireModel {
     #[inline]
     #[must_use]
     pub fn ratio(&self, slip: f64) -> f64 {
-        // Below this slip the magic formula's ratio equals its limit to within 1e-15 relative.
-        const SMALL_SLIP: f64 = 1e-9;
+        self.ratio_lanes(slip, slip * slip)
+    }
+
+    /// [`ratio`](Self::ratio) of slips in lanes, given `slip` s and `slip_squared` s²: the
+    /// C = 2 curve needs only s², so that the model's step takes no square root.
+    #[inline(always)]
+    pub(crate) fn ratio_lanes<T: Real>(&self, slip: T, slip_squared: T) -> T {
         match self {
             // sin(2 atan x) = 2x/(1 + x²) exactly: the common C = 2 needs no trigonometry.
             Self::Pacejka(p) if p.c == 2.0 => {
-                let bs = p.b * slip;
-                2.0 * p.d * p.b / (1.0 + bs * bs)
+                T::splat(2.0 * p.d * p.b) / (T::splat(1.0) + slip_squared * (p.b * p.b))
             }
-            Self::Pacejka(p) => {
-                if slip < SMALL_SLIP {
-                    p.d * p.c * p.b
-                } else {
-                    p.d * (p.c * (p.b * slip).atan()).sin() / slip
-                }
-            }
-            Self::Constant { mu } => mu / slip.max(COULOMB_RAMP_SLIP),
+            Self::Pacejka(p) => slip.map(|s| p.ratio(s)),
+            Self::Constant { mu } => T::splat(*mu) / slip.max(T::splat(COULOMB_RAMP_SLIP)),
         }
     }
 }
