@@ -75,3 +75,19 @@ fn rc10_fixed_circle() {
     let late = from(m, 30.0).max.unwrap();
     assert!(late <= 0.01, "radius error {late} from 30 s");
 }
+
+#[test]
+fn varying_interaction() {
+    // Reference: 33.2 % after the drop, 21 % from 15 s after it.
+    for name in both("varying_interaction") {
+        let m = &outcome(&name).metrics;
+        let drop = &m.events[0];
+        let peak = drop.radius_error.max.unwrap();
+        assert!(peak <= 0.27, "{name}: radius error {peak} after the drop");
+        let late = drop.radius_error_late.max.unwrap();
+        assert!(
+            late <= 0.02,
+            "{name}: radius error {late} from 15 s after the drop"
+        );
+    }
+}

@@ -215,6 +215,11 @@ pub struct GripDropRecovery {
     pub wheel_speed_min: f64,
     /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 28.
     pub wheel_speed_max: f64,
+    /// Largest wheel-speed command for the first `early_duration` of the recovery [rad/s],
+    /// within [`wheel_speed_min`, `wheel_speed_max`]. Default 18.
+    pub early_wheel_speed_max: f64,
+    /// See `early_wheel_speed_max` \[s\], ≥ 0. Default 5.
+    pub early_duration: f64,
     /// Factor on the curvature PID's output during the recovery [-], > 0. Default 0.73.
     pub gain_scale: f64,
     /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
@@ -232,16 +237,19 @@ pub struct GripDropRecovery {
 }
 
 impl Default for GripDropRecovery {
-    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seed 1): for
-    /// 15 s after a detected drop ω ∈ [10.4, 28] rad/s, the PID output times 0.73, and β_ref
-    /// 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
+    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seeds 1, 2
+    /// and 4 of the realistic sensors and the ideal state): for 15 s after a detected drop
+    /// ω ∈ [10.4, 28] rad/s (at most 18 for the first 5 s), the PID output times 0.73, and
+    /// β_ref 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
     /// sideslip loop counter-steer at its limit for about 3.5 s while the car brakes on the
-    /// floor (spec.md §9: briefly leaving the deep drift), and the 28 rad/s cap stops the
-    /// overshoot after it. Peak radius error after the drop 26.9 % (realistic sensors) and
-    /// 26.5 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
-    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–5 of the realistic sensors peak at 26.6–27.1 %. A
-    /// floor below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the
-    /// PID to the new ω_ff made the peak worse (30–45 %).
+    /// floor (spec.md §9: briefly leaving the deep drift); the 18 rad/s cap holds the wheels
+    /// back until the car has turned back to the circle, the 28 rad/s cap stops the overshoot
+    /// after it. Peak radius error after the drop 26.6 % (realistic sensors, seed 1) and
+    /// 26.2 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
+    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–7 peak at 26.3–26.9 % and stay within 1.9 % from
+    /// 15 s. The late error is sensitive to the settings: ±5 % on them gave up to 5 %. A floor
+    /// below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the PID to
+    /// the new ω_ff made the peak worse (30–45 %).
     fn default() -> Self {
         Self {
             enabled: true,
@@ -252,6 +260,8 @@ impl Default for GripDropRecovery {
             duration: 15.0,
             wheel_speed_min: 10.4,
             wheel_speed_max: 28.0,
+            early_wheel_speed_max: 18.0,
+            early_duration: 5.0,
             gain_scale: 0.73,
             reseed: false,
             reseed_offset: 0.0,
@@ -302,12 +312,21 @@ impl GripDropRecovery {
                 reason: "must not exceed wheel_speed_max",
             });
         }
+        finite("early_wheel_speed_max", self.early_wheel_speed_max)?;
+        if !(self.wheel_speed_min..=self.wheel_speed_max).contains(&self.early_wheel_speed_max) {
+            return Err(Error::InvalidParameter {
+                name: "early_wheel_speed_max",
+                value: self.early_wheel_speed_max,
+                reason: "must lie in [wheel_speed_min, wheel_speed_max]",
+            });
+        }
         positive("gain_scale", self.gain_scale)?;
         finite("reseed_offset", self.reseed_offset)?;
         finite("beta_ref_offset", self.beta_ref_offset)?;
         positive("armed_band", self.armed_band)?;
         for (name, value) in [
             ("armed_time", self.armed_time),
+            ("early_duration", self.early_duration),
             ("beta_ref_hold", self.beta_ref_hold),
             ("beta_ref_ramp", self.beta_ref_ramp),
         ] {
@@ -321,6 +340,16 @@ impl GripDropRecovery {
             }
         }
         Ok(())
+    }
+
+    /// The recovery's largest wheel-speed command [rad/s] at `elapsed` seconds after a
+    /// detection \[s\]: `early_wheel_speed_max` for `early_duration`, then `wheel_speed_max`.
+    fn wheel_speed_max_at(&self, elapsed: f64) -> f64 {
+        if elapsed < self.early_duration {
+            self.early_wheel_speed_max
+        } else {
+            self.wheel_speed_max
+        }
     }
 
     /// The β_ref offset \[rad\] at `elapsed` seconds after a detection \[s\].
@@ -808,7 +837,7 @@ impl DriftController {
             let (low, high, gain) = if recovering {
                 (
                     recovery.wheel_speed_min,
-                    recovery.wheel_speed_max,
+                    recovery.wheel_speed_max_at(t - self.recovery_start),
                     recovery.gain_scale,
                 )
             } else {
@@ -943,6 +972,18 @@ mod tests {
         ] {
             assert!(bad.validate().is_err(), "{bad:?}");
         }
+    }
+
+    #[test]
+    fn early_wheel_speed_cap_ends_after_its_duration() {
+        let r = GripDropRecovery::default();
+        assert!((r.wheel_speed_max_at(0.0) - r.early_wheel_speed_max).abs() < 1e-12);
+        assert!((r.wheel_speed_max_at(r.early_duration) - r.wheel_speed_max).abs() < 1e-12);
+        let above = GripDropRecovery {
+            early_wheel_speed_max: r.wheel_speed_max + 1.0,
+            ..r
+        };
+        assert!(above.validate().is_err());
     }
 
     #[test]
