@@ -365,7 +365,7 @@ impl Vehicle {
     }
 
     /// Derivatives of N states (N, 6) under N inputs (N, 2) = [steering, wheel_speed]: an
-    /// (N, 6) float64 array. Runs without the GIL, on every core for N ≥ 2048, and allocates
+    /// (N, 6) float64 array. Runs without the GIL, on every core for N ≥ 1024, and allocates
     /// only the result (for C-contiguous float64 input).
     #[pyo3(signature = (states, inputs, *, tire))]
     fn derivative_batch<'py>(
@@ -377,8 +377,8 @@ impl Vehicle {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let tire = self.tire(py, tire)?;
         let vehicle = &self.inner;
-        batch(py, states, inputs, DERIVATIVE_ROWS_PER_TASK, |s, u, out| {
-            derivative_rows(vehicle, &tire, s, u, out);
+        batch(py, states, inputs, DERIVATIVE_ROWS_PER_TASK, |(s, u, out)| {
+            vehicle.derivative_batch(s, u, &tire, out);
         })
     }
 
@@ -398,8 +398,8 @@ impl Vehicle {
         let tire = self.tire(py, tire)?;
         let rk4 = Rk4::new(dt, substeps).map_err(|e| errors::model(py, &e))?;
         let vehicle = &self.inner;
-        batch(py, states, inputs, STEP_ROWS_PER_TASK, |s, u, out| {
-            step_rows(vehicle, &tire, &rk4, s, u, out);
+        batch(py, states, inputs, STEP_ROWS_PER_TASK, |(s, u, out)| {
+            vehicle.step_batch(s, u, &tire, &rk4, out);
         })
     }
 
@@ -451,23 +451,26 @@ impl Vehicle {
     }
 }
 
-/// Rows per worker task of `step_batch` (~165 ns of work per row; waking the pool costs a few
-/// microseconds).
+/// Rows per worker task of `step_batch` (~75 ns of work per row on one core; waking the pool
+/// costs a few microseconds).
 const STEP_ROWS_PER_TASK: usize = 128;
-/// Rows per worker task of `derivative_batch` (~60 ns per row).
-const DERIVATIVE_ROWS_PER_TASK: usize = 1024;
+/// Rows per worker task of `derivative_batch` (~25 ns per row).
+const DERIVATIVE_ROWS_PER_TASK: usize = 512;
+
+/// Rows of a batch: states (6 values each), inputs (2) and results (6).
+type Rows<'a> = (&'a [[f64; 6]], &'a [[f64; 2]], &'a mut [[f64; 6]]);
 
 /// Applies `kernel` to the rows of `states` (N, 6) and `inputs` (N, 2) without the GIL, into a
-/// new (N, 6) array: `kernel(states, inputs, out)` gets matching row-major chunks (6, 2 and 6
-/// values per row). Batches of `2 * rows_per_task` rows or more are split over the worker pool
-/// in tasks of `rows_per_task` rows. C-contiguous float64 input is read in place and the kernel writes straight into the
+/// new (N, 6) array: `kernel(states, inputs, out)` gets matching runs of rows. Batches of
+/// `2 * rows_per_task` rows or more are split over the worker pool in tasks of `rows_per_task`
+/// rows. C-contiguous float64 input is read in place and the kernel writes straight into the
 /// result, the only allocation; other layouts are copied once.
 fn batch<'py>(
     py: Python<'py>,
     states: &Bound<'py, PyAny>,
     inputs: &Bound<'py, PyAny>,
     rows_per_task: usize,
-    kernel: impl Fn(&[f64], &[f64], &mut [f64]) + Send + Sync,
+    kernel: impl Fn(Rows<'_>) + Send + Sync,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let states = matrix_of(states, "states", 6)?;
     let inputs = matrix_of(inputs, "inputs", 2)?;
@@ -492,6 +495,11 @@ fn batch<'py>(
                 "internal error: a standard-layout array is not contiguous",
             ));
         };
+        let (states, inputs, result) = (
+            states.as_chunks::<6>().0,
+            inputs.as_chunks::<2>().0,
+            result.as_chunks_mut::<6>().0,
+        );
         py.detach(|| {
             let pool = if n < 2 * rows_per_task {
                 None
@@ -501,104 +509,17 @@ fn batch<'py>(
             if let Some(pool) = pool {
                 pool.install(|| {
                     result
-                        .par_chunks_mut(6 * rows_per_task)
-                        .zip(states.par_chunks(6 * rows_per_task))
-                        .zip(inputs.par_chunks(2 * rows_per_task))
-                        .for_each(|((o, s), u)| kernel(s, u, o));
+                        .par_chunks_mut(rows_per_task)
+                        .zip(states.par_chunks(rows_per_task))
+                        .zip(inputs.par_chunks(rows_per_task))
+                        .for_each(|((o, s), u)| kernel((s, u, o)));
                 });
             } else {
-                kernel(states, inputs, result);
+                kernel((states, inputs, result));
             }
         });
     }
     Ok(out)
-}
-
-/// The input of the row `u` = [steering, wheel_speed].
-fn actuation(u: &[f64]) -> Actuation {
-    Actuation {
-        steering: u[0],
-        wheel_speed: u[1],
-    }
-}
-
-/// A state from the first six values of `s`.
-fn state6(s: &[f64]) -> VehicleState {
-    VehicleState::from_array([s[0], s[1], s[2], s[3], s[4], s[5]])
-}
-
-/// `Vehicle::derivative` of every row.
-fn derivative_rows(
-    vehicle: &drift_model::Vehicle,
-    tire: &TireModel,
-    states: &[f64],
-    inputs: &[f64],
-    out: &mut [f64],
-) {
-    for ((s, u), o) in states
-        .chunks_exact(6)
-        .zip(inputs.chunks_exact(2))
-        .zip(out.chunks_exact_mut(6))
-    {
-        o.copy_from_slice(
-            &vehicle
-                .derivative(&state6(s), &actuation(u), tire)
-                .to_array(),
-        );
-    }
-}
-
-/// `Vehicle::step` of every row, two rows at a time.
-///
-/// The two states go through one `Rk4::step` on their concatenation, each half's derivative
-/// by `Vehicle::derivative_held` on its row's `Vehicle::hold`: exactly what `Vehicle::step`
-/// does for each (RK4 combines the stages component by component, so the result is
-/// bit-identical; the tests check it), but the processor overlaps the two independent chains
-/// of divisions of the derivative. An odd last row goes through `Vehicle::step` itself.
-fn step_rows(
-    vehicle: &drift_model::Vehicle,
-    tire: &TireModel,
-    rk4: &Rk4,
-    states: &[f64],
-    inputs: &[f64],
-    out: &mut [f64],
-) {
-    let mut pairs = states
-        .chunks_exact(12)
-        .zip(inputs.chunks_exact(4))
-        .zip(out.chunks_exact_mut(12));
-    for ((s, u), o) in &mut pairs {
-        let (held_a, held_b) = (
-            vehicle.hold(&actuation(&u[..2])),
-            vehicle.hold(&actuation(&u[2..])),
-        );
-        let mut x = [0.0; 12];
-        x.copy_from_slice(s);
-        let next = rk4.step(x, |x| {
-            let a = vehicle
-                .derivative_held(&state6(&x[..6]), &held_a, tire)
-                .to_array();
-            let b = vehicle
-                .derivative_held(&state6(&x[6..]), &held_b, tire)
-                .to_array();
-            let mut d = [0.0; 12];
-            d[..6].copy_from_slice(&a);
-            d[6..].copy_from_slice(&b);
-            d
-        });
-        o.copy_from_slice(&next);
-    }
-    let rows = states.len() / 6;
-    if rows % 2 == 1 {
-        let last = rows - 1;
-        let next = vehicle.step(
-            &state6(&states[6 * last..]),
-            &actuation(&inputs[2 * last..]),
-            tire,
-            rk4,
-        );
-        out[6 * last..].copy_from_slice(&next.to_array());
-    }
 }
 
 /// The worker pool of the batch calls, one per process.

@@ -64,7 +64,7 @@ def test_step_batch_is_bit_identical_to_step(car, n, substeps):
 
 
 def test_big_batches_equal_single_rows(car):
-    # Parallel paths (derivative_batch goes to the pool from 2048 rows), non-contiguous input.
+    # Parallel paths (derivative_batch goes to the pool from 1024 rows), non-contiguous input.
     states, inputs = random_batch(4099, seed=3)
     d = car.derivative_batch(states, inputs, tire=SNOW)
     assert np.array_equal(d, np.array([car.derivative(states[i], *inputs[i], tire=SNOW) for i in range(4099)]))
