@@ -377,9 +377,15 @@ impl Vehicle {
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let tire = self.tire(py, tire)?;
         let vehicle = &self.inner;
-        batch(py, states, inputs, DERIVATIVE_ROWS_PER_TASK, |(s, u, out)| {
-            vehicle.derivative_batch(s, u, &tire, out);
-        })
+        batch(
+            py,
+            states,
+            inputs,
+            DERIVATIVE_ROWS_PER_TASK,
+            |(s, u, out)| {
+                vehicle.derivative_batch(s, u, &tire, out);
+            },
+        )
     }
 
     /// One RK4 step (`dt` [s], `substeps`) of N states (N, 6) under N held inputs (N, 2): an
