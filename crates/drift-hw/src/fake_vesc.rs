@@ -15,13 +15,16 @@
 //! [`MonotonicClock`](crate::clock::MonotonicClock)); the fake boots at t = 0, which counts as
 //! a timeout reset.
 
+use std::fs::File;
 use std::io::{ErrorKind, Read, Write};
+use std::os::fd::OwnedFd;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use rand::{Rng as _, SeedableRng as _};
 use rand_pcg::Pcg64Mcg;
-use serialport::{SerialPort, TTYPort};
+use rustix::fs::{self, OFlags};
+use rustix::pty::{self, OpenptFlags};
+use rustix::termios;
 
 use crate::error::{Error, Result};
 use crate::vesc::{
@@ -522,18 +525,40 @@ pub struct PtyStats {
     pub bytes_dropped: u64,
 }
 
+/// A new pseudo-terminal: the master (non-blocking), the slave (raw mode: no echo, no
+/// CR/LF translation) and the slave's path, both ends close-on-exec.
+fn open_pty() -> rustix::io::Result<(OwnedFd, OwnedFd, String)> {
+    let master = pty::openpt(OpenptFlags::RDWR | OpenptFlags::NOCTTY | OpenptFlags::CLOEXEC)?;
+    pty::grantpt(&master)?;
+    pty::unlockpt(&master)?;
+    let device = pty::ptsname(&master, Vec::new())?
+        .into_string()
+        .map_err(|_| rustix::io::Errno::INVAL)?;
+    fs::fcntl_setfl(&master, fs::fcntl_getfl(&master)? | OFlags::NONBLOCK)?;
+    let slave = fs::open(
+        device.as_str(),
+        OFlags::RDWR | OFlags::NOCTTY | OFlags::CLOEXEC | OFlags::NONBLOCK,
+        fs::Mode::empty(),
+    )?;
+    let mut mode = termios::tcgetattr(&slave)?;
+    mode.make_raw();
+    termios::tcsetattr(&slave, termios::OptionalActions::Now, &mode)?;
+    Ok((master, slave, device))
+}
+
 /// A [`FakeVesc`] served on a pseudo-terminal: the client opens [`device`](Self::device) (or
 /// the symlink of [`with_link`](Self::with_link)) as it would open `/dev/ttyACM0`, and the
 /// caller runs [`poll`](Self::poll) in its loop. Dropping it closes the master side, which
 /// hangs up the client's line: its next read or write fails.
 ///
-/// `TTYPort::pair` is not thread-safe (serialport's own note): create pairs from one thread at
-/// a time (tests hold a shared lock).
+/// Both ends are opened close-on-exec, so that a child process spawned meanwhile does not
+/// inherit them (and keep the line up after the drop).
 #[derive(Debug)]
 pub struct PtyVesc {
-    master: TTYPort,
+    /// The master side, non-blocking.
+    master: File,
     /// Kept open so that the line survives a client closing and reopening it.
-    _slave: TTYPort,
+    _slave: OwnedFd,
     device: String,
     link: Option<PathBuf>,
     fake: FakeVesc,
@@ -550,23 +575,10 @@ impl PtyVesc {
     /// # Errors
     /// [`Error::Io`] if the pair cannot be created.
     pub fn new(fake: FakeVesc) -> Result<Self> {
-        let (mut master, slave) = TTYPort::pair().map_err(|e| Error::Io {
-            op: "pty pair",
-            kind: ErrorKind::Other,
-            message: e.description,
-        })?;
-        let device = slave.name().ok_or_else(|| Error::Io {
-            op: "pty pair",
-            kind: ErrorKind::NotFound,
-            message: "the slave has no device name".to_owned(),
-        })?;
-        master.set_timeout(Duration::ZERO).map_err(|e| Error::Io {
-            op: "pty pair",
-            kind: ErrorKind::Other,
-            message: e.description,
-        })?;
+        let (master, slave, device) =
+            open_pty().map_err(|e| Error::io("pty pair", &std::io::Error::from(e)))?;
         Ok(Self {
-            master,
+            master: File::from(master),
             _slave: slave,
             device,
             link: None,

@@ -3,9 +3,8 @@
 //! operator's deadman sent from the test. Faults: mocap silence, a closed serial line, SIGINT,
 //! SIGKILL. Logs are read back with the Python `mcap` package.
 //!
-//! The rigs run one at a time (they are real-time programs on a 2-core machine), and never
-//! beside the pty tests: a child spawned while those hold a pty pair would inherit its master
-//! (see `serial_pty::pty_lock`).
+//! The rigs run one at a time and never beside the pty timing tests (they are real-time
+//! programs on a 2-core machine; see `serial_pty::pty_lock`).
 
 use std::hash::BuildHasher;
 use std::io::Read;
@@ -414,7 +413,6 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
 /// error naming the file, line, key and value.
 #[test]
 fn check_names_the_bad_key_and_exits_2() {
-    let _children = crate::serial_pty::pty_lock();
     let ok = Command::new(BIN)
         .arg("check")
         .arg(repo("config/car.toml"))

@@ -12,14 +12,11 @@ use drift_hw::fake_vesc::{CommandKind, FakeVesc, FakeVescConfig, MotorCommand, P
 use drift_hw::onboard::watchdog::Watchdog;
 use drift_hw::serial::{DEFAULT_BAUD, VescSerial, is_disconnect};
 use drift_hw::vesc::{Command, Decoder, Dialect, ImuData, Reply, Values, ValuesLayout, encode};
-use serialport::SerialPort as _;
 
 use crate::shared_data;
 
-/// `TTYPort::pair` is not thread-safe, and the timing tests should not compete: one pty test
-/// at a time. The end-to-end rigs take the same lock, because `TTYPort::pair` opens the master
-/// without `O_CLOEXEC`: a child process spawned meanwhile inherits it, keeps the line up after
-/// the fake closes, and the hang-up never comes (seen in CI).
+/// The timing tests should not compete with each other or with the real-time end-to-end rigs
+/// on a 2-core machine: one of them at a time.
 static PTY_LOCK: Mutex<()> = Mutex::new(());
 
 pub(crate) fn pty_lock() -> MutexGuard<'static, ()> {
@@ -167,9 +164,9 @@ fn handshake_learns_the_dialect() {
 #[test]
 fn handshake_times_out_without_an_answer() {
     let _lock = pty_lock();
-    // A pty nobody serves: the requests go out, nothing comes back.
-    let (master, slave) = serialport::TTYPort::pair().unwrap();
-    let mut client = VescSerial::open(&slave.name().unwrap(), DEFAULT_BAUD).unwrap();
+    // A pty nobody serves (never polled): the requests go out, nothing comes back.
+    let pty = PtyVesc::new(FakeVesc::new(FakeVescConfig::default()).unwrap()).unwrap();
+    let mut client = VescSerial::open(pty.device(), DEFAULT_BAUD).unwrap();
     let clock = MonotonicClock::start();
     let err = client
         .query_firmware(Duration::from_millis(50))
@@ -186,7 +183,7 @@ fn handshake_times_out_without_an_answer() {
         "{err}"
     );
     assert!((0.05..0.2).contains(&waited), "{waited} s");
-    drop((master, slave));
+    drop(pty);
 }
 
 #[test]
