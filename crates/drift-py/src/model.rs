@@ -5,7 +5,9 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rayon::prelude::*;
+use rayon::ThreadPool;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 use crate::convert::{matrix_of, state_of};
 use crate::errors;
@@ -365,8 +367,8 @@ impl Vehicle {
     }
 
     /// Derivatives of N states (N, 6) under N inputs (N, 2) = [steering, wheel_speed]: an
-    /// (N, 6) float64 array. Runs without the GIL, on every core for N ≥ 1024, and allocates
-    /// only the result (for C-contiguous float64 input).
+    /// (N, 6) float64 array. Runs without the GIL, on every core for N ≥ 1024, and reads
+    /// C-contiguous float64 input in place.
     #[pyo3(signature = (states, inputs, *, tire))]
     fn derivative_batch<'py>(
         &self,
@@ -390,7 +392,7 @@ impl Vehicle {
 
     /// One RK4 step (`dt` [s], `substeps`) of N states (N, 6) under N held inputs (N, 2): an
     /// (N, 6) float64 array, equal bit for bit to `step` row by row. Runs without the GIL, on
-    /// every core for N ≥ 256, and allocates only the result (for C-contiguous float64 input).
+    /// every core for N ≥ 256, and reads C-contiguous float64 input in place.
     #[pyo3(signature = (states, inputs, *, tire, dt, substeps = 1))]
     fn step_batch<'py>(
         &self,
@@ -468,9 +470,9 @@ type Rows<'a> = (&'a [[f64; 6]], &'a [[f64; 2]], &'a mut [[f64; 6]]);
 
 /// Applies `kernel` to the rows of `states` (N, 6) and `inputs` (N, 2) without the GIL, into a
 /// new (N, 6) array: `kernel(states, inputs, out)` gets matching runs of rows. Batches of
-/// `2 * rows_per_task` rows or more are split over the worker pool in tasks of `rows_per_task`
-/// rows. C-contiguous float64 input is read in place and the kernel writes straight into the
-/// result, the only allocation; other layouts are copied once.
+/// `2 * rows_per_task` rows or more are split into tasks of `rows_per_task` rows and shared
+/// with the worker pool ([`share`]). C-contiguous float64 input is read in place and the kernel
+/// writes straight into the result; other layouts are copied once.
 fn batch<'py>(
     py: Python<'py>,
     states: &Bound<'py, PyAny>,
@@ -513,19 +515,45 @@ fn batch<'py>(
                 pool::get()
             };
             if let Some(pool) = pool {
-                pool.install(|| {
-                    result
-                        .par_chunks_mut(rows_per_task)
-                        .zip(states.par_chunks(rows_per_task))
-                        .zip(inputs.par_chunks(rows_per_task))
-                        .for_each(|((o, s), u)| kernel((s, u, o)));
-                });
+                let tasks = states
+                    .chunks(rows_per_task)
+                    .zip(inputs.chunks(rows_per_task))
+                    .zip(result.chunks_mut(rows_per_task))
+                    .map(|((s, u), o)| (s, u, o))
+                    .collect();
+                share(&pool, tasks, &kernel);
             } else {
                 kernel((states, inputs, result));
             }
         });
     }
     Ok(out)
+}
+
+/// Runs `kernel` on every task, on the calling thread and `pool.current_num_threads() − 1`
+/// workers, each claiming the next unclaimed task.
+///
+/// The caller starts at once rather than handing everything to the pool and waiting for its
+/// sleeping threads to wake, which on a 2-core VM takes about as long as the workers save on a
+/// 1000-row batch; workers that wake late find fewer tasks, or none.
+fn share<'a>(pool: &ThreadPool, tasks: Vec<Rows<'a>>, kernel: &(impl Fn(Rows<'a>) + Sync)) {
+    let tasks: Vec<Mutex<Option<Rows<'a>>>> =
+        tasks.into_iter().map(|t| Mutex::new(Some(t))).collect();
+    let next = AtomicUsize::new(0);
+    let work = || {
+        while let Some(slot) = tasks.get(next.fetch_add(1, Ordering::Relaxed)) {
+            let task = slot.lock().unwrap_or_else(PoisonError::into_inner).take();
+            if let Some(task) = task {
+                kernel(task);
+            }
+        }
+    };
+    pool.in_place_scope(|scope| {
+        for _ in 1..pool.current_num_threads() {
+            scope.spawn(|_| work());
+        }
+        work();
+    });
 }
 
 /// The worker pool of the batch calls, one per process.
