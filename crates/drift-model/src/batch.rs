@@ -21,7 +21,7 @@ impl Vehicle {
     /// `inputs`, into the same row of `out`.
     ///
     /// A state row is laid out as [`VehicleState::to_array`](crate::VehicleState::to_array)
-    /// ([m], \[rad\], [m/s], \[rad/s\]); an input row is [steering δ \[rad\], wheel speed ω
+    /// (\[m\], \[rad\], [m/s], \[rad/s\]); an input row is [steering δ \[rad\], wheel speed ω
     /// \[rad/s\]]. Row i of `out` equals, bit for bit, [`step`](Self::step) of row i. On one
     /// core it costs about a third as much per state as calling `step` row by row (the
     /// `batch/` group of `benches/drift.rs`).

@@ -82,13 +82,19 @@ impl<const L: usize> Lanes<L> {
     #[cold]
     #[inline(never)]
     fn sin_cos_far(self) -> (Self, Self) {
-        let mut cos = [0.0; L];
-        let sin = Self::from_fn(|i| {
-            let (s, c) = trig::sin_cos(self.0[i]);
-            cos[i] = c;
-            s
+        self.map_pair(trig::sin_cos)
+    }
+
+    /// `f` applied to every lane, its two results in two `Lanes`.
+    #[inline(always)]
+    fn map_pair(self, f: impl Fn(f64) -> (f64, f64)) -> (Self, Self) {
+        let mut second = [0.0; L];
+        let first = Self::from_fn(|i| {
+            let (a, b) = f(self.0[i]);
+            second[i] = b;
+            a
         });
-        (sin, Self(cos))
+        (first, Self(second))
     }
 
     #[inline(always)]
@@ -151,16 +157,11 @@ impl<const L: usize> Real for Lanes<L> {
     fn sin_cos(self) -> (Self, Self) {
         // Lane by lane what `trig::sin_cos` does, with one branch for all lanes, so that the
         // common case vectorises.
-        if !self.0.iter().all(|x| x.abs() <= trig::REDUCED_LIMIT) {
-            return self.sin_cos_far();
+        if self.0.iter().all(|x| x.abs() <= trig::REDUCED_LIMIT) {
+            self.map_pair(trig::sin_cos_reduced)
+        } else {
+            self.sin_cos_far()
         }
-        let mut cos = [0.0; L];
-        let sin = Self::from_fn(|i| {
-            let (s, c) = trig::sin_cos_reduced(self.0[i]);
-            cos[i] = c;
-            s
-        });
-        (sin, Self(cos))
     }
 }
 
