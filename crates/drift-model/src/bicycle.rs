@@ -112,7 +112,7 @@ pub struct HeldInput<T = f64> {
     inv_yaw_inertia: f64,
 }
 
-/// A wheel's surface speed and the slip denominator it gives.
+/// A wheel's surface speed and the reciprocal of the slip denominator it gives.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct WheelSurface<T> {
     /// Surface speed ω r [m/s].
@@ -201,9 +201,7 @@ impl Vehicle {
 
     /// [`derivative`](Self::derivative) under the input that `held` was built from, without
     /// recomputing its input-only terms: the same bits.
-    // Always inlined: the four RK4 stages of a step then form one function whose stages the
-    // processor overlaps (with `hold`, one step of the drift bench costs ~190 ns instead of ~300).
-    #[inline(always)]
+    #[inline]
     #[must_use]
     pub fn derivative_held(
         &self,
@@ -216,6 +214,9 @@ impl Vehicle {
 
     /// [`derivative_held`](Self::derivative_held) of states in lanes, as arrays in the order
     /// of [`VehicleState::to_array`] and [`StateDerivative::to_array`].
+    // Always inlined: the four RK4 stages of a step then form one function whose stages the
+    // processor overlaps. `body_forces` is left to the compiler: inlined four times, the scalar
+    // step was a third slower.
     #[inline(always)]
     pub(crate) fn rates<T: Real>(
         &self,
