@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
-use crate::error::{Error, Result, finite, positive};
+use crate::error::{Error, Result, finite, non_negative, positive};
 use crate::estimate::curvature::{
     CurvatureEstimate, CurvatureEstimator, CurvatureMethod, CurvatureParams, CurvatureSample,
 };
@@ -295,14 +295,7 @@ impl GripDropRecovery {
             });
         }
         positive("reference_time_constant", self.reference_time_constant)?;
-        finite("duration", self.duration)?;
-        if self.duration < 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "duration",
-                value: self.duration,
-                reason: "must be >= 0",
-            });
-        }
+        non_negative("duration", self.duration)?;
         finite("wheel_speed_min", self.wheel_speed_min)?;
         positive("wheel_speed_max", self.wheel_speed_max)?;
         if self.wheel_speed_min > self.wheel_speed_max {
@@ -324,21 +317,10 @@ impl GripDropRecovery {
         finite("reseed_offset", self.reseed_offset)?;
         finite("beta_ref_offset", self.beta_ref_offset)?;
         positive("armed_band", self.armed_band)?;
-        for (name, value) in [
-            ("armed_time", self.armed_time),
-            ("early_duration", self.early_duration),
-            ("beta_ref_hold", self.beta_ref_hold),
-            ("beta_ref_ramp", self.beta_ref_ramp),
-        ] {
-            finite(name, value)?;
-            if value < 0.0 {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value,
-                    reason: "must be >= 0",
-                });
-            }
-        }
+        non_negative("armed_time", self.armed_time)?;
+        non_negative("early_duration", self.early_duration)?;
+        non_negative("beta_ref_hold", self.beta_ref_hold)?;
+        non_negative("beta_ref_ramp", self.beta_ref_ramp)?;
         Ok(())
     }
 
@@ -698,6 +680,36 @@ impl DriftController {
         self.step_with_state(t, &state, target)
     }
 
+    /// The grip-drop detection at time `t` \[s\], `dt` \[s\] after the last step, with sideslip
+    /// `beta` \[rad\] (counter-clockwise frame): starts a recovery on a detected drop of μ̂,
+    /// else tracks the grip. Returns whether a recovery runs and the sideslip reference β_ref
+    /// \[rad\] it sets.
+    fn watch_grip(&mut self, t: f64, dt: f64, beta: f64) -> (bool, f64) {
+        let recovery = self.config.grip_drop;
+        let beta_ref = self.config.sideslip.beta_ref;
+        if !recovery.enabled {
+            return (false, beta_ref);
+        }
+        if !self.drop_armed {
+            self.arm_drop_detection(t, beta);
+        }
+        let mu = self.friction_estimate.mu;
+        if t >= self.recovery_start + recovery.duration {
+            if self.drop_armed && mu < recovery.drop_ratio * self.grip_reference {
+                self.recovery_start = t;
+                self.reseed_pending = recovery.reseed;
+                self.grip_reference = mu;
+            } else {
+                let a = (dt / recovery.reference_time_constant).min(1.0);
+                self.grip_reference += a * (mu - self.grip_reference);
+            }
+        }
+        (
+            t < self.recovery_start + recovery.duration,
+            beta_ref + recovery.beta_ref_offset_at(t - self.recovery_start),
+        )
+    }
+
     /// Arms the grip-drop detection once β \[rad\] (counter-clockwise frame) has stayed within
     /// the recovery's `armed_band` of β_ref for its `armed_time`, at time `t` \[s\].
     fn arm_drop_detection(&mut self, t: f64, beta: f64) {
@@ -743,27 +755,7 @@ impl DriftController {
         }
         let mu = self.friction_estimate.mu;
         let recovery = self.config.grip_drop;
-        let cfg_beta_ref = self.config.sideslip.beta_ref;
-        let recovering = recovery.enabled && t < self.recovery_start + recovery.duration;
-        if recovery.enabled && !self.drop_armed {
-            self.arm_drop_detection(t, self.sign * state.sideslip());
-        }
-        if recovery.enabled && !recovering {
-            if self.drop_armed && mu < recovery.drop_ratio * self.grip_reference {
-                self.recovery_start = t;
-                self.reseed_pending = recovery.reseed;
-                self.grip_reference = mu;
-            } else {
-                let a = (dt / recovery.reference_time_constant).min(1.0);
-                self.grip_reference += a * (mu - self.grip_reference);
-            }
-        }
-        let recovering = recovery.enabled && t < self.recovery_start + recovery.duration;
-        let beta_ref = if recovery.enabled {
-            cfg_beta_ref + recovery.beta_ref_offset_at(t - self.recovery_start)
-        } else {
-            cfg_beta_ref
-        };
+        let (recovering, beta_ref) = self.watch_grip(t, dt, self.sign * state.sideslip());
 
         // Outer loop.
         let outer: OuterOutput = self.outer.update(
