@@ -134,6 +134,19 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
     }
 }
 
+/// Checks that `value` is finite and not negative.
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
 /// Checks that `value` is finite and within `[0, 1]`.
 pub(crate) fn unit_interval(name: &'static str, value: f64) -> Result<f64> {
     if (0.0..=1.0).contains(&value) {

@@ -26,7 +26,7 @@ use rustix::fs::{self, OFlags};
 use rustix::pty::{self, OpenptFlags};
 use rustix::termios;
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, non_negative};
 use crate::vesc::{
     Command, Decoder, DecoderStats, Dialect, FwVersion, ImuData, Values, ValuesStatus, encode_into,
 };
@@ -252,13 +252,7 @@ impl FakeVesc {
     /// or non-finite timeout or a non-finite brake current.
     pub fn new(config: FakeVescConfig) -> Result<Self> {
         let dialect = Dialect::for_firmware(config.major, config.minor)?;
-        if !(config.timeout.is_finite() && config.timeout >= 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "timeout",
-                value: config.timeout,
-                reason: "must be finite and >= 0",
-            });
-        }
+        non_negative("timeout", config.timeout)?;
         if !config.timeout_brake_current.is_finite() {
             return Err(Error::InvalidParameter {
                 name: "timeout_brake_current",

@@ -21,7 +21,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, non_negative, positive};
 
 /// An axis-aligned box of the world frame the car must stay inside \[m\].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -134,26 +134,14 @@ impl FailsafeConfig {
             ("braking_deceleration", self.braking_deceleration),
             ("max_pose_jump", self.max_pose_jump),
         ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value,
-                    reason: "must be finite and > 0",
-                });
-            }
+            positive(name, value)?;
         }
         for (name, value) in [
             ("spin_persistence", self.spin_persistence),
             ("spin_min_speed", self.spin_min_speed),
             ("rearm_healthy", self.rearm_healthy),
         ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value,
-                    reason: "must be finite and >= 0",
-                });
-            }
+            non_negative(name, value)?;
         }
         if self.mocap_degraded_after >= self.mocap_stop_after {
             return Err(Error::InvalidParameter {
