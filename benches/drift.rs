@@ -14,10 +14,11 @@ use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use drift::control::{ControllerConfig, DriftController, Target};
+use drift::io::scenario;
 use drift::model::{
     Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
 };
-use drift::sim::{runner, scenario};
+use drift::sim::runner;
 
 /// The R 10 m snow drift of spec.md §3: the state every closed-loop run spends most time near.
 fn drift_point() -> (Vehicle, TireModel, VehicleState, Actuation) {

@@ -5,7 +5,8 @@
 //!
 //! - [`model`]: the vehicle (bicycle model, Pacejka tires, load transfer), RK4, drift equilibria.
 //! - [`control`]: the estimators and controllers, the same in simulation and on the car.
-//! - [`sim`]: the deterministic simulator: scenarios, the runner, metrics, logs and plots.
+//! - [`io`]: what the simulator and the car share: scenario files, the trace row, the MCAP log.
+//! - [`sim`]: the deterministic simulator: the runner with its sensors, metrics, plots, sweeps.
 //!
 //! ```
 //! use drift::model::{Vehicle, VehicleParams};
@@ -13,5 +14,6 @@
 //! ```
 
 pub use drift_control as control;
+pub use drift_io as io;
 pub use drift_model as model;
 pub use drift_sim as sim;

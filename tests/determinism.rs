@@ -2,7 +2,8 @@
 
 use std::path::Path;
 
-use drift::sim::{runner, scenario};
+use drift::io::scenario;
+use drift::sim::runner;
 
 use crate::util::scenarios_dir;
 

@@ -8,8 +8,9 @@
 
 use std::path::Path;
 
+use drift::io::scenario;
 use drift::sim::metrics::{self, ErrorStats, Metrics};
-use drift::sim::{runner, scenario};
+use drift::sim::runner;
 
 fn run(name: &str) -> Metrics {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -4,9 +4,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex, OnceLock};
 
+use drift::io::scenario;
 use drift::sim::metrics::{self, ErrorStats, Metrics};
 use drift::sim::runner::{self, Run};
-use drift::sim::scenario;
 
 /// A finished scenario run.
 pub struct Outcome {

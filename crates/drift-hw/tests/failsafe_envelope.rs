@@ -18,13 +18,13 @@ fn nominal_drifts_never_leave_the_envelope() {
         "moving_center",
         "varying_interaction",
     ] {
-        let scenario = drift_sim::scenario::load(&repo(&format!("scenarios/{name}.toml"))).unwrap();
+        let scenario = drift_io::scenario::load(&repo(&format!("scenarios/{name}.toml"))).unwrap();
         let run = drift_sim::runner::run(&scenario).unwrap();
         let period = scenario.controller.period;
         let mut failsafe = Failsafe::new(FailsafeConfig::default(), period).unwrap();
         // Arm on the first second of the start pose, then follow the run.
         let first = run.rows[0];
-        let motion = |r: &drift_sim::trace::TraceRow| Motion {
+        let motion = |r: &drift_io::trace::TraceRow| Motion {
             x: r.x,
             y: r.y,
             speed: r.speed(),

@@ -1,6 +1,6 @@
-//! End to end: the real `drift-onboard` binary drives the simulated car (`drift-onboard sitl`)
-//! over a real pseudo-terminal and real UDP sockets on 127.0.0.1, in real time, with the
-//! operator's deadman sent from the test. Faults: mocap silence, a closed serial line, SIGINT,
+//! End to end: the real `drift-onboard` binary drives the simulated car (`drift_sitl`, on a
+//! thread of the test) over a real pseudo-terminal and real UDP sockets on 127.0.0.1, in real
+//! time, with the operator's deadman sent from the test. Faults: mocap silence, a closed serial line, SIGINT,
 //! SIGKILL. Logs are read back with the Python `mcap` package.
 //!
 //! The rigs run one at a time and never beside the pty timing tests (they are real-time
@@ -16,7 +16,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use drift_hw::onboard::config::OnboardConfig;
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
+use drift_sitl::{Outage, Outcome, SitlError, SitlOptions};
 use serde_json::Value;
 
 const BIN: &str = env!("CARGO_BIN_EXE_drift-onboard");
@@ -79,10 +81,49 @@ impl Drop for Operator {
     }
 }
 
+/// The simulated car on a thread of its own, until it ends or is stopped.
+struct Sitl {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<Outcome, SitlError>>>,
+}
+
+impl Sitl {
+    /// Whether the run has ended.
+    fn finished(&self) -> bool {
+        self.thread.as_ref().is_none_or(JoinHandle::is_finished)
+    }
+}
+
+impl Drop for Sitl {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// What the simulated car is asked to do (times after its release \[s\]).
+#[derive(Default)]
+struct Setup {
+    duration: f64,
+    outages: Vec<Outage>,
+    close_serial_at: Option<f64>,
+}
+
+impl Setup {
+    fn drive(duration: f64) -> Self {
+        Self {
+            duration,
+            ..Self::default()
+        }
+    }
+}
+
 /// The simulated car, the onboard program and the operator, in a temporary directory.
 struct Rig {
     dir: tempfile::TempDir,
-    sitl: Child,
+    sitl: Sitl,
     onboard: Child,
     operator: Option<Operator>,
     /// When the onboard program said it is running.
@@ -90,8 +131,8 @@ struct Rig {
 }
 
 impl Rig {
-    /// Starts the simulated car with `sitl_args`, then `drift-onboard`, then the deadman.
-    fn start(sitl_args: &[&str]) -> Self {
+    /// Starts the simulated car for `setup`, then `drift-onboard`, then the deadman.
+    fn start(setup: Setup) -> Self {
         let dir = tempfile::tempdir().unwrap();
         let heartbeat_port = free_port();
         let command_port = free_port();
@@ -112,18 +153,24 @@ impl Rig {
         std::fs::write(&config_path, config).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
-        let sitl = Command::new(BIN)
-            .arg("sitl")
-            .arg(repo("scenarios/fixed_circle.toml"))
-            .arg("--config")
-            .arg(&config_path)
-            .arg("--out")
-            .arg(dir.path().join("sitl"))
-            .args(sitl_args)
-            .stdout(log("sitl.out"))
-            .stderr(log("sitl.err"))
-            .spawn()
+        let scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        let car = OnboardConfig::load(&config_path).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let options = SitlOptions {
+            duration: Some(setup.duration),
+            out: dir.path().join("sitl"),
+            outages: setup.outages,
+            close_serial_at: setup.close_serial_at,
+            stop: Arc::clone(&stop),
+        };
+        let thread = std::thread::Builder::new()
+            .name("sitl".into())
+            .spawn(move || drift_sitl::run(&scenario, &car, &options))
             .unwrap();
+        let sitl = Sitl {
+            stop,
+            thread: Some(thread),
+        };
         wait_for(|| link.exists(), 10.0, "the simulated VESC's link");
         let onboard = Command::new(BIN)
             .arg("--config")
@@ -158,9 +205,14 @@ impl Rig {
         self.dir.path().join(name)
     }
 
-    /// The simulated car's exit, within `timeout` \[s\].
-    fn wait_sitl(&mut self, timeout: f64) -> ExitStatus {
-        wait_child(&mut self.sitl, timeout, "drift-onboard sitl")
+    /// The simulated car's end, within `timeout` \[s\].
+    fn wait_sitl(&mut self, timeout: f64) -> Outcome {
+        wait_for(|| self.sitl.finished(), timeout, "the simulated car to end");
+        let thread = self.sitl.thread.take().unwrap();
+        thread
+            .join()
+            .unwrap()
+            .unwrap_or_else(|e| panic!("the simulated car failed: {e}\n{}", self.logs()))
     }
 
     fn report(&self) -> Value {
@@ -177,7 +229,7 @@ impl Rig {
     }
 
     fn logs(&self) -> String {
-        ["sitl.err", "sitl.out", "onboard.err", "onboard.out"]
+        ["onboard.err", "onboard.out"]
             .iter()
             .map(|n| format!("--- {n}\n{}", read(&self.path(n))))
             .collect()
@@ -188,9 +240,7 @@ impl Drop for Rig {
     fn drop(&mut self) {
         self.operator.take();
         let _ = self.onboard.kill();
-        let _ = self.sitl.kill();
         let _ = self.onboard.wait();
-        let _ = self.sitl.wait();
     }
 }
 
@@ -260,26 +310,25 @@ fn reasons(log: &Value) -> Vec<String> {
 /// One drive of the simulated car for 42 s, then SIGINT: the rig (both programs exited), the
 /// car's log, and the radius error's max and RMS from 30 s to 41 s.
 fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
-    let mut rig = Rig::start(&["--duration", "45"]);
+    let mut rig = Rig::start(Setup::drive(45.0));
     // The car is released at its first SET_RPM, about a second after the deadman is held.
     let released = rig.running_at + Duration::from_secs_f64(1.2);
     let until = released + Duration::from_secs(42);
     while now() < until {
-        assert!(rig.sitl.try_wait().unwrap().is_none(), "{}", rig.logs());
+        assert!(!rig.sitl.finished(), "{}", rig.logs());
         std::thread::sleep(Duration::from_millis(50));
     }
     rig.signal(&rig.onboard, "INT");
     let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
     assert!(status.success(), "{status}\n{}", rig.logs());
-    let status = rig.wait_sitl(10.0);
-    assert!(status.success(), "{}", rig.logs());
+    rig.wait_sitl(10.0);
     let log = read_log("complete", &rig.path("car.mcap"));
     // The radius error of the true trajectory from 30 s to the interrupt (at about 42 s).
     let rows = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
     let window: Vec<f64> = rows
         .iter()
         .filter(|r| (30.0..=41.0).contains(&r.t))
-        .map(drift_sim::trace::TraceRow::radius_error)
+        .map(drift_io::trace::TraceRow::radius_error)
         .collect();
     assert!(
         window.len() > 1000,
@@ -342,9 +391,11 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
 #[test]
 fn mocap_silence_stops_the_car_within_100_ms() {
     let _rig = crate::serial_pty::pty_lock();
-    let mut rig = Rig::start(&["--duration", "8", "--mocap-outage", "6:0.15"]);
-    let status = rig.wait_sitl(30.0);
-    assert!(status.success(), "{}", rig.logs());
+    let mut rig = Rig::start(Setup {
+        outages: vec!["6:0.15".parse().unwrap()],
+        ..Setup::drive(8.0)
+    });
+    rig.wait_sitl(30.0);
     let report = rig.report();
     let outage = &report["outages"][0];
     let last = outage["last_frame"].as_f64().unwrap();
@@ -366,7 +417,10 @@ fn mocap_silence_stops_the_car_within_100_ms() {
 #[test]
 fn a_closed_serial_port_stops_with_a_non_zero_exit() {
     let _rig = crate::serial_pty::pty_lock();
-    let mut rig = Rig::start(&["--duration", "10", "--close-serial-at", "4"]);
+    let mut rig = Rig::start(Setup {
+        close_serial_at: Some(4.0),
+        ..Setup::drive(10.0)
+    });
     let status = wait_child(
         &mut rig.onboard,
         20.0,
@@ -394,7 +448,7 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
     #[expect(clippy::cast_precision_loss, reason = "a small random fraction")]
     let delay = 3.0 + 4.0 * ((seed % 1000) as f64 / 1000.0);
     println!("SIGKILL {delay:.3} s after the loop started (seed {seed})");
-    let mut rig = Rig::start(&["--duration", "20"]);
+    let mut rig = Rig::start(Setup::drive(20.0));
     let kill_at = rig.running_at + Duration::from_secs_f64(delay);
     while now() < kill_at {
         std::thread::sleep(Duration::from_millis(1));

@@ -7,7 +7,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use drift_sim::scenario::merge;
+use drift_io::scenario::merge;
 
 use crate::convert::state_of;
 use crate::errors;

@@ -63,7 +63,7 @@ pub fn sim(py: Python<'_>, e: &drift_sim::Error) -> PyErr {
 }
 
 /// Maps a scenario-loading error to `ScenarioError` with `path` and `line`.
-pub fn scenario(py: Python<'_>, e: &drift_sim::scenario::ScenarioError) -> PyErr {
+pub fn scenario(py: Python<'_>, e: &drift_io::scenario::ScenarioError) -> PyErr {
     let err = ScenarioError::new_err(e.to_string());
     let instance = err.value(py);
     let _ = instance.setattr("path", e.path.to_string_lossy().into_owned());

@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
+use drift_io::scenario::{Scenario, ScenarioError, ScenarioFile};
+use drift_io::trace::TraceRow;
 use drift_sim::csv_trace::HEADER;
-use drift_sim::scenario::{Scenario, ScenarioError, ScenarioFile};
-use drift_sim::trace::TraceRow;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -91,7 +91,7 @@ pub fn simulate<'py>(
     }
     let outcome = py.detach(move || {
         let mut scenario: Scenario = match &source {
-            Source::File(path) => drift_sim::scenario::load(path),
+            Source::File(path) => drift_io::scenario::load(path),
             Source::Text(text) => {
                 let path = Path::new("<string>");
                 ScenarioFile::parse(text, path).and_then(|f| f.validate(text, path))

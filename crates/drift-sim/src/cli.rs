@@ -15,9 +15,9 @@ use drift_model::{
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
-use crate::scenario::{self, Scenario};
 use crate::sweep::{self, GridAxis, RandomRange, SweepSpec};
 use crate::{metrics, output, runner};
+use drift_io::scenario::{self, Scenario};
 
 /// Exit code for invalid input (a scenario that does not load).
 const INVALID_INPUT: u8 = 2;

@@ -9,8 +9,8 @@ use std::fs::File;
 use std::io::{BufWriter, Read, Write};
 use std::path::Path;
 
-use crate::trace::TraceRow;
 use crate::{Error, Result};
+use drift_io::trace::TraceRow;
 
 /// The header line of `trace.csv`, without the line end.
 pub const HEADER: &str = "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,\

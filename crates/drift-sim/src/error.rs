@@ -14,13 +14,8 @@ pub enum Error {
         source: std::io::Error,
     },
     /// Writing the MCAP log failed.
-    #[error("{path}: writing MCAP: {source}")]
-    Mcap {
-        /// The log file.
-        path: PathBuf,
-        /// The cause.
-        source: mcap::McapError,
-    },
+    #[error(transparent)]
+    Log(#[from] drift_io::Error),
     /// Drawing a plot failed.
     #[error("{path}: drawing plot: {message}")]
     Plot {

@@ -1,5 +1,6 @@
-//! The deterministic drift simulator: scenario files, the closed-loop runner, metrics, MCAP
-//! logs that open in Foxglove, plots, and the `drift-sim` command line.
+//! The deterministic drift simulator's front end: the closed-loop runner with its sensors,
+//! metrics, plots, CSV traces, sweeps, and the command line. Scenario files, the trace row and
+//! the MCAP log are [`drift_io`]'s, shared with the car.
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
 
@@ -9,10 +10,7 @@ mod error;
 pub mod metrics;
 pub mod output;
 pub mod plot;
-pub mod record;
 pub mod runner;
-pub mod scenario;
 pub mod sweep;
-pub mod trace;
 
 pub use error::{Error, Result};

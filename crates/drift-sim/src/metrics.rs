@@ -12,7 +12,7 @@
 //!
 //! ```
 //! use drift_sim::metrics::{self, MetricsParams};
-//! use drift_sim::trace::TraceRow;
+//! use drift_io::trace::TraceRow;
 //!
 //! // A car exactly on a 10 m circle about the origin, with β on its reference.
 //! let rows: Vec<TraceRow> = (0..1000)
@@ -31,37 +31,14 @@ use std::fmt::Write as _;
 use drift_model::wrap_angle;
 use serde::{Deserialize, Serialize};
 
-use crate::trace::TraceRow;
+pub use drift_io::scenario::MetricsParams;
+use drift_io::trace::TraceRow;
 
 /// How long after an event the "late" radius error window starts \[s\].
 pub const EVENT_LATE_DELAY: f64 = 15.0;
 
 /// The smallest movement of the task centre that counts as a moving centre \[m\].
 const CENTER_MOVE_TOLERANCE: f64 = 1e-9;
-
-/// What [`compute`] measures, and over which windows.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct MetricsParams {
-    /// Half-width of the sideslip band for the settling time \[rad\]. Default 0.05.
-    pub settle_band: f64,
-    /// Start times of the "from T on" windows for the radius and centre errors \[s\].
-    /// Default `\[15, 20, 30\]`.
-    pub from_times: Vec<f64>,
-    /// Start of the steady-state window for the mean speed and commands \[s\]. `None` (the
-    /// default) takes the second half of the run.
-    pub steady_from: Option<f64>,
-}
-
-impl Default for MetricsParams {
-    fn default() -> Self {
-        Self {
-            settle_band: 0.05,
-            from_times: vec![15.0, 20.0, 30.0],
-            steady_from: None,
-        }
-    }
-}
 
 /// Root mean square and maximum of an error over a window.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -8,12 +8,12 @@ use crate::csv_trace::write_csv;
 use crate::error::{Error, Result};
 use crate::metrics::Metrics;
 use crate::plot;
-use crate::record::{McapRecorder, RecorderOptions};
 use crate::runner::Run;
-use crate::scenario::Scenario;
+use drift_io::record::{McapRecorder, RecorderOptions};
+use drift_io::scenario::Scenario;
 
 /// Writes a run's outputs into `dir`: `trace.csv` (one row per control step), `metrics.json`,
-/// `log.mcap` (Foxglove-ready, see [`crate::record`]) and the paper's four panels as SVG
+/// `log.mcap` (Foxglove-ready, see [`drift_io::record`]) and the paper's four panels as SVG
 /// (`beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`, and `panels.svg` with all four).
 ///
 /// Everything is written into a sibling temporary folder first, which then replaces `dir`, so
@@ -91,5 +91,5 @@ fn write_log(scenario: &Scenario, run: &Run, path: &Path) -> Result<BTreeMap<Str
     for (row, telemetry) in run.rows.iter().zip(&run.telemetry) {
         log.write_step(row, telemetry)?;
     }
-    log.finish()
+    Ok(log.finish()?)
 }

@@ -20,8 +20,8 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use crate::trace::TraceRow;
 use crate::{Error, Result};
+use drift_io::trace::TraceRow;
 
 /// Most points drawn per series.
 pub const MAX_POINTS: usize = 3000;

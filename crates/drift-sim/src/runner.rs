@@ -19,8 +19,8 @@ use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 
 use crate::error::Result;
-use crate::scenario::{Ground, Scenario, Sensors};
-use crate::trace::TraceRow;
+use drift_io::scenario::{Scenario, Sensors};
+use drift_io::trace::TraceRow;
 
 /// Everything a run produced.
 #[derive(Debug, Clone, Default)]
@@ -31,25 +31,6 @@ pub struct Run {
     pub telemetry: Vec<Telemetry>,
     /// Times at which the ground's tire changed \[s\].
     pub events: Vec<f64>,
-}
-
-impl Ground {
-    /// The tire under a car at (`x`, `y`) \[m\] at time `t` \[s\].
-    #[must_use]
-    pub fn tire_at(&self, t: f64, x: f64, y: f64) -> TireModel {
-        let base = self
-            .changes
-            .iter()
-            .take_while(|c| c.at <= t)
-            .last()
-            .map_or(self.tire, |c| c.tire);
-        self.regions
-            .iter()
-            .rev()
-            .find(|r| (r.x_min..=r.x_max).contains(&x) && (r.y_min..=r.y_max).contains(&y))
-            .map_or(base, |r| r.tire)
-            .model()
-    }
 }
 
 /// One observation on its way to the controller.

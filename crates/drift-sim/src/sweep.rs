@@ -37,7 +37,7 @@ use rayon::prelude::*;
 
 use crate::metrics::{self, Metrics};
 use crate::runner;
-use crate::scenario::{Scenario, ScenarioError, ScenarioFile};
+use drift_io::scenario::{Scenario, ScenarioError, ScenarioFile};
 
 /// Default largest radius error from the last from-time for a successful variant [-] (1 %).
 pub const DEFAULT_SUCCESS_RADIUS_ERROR: f64 = 0.01;

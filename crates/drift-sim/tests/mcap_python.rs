@@ -14,7 +14,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-use drift_sim::{metrics, output, runner, scenario};
+use drift_io::scenario;
+use drift_sim::{metrics, output, runner};
 
 #[test]
 fn python_mcap_reads_every_message_we_wrote() {

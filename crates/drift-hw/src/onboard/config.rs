@@ -15,8 +15,8 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
 use drift_control::DriftController;
+use drift_io::scenario::{ControllerChoice, Task, VehicleChoice};
 use drift_model::Vehicle;
-use drift_sim::scenario::{ControllerChoice, Task, VehicleChoice};
 use serde::{Deserialize, Serialize};
 
 use super::failsafe::FailsafeConfig;
@@ -24,7 +24,7 @@ use crate::CarConfig;
 use crate::mocap::udp::MocapConfig;
 
 /// A configuration file that failed to load: file, line, and a message naming key and value.
-pub use drift_sim::scenario::ScenarioError as ConfigError;
+pub use drift_io::scenario::ScenarioError as ConfigError;
 
 /// The `[vesc]` table: the serial link and the stop command.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -13,8 +13,8 @@
 
 use drift_control::estimate::kalman::KalmanFilter;
 use drift_control::{DriftController, Target, Telemetry};
+use drift_io::trace::TraceRow;
 use drift_model::{Actuation, VehicleState};
-use drift_sim::trace::TraceRow;
 use serde::Serialize;
 
 use super::config::OnboardConfig;
@@ -172,7 +172,7 @@ pub struct Core {
     estimator: KalmanFilter,
     failsafe: Failsafe,
     car: CarConfig,
-    task: drift_sim::scenario::Task,
+    task: drift_io::scenario::Task,
     brake_current: f64,
     mocap_latency: f64,
     imu_latency: f64,

@@ -16,11 +16,12 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc::{self, Receiver, SyncSender, TrySendError};
 use std::thread::JoinHandle;
 
-use drift_sim::record::{McapRecorder, RecorderOptions};
-use drift_sim::trace::TraceRow;
+use drift_io::record::{McapRecorder, RecorderOptions};
+use drift_io::trace::TraceRow;
 use serde::Serialize;
 
 use super::core::CarTelemetry;
+use super::error::LogError;
 use super::failsafe::Transition;
 
 /// One control step's record.
@@ -72,7 +73,7 @@ pub struct LogThread {
     pending: Vec<Event>,
     dropped: u64,
     path: PathBuf,
-    thread: Option<JoinHandle<drift_sim::Result<Written>>>,
+    thread: Option<JoinHandle<drift_io::Result<Written>>>,
 }
 
 /// The writer's state on its thread.
@@ -84,7 +85,7 @@ struct Writer {
 }
 
 impl Writer {
-    fn step(&mut self, step: &Step) -> drift_sim::Result<()> {
+    fn step(&mut self, step: &Step) -> drift_io::Result<()> {
         self.recorder.write_step(&step.row, &step.telemetry)?;
         if step.row.t - self.last_flush >= self.flush_period {
             self.flush(step.row.t)?;
@@ -92,12 +93,12 @@ impl Writer {
         Ok(())
     }
 
-    fn event(&mut self, event: &Event) -> drift_sim::Result<()> {
+    fn event(&mut self, event: &Event) -> drift_io::Result<()> {
         self.recorder.write_event(event.t, event)?;
         self.flush(event.t)
     }
 
-    fn flush(&mut self, t: f64) -> drift_sim::Result<()> {
+    fn flush(&mut self, t: f64) -> drift_io::Result<()> {
         self.recorder.flush()?;
         self.last_flush = t;
         self.flushes += 1;
@@ -118,7 +119,7 @@ impl LogThread {
         flush_period: f64,
         queue: usize,
         metadata: BTreeMap<String, String>,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self, LogError> {
         let mut recorder = McapRecorder::with_options(
             path,
             RecorderOptions {
@@ -137,7 +138,8 @@ impl LogThread {
         };
         let thread = std::thread::Builder::new()
             .name("log".into())
-            .spawn(move || write(writer, &rx))?;
+            .spawn(move || write(writer, &rx))
+            .map_err(LogError::Thread)?;
         Ok(Self {
             queue: Some(tx),
             pending: Vec::new(),
@@ -182,7 +184,7 @@ impl LogThread {
     ///
     /// # Errors
     /// The first write or finish error of the thread, naming the file.
-    pub fn finish(mut self) -> anyhow::Result<LogSummary> {
+    pub fn finish(mut self) -> Result<LogSummary, LogError> {
         if let Some(tx) = self.queue.take()
             && !self.pending.is_empty()
         {
@@ -190,13 +192,8 @@ impl LogThread {
             let events = std::mem::take(&mut self.pending);
             let _ = tx.send(Record { events, step: None });
         }
-        let thread = self
-            .thread
-            .take()
-            .ok_or_else(|| anyhow::anyhow!("log already finished"))?;
-        let (counts, flushes) = thread
-            .join()
-            .map_err(|_| anyhow::anyhow!("the log thread panicked"))??;
+        let thread = self.thread.take().ok_or(LogError::Finished)?;
+        let (counts, flushes) = thread.join().map_err(|_| LogError::Panicked)??;
         Ok(LogSummary {
             counts,
             dropped: self.dropped,
@@ -206,7 +203,7 @@ impl LogThread {
 }
 
 /// The thread's loop: until the queue is closed and empty.
-fn write(mut writer: Writer, queue: &Receiver<Record>) -> drift_sim::Result<Written> {
+fn write(mut writer: Writer, queue: &Receiver<Record>) -> drift_io::Result<Written> {
     for record in queue {
         for event in &record.events {
             writer.event(event)?;

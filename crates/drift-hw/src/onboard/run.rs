@@ -18,11 +18,11 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
-use anyhow::Context;
-use drift_sim::record::RecorderOptions;
+use drift_io::record::RecorderOptions;
 
 use super::config::OnboardConfig;
 use super::core::Core;
+use super::error::RunError;
 use super::failsafe::StopReason;
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
@@ -89,25 +89,32 @@ fn sleep_until(clock: &MonotonicClock, t: f64) {
     clippy::too_many_lines,
     reason = "one schedule, read top to bottom; its parts are the modules it calls"
 )]
-pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outcome> {
+pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunError> {
     let clock = MonotonicClock::start();
     let shutdown = Arc::new(AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&shutdown))
-            .context("installing the signal handlers")?;
+        signal_hook::flag::register(signal, Arc::clone(&shutdown)).map_err(RunError::Signals)?;
     }
     let port = config.vesc.port.to_string_lossy().into_owned();
-    let mut serial = VescSerial::open(&port, config.vesc.baud)
-        .with_context(|| format!("opening the VESC at {port}"))?;
+    let mut serial =
+        VescSerial::open(&port, config.vesc.baud).map_err(|source| RunError::OpenVesc {
+            port: port.clone(),
+            source,
+        })?;
     let dialect = serial
         .query_firmware(Duration::from_secs(1))
-        .with_context(|| format!("asking the VESC at {port} for its firmware"))?;
+        .map_err(|source| RunError::Firmware {
+            port: port.clone(),
+            source,
+        })?;
     let firmware = format!("{}.{:02}", dialect.major, dialect.minor);
     let log_path = match &options.log {
         Some(path) => path.clone(),
         None => {
-            std::fs::create_dir_all(&config.log.dir)
-                .with_context(|| format!("creating {}", config.log.dir.display()))?;
+            std::fs::create_dir_all(&config.log.dir).map_err(|source| RunError::LogDir {
+                path: config.log.dir.clone(),
+                source,
+            })?;
             config
                 .log
                 .dir
@@ -125,27 +132,39 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
         config.log.queue,
         metadata(config, &firmware),
     )
-    .with_context(|| format!("creating the log {}", log_path.display()))?;
+    .map_err(|source| RunError::CreateLog {
+        path: log_path.clone(),
+        source,
+    })?;
     // The log thread (compression, disk) keeps the normal scheduler; the loop and the threads
     // started from here on (mocap, heartbeat, watchdog) inherit the real-time one.
     super::realtime::try_set_fifo(config.realtime.priority, "the control loop");
-    let (mocap, poses) = MocapReceiver::start(&config.mocap, clock)
-        .context("starting the motion-capture receiver")?;
-    let heartbeats = HeartbeatReceiver::spawn(config.operator.listen, clock)
-        .with_context(|| format!("listening for the operator on {}", config.operator.listen))?;
+    let (mocap, poses) = MocapReceiver::start(&config.mocap, clock).map_err(RunError::Mocap)?;
+    let heartbeats = HeartbeatReceiver::spawn(config.operator.listen, clock).map_err(|source| {
+        RunError::Operator {
+            addr: config.operator.listen,
+            source,
+        }
+    })?;
 
-    let mut core = Core::new(config)?;
+    let mut core = Core::new(config).map_err(RunError::Config)?;
     let period = config.controller.config().period;
     let neutral = core.neutral().commands();
     let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
     let watchdog = Watchdog::spawn(
-        serial.try_clone_writer()?,
+        serial
+            .try_clone_writer()
+            .map_err(|source| RunError::OpenVesc {
+                port: port.clone(),
+                source,
+            })?,
         neutral,
         Arc::clone(&last_tick),
         clock,
         config.failsafe.watchdog,
         period,
-    )?;
+    )
+    .map_err(RunError::Watchdog)?;
 
     let requests = [
         Command::GetValues,
@@ -256,14 +275,16 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> anyhow::Result<Outco
     let watchdog_stops = watchdog.finish();
     drop(mocap);
     drop(heartbeats);
-    let summary = log
-        .finish()
-        .with_context(|| format!("finishing the log {}", log_path.display()))?;
-    if let Some(e) = serial_error {
-        return Err(anyhow::Error::new(e).context(format!(
-            "the VESC link at {port} failed; the car was stopped and the log {} finished",
-            log_path.display()
-        )));
+    let summary = log.finish().map_err(|source| RunError::FinishLog {
+        path: log_path.clone(),
+        source,
+    })?;
+    if let Some(source) = serial_error {
+        return Err(RunError::Serial {
+            port,
+            log: log_path,
+            source,
+        });
     }
     Ok(Outcome {
         log: log_path,

@@ -34,7 +34,7 @@ impl Watchdog {
         clock: MonotonicClock,
         limit: f64,
         period: f64,
-    ) -> anyhow::Result<Self> {
+    ) -> std::io::Result<Self> {
         let stop = Arc::new(AtomicBool::new(false));
         let fired = Arc::new(AtomicU64::new(0));
         let thread = {

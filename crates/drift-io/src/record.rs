@@ -26,9 +26,9 @@
 //! NaN values are written as JSON `null` (serde_json's mapping).
 //!
 //! ```no_run
-//! use drift_sim::record::McapRecorder;
-//! use drift_sim::trace::TraceRow;
-//! # fn main() -> drift_sim::Result<()> {
+//! use drift_io::record::McapRecorder;
+//! use drift_io::trace::TraceRow;
+//! # fn main() -> drift_io::Result<()> {
 //! let mut log = McapRecorder::create(std::path::Path::new("run.mcap"))?;
 //! log.write_step(&TraceRow { radius_ref: 10.0, ..TraceRow::default() }, &serde_json::json!({"p": 1.0}))?;
 //! let counts = log.finish()?;

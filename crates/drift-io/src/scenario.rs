@@ -14,8 +14,6 @@ use drift_control::{ControllerConfig, DriftController};
 use drift_model::{TireModel, TireParams, Vehicle, VehicleParams, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use crate::metrics::MetricsParams;
-
 /// A tire–ground pairing: a named preset or explicit coefficients.
 ///
 /// In TOML: `{ kind = "snow" }`, `{ kind = "ice" }`, `{ kind = "rc_floor" }`,
@@ -91,6 +89,25 @@ pub struct Ground {
     /// Patches of other ground.
     #[serde(default)]
     pub regions: Vec<Region>,
+}
+
+impl Ground {
+    /// The tire under a car at (`x`, `y`) \[m\] at time `t` \[s\].
+    #[must_use]
+    pub fn tire_at(&self, t: f64, x: f64, y: f64) -> TireModel {
+        let base = self
+            .changes
+            .iter()
+            .take_while(|c| c.at <= t)
+            .last()
+            .map_or(self.tire, |c| c.tire);
+        self.regions
+            .iter()
+            .rev()
+            .find(|r| (r.x_min..=r.x_max).contains(&x) && (r.y_min..=r.y_max).contains(&y))
+            .map_or(base, |r| r.tire)
+            .model()
+    }
 }
 
 /// How the task's centre moves.
@@ -449,6 +466,30 @@ pub struct ScenarioFile {
     /// The metrics.
     #[serde(default)]
     pub metrics: MetricsParams,
+}
+
+/// What the simulator's metrics measure, and over which windows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MetricsParams {
+    /// Half-width of the sideslip band for the settling time \[rad\]. Default 0.05.
+    pub settle_band: f64,
+    /// Start times of the "from T on" windows for the radius and centre errors \[s\].
+    /// Default `\[15, 20, 30\]`.
+    pub from_times: Vec<f64>,
+    /// Start of the steady-state window for the mean speed and commands \[s\]. `None` (the
+    /// default) takes the second half of the run.
+    pub steady_from: Option<f64>,
+}
+
+impl Default for MetricsParams {
+    fn default() -> Self {
+        Self {
+            settle_band: 0.05,
+            from_times: vec![15.0, 20.0, 30.0],
+            steady_from: None,
+        }
+    }
 }
 
 fn default_step() -> f64 {

@@ -11,9 +11,13 @@
 //! 0 A) lets them roll freely; the servo position maps back to steering through `[car]`.
 //!
 //! Faults for tests: mocap outages (frames not sent) and closing the serial line at a given
-//! time. At the end (the scenario's duration after release, `--duration`, or SIGINT/SIGTERM)
-//! it writes the true trajectory (`trace.csv`), its metrics (`metrics.json`) and a report of
-//! what reached the pty and the socket (`report.json`).
+//! time. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
+//! [`SitlOptions::stop`]) it writes the true trajectory (`trace.csv`), its metrics
+//! (`metrics.json`) and a report of what reached the pty and the socket (`report.json`).
+//!
+//! The car's program does not build this crate: it is the simulator's physics and metrics
+//! (`drift-sim`) behind the car's wires (`drift-hw`), run as the `drift-sitl` binary or, in
+//! tests, on a thread of its own.
 
 use std::collections::VecDeque;
 use std::net::SocketAddrV4;
@@ -22,22 +26,21 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
+use drift_hw::CarConfig;
+use drift_hw::clock::MonotonicClock;
+use drift_hw::fake_vesc::{CommandKind, FakeVesc, FakeVescConfig, MotorCommand, PtyVesc};
+use drift_hw::mocap::natnet::{Frame, NatNetVersion, RigidBody};
+use drift_hw::mocap::udp::{MocapConfig, NatNetServer, NatNetServerConfig, VersionSetting};
+use drift_hw::mocap::{Pose2, UpAxis};
+use drift_hw::onboard::config::OnboardConfig;
+use drift_io::scenario::{Scenario, Sensors};
+use drift_io::trace::TraceRow;
 use drift_model::{Actuation, Rk4, VehicleState, wrap_angle};
-use drift_sim::scenario::{Scenario, Sensors};
-use drift_sim::trace::TraceRow;
+use drift_sim::metrics::Metrics;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 use serde::Serialize;
-
-use super::config::OnboardConfig;
-use crate::CarConfig;
-use crate::clock::MonotonicClock;
-use crate::fake_vesc::{CommandKind, FakeVesc, FakeVescConfig, MotorCommand, PtyVesc};
-use crate::mocap::natnet::{Frame, NatNetVersion, RigidBody};
-use crate::mocap::udp::{MocapConfig, NatNetServer, NatNetServerConfig, VersionSetting};
-use crate::mocap::{Pose2, UpAxis};
 
 /// The physics step \[s\].
 const STEP: f64 = 0.001;
@@ -77,6 +80,44 @@ impl std::str::FromStr for Outage {
     }
 }
 
+/// What can go wrong running the simulated car.
+#[derive(Debug, thiserror::Error)]
+pub enum SitlError {
+    /// The car config's motion capture is not NatNet.
+    #[error("the simulated car streams NatNet: set `mocap.system = \"natnet\"` in the car config")]
+    NotNatNet,
+    /// The simulated VESC or its link at the car config's `vesc.port` cannot be created.
+    #[error("linking the simulated VESC at {}: {source}", path.display())]
+    Vesc {
+        /// The link's path.
+        path: PathBuf,
+        /// The cause.
+        source: drift_hw::Error,
+    },
+    /// The NatNet server cannot be bound.
+    #[error("binding the NatNet server at {addr}: {source}")]
+    NatNet {
+        /// The command address.
+        addr: SocketAddrV4,
+        /// The cause.
+        source: drift_hw::Error,
+    },
+    /// The physics step is invalid (a model parameter).
+    #[error(transparent)]
+    Model(#[from] drift_model::Error),
+    /// An output cannot be written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The trace cannot be written.
+    #[error(transparent)]
+    Trace(#[from] drift_sim::Error),
+}
+
 /// What to simulate and where to write.
 #[derive(Debug, Clone)]
 pub struct SitlOptions {
@@ -88,6 +129,17 @@ pub struct SitlOptions {
     pub outages: Vec<Outage>,
     /// Close the serial line this long after the release \[s\].
     pub close_serial_at: Option<f64>,
+    /// Set to end the run early (the binary sets it on SIGINT and SIGTERM).
+    pub stop: Arc<AtomicBool>,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Outcome {
+    /// What reached the simulated car.
+    pub report: Report,
+    /// The true trajectory's metrics.
+    pub metrics: Metrics,
 }
 
 /// What happened around one outage (wall times since the release \[s\]).
@@ -141,11 +193,11 @@ fn wheel_speed(motor: MotorCommand, car: &CarConfig, state: &VehicleState, radiu
 }
 
 /// The NatNet server's address and version, and the body's ID and axes, from the car config.
-fn natnet_setup(mocap: &MocapConfig) -> anyhow::Result<(SocketAddrV4, NatNetVersion, i32, UpAxis)> {
+fn natnet_setup(
+    mocap: &MocapConfig,
+) -> Result<(SocketAddrV4, NatNetVersion, i32, UpAxis), SitlError> {
     let MocapConfig::NatNet(c) = mocap else {
-        bail!(
-            "the simulated car streams NatNet: set `mocap.system = \"natnet\"` in the car config"
-        );
+        return Err(SitlError::NotNatNet);
     };
     let version = match c.version {
         VersionSetting::Auto => NatNetVersion::new(4, 1),
@@ -162,8 +214,8 @@ fn natnet_setup(mocap: &MocapConfig) -> anyhow::Result<(SocketAddrV4, NatNetVers
 /// Runs the simulated car for `scenario` behind the wires of `config`.
 ///
 /// # Errors
-/// If the pty, its link, or the NatNet socket cannot be created, or the outputs cannot be
-/// written.
+/// [`SitlError`]: the pty, its link, or the NatNet socket cannot be created, or the outputs
+/// cannot be written.
 #[expect(
     clippy::too_many_lines,
     reason = "one real-time schedule, read top to bottom"
@@ -172,27 +224,22 @@ pub fn run(
     scenario: &Scenario,
     config: &OnboardConfig,
     options: &SitlOptions,
-) -> anyhow::Result<Report> {
+) -> Result<Outcome, SitlError> {
     let clock = MonotonicClock::start();
-    let shutdown = Arc::new(AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, Arc::clone(&shutdown))?;
-    }
-    super::realtime::try_set_fifo(config.realtime.priority, "the simulated car");
+    let shutdown = &options.stop;
+    drift_hw::onboard::realtime::try_set_fifo(config.realtime.priority, "the simulated car");
     let car = config.car;
+    let vesc_error = |source| SitlError::Vesc {
+        path: config.vesc.port.clone(),
+        source,
+    };
     let fake = FakeVesc::new(FakeVescConfig {
         timeout: 0.2,
         timeout_brake_current: config.vesc.brake_current,
         ..FakeVescConfig::default()
-    })?;
-    let mut pty = Some(
-        PtyVesc::with_link(fake, &config.vesc.port).with_context(|| {
-            format!(
-                "linking the simulated VESC at {}",
-                config.vesc.port.display()
-            )
-        })?,
-    );
+    })
+    .map_err(vesc_error)?;
+    let mut pty = Some(PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?);
     let (command_addr, version, body_id, up) = natnet_setup(&config.mocap)?;
     let mut server = NatNetServer::bind(
         NatNetServerConfig {
@@ -202,7 +249,10 @@ pub fn run(
         },
         clock,
     )
-    .with_context(|| format!("binding the NatNet server at {command_addr}"))?;
+    .map_err(|source| SitlError::NatNet {
+        addr: command_addr,
+        source,
+    })?;
     if !command_addr.ip().is_loopback() {
         eprintln!("note: the simulated car streams from {command_addr}, not a loopback address");
     }
@@ -396,8 +446,8 @@ pub fn run(
     };
     report.outages = outages;
     drop(pty);
-    write_outputs(&options.out, scenario, &rows, &report)?;
-    Ok(report)
+    let metrics = write_outputs(&options.out, scenario, &rows, &report)?;
+    Ok(Outcome { report, metrics })
 }
 
 /// A trace row of the true state (no estimator signals; the task's β_ref for the settling
@@ -410,24 +460,29 @@ fn true_row(t: f64, s: &VehicleState, a: &Actuation, scenario: &Scenario) -> Tra
     }
 }
 
-/// Writes `trace.csv`, `metrics.json` and `report.json` into `dir`.
+/// Writes `trace.csv`, `metrics.json` and `report.json` into `dir`; returns the metrics.
 fn write_outputs(
     dir: &Path,
     scenario: &Scenario,
     rows: &[TraceRow],
     report: &Report,
-) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+) -> Result<Metrics, SitlError> {
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| SitlError::Io { path, source }
+    };
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
     drift_sim::csv_trace::write_csv(rows, &dir.join("trace.csv"))?;
     let events: Vec<f64> = scenario.ground.changes.iter().map(|c| c.at).collect();
     let metrics = drift_sim::metrics::compute(rows, &scenario.metrics, &events);
-    let write_json = |name: &str, value: &serde_json::Value| -> anyhow::Result<()> {
+    let write_json = |name: &str, json: Result<Vec<u8>, serde_json::Error>| {
         let path = dir.join(name);
-        std::fs::write(&path, serde_json::to_vec_pretty(value)?)
-            .with_context(|| format!("writing {}", path.display()))
+        let bytes = json
+            .map_err(|e| std::io::Error::other(e.to_string()))
+            .map_err(io(&path))?;
+        std::fs::write(&path, bytes).map_err(io(&path))
     };
-    write_json("metrics.json", &serde_json::to_value(&metrics)?)?;
-    write_json("report.json", &serde_json::to_value(report)?)?;
-    println!("{}", drift_sim::metrics::print_table(&metrics));
-    Ok(())
+    write_json("metrics.json", serde_json::to_vec_pretty(&metrics))?;
+    write_json("report.json", serde_json::to_vec_pretty(report))?;
+    Ok(metrics)
 }

@@ -1,0 +1,28 @@
+//! The crate's error type (the recorder's; scenario files have
+//! [`ScenarioError`](crate::scenario::ScenarioError)).
+
+use std::path::PathBuf;
+
+/// What can go wrong writing a log.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Reading or writing a file failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Writing the MCAP log failed.
+    #[error("{path}: writing MCAP: {source}")]
+    Mcap {
+        /// The log file.
+        path: PathBuf,
+        /// The cause.
+        source: mcap::McapError,
+    },
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
