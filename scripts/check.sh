@@ -38,7 +38,7 @@ step "docs (warnings denied)"
 RUSTDOCFLAGS="-D warnings" cargo doc "${rust_crates[@]}" --no-deps --locked
 
 step "every scenario file validates"
-cargo run --release --locked -p drift-sim -- check scenarios/*.toml
+cargo run --release --locked -- check scenarios/*.toml
 
 step "the main job (README): the fixed-circle task, outputs into a temporary folder"
 out="$(mktemp -d)"

@@ -1,6 +1,8 @@
-//! `cargo run --release -- run SCENARIO` from the repository root: the `drift-sim` command line
-//! (see [`drift::sim::cli`]).
+//! `drift`, the simulator's command line: `cargo run --release -- run SCENARIO` from the
+//! repository root, or `drift run SCENARIO` after `cargo install --path .`.
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
-    drift::sim::cli::main()
+    cli::main()
 }

@@ -11,6 +11,7 @@
 static ALLOCATOR: assert_no_alloc::AllocDisabler = assert_no_alloc::AllocDisabler;
 
 mod benchmarks;
+mod cli;
 mod control_alloc;
 mod determinism;
 mod model_integration;

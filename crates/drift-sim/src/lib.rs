@@ -4,7 +4,6 @@
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
 
-pub mod cli;
 pub mod csv_trace;
 mod error;
 pub mod metrics;

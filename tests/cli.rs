@@ -1,12 +1,10 @@
-//! End-to-end tests of the `drift-sim` binary: exit codes, error messages and written files.
-
-#![allow(clippy::unwrap_used, reason = "tests fail loudly")]
+//! End-to-end tests of the `drift` binary: exit codes, error messages and written files.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn drift_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_drift-sim"))
+fn drift(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_drift"))
         .args(args)
         .output()
         .unwrap()
@@ -21,7 +19,7 @@ fn stderr(o: &Output) -> String {
 }
 
 fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
 }
 
 fn fixed_circle() -> String {
@@ -45,7 +43,7 @@ fn check_accepts_every_shipped_scenario() {
     files.sort();
     assert!(files.len() >= 5, "{files:?}");
     for file in &files {
-        let o = drift_sim(&["check", s(file)]);
+        let o = drift(&["check", s(file)]);
         assert!(
             o.status.success(),
             "{}: {}{}",
@@ -100,8 +98,7 @@ fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
         let expected = format!("{}:{line}:", path.display());
         for cmd in ["check", "run"] {
             let out = dir.path().join("out");
-            let o =
-                drift_sim(&[cmd, s(&path), "--out", s(&out)][..if cmd == "run" { 4 } else { 2 }]);
+            let o = drift(&[cmd, s(&path), "--out", s(&out)][..if cmd == "run" { 4 } else { 2 }]);
             let err = stderr(&o);
             assert_eq!(o.status.code(), Some(2), "{cmd} {to}: {err}");
             assert!(
@@ -118,7 +115,7 @@ fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
         vec!["check", s(&missing)],
         vec!["run", s(&missing), "--out", s(&out)],
     ] {
-        let o = drift_sim(&args);
+        let o = drift(&args);
         assert_eq!(o.status.code(), Some(2), "{args:?}");
         assert!(stderr(&o).contains("missing.toml"), "{}", stderr(&o));
         assert!(!out.exists());
@@ -129,7 +126,7 @@ fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
 fn run_writes_the_trace_and_metrics() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("fixed");
-    let o = drift_sim(&["run", &fixed_circle(), "--duration", "5", "--out", s(&out)]);
+    let o = drift(&["run", &fixed_circle(), "--duration", "5", "--out", s(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("radius error"), "{}", stdout(&o));
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
@@ -165,13 +162,13 @@ fn run_writes_the_trace_and_metrics() {
 
 #[test]
 fn equilibria_prints_the_snow_drift() {
-    let o = drift_sim(&["equilibria", "--vehicle", "fullsize", "--tire", "snow"]);
+    let o = drift(&["equilibria", "--vehicle", "fullsize", "--tire", "snow"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
     assert!(text.contains("32.277"), "{text}");
     assert!(text.contains("yes") && text.contains("ω [rad/s]"), "{text}");
 
-    let o = drift_sim(&[
+    let o = drift(&[
         "equilibria",
         "--radius",
         "10",
@@ -189,11 +186,11 @@ fn equilibria_prints_the_snow_drift() {
     assert_eq!(eq["stable"], true);
     assert_eq!(eq["eigenvalues"].as_array().unwrap().len(), 3);
 
-    let o = drift_sim(&["equilibria", "--vehicle", "rc10"]);
+    let o = drift(&["equilibria", "--vehicle", "rc10"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("74.87"), "{}", stdout(&o));
 
-    let o = drift_sim(&["equilibria", "--radius", "-1"]);
+    let o = drift(&["equilibria", "--radius", "-1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("radius"));
 }
@@ -202,7 +199,7 @@ fn equilibria_prints_the_snow_drift() {
 fn equilibria_writes_the_feedforward_table() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("table.json");
-    let o = drift_sim(&[
+    let o = drift(&[
         "equilibria",
         "--table",
         s(&path),
@@ -221,7 +218,7 @@ fn equilibria_writes_the_feedforward_table() {
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert_eq!(v["grips"], serde_json::json!([0.06, 0.1, 0.14]));
 
-    let o = drift_sim(&["equilibria", "--table", s(&path), "--grips", "0.1:x"]);
+    let o = drift(&["equilibria", "--table", s(&path), "--grips", "0.1:x"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
@@ -229,7 +226,7 @@ fn equilibria_writes_the_feedforward_table() {
 fn sweep_writes_one_row_per_variant_deterministically() {
     let dir = tempfile::tempdir().unwrap();
     let run = |threads: &str, out: &Path| {
-        let o = drift_sim(&[
+        let o = drift(&[
             "sweep",
             &fixed_circle(),
             "--grid",
@@ -270,7 +267,7 @@ fn sweep_rejects_bad_keys_with_the_loaders_message() {
         ("task.radius=-1", "`radius` = -1"),
         ("controller.overrides.sideslip.beta_reff=1", "beta_reff"),
     ] {
-        let o = drift_sim(&[
+        let o = drift(&[
             "sweep",
             &fixed_circle(),
             "--grid",
@@ -288,18 +285,18 @@ fn sweep_rejects_bad_keys_with_the_loaders_message() {
         );
         assert!(!out.exists());
     }
-    let o = drift_sim(&["sweep", &fixed_circle(), "--grid", "noequals"]);
+    let o = drift(&["sweep", &fixed_circle(), "--grid", "noequals"]);
     assert_eq!(o.status.code(), Some(2));
 }
 
 #[test]
 fn every_subcommand_has_help_with_an_example() {
     for cmd in ["run", "check", "equilibria", "sweep"] {
-        let o = drift_sim(&[cmd, "--help"]);
+        let o = drift(&[cmd, "--help"]);
         assert!(o.status.success(), "{cmd}: {}", stderr(&o));
         assert!(stdout(&o).contains("Example"), "{cmd}:\n{}", stdout(&o));
     }
-    let o = drift_sim(&["--help"]);
+    let o = drift(&["--help"]);
     assert!(o.status.success());
     for cmd in ["run", "check", "equilibria", "sweep"] {
         assert!(stdout(&o).contains(cmd));

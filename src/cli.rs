@@ -1,30 +1,29 @@
-//! The `drift-sim` command line: run scenarios, check them, print drift equilibria, sweep.
+//! The `drift` command line: run scenarios, check them, print drift equilibria, sweep.
 //!
-//! It lives in the library so that two binaries share it: `drift-sim` (this crate) and the
-//! workspace root's `drift`, which makes `cargo run --release -- run SCENARIO` work from the
-//! repository root. Like a binary's `main`, it reports errors with `anyhow`.
+//! A binary's module: it reports errors with `anyhow`, the libraries it calls return typed
+//! ones.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
-use drift_model::{
+use drift::model::{
     Equilibrium, EquilibriumTable, TableGrip, TireModel, TireParams, Vehicle, VehicleParams,
 };
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
-use crate::sweep::{self, GridAxis, RandomRange, SweepSpec};
-use crate::{metrics, output, runner};
-use drift_io::scenario::{self, Scenario};
+use drift::io::scenario::{self, Scenario};
+use drift::sim::sweep::{self, GridAxis, RandomRange, SweepSpec};
+use drift::sim::{metrics, output, runner};
 
 /// Exit code for invalid input (a scenario that does not load).
 const INVALID_INPUT: u8 = 2;
 
 /// Simulate the hierarchical drift controller on the paper's benchmark tasks.
 #[derive(Debug, Parser)]
-#[command(name = "drift-sim", version, about, long_about = None)]
+#[command(name = "drift", version, about, long_about = None)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -34,7 +33,7 @@ struct Cli {
 enum Command {
     /// Run one scenario: print its metrics and write trace.csv, metrics.json, log.mcap and plots.
     ///
-    /// Example: drift-sim run scenarios/fixed_circle.toml --out runs/fixed
+    /// Example: drift run scenarios/fixed_circle.toml --out runs/fixed
     Run {
         /// The scenario file (TOML; see scenarios/README.md).
         scenario: PathBuf,
@@ -50,7 +49,7 @@ enum Command {
     },
     /// Validate scenario files without running them; exit code 2 if any is invalid.
     ///
-    /// Example: drift-sim check scenarios/*.toml
+    /// Example: drift check scenarios/*.toml
     Check {
         /// The scenario files.
         #[arg(required = true)]
@@ -61,9 +60,9 @@ enum Command {
     ///
     /// The equilibria are counter-clockwise drifts (β < 0); the clockwise ones mirror them.
     #[command(after_help = "Examples:\n  \
-        drift-sim equilibria --vehicle fullsize --tire snow --radius 10\n  \
-        drift-sim equilibria --vehicle rc10 --beta -1.3 --json\n  \
-        drift-sim equilibria --mu 0.3 --table table.json --grips 0.03:0.40:0.01")]
+        drift equilibria --vehicle fullsize --tire snow --radius 10\n  \
+        drift equilibria --vehicle rc10 --beta -1.3 --json\n  \
+        drift equilibria --mu 0.3 --table table.json --grips 0.03:0.40:0.01")]
     Equilibria(EquilibriaArgs),
     /// Run variations of a scenario in parallel and summarise them (summary.csv, success
     /// rates, percentiles).
@@ -74,8 +73,8 @@ enum Command {
     /// settles and the largest radius error from the last `from_times` entry is within
     /// `--success-radius-error`.
     #[command(after_help = "Examples:\n  \
-        drift-sim sweep scenarios/fixed_circle.toml --grid initial.vx=0.5,1,2 --seeds 4\n  \
-        drift-sim sweep scenarios/fixed_circle.toml --random 32 --vary task.radius=8..12 \\\n      \
+        drift sweep scenarios/fixed_circle.toml --grid initial.vx=0.5,1,2 --seeds 4\n  \
+        drift sweep scenarios/fixed_circle.toml --random 32 --vary task.radius=8..12 \\\n      \
         --vary controller.overrides.curvature.pid.kp=0.5..2 --seed 7 --threads 2")]
     Sweep(SweepArgs),
 }
@@ -185,7 +184,7 @@ struct SweepArgs {
 /// Parses the command line, runs the command and returns the process's exit code: 0 on
 /// success, 2 for invalid input (a scenario or an argument), 1 for other failures.
 #[must_use]
-pub fn main() -> ExitCode {
+pub(crate) fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
@@ -350,8 +349,8 @@ fn equilibria(args: &EquilibriaArgs) -> anyhow::Result<ExitCode> {
     };
     let radius = args.radius.unwrap_or(default_radius);
     let beta = args.beta.unwrap_or(default_beta);
-    let model_error = |e: drift_model::Error| match e {
-        drift_model::Error::InvalidParameter { .. } | drift_model::Error::InvalidTable(_) => {
+    let model_error = |e: drift::model::Error| match e {
+        drift::model::Error::InvalidParameter { .. } | drift::model::Error::InvalidTable(_) => {
             Ok(invalid(&e.to_string()))
         }
         other => Err(anyhow::Error::new(other)),
