@@ -137,7 +137,7 @@ fn fixed_circle_states() -> Vec<VehicleState> {
         .map(|r| VehicleState {
             x: r.x,
             y: r.y,
-            yaw: r.psi,
+            yaw: r.yaw,
             vx: r.vx,
             vy: r.vy,
             yaw_rate: r.yaw_rate,

@@ -20,12 +20,12 @@ fn bits(name: &str, seed: Option<u64>) -> Vec<u64> {
             [
                 r.x,
                 r.y,
-                r.psi,
+                r.yaw,
                 r.vx,
                 r.vy,
                 r.yaw_rate,
-                r.delta,
-                r.omega,
+                r.steering,
+                r.wheel_speed,
                 r.kappa_est,
                 r.mu_est,
             ]

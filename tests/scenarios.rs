@@ -17,8 +17,8 @@ fn summary(name: &str) -> Value {
     let last = o.run.rows.last().unwrap();
     json!({
         "scenario": name,
-        "final_state": { "t": last.t, "x": last.x, "y": last.y, "psi": last.psi, "vx": last.vx, "vy": last.vy, "yaw_rate": last.yaw_rate },
-        "final_command": { "delta": last.delta, "omega": last.omega },
+        "final_state": { "t": last.t, "x": last.x, "y": last.y, "psi": last.yaw, "vx": last.vx, "vy": last.vy, "yaw_rate": last.yaw_rate },
+        "final_command": { "delta": last.steering, "omega": last.wheel_speed },
         "metrics": o.metrics,
     })
 }

@@ -280,7 +280,7 @@ impl McapRecorder {
                     y: row.y,
                     z: 0.0,
                 },
-                rotation: Quaternion::from_yaw(row.psi),
+                rotation: Quaternion::from_yaw(row.yaw),
             },
         )?;
         let center = (row.center_x, row.center_y);
@@ -313,7 +313,7 @@ impl McapRecorder {
             &PoseInFrame {
                 timestamp: stamp,
                 frame_id: FRAME_WORLD,
-                pose: Pose::planar(row.x, row.y, 0.0, row.psi),
+                pose: Pose::planar(row.x, row.y, 0.0, row.yaw),
             },
         )?;
         let radius = row.radius_ref;
@@ -618,43 +618,16 @@ fn unreachable_error(path: &Path) -> Error {
 /// The `/trace` schema: every [`TraceRow`] field as a number, with its unit.
 fn trace_schema(row: serde_json::Value) -> serde_json::Value {
     let mut schema = foxglove::schema_of(&row);
-    let units: [(&str, &str); 19] = [
-        ("t", "time [s]"),
-        ("x", "position x [m], world"),
-        ("y", "position y [m], world"),
-        ("psi", "heading ψ [rad], unwrapped"),
-        ("vx", "velocity ẋ [m/s], world"),
-        ("vy", "velocity ẏ [m/s], world"),
-        ("yaw_rate", "yaw rate [rad/s]"),
-        ("beta", "sideslip β [rad]"),
-        ("delta", "commanded steering δ [rad]"),
-        ("omega", "commanded wheel speed ω [rad/s]"),
-        ("kappa_est", "estimated curvature κ̂ [1/m]; null while none"),
-        ("kappa_ref", "target curvature κ_ref [1/m]"),
-        ("center_x", "task centre x [m]"),
-        ("center_y", "task centre y [m]"),
-        ("radius_ref", "expected radius R [m]"),
-        ("beta_ref", "sideslip reference β_ref [rad]"),
-        (
-            "fit_center_x",
-            "fitted circle centre x [m]; null while none",
-        ),
-        (
-            "fit_center_y",
-            "fitted circle centre y [m]; null while none",
-        ),
-        ("mu_est", "estimated friction μ̂ [-]"),
-    ];
     if let Some(props) = schema
         .get_mut("properties")
         .and_then(serde_json::Value::as_object_mut)
     {
-        for (key, description) in units {
+        for column in &TraceRow::COLUMNS {
             if let Some(p) = props
-                .get_mut(key)
+                .get_mut(column.name)
                 .and_then(serde_json::Value::as_object_mut)
             {
-                p.insert("description".to_owned(), description.into());
+                p.insert("description".to_owned(), column.description.into());
             }
         }
     }
@@ -685,7 +658,7 @@ mod tests {
                     t,
                     x: cx + r * (0.3 * t).cos(),
                     y: r * (0.3 * t).sin(),
-                    psi: 0.3 * t + 1.5,
+                    yaw: 0.3 * t + 1.5,
                     radius_ref: r,
                     center_x: cx,
                     kappa_est: if i < 5 { f64::NAN } else { 0.1 },
@@ -848,7 +821,7 @@ mod tests {
             t: 1.5,
             x: 3.0,
             y: -4.0,
-            psi: std::f64::consts::PI,
+            yaw: std::f64::consts::PI,
             radius_ref: 10.0,
             kappa_est: f64::NAN,
             ..TraceRow::default()

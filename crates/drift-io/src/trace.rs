@@ -6,6 +6,10 @@ use serde::{Deserialize, Serialize};
 
 /// One control step of a run: the true simulated state, what the controller did and what the
 /// task asked for. Columns of `trace.csv`, in this order.
+///
+/// The fields use the code's words; the published column names of `trace.csv`, the MCAP
+/// `/trace` topic and the Python trace (`psi`, `delta`, `omega` for the yaw, steering and
+/// wheel speed) are the serde names, listed with their units in [`TraceRow::COLUMNS`].
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TraceRow {
     /// Time \[s\].
@@ -14,8 +18,9 @@ pub struct TraceRow {
     pub x: f64,
     /// True position y \[m\].
     pub y: f64,
-    /// True heading ψ \[rad\], unwrapped.
-    pub psi: f64,
+    /// True heading (yaw) ψ \[rad\], unwrapped. Column `psi`.
+    #[serde(rename = "psi")]
+    pub yaw: f64,
     /// True world-frame velocity ẋ [m/s].
     pub vx: f64,
     /// True world-frame velocity ẏ [m/s].
@@ -24,10 +29,12 @@ pub struct TraceRow {
     pub yaw_rate: f64,
     /// True sideslip β \[rad\].
     pub beta: f64,
-    /// Commanded steering δ \[rad\].
-    pub delta: f64,
-    /// Commanded wheel speed ω [rad/s].
-    pub omega: f64,
+    /// Commanded steering δ \[rad\]. Column `delta`.
+    #[serde(rename = "delta")]
+    pub steering: f64,
+    /// Commanded wheel speed ω [rad/s]. Column `omega`.
+    #[serde(rename = "omega")]
+    pub wheel_speed: f64,
     /// The curvature estimator's κ̂ [1/m]; NaN while it has no estimate.
     pub kappa_est: f64,
     /// The outer loop's target curvature κ_ref [1/m].
@@ -48,7 +55,66 @@ pub struct TraceRow {
     pub mu_est: f64,
 }
 
+/// One column of the trace: its published name, what it holds with its unit, and its value.
+#[derive(Debug, Clone, Copy)]
+pub struct Column {
+    /// The name in `trace.csv`, the MCAP `/trace` messages and the Python trace.
+    pub name: &'static str,
+    /// What the column holds, with its unit (NaN is JSON's null in the MCAP log).
+    pub description: &'static str,
+    /// The column's value in a row.
+    pub value: fn(&TraceRow) -> f64,
+}
+
 impl TraceRow {
+    /// Every column, in the order of `trace.csv`: the one place where the published names meet
+    /// the fields (a test checks them against the serde names).
+    pub const COLUMNS: [Column; 19] = [
+        column("t", "time [s]", |r| r.t),
+        column("x", "position x [m], world", |r| r.x),
+        column("y", "position y [m], world", |r| r.y),
+        column("psi", "heading ψ [rad], unwrapped", |r| r.yaw),
+        column("vx", "velocity ẋ [m/s], world", |r| r.vx),
+        column("vy", "velocity ẏ [m/s], world", |r| r.vy),
+        column("yaw_rate", "yaw rate [rad/s]", |r| r.yaw_rate),
+        column("beta", "sideslip β [rad]", |r| r.beta),
+        column("delta", "commanded steering δ [rad]", |r| r.steering),
+        column("omega", "commanded wheel speed ω [rad/s]", |r| {
+            r.wheel_speed
+        }),
+        column(
+            "kappa_est",
+            "estimated curvature κ̂ [1/m]; null while none",
+            |r| r.kappa_est,
+        ),
+        column("kappa_ref", "target curvature κ_ref [1/m]", |r| {
+            r.kappa_ref
+        }),
+        column("center_x", "task centre x [m]", |r| r.center_x),
+        column("center_y", "task centre y [m]", |r| r.center_y),
+        column("radius_ref", "expected radius R [m]", |r| r.radius_ref),
+        column("beta_ref", "sideslip reference β_ref [rad]", |r| {
+            r.beta_ref
+        }),
+        column(
+            "fit_center_x",
+            "fitted circle centre x [m]; null while none",
+            |r| r.fit_center_x,
+        ),
+        column(
+            "fit_center_y",
+            "fitted circle centre y [m]; null while none",
+            |r| r.fit_center_y,
+        ),
+        column("mu_est", "estimated friction μ̂ [-]", |r| r.mu_est),
+    ];
+
+    /// The column called `name`, if there is one.
+    #[must_use]
+    pub fn column(name: &str) -> Option<&'static Column> {
+        Self::COLUMNS.iter().find(|c| c.name == name)
+    }
+
     /// The row at `t` \[s\] of `state` under `actuation`, with the estimator signals of
     /// `telemetry` (NaN without it), the task's `center` \[m\] and `radius` \[m\].
     #[must_use]
@@ -65,13 +131,13 @@ impl TraceRow {
             t,
             x: state.x,
             y: state.y,
-            psi: state.yaw,
+            yaw: state.yaw,
             vx: state.vx,
             vy: state.vy,
             yaw_rate: state.yaw_rate,
             beta: state.sideslip(),
-            delta: actuation.steering,
-            omega: actuation.wheel_speed,
+            steering: actuation.steering,
+            wheel_speed: actuation.wheel_speed,
             kappa_est: signal(|t| t.kappa_est),
             kappa_ref: signal(|t| t.kappa_ref),
             center_x: center[0],
@@ -100,5 +166,50 @@ impl TraceRow {
     #[must_use]
     pub fn radius_error(&self) -> f64 {
         (self.distance() - self.radius_ref).abs() / self.radius_ref
+    }
+}
+
+const fn column(
+    name: &'static str,
+    description: &'static str,
+    value: fn(&TraceRow) -> f64,
+) -> Column {
+    Column {
+        name,
+        description,
+        value,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The serde names (trace.csv's header, the MCAP keys) are the columns' names, in order,
+    /// and each column reads its own field.
+    #[test]
+    fn columns_match_the_serde_names_and_fields() {
+        let mut row = TraceRow::default();
+        let json = serde_json::to_value(row).unwrap_or_default();
+        let keys: Vec<&str> = json
+            .as_object()
+            .map(|o| o.keys().map(String::as_str).collect())
+            .unwrap_or_default();
+        let names: Vec<&str> = TraceRow::COLUMNS.iter().map(|c| c.name).collect();
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        assert_eq!(keys, sorted, "serde_json's map is sorted by key");
+        for (i, c) in TraceRow::COLUMNS.iter().enumerate() {
+            let mut fields = serde_json::to_value(row).unwrap_or_default();
+            #[expect(clippy::cast_precision_loss, reason = "19 columns")]
+            let marker = 1.0 + i as f64;
+            fields[c.name] = marker.into();
+            row = serde_json::from_value(fields).unwrap_or_default();
+            assert!(
+                ((c.value)(&row) - marker).abs() < f64::EPSILON,
+                "column {} reads another field",
+                c.name
+            );
+        }
     }
 }

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use drift_io::scenario::{Scenario, ScenarioError, ScenarioFile};
 use drift_io::trace::TraceRow;
-use drift_sim::csv_trace::HEADER;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -15,33 +14,7 @@ use crate::errors;
 /// The columns of `trace.csv`, in order (the keys of `simulate(...)["trace"]`).
 #[pyfunction]
 pub fn trace_columns() -> Vec<&'static str> {
-    HEADER.split(',').collect()
-}
-
-/// The accessor of the trace column `name`, or None for a column this crate does not know.
-fn column(name: &str) -> Option<fn(&TraceRow) -> f64> {
-    Some(match name {
-        "t" => |r| r.t,
-        "x" => |r| r.x,
-        "y" => |r| r.y,
-        "psi" => |r| r.psi,
-        "vx" => |r| r.vx,
-        "vy" => |r| r.vy,
-        "yaw_rate" => |r| r.yaw_rate,
-        "beta" => |r| r.beta,
-        "delta" => |r| r.delta,
-        "omega" => |r| r.omega,
-        "kappa_est" => |r| r.kappa_est,
-        "kappa_ref" => |r| r.kappa_ref,
-        "center_x" => |r| r.center_x,
-        "center_y" => |r| r.center_y,
-        "radius_ref" => |r| r.radius_ref,
-        "beta_ref" => |r| r.beta_ref,
-        "fit_center_x" => |r| r.fit_center_x,
-        "fit_center_y" => |r| r.fit_center_y,
-        "mu_est" => |r| r.mu_est,
-        _ => return None,
-    })
+    TraceRow::COLUMNS.iter().map(|c| c.name).collect()
 }
 
 /// Where the scenario comes from.
@@ -120,15 +93,10 @@ pub fn simulate<'py>(
 
     let trace = PyDict::new(py);
     let mut values = Vec::with_capacity(run.rows.len());
-    for name in HEADER.split(',') {
-        let get = column(name).ok_or_else(|| {
-            errors::DriftError::new_err(format!(
-                "trace column `{name}` is not known to drift-py (update sim.rs::column)"
-            ))
-        })?;
+    for column in &TraceRow::COLUMNS {
         values.clear();
-        values.extend(run.rows.iter().map(get));
-        trace.set_item(name, PyArray1::from_slice(py, &values))?;
+        values.extend(run.rows.iter().map(column.value));
+        trace.set_item(column.name, PyArray1::from_slice(py, &values))?;
     }
     let telemetry = PyDict::new(py);
     for ((name, is_bool), values) in telemetry_columns

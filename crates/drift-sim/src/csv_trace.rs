@@ -1,6 +1,7 @@
 //! `trace.csv`: one line per control step, the columns of [`TraceRow`] in order.
 //!
-//! The header is [`HEADER`]; its first 15 columns are a fixed interface for downstream tools.
+//! The header is [`header`], the names of [`TraceRow::COLUMNS`]; its first 15 columns are a
+//! fixed interface for downstream tools.
 //! Numbers are written in the shortest form that reads back to the same `f64` (so a round trip
 //! is exact); NaN is written as `NaN` and infinities as `inf` / `-inf`, which
 //! [`str::parse::<f64>`], Python's `float()` and pandas all read.
@@ -13,10 +14,13 @@ use crate::{Error, Result};
 use drift_io::trace::TraceRow;
 
 /// The header line of `trace.csv`, without the line end.
-pub const HEADER: &str = "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,\
-                          center_x,center_y,radius_ref,beta_ref,fit_center_x,fit_center_y,mu_est";
+#[must_use]
+pub fn header() -> String {
+    let names: Vec<&str> = TraceRow::COLUMNS.iter().map(|c| c.name).collect();
+    names.join(",")
+}
 
-/// Writes `rows` as CSV (with the [`HEADER`] line) to any writer.
+/// Writes `rows` as CSV (with the [`header`] line) to any writer.
 ///
 /// # Errors
 /// The writer's I/O errors, as [`csv::Error`].
@@ -27,7 +31,7 @@ pub fn write_to<W: Write>(rows: &[TraceRow], writer: W) -> csv::Result<()> {
         .from_writer(writer);
     if rows.is_empty() {
         // serde writes the header with the first record; an empty trace still gets one.
-        w.write_record(HEADER.split(','))?;
+        w.write_record(TraceRow::COLUMNS.iter().map(|c| c.name))?;
     }
     for row in rows {
         w.serialize(row)?;
@@ -88,13 +92,13 @@ mod tests {
                     t,
                     x: -1.0 + 0.1 * t,
                     y: -11.0 + t.sin(),
-                    psi: 0.1 * t,
+                    yaw: 0.1 * t,
                     vx: 1.0 / 3.0,
                     vy: -2.5e-17,
                     yaw_rate: 1e300,
                     beta: -std::f64::consts::FRAC_PI_3,
-                    delta: 0.05,
-                    omega: 16.2,
+                    steering: 0.05,
+                    wheel_speed: 16.2,
                     kappa_est: if i < 10 { f64::NAN } else { 0.1 + t * 1e-3 },
                     kappa_ref: 0.1,
                     center_x: 0.0,
@@ -116,13 +120,13 @@ mod tests {
                 r.t,
                 r.x,
                 r.y,
-                r.psi,
+                r.yaw,
                 r.vx,
                 r.vy,
                 r.yaw_rate,
                 r.beta,
-                r.delta,
-                r.omega,
+                r.steering,
+                r.wheel_speed,
                 r.kappa_est,
                 r.kappa_ref,
                 r.center_x,
@@ -147,7 +151,7 @@ mod tests {
 
         let text = std::fs::read_to_string(&path).unwrap();
         let mut lines = text.lines();
-        assert_eq!(lines.next(), Some(HEADER));
+        assert_eq!(lines.next(), Some(header().as_str()));
         assert_eq!(text.lines().count(), rows.len() + 1);
         assert!(text.contains(",NaN,"), "NaN is written as NaN");
         assert!(text.contains(",inf,") && text.contains(",-inf"));
@@ -163,21 +167,24 @@ mod tests {
     fn header_starts_with_the_required_interface() {
         let required = "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,\
                         center_x,center_y,radius_ref";
-        assert!(HEADER.starts_with(required));
-        assert_eq!(HEADER.split(',').count(), 19);
+        assert!(header().starts_with(required));
+        assert_eq!(header().split(',').count(), 19);
         // The header serde writes (from the struct) is the documented one.
         let mut buf = Vec::new();
         write_to(&[TraceRow::default()], &mut buf).unwrap();
-        assert_eq!(String::from_utf8(buf).unwrap().lines().next(), Some(HEADER));
+        assert_eq!(
+            String::from_utf8(buf).unwrap().lines().next(),
+            Some(header().as_str())
+        );
     }
 
     #[test]
     fn empty_trace_gets_a_header() {
         let mut buf = Vec::new();
         write_to(&[], &mut buf).unwrap();
-        assert_eq!(String::from_utf8(buf).unwrap(), format!("{HEADER}\n"));
+        assert_eq!(String::from_utf8(buf).unwrap(), format!("{}\n", header()));
         assert!(
-            read_from(format!("{HEADER}\n").as_bytes())
+            read_from(format!("{}\n", header()).as_bytes())
                 .unwrap()
                 .is_empty()
         );

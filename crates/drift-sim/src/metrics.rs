@@ -342,8 +342,8 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
             || (row.center_y - first.center_y).abs() > CENTER_MOVE_TOLERANCE;
         if row.t >= steady_from {
             speed.push(row.speed());
-            wheel_speed.push(row.omega);
-            steering.push(row.delta);
+            wheel_speed.push(row.wheel_speed);
+            steering.push(row.steering);
         }
     }
 
@@ -754,8 +754,8 @@ mod tests {
             let (v, w) = if r.t < 5.0 { (1.0, 3.0) } else { (3.0, 4.0) };
             r.vx = 0.6 * v;
             r.vy = 0.8 * v;
-            r.omega = w;
-            r.delta = if (r.t * 100.0).round() as i64 % 2 == 0 {
+            r.wheel_speed = w;
+            r.steering = if (r.t * 100.0).round() as i64 % 2 == 0 {
                 0.1
             } else {
                 0.2
@@ -823,11 +823,11 @@ mod tests {
                 y: f64::NAN,
                 vx: f64::NAN,
                 vy: f64::NAN,
-                psi: f64::NAN,
+                yaw: f64::NAN,
                 beta: f64::NAN,
                 beta_ref: f64::NAN,
-                delta: f64::NAN,
-                omega: f64::NAN,
+                steering: f64::NAN,
+                wheel_speed: f64::NAN,
                 kappa_est: f64::NAN,
                 kappa_ref: f64::NAN,
                 center_x: f64::NAN,

@@ -321,8 +321,8 @@ impl Data {
         let mut next = rows.first().map_or(0.0, |r| r.t);
         for r in rows {
             if r.t >= next {
-                if r.x.is_finite() && r.y.is_finite() && r.psi.is_finite() {
-                    headings.push((r.x, r.y, r.psi));
+                if r.x.is_finite() && r.y.is_finite() && r.yaw.is_finite() {
+                    headings.push((r.x, r.y, r.yaw));
                 }
                 next = (r.t / heading_interval).floor() * heading_interval + heading_interval;
             }
@@ -845,7 +845,7 @@ mod tests {
                     t,
                     x: cx + r * phi.cos(),
                     y: r * phi.sin(),
-                    psi: phi + 1.2,
+                    yaw: phi + 1.2,
                     beta: -1.0 + decay,
                     beta_ref: -1.0,
                     kappa_est: if t < 1.0 {
