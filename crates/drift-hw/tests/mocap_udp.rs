@@ -488,6 +488,45 @@ fn natnet_order_tracking_and_garbage() {
     assert_eq!(c, expected, "{c:#?}");
 }
 
+/// Orientations that are no rotation (a zero, a scaled and a NaN quaternion), one frame in
+/// two, give no pose; the same rotation with its sign flipped is the same pose.
+#[test]
+fn natnet_rejects_quaternions_that_are_not_rotations() {
+    let clock = MonotonicClock::start();
+    let mut server = unicast_server(clock);
+    let (receiver, rx) = connect(&mut server, |s| unicast_config(s, UpAxis::ZUp, 10.0), clock);
+    let q = turn(2, 1.571);
+    let flipped = q.map(|c| -c);
+    let bad: [[f32; 4]; 3] = [[0.0; 4], q.map(|c| 2.0 * c), [f32::NAN, q[1], q[2], q[3]]];
+    let mut sent = Vec::new();
+    for (i, b) in bad.iter().enumerate() {
+        let n = i32::try_from(2 * i).unwrap();
+        sent.push((n, q));
+        sent.push((n + 1, *b));
+    }
+    sent.push((6, flipped));
+    for (n, o) in &sent {
+        assert_eq!(
+            server
+                .send_frame(&frame(*n, [1.0, 2.0, 0.0], *o, true))
+                .unwrap(),
+            1
+        );
+    }
+    let samples = take(&rx, sent.len());
+    let poses: Vec<Option<f64>> = samples.iter().map(|s| s.pose.map(|p| p.yaw)).collect();
+    assert_eq!(poses.len(), 7, "{poses:?}");
+    for (i, yaw) in poses.iter().enumerate() {
+        if i % 2 == 0 {
+            let yaw = yaw.unwrap_or_else(|| panic!("frame {i} lost its pose: {poses:?}"));
+            assert!((yaw - 1.571).abs() < 1e-6, "{poses:?}");
+        } else {
+            assert!(yaw.is_none(), "frame {i} is not a rotation: {poses:?}");
+        }
+    }
+    assert_eq!(receiver.counts().no_pose, 3);
+}
+
 /// A frame from a host that is not the server is ignored (unicast).
 #[test]
 fn natnet_unicast_ignores_other_hosts() {

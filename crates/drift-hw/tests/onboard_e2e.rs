@@ -427,8 +427,9 @@ fn a_closed_serial_port_stops_with_a_non_zero_exit() {
         "drift-onboard after the line closed",
     );
     assert!(!status.success(), "{}", rig.logs());
+    let err = read(&rig.path("onboard.err"));
     assert!(
-        read(&rig.path("onboard.err")).contains("VESC link"),
+        err.contains("VESC link") && err.contains("timeout_msec"),
         "{}",
         rig.logs()
     );

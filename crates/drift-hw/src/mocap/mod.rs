@@ -37,6 +37,25 @@ pub struct Quaternion {
 }
 
 impl Quaternion {
+    /// How far a streamed orientation's norm may be from 1 and still count as a rotation [-]:
+    /// the streams carry `f32` components, normalised to about 1e-7; a zero, scaled or NaN
+    /// quaternion is no orientation at all.
+    pub const UNIT_TOLERANCE: f64 = 1e-3;
+
+    /// The Euclidean norm √(x² + y² + z² + w²) [-].
+    #[must_use]
+    pub fn norm(&self) -> f64 {
+        let Self { x, y, z, w } = *self;
+        (x * x + y * y + z * z + w * w).sqrt()
+    }
+
+    /// Whether this is a rotation: finite, with a norm within [`Self::UNIT_TOLERANCE`] of 1
+    /// (q and −q are the same rotation; both pass).
+    #[must_use]
+    pub fn is_unit(&self) -> bool {
+        (self.norm() - 1.0).abs() <= Self::UNIT_TOLERANCE
+    }
+
     /// The rotation of Euler angles (rx, ry, rz) \[rad\] composed as R = Rx(rx)·Ry(ry)·Rz(rz)
     /// (rotations about the moving x, then y, then z axes).
     #[must_use]
@@ -171,6 +190,27 @@ mod tests {
                 assert!((back.x - 1.5).abs() < 1e-12 && (back.y + 2.5).abs() < 1e-12);
                 assert!((back.yaw - yaw).abs() < 1e-12, "{up:?} {yaw} {back:?}");
             }
+        }
+    }
+
+    #[test]
+    fn only_unit_quaternions_are_rotations() {
+        let q = axis_angle([0.0, 0.0, 1.0], 1.571);
+        let flipped = Quaternion {
+            x: -q.x,
+            y: -q.y,
+            z: -q.z,
+            w: -q.w,
+        };
+        assert!(q.is_unit() && flipped.is_unit());
+        let scaled = Quaternion {
+            w: 2.0 * q.w,
+            z: 2.0 * q.z,
+            ..q
+        };
+        let nan = Quaternion { x: f64::NAN, ..q };
+        for bad in [Quaternion::default(), scaled, nan] {
+            assert!(!bad.is_unit(), "{bad:?}");
         }
     }
 

@@ -133,10 +133,12 @@ pub struct RigidBody {
 }
 
 impl RigidBody {
-    /// The world-frame pose, or `None` when the body was not tracked or a value is not finite.
+    /// The world-frame pose, or `None` when the body was not tracked, its orientation is not a
+    /// unit quaternion ([`Quaternion::is_unit`]: a zero, scaled or NaN one) or a value is not
+    /// finite.
     #[must_use]
     pub fn pose(&self, up: UpAxis) -> Option<Pose2> {
-        if !self.tracking_valid {
+        if !self.tracking_valid || !self.orientation.is_unit() {
             return None;
         }
         let pose = up.pose(self.position, &self.orientation);

@@ -69,9 +69,12 @@ pub enum RunError {
         /// The cause.
         source: LogError,
     },
-    /// The serial line failed during the run.
+    /// The serial line failed during the run. Nothing can be sent on a dead line, so what
+    /// stops the car is the VESC's own command timeout.
     #[error(
-        "the VESC link at {port} failed; the car was stopped and the log {} finished: {source}",
+        "the VESC link at {port} failed: {source}; no stop command can reach the VESC, so its own \
+         timeout stops the car (VESC Tool, App Settings > General: timeout_msec, with \
+         timeout_brake_current > 0 to brake); the log {} is finished",
         log.display()
     )]
     Serial {
