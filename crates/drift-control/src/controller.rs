@@ -24,10 +24,11 @@ use drift_model::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
-use crate::error::{Error, Result, finite, non_negative, positive};
+use crate::error::{Error, Result, finite, positive};
 use crate::estimate::curvature::{
     CurvatureEstimate, CurvatureEstimator, CurvatureMethod, CurvatureParams, CurvatureSample,
 };
@@ -179,169 +180,6 @@ impl Default for CurvatureLoop {
             wheel_speed_max: 45.0,
             initial_wheel_speed: 20.0,
             scale_limits_with_grip: true,
-        }
-    }
-}
-
-/// What the curvature loop does after a detected loss of grip (spec.md §9: switch the
-/// feedforward to the new equilibrium and lower the bottom wheel-speed clamp).
-///
-/// A drop is detected when μ̂ falls below `drop_ratio` times the grip it has been tracking (a
-/// first-order filter of μ̂ with time constant `reference_time_constant`). For `duration`
-/// seconds after that the curvature loop uses its own wheel-speed limits and the PID output is
-/// multiplied by `gain_scale`; at the detection the PID can be re-seeded so that ω starts from
-/// the new equilibrium's ω_ff plus `reseed_offset`. The sideslip loop's β_ref is offset by
-/// `beta_ref_offset` for `beta_ref_hold` seconds, then the offset ramps out over
-/// `beta_ref_ramp` seconds. Detection is armed once the drift is established (see
-/// `armed_band`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GripDropRecovery {
-    /// Whether the recovery runs. Default true.
-    pub enabled: bool,
-    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.76.
-    pub drop_ratio: f64,
-    /// Time constant of the tracked grip \[s\], > 0. Default 5.
-    pub reference_time_constant: f64,
-    /// Detection is armed only once |β − β_ref| has stayed within `armed_band` \[rad\] for
-    /// `armed_time` \[s\] (an established drift), so that the start-up's swings of μ̂ do not
-    /// trigger it. Default 0.05.
-    pub armed_band: f64,
-    /// See `armed_band` \[s\], ≥ 0. Default 5.
-    pub armed_time: f64,
-    /// Length of the recovery \[s\], ≥ 0. Default 15.
-    pub duration: f64,
-    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.4.
-    pub wheel_speed_min: f64,
-    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 28.
-    pub wheel_speed_max: f64,
-    /// Largest wheel-speed command for the first `early_duration` of the recovery [rad/s],
-    /// within [`wheel_speed_min`, `wheel_speed_max`]. Default 18.
-    pub early_wheel_speed_max: f64,
-    /// See `early_wheel_speed_max` \[s\], ≥ 0. Default 5.
-    pub early_duration: f64,
-    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 0.73.
-    pub gain_scale: f64,
-    /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
-    /// Default false.
-    pub reseed: bool,
-    /// The re-seeded PID output [rad/s]. Default 0 (ω = ω_ff of the new grip).
-    pub reseed_offset: f64,
-    /// Added to β_ref at the detection \[rad\] (counter-clockwise frame: > 0 is a shallower
-    /// drift). Default 0.19.
-    pub beta_ref_offset: f64,
-    /// How long the β_ref offset is held after the detection \[s\], ≥ 0. Default 2.9.
-    pub beta_ref_hold: f64,
-    /// After the hold, the offset falls linearly to 0 over this time \[s\], ≥ 0. Default 3.8.
-    pub beta_ref_ramp: f64,
-}
-
-impl Default for GripDropRecovery {
-    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seeds 1, 2
-    /// and 4 of the realistic sensors and the ideal state): for 15 s after a detected drop
-    /// ω ∈ [10.4, 28] rad/s (at most 18 for the first 5 s), the PID output times 0.73, and
-    /// β_ref 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
-    /// sideslip loop counter-steer at its limit for about 3.5 s while the car brakes on the
-    /// floor (spec.md §9: briefly leaving the deep drift); the 18 rad/s cap holds the wheels
-    /// back until the car has turned back to the circle, the 28 rad/s cap stops the overshoot
-    /// after it. Peak radius error after the drop 26.6 % (realistic sensors, seed 1) and
-    /// 26.2 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
-    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–7 peak at 26.3–26.9 % and stay within 1.9 % from
-    /// 15 s. The late error is sensitive to the settings: ±5 % on them gave up to 5 %. A floor
-    /// below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the PID to
-    /// the new ω_ff made the peak worse (30–45 %).
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            drop_ratio: 0.76,
-            reference_time_constant: 5.0,
-            armed_band: 0.05,
-            armed_time: 5.0,
-            duration: 15.0,
-            wheel_speed_min: 10.4,
-            wheel_speed_max: 28.0,
-            early_wheel_speed_max: 18.0,
-            early_duration: 5.0,
-            gain_scale: 0.73,
-            reseed: false,
-            reseed_offset: 0.0,
-            beta_ref_offset: 0.19,
-            beta_ref_hold: 2.9,
-            beta_ref_ramp: 3.8,
-        }
-    }
-}
-
-impl GripDropRecovery {
-    /// The default settings, switched off (the authors' controller had no recovery).
-    #[must_use]
-    pub fn disabled() -> Self {
-        Self {
-            enabled: false,
-            ..Self::default()
-        }
-    }
-
-    /// Checks the ratios, times and limits.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
-    pub fn validate(&self) -> Result<()> {
-        if !(self.drop_ratio > 0.0 && self.drop_ratio < 1.0) {
-            return Err(Error::InvalidParameter {
-                name: "drop_ratio",
-                value: self.drop_ratio,
-                reason: "must lie in (0, 1)",
-            });
-        }
-        positive("reference_time_constant", self.reference_time_constant)?;
-        non_negative("duration", self.duration)?;
-        finite("wheel_speed_min", self.wheel_speed_min)?;
-        positive("wheel_speed_max", self.wheel_speed_max)?;
-        if self.wheel_speed_min > self.wheel_speed_max {
-            return Err(Error::InvalidParameter {
-                name: "wheel_speed_min",
-                value: self.wheel_speed_min,
-                reason: "must not exceed wheel_speed_max",
-            });
-        }
-        finite("early_wheel_speed_max", self.early_wheel_speed_max)?;
-        if !(self.wheel_speed_min..=self.wheel_speed_max).contains(&self.early_wheel_speed_max) {
-            return Err(Error::InvalidParameter {
-                name: "early_wheel_speed_max",
-                value: self.early_wheel_speed_max,
-                reason: "must lie in [wheel_speed_min, wheel_speed_max]",
-            });
-        }
-        positive("gain_scale", self.gain_scale)?;
-        finite("reseed_offset", self.reseed_offset)?;
-        finite("beta_ref_offset", self.beta_ref_offset)?;
-        positive("armed_band", self.armed_band)?;
-        non_negative("armed_time", self.armed_time)?;
-        non_negative("early_duration", self.early_duration)?;
-        non_negative("beta_ref_hold", self.beta_ref_hold)?;
-        non_negative("beta_ref_ramp", self.beta_ref_ramp)?;
-        Ok(())
-    }
-
-    /// The recovery's largest wheel-speed command [rad/s] at `elapsed` seconds after a
-    /// detection \[s\]: `early_wheel_speed_max` for `early_duration`, then `wheel_speed_max`.
-    fn wheel_speed_max_at(&self, elapsed: f64) -> f64 {
-        if elapsed < self.early_duration {
-            self.early_wheel_speed_max
-        } else {
-            self.wheel_speed_max
-        }
-    }
-
-    /// The β_ref offset \[rad\] at `elapsed` seconds after a detection \[s\].
-    fn beta_ref_offset_at(&self, elapsed: f64) -> f64 {
-        if elapsed <= self.beta_ref_hold {
-            self.beta_ref_offset
-        } else if elapsed < self.beta_ref_hold + self.beta_ref_ramp {
-            self.beta_ref_offset * (1.0 - (elapsed - self.beta_ref_hold) / self.beta_ref_ramp)
-        } else {
-            0.0
         }
     }
 }
@@ -518,17 +356,8 @@ pub struct DriftController {
     wheel_speed_saturated: bool,
     /// The last circle fit.
     fit: Option<CurvatureEstimate>,
-    /// The grip tracked for drop detection [-].
-    grip_reference: f64,
-    /// Start of the last grip-drop recovery \[s\] (−∞ when none ran).
-    recovery_start: f64,
-    /// Since when |β − β_ref| has stayed within the recovery's `armed_band` \[s\] (+∞ while
-    /// outside).
-    drifting_since: f64,
-    /// Whether drop detection is armed (latched once the drift was established).
-    drop_armed: bool,
-    /// Whether the curvature PID is to be re-seeded at its next update.
-    reseed_pending: bool,
+    /// The grip-drop detector and recovery schedule.
+    grip_drop: GripDrop,
 }
 
 impl DriftController {
@@ -582,7 +411,6 @@ impl DriftController {
             });
         }
 
-        config.grip_drop.validate()?;
         let outer = OuterLoop::new(config.outer)?;
         let table = build_table(&config, &vehicle, outer.kappa0())?;
         let friction = match config.grip {
@@ -608,6 +436,11 @@ impl DriftController {
             .lookup(friction_estimate.mu, outer.kappa0())
             .wheel_speed;
         Ok(Self {
+            grip_drop: GripDrop::new(
+                config.grip_drop,
+                config.sideslip.beta_ref,
+                friction_estimate.mu,
+            )?,
             nominal_wheel_speed,
             kalman: KalmanFilter::new(config.kalman)?,
             curvature_estimator: CurvatureEstimator::new(config.curvature_estimator)?,
@@ -626,11 +459,6 @@ impl DriftController {
             l1_started: false,
             wheel_speed_saturated: false,
             fit: None,
-            grip_reference: friction_estimate.mu,
-            recovery_start: f64::NEG_INFINITY,
-            drifting_since: f64::INFINITY,
-            drop_armed: false,
-            reseed_pending: false,
             config,
         })
     }
@@ -680,48 +508,6 @@ impl DriftController {
         self.step_with_state(t, &state, target)
     }
 
-    /// The grip-drop detection at time `t` \[s\], `dt` \[s\] after the last step, with sideslip
-    /// `beta` \[rad\] (counter-clockwise frame): starts a recovery on a detected drop of μ̂,
-    /// else tracks the grip. Returns whether a recovery runs and the sideslip reference β_ref
-    /// \[rad\] it sets.
-    fn watch_grip(&mut self, t: f64, dt: f64, beta: f64) -> (bool, f64) {
-        let recovery = self.config.grip_drop;
-        let beta_ref = self.config.sideslip.beta_ref;
-        if !recovery.enabled {
-            return (false, beta_ref);
-        }
-        if !self.drop_armed {
-            self.arm_drop_detection(t, beta);
-        }
-        let mu = self.friction_estimate.mu;
-        if t >= self.recovery_start + recovery.duration {
-            if self.drop_armed && mu < recovery.drop_ratio * self.grip_reference {
-                self.recovery_start = t;
-                self.reseed_pending = recovery.reseed;
-                self.grip_reference = mu;
-            } else {
-                let a = (dt / recovery.reference_time_constant).min(1.0);
-                self.grip_reference += a * (mu - self.grip_reference);
-            }
-        }
-        (
-            t < self.recovery_start + recovery.duration,
-            beta_ref + recovery.beta_ref_offset_at(t - self.recovery_start),
-        )
-    }
-
-    /// Arms the grip-drop detection once β \[rad\] (counter-clockwise frame) has stayed within
-    /// the recovery's `armed_band` of β_ref for its `armed_time`, at time `t` \[s\].
-    fn arm_drop_detection(&mut self, t: f64, beta: f64) {
-        let recovery = &self.config.grip_drop;
-        if wrap_angle(beta - self.config.sideslip.beta_ref).abs() > recovery.armed_band {
-            self.drifting_since = f64::INFINITY;
-        } else if self.drifting_since.is_infinite() {
-            self.drifting_since = t;
-        }
-        self.drop_armed = t - self.drifting_since >= recovery.armed_time;
-    }
-
     /// One control step at time `t` \[s\] on a given state estimate (for example the true state
     /// in simulation).
     pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
@@ -754,8 +540,8 @@ impl DriftController {
             }
         }
         let mu = self.friction_estimate.mu;
-        let recovery = self.config.grip_drop;
-        let (recovering, beta_ref) = self.watch_grip(t, dt, self.sign * state.sideslip());
+        let grip = self.grip_drop.update(t, dt, sign * state.sideslip(), mu);
+        let beta_ref = grip.beta_ref;
 
         // Outer loop.
         let outer: OuterOutput = self.outer.update(
@@ -814,10 +600,8 @@ impl DriftController {
             };
             #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
             let loop_dt = dt * every as f64;
-            if self.reseed_pending {
-                self.curvature_pid
-                    .reset_to(recovery.reseed_offset, error, measurement);
-                self.reseed_pending = false;
+            if let Some(offset) = self.grip_drop.take_reseed() {
+                self.curvature_pid.reset_to(offset, error, measurement);
             }
             self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
             let c = &cfg.curvature;
@@ -826,14 +610,9 @@ impl DriftController {
             } else {
                 1.0
             };
-            let (low, high, gain) = if recovering {
-                (
-                    recovery.wheel_speed_min,
-                    recovery.wheel_speed_max_at(t - self.recovery_start),
-                    recovery.gain_scale,
-                )
-            } else {
-                (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0)
+            let (low, high, gain) = match grip.recovery {
+                Some(r) => (r.wheel_speed_min, r.wheel_speed_max, r.gain_scale),
+                None => (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0),
             };
             let unclamped = ff.wheel_speed + gain * self.wheel_speed_pid.output;
             self.wheel_speed = unclamped.clamp(low, high);
@@ -928,89 +707,6 @@ fn build_table(
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn grip_drop_recovery_is_validated() {
-        assert!(GripDropRecovery::default().validate().is_ok());
-        for bad in [
-            GripDropRecovery {
-                drop_ratio: 1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                duration: -1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                wheel_speed_min: 50.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                gain_scale: 0.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                reference_time_constant: f64::NAN,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                beta_ref_hold: -1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                armed_band: 0.0,
-                ..GripDropRecovery::default()
-            },
-        ] {
-            assert!(bad.validate().is_err(), "{bad:?}");
-        }
-    }
-
-    #[test]
-    fn early_wheel_speed_cap_ends_after_its_duration() {
-        let r = GripDropRecovery::default();
-        assert!((r.wheel_speed_max_at(0.0) - r.early_wheel_speed_max).abs() < 1e-12);
-        assert!((r.wheel_speed_max_at(r.early_duration) - r.wheel_speed_max).abs() < 1e-12);
-        let above = GripDropRecovery {
-            early_wheel_speed_max: r.wheel_speed_max + 1.0,
-            ..r
-        };
-        assert!(above.validate().is_err());
-    }
-
-    #[test]
-    fn beta_ref_offset_is_held_then_ramped_out() {
-        let r = GripDropRecovery {
-            beta_ref_offset: 0.2,
-            beta_ref_hold: 3.0,
-            beta_ref_ramp: 4.0,
-            ..GripDropRecovery::default()
-        };
-        assert!((r.beta_ref_offset_at(0.0) - 0.2).abs() < 1e-12);
-        assert!((r.beta_ref_offset_at(3.0) - 0.2).abs() < 1e-12);
-        assert!((r.beta_ref_offset_at(5.0) - 0.1).abs() < 1e-12);
-        assert!(r.beta_ref_offset_at(7.0).abs() < 1e-12);
-        assert!(r.beta_ref_offset_at(f64::INFINITY).abs() < 1e-12);
-        let step = GripDropRecovery {
-            beta_ref_ramp: 0.0,
-            ..r
-        };
-        assert!(step.beta_ref_offset_at(3.001).abs() < 1e-12);
-    }
-
-    #[test]
-    fn drop_detection_arms_after_an_established_drift() {
-        let config = ControllerConfig::default();
-        let beta_ref = config.sideslip.beta_ref;
-        let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
-        let mut c = DriftController::new(config, vehicle).expect("builds");
-        c.arm_drop_detection(0.0, beta_ref + 0.2);
-        c.arm_drop_detection(1.0, beta_ref + 0.01);
-        c.arm_drop_detection(5.9, beta_ref - 0.01);
-        assert!(!c.drop_armed, "armed before 5 s inside the band");
-        c.arm_drop_detection(6.0, beta_ref);
-        assert!(c.drop_armed);
-    }
 
     #[test]
     fn presets_of_the_authors_have_no_recovery() {

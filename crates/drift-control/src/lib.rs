@@ -10,9 +10,9 @@ mod error;
 pub mod estimate;
 mod presets;
 
+pub use control::grip_drop::GripDropRecovery;
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, GripDropRecovery, GripSource, L1Setting, Output, SideslipLoop, Target,
-    Telemetry,
+    FeedforwardCurvature, GripSource, L1Setting, Output, SideslipLoop, Target, Telemetry,
 };
 pub use error::{Error, Result};

@@ -2,12 +2,13 @@
 
 use std::f64::consts::PI;
 
+use crate::control::grip_drop::GripDropRecovery;
 use crate::control::l1::L1Params;
 use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    GripDropRecovery, GripSource, L1Setting, SideslipLoop,
+    GripSource, L1Setting, SideslipLoop,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
 

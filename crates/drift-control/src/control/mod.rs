@@ -1,5 +1,7 @@
-//! Controllers: the inner loop's PIDs and L1 adaptive block, and the outer (centre) loop.
+//! Controllers: the inner loop's PIDs and L1 adaptive block, the grip-drop recovery and the
+//! outer (centre) loop.
 
+pub mod grip_drop;
 pub mod l1;
 pub mod outer;
 pub mod pid;
