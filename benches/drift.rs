@@ -13,7 +13,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use drift::control::{ControllerConfig, DriftController, Target};
+use drift::control::{
+    ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
+    Target, YawRateObservation,
+};
 use drift::model::{
     Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
 };
@@ -146,16 +149,43 @@ fn fixed_circle_states() -> Vec<VehicleState> {
 
 /// One control step as on the car: a mocap pose and an IMU yaw rate into the Kalman filter,
 /// then every estimator (curvature fit, friction window fit) and both loops.
-fn observe_and_step(c: &mut DriftController, t: f64, s: &VehicleState) -> Actuation {
-    c.observe_pose(t, s.x, s.y, s.yaw);
-    c.observe_yaw_rate(t, s.yaw_rate);
-    c.step(t, &Target::default()).command
+fn observe_and_step(
+    (estimator, controller): &mut (StateEstimator, DriftController),
+    t: f64,
+    s: &VehicleState,
+) -> Actuation {
+    let pose = PoseObservation {
+        t,
+        x: s.x,
+        y: s.y,
+        yaw: s.yaw,
+    };
+    estimator.observe(&Observation::Pose(pose));
+    estimator.observe(&Observation::YawRate(YawRateObservation {
+        t,
+        yaw_rate: s.yaw_rate,
+    }));
+    let command = estimator
+        .estimate(t)
+        .map_or_else(
+            || Output::stopped(t),
+            |e| controller.step(&e, &Target::default()),
+        )
+        .command;
+    estimator.apply(&command);
+    command
 }
 
 fn controller(c: &mut Criterion) {
     let states = fixed_circle_states();
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
-    let fresh = || DriftController::new(ControllerConfig::default(), car).expect("valid");
+    let fresh = || {
+        let config = ControllerConfig::default();
+        (
+            StateEstimator::new(config.estimator(), car).expect("valid"),
+            DriftController::new(config, car).expect("valid"),
+        )
+    };
     let mut group = c.benchmark_group("controller");
     // The median over the whole run, start-up included: each sample replays consecutive steps.
     group.bench_function("step", |b| {
@@ -240,8 +270,16 @@ fn kalman(c: &mut Criterion) {
         let t = f64::from(k) * 0.01;
         k += 1;
         let (x, y, yaw) = pose(t);
-        kf.observe_pose(black_box(t), black_box(x), black_box(y), black_box(yaw));
-        kf.observe_yaw_rate(black_box(t + 0.002), black_box(state.yaw_rate));
+        kf.observe(black_box(&Observation::Pose(PoseObservation {
+            t,
+            x,
+            y,
+            yaw,
+        })));
+        kf.observe(black_box(&Observation::YawRate(YawRateObservation {
+            t: t + 0.002,
+            yaw_rate: state.yaw_rate,
+        })));
         kf.estimate_at(black_box(t + 0.005))
     };
     for _ in 0..200 {

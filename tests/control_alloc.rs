@@ -1,13 +1,17 @@
-//! The controller's step does not allocate, with every estimator running (the test binary's
+//! The estimator's and the controller's steps do not allocate, with every estimator running (the test binary's
 //! allocator aborts on any allocation inside `assert_no_alloc`).
 
-use drift::control::{ControllerConfig, DriftController, L1Setting, Target};
+use drift::control::{
+    ControllerConfig, DriftController, L1Setting, Observation, Output, PoseObservation,
+    StateEstimator, Target, YawRateObservation,
+};
 use drift::model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState};
 
 fn drive(config: ControllerConfig) {
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
+    let mut estimator = StateEstimator::new(config.estimator(), car).unwrap();
     let mut controller = DriftController::new(config, car).unwrap();
     let mut state = VehicleState {
         x: -1.0,
@@ -22,9 +26,22 @@ fn drive(config: ControllerConfig) {
     for k in 0..3000 {
         let t = f64::from(k) * 0.01;
         let command = assert_no_alloc::assert_no_alloc(|| {
-            controller.observe_pose(t, state.x, state.y, state.yaw);
-            controller.observe_yaw_rate(t, state.yaw_rate);
-            controller.step(t, &target).command
+            estimator.observe(&Observation::Pose(PoseObservation {
+                t,
+                x: state.x,
+                y: state.y,
+                yaw: state.yaw,
+            }));
+            estimator.observe(&Observation::YawRate(YawRateObservation {
+                t,
+                yaw_rate: state.yaw_rate,
+            }));
+            let command = estimator
+                .estimate(t)
+                .map_or_else(|| Output::stopped(t), |e| controller.step(&e, &target))
+                .command;
+            estimator.apply(&command);
+            command
         });
         state = car.step(&state, &command, &snow, &rk4);
     }

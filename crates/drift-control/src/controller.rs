@@ -2,26 +2,30 @@
 //!
 //! Per control step (period T, 100 Hz on the car):
 //!
-//! 1. the state estimate X̂: the Kalman filter predicted to t ([`DriftController::step`]), or the
-//!    true state ([`DriftController::step_with_state`]);
-//! 2. the curvature estimator takes (x, y, ẋ, ẏ, ψ̇) and returns κ̂ once its window is full;
-//! 3. the friction estimator takes the transition (X̂_prev, U_prev) → X̂ and returns μ̂;
-//! 4. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
-//! 5. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
-//! 6. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
-//! 7. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
-//! 8. every `every`-th step, the curvature loop: ω = clamp(ω_ff + PID(κ̂ − κ_c)) (or the
+//! 1. the [`Estimate`] comes in: the state X̂ (the Kalman filter's, or the true state in
+//!    simulation), the curvature estimate κ̂ (once its window is full) and the friction
+//!    estimate μ̂, from a [`StateEstimator`](crate::estimate::state::StateEstimator);
+//! 2. the grip-drop detector watches μ̂ and sets β_ref
+//!    ([`GripDrop`](crate::control::grip_drop::GripDrop));
+//! 3. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
+//! 4. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
+//! 5. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
+//! 6. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
+//! 7. every `every`-th step, the curvature loop: ω = clamp(ω_ff + PID(κ̂ − κ_c)) (or the
 //!    authors' radius form, ω = clamp(ω_ff − PID(R̂ − R_c))); ω is held in between, and is
 //!    `initial_wheel_speed` until κ̂ exists.
+//!
+//! The command goes back to the estimator ([`StateEstimator::apply`]) as the input of the next
+//! friction transition.
+//!
+//! [`StateEstimator::apply`]: crate::estimate::state::StateEstimator::apply
 //!
 //! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign), so every
 //! gain and limit is written for the counter-clockwise drift.
 
 use std::f64::consts::PI;
 
-use drift_model::{
-    Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, VehicleState, wrap_angle,
-};
+use drift_model::{Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
@@ -29,24 +33,10 @@ use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
 use crate::error::{Error, Result, finite, positive};
-use crate::estimate::curvature::{
-    CurvatureEstimate, CurvatureEstimator, CurvatureMethod, CurvatureParams, CurvatureSample,
-};
-use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
-use crate::estimate::kalman::{KalmanFilter, KalmanParams};
-
-/// Where the feedforward's grip comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum GripSource {
-    /// The friction estimator's μ̂.
-    Estimated(FrictionParams),
-    /// A fixed μ [-] (the friction estimator does not run).
-    Fixed {
-        /// Friction coefficient [-].
-        mu: f64,
-    },
-}
+use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::friction::FrictionParams;
+use crate::estimate::kalman::KalmanParams;
+use crate::estimate::state::{Estimate, EstimatorParams, GripSource};
 
 /// At which curvature the feedforward table is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -192,11 +182,11 @@ impl Default for CurvatureLoop {
 pub struct ControllerConfig {
     /// Control period T \[s\]. Default 0.01.
     pub period: f64,
-    /// The state estimator (used by [`DriftController::step`]).
+    /// The state estimator's Kalman filter.
     pub kalman: KalmanParams,
     /// The curvature estimator.
     pub curvature_estimator: CurvatureParams,
-    /// The grip of the feedforward.
+    /// The grip of the feedforward: estimated (the friction estimator runs) or fixed.
     pub grip: GripSource,
     /// The feedforward table and how it is read.
     pub feedforward: FeedforwardConfig,
@@ -247,6 +237,27 @@ impl Default for ControllerConfig {
             l1_hold_while_saturated: true,
             friction_every: 10,
             grip_drop: GripDropRecovery::default(),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The parameters of the state estimator this controller consumes: its Kalman filter,
+    /// curvature estimator, grip and friction refit rate, and the circle refitted every step
+    /// with L1 (which uses κ̂ every step), else at the curvature loop's rate (the fit runs only
+    /// when its result is used).
+    #[must_use]
+    pub fn estimator(&self) -> EstimatorParams {
+        EstimatorParams {
+            period: self.period,
+            kalman: self.kalman,
+            curvature: self.curvature_estimator,
+            grip: self.grip,
+            fit_every: match self.l1 {
+                L1Setting::Enabled(_) => 1,
+                L1Setting::Disabled => self.curvature.every,
+            },
+            friction_every: self.friction_every,
         }
     }
 }
@@ -330,13 +341,25 @@ pub struct Output {
     pub telemetry: Telemetry,
 }
 
-/// The whole controller. `step` and `step_with_state` are infallible and do not allocate.
+impl Output {
+    /// The output at time `t` \[s\] while no estimate exists (before the first pose): wheels
+    /// stopped, steering centred, and the telemetry's time alone.
+    #[must_use]
+    pub fn stopped(t: f64) -> Self {
+        Self {
+            command: Command::default(),
+            telemetry: Telemetry {
+                t,
+                ..Telemetry::default()
+            },
+        }
+    }
+}
+
+/// The controller's loops on a given [`Estimate`]. `step` is infallible and does not allocate.
 #[derive(Debug, Clone)]
 pub struct DriftController {
     config: ControllerConfig,
-    kalman: KalmanFilter,
-    curvature_estimator: CurvatureEstimator,
-    friction: Option<FrictionEstimator>,
     table: EquilibriumTable,
     sideslip_pid: Pid,
     curvature_pid: Pid,
@@ -345,24 +368,21 @@ pub struct DriftController {
     /// +1 counter-clockwise, −1 clockwise.
     sign: f64,
     steps: u64,
-    previous: Option<(VehicleState, Command)>,
     wheel_speed: f64,
     wheel_speed_pid: PidOutput,
-    friction_estimate: FrictionEstimate,
     /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_limits_with_grip`.
     nominal_wheel_speed: f64,
     l1_started: bool,
     /// Whether the last curvature-loop update hit a wheel-speed limit.
     wheel_speed_saturated: bool,
-    /// The last circle fit.
-    fit: Option<CurvatureEstimate>,
     /// The grip-drop detector and recovery schedule.
     grip_drop: GripDrop,
 }
 
 impl DriftController {
-    /// Validates `config` and builds every component, the feedforward table included (a few
-    /// milliseconds of equilibrium solves).
+    /// Validates `config` (the estimator's part too, see [`ControllerConfig::estimator`]) and
+    /// builds every loop, the feedforward table included (a few milliseconds of equilibrium
+    /// solves).
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the offending field; [`Error::Model`] if the table
@@ -378,18 +398,14 @@ impl DriftController {
             });
         }
         let c = &config.curvature;
-        for (name, value) in [
-            ("every", c.every),
-            ("friction_every", config.friction_every),
-        ] {
-            if value == 0 {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value: 0.0,
-                    reason: "must be >= 1",
-                });
-            }
+        if c.every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "every",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
         }
+        config.estimator().validate()?;
         positive("wheel_speed_max", c.wheel_speed_max)?;
         finite("wheel_speed_min", c.wheel_speed_min)?;
         if c.wheel_speed_min > c.wheel_speed_max {
@@ -413,38 +429,15 @@ impl DriftController {
 
         let outer = OuterLoop::new(config.outer)?;
         let table = build_table(&config, &vehicle, outer.kappa0())?;
-        let friction = match config.grip {
-            GripSource::Estimated(params) => Some(FrictionEstimator::new(params, vehicle)?),
-            GripSource::Fixed { mu } => {
-                positive("mu", mu)?;
-                None
-            }
-        };
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
             L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
         };
-        let friction_estimate = FrictionEstimate {
-            mu: match (&friction, config.grip) {
-                (Some(f), _) => f.mu(),
-                (None, GripSource::Fixed { mu }) => mu,
-                (None, GripSource::Estimated(p)) => p.initial_mu,
-            },
-            ..FrictionEstimate::default()
-        };
-        let nominal_wheel_speed = table
-            .lookup(friction_estimate.mu, outer.kappa0())
-            .wheel_speed;
+        let initial_mu = config.grip.initial_mu();
+        let nominal_wheel_speed = table.lookup(initial_mu, outer.kappa0()).wheel_speed;
         Ok(Self {
-            grip_drop: GripDrop::new(
-                config.grip_drop,
-                config.sideslip.beta_ref,
-                friction_estimate.mu,
-            )?,
+            grip_drop: GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?,
             nominal_wheel_speed,
-            kalman: KalmanFilter::new(config.kalman)?,
-            curvature_estimator: CurvatureEstimator::new(config.curvature_estimator)?,
-            friction,
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             curvature_pid: Pid::new(config.curvature.pid)?,
@@ -452,13 +445,10 @@ impl DriftController {
             sign: config.outer.direction.sign(),
             outer,
             steps: 0,
-            previous: None,
             wheel_speed: config.curvature.initial_wheel_speed,
             wheel_speed_pid: PidOutput::default(),
-            friction_estimate,
             l1_started: false,
             wheel_speed_saturated: false,
-            fit: None,
             config,
         })
     }
@@ -475,71 +465,15 @@ impl DriftController {
         &self.table
     }
 
-    /// The state estimator, for telemetry.
-    #[must_use]
-    pub fn kalman(&self) -> &KalmanFilter {
-        &self.kalman
-    }
-
-    /// A motion-capture pose observed at `t` \[s\]: x, y \[m\], yaw \[rad\] (any branch).
-    pub fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) {
-        let _ = self.kalman.observe_pose(t, x, y, yaw);
-    }
-
-    /// An IMU yaw rate observed at `t` \[s\] [rad/s].
-    pub fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) {
-        let _ = self.kalman.observe_yaw_rate(t, yaw_rate);
-    }
-
-    /// One control step at time `t` \[s\] on the Kalman filter's estimate. Before the first pose
-    /// the wheels are stopped and the steering centred.
-    pub fn step(&mut self, t: f64, target: &Target) -> Output {
-        if !self.kalman.is_initialised() {
-            let command = Command::default();
-            return Output {
-                command,
-                telemetry: Telemetry {
-                    t,
-                    ..Telemetry::default()
-                },
-            };
-        }
-        let state = self.kalman.estimate_at(t).vehicle_state();
-        self.step_with_state(t, &state, target)
-    }
-
-    /// One control step at time `t` \[s\] on a given state estimate (for example the true state
-    /// in simulation).
-    pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
+    /// One control step on `estimate` (at its time), towards `target`.
+    pub fn step(&mut self, estimate: &Estimate, target: &Target) -> Output {
+        let (t, state) = (estimate.t, &estimate.state);
         let sign = self.sign;
         let dt = self.config.period;
 
-        // Estimators.
-        self.curvature_estimator.push(CurvatureSample {
-            x: state.x,
-            y: state.y,
-            vx: state.vx,
-            vy: state.vy,
-            yaw_rate: state.yaw_rate,
-        });
-        // The fit runs only when its result is used: every step for L1, else at the curvature
-        // loop's rate (the telemetry holds the last fit in between).
+        let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
-        if self.l1.is_some() || self.steps.is_multiple_of(every) {
-            self.fit = self.curvature_estimator.estimate();
-        }
-        let fit = self.fit;
-        if let (Some(friction), Some((prev_state, prev_command))) =
-            (self.friction.as_mut(), self.previous.as_ref())
-        {
-            friction.push(prev_state, prev_command, state, dt);
-            // Offset by half a period from the curvature fit, so that the two never share a step.
-            let period = u64::from(self.config.friction_every);
-            if (self.steps + period / 2).is_multiple_of(period) {
-                self.friction_estimate = friction.estimate();
-            }
-        }
-        let mu = self.friction_estimate.mu;
+        let mu = estimate.friction.mu;
         let grip = self.grip_drop.update(t, dt, sign * state.sideslip(), mu);
         let beta_ref = grip.beta_ref;
 
@@ -625,7 +559,6 @@ impl DriftController {
             steering: sign * steering,
             wheel_speed: self.wheel_speed,
         };
-        self.previous = Some((*state, command));
         let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);
         Output {
             command,
@@ -649,7 +582,7 @@ impl DriftController {
                 phi: outer.phi,
                 distance: outer.distance,
                 mu_est: mu,
-                mu_excited: self.friction_estimate.excited,
+                mu_excited: estimate.friction.excited,
                 steering_ff: sign * steering_ff,
                 wheel_speed_ff: ff.wheel_speed,
                 steering_pid,

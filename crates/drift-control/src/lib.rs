@@ -13,6 +13,8 @@ mod presets;
 pub use control::grip_drop::GripDropRecovery;
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, GripSource, L1Setting, Output, SideslipLoop, Target, Telemetry,
+    FeedforwardCurvature, L1Setting, Output, SideslipLoop, Target, Telemetry,
 };
 pub use error::{Error, Result};
+pub use estimate::kalman::{Observation, PoseObservation, YawRateObservation};
+pub use estimate::state::{Estimate, GripSource, StateEstimator};

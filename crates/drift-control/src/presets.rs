@@ -8,9 +8,10 @@ use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    GripSource, L1Setting, SideslipLoop,
+    L1Setting, SideslipLoop,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::state::GripSource;
 
 impl ControllerConfig {
     /// The authors' notebook configuration for the full-size car (spec.md §5–7): per-sample

@@ -1,6 +1,9 @@
 //! `Controller`: the hierarchical drift controller of `drift_control`.
 
-use drift_control::{ControllerConfig, DriftController, Output, Target};
+use drift_control::{
+    ControllerConfig, DriftController, Estimate, Observation, Output, PoseObservation,
+    StateEstimator, Target, YawRateObservation,
+};
 use drift_model::VehicleState;
 use pyo3::IntoPyObjectExt;
 use pyo3::exceptions::PyTypeError;
@@ -13,10 +16,12 @@ use crate::convert::state_of;
 use crate::errors;
 use crate::model::params_of;
 
-/// The drift controller: a Kalman filter on the observations, the estimators, the sideslip and
-/// curvature loops and the outer loop (`drift_control::DriftController`).
+/// The drift controller: the state estimator (a Kalman filter on the observations, the curvature
+/// and friction estimators; `drift_control::StateEstimator`) and the sideslip and curvature
+/// loops and the outer loop on its estimate (`drift_control::DriftController`).
 #[pyclass(module = "drift_rc._native")]
 pub struct Controller {
+    estimator: StateEstimator,
     inner: DriftController,
     last: Option<Output>,
 }
@@ -41,10 +46,17 @@ impl Controller {
             None => drift_model::VehicleParams::fullsize(),
         };
         let vehicle = drift_model::Vehicle::new(params).map_err(|e| errors::model(py, &e))?;
-        let inner = py
-            .detach(|| DriftController::new(config, vehicle))
+        let (estimator, inner) = py
+            .detach(|| {
+                let estimator = StateEstimator::new(config.estimator(), vehicle)?;
+                Ok((estimator, DriftController::new(config, vehicle)?))
+            })
             .map_err(|e| errors::control(py, &e))?;
-        Ok(Self { inner, last: None })
+        Ok(Self {
+            estimator,
+            inner,
+            last: None,
+        })
     }
 
     /// The configuration in use, as a dict.
@@ -61,12 +73,14 @@ impl Controller {
 
     /// A motion-capture pose observed at `t` [s]: x, y [m], yaw [rad].
     fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) {
-        self.inner.observe_pose(t, x, y, yaw);
+        self.estimator
+            .observe(&Observation::Pose(PoseObservation { t, x, y, yaw }));
     }
 
     /// An IMU yaw rate [rad/s] observed at `t` [s].
     fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) {
-        self.inner.observe_yaw_rate(t, yaw_rate);
+        self.estimator
+            .observe(&Observation::YawRate(YawRateObservation { t, yaw_rate }));
     }
 
     /// One control step at `t` [s] on the Kalman estimate: `(steering [rad], wheel_speed
@@ -80,14 +94,12 @@ impl Controller {
         center_velocity: Option<[f64; 2]>,
         telemetry: bool,
     ) -> PyResult<Py<PyAny>> {
-        let output = self.inner.step(
-            t,
-            &Target {
-                center,
-                center_velocity,
-            },
-        );
-        self.finish(py, output, telemetry)
+        let estimate = self.estimator.estimate(t);
+        let target = Target {
+            center,
+            center_velocity,
+        };
+        self.finish(py, t, estimate.as_ref(), &target, telemetry)
     }
 
     /// One control step at `t` [s] on a given state [x, y, yaw, vx, vy, yaw_rate] (for
@@ -103,15 +115,12 @@ impl Controller {
         telemetry: bool,
     ) -> PyResult<Py<PyAny>> {
         let state = VehicleState::from_array(state_of(state)?);
-        let output = self.inner.step_with_state(
-            t,
-            &state,
-            &Target {
-                center,
-                center_velocity,
-            },
-        );
-        self.finish(py, output, telemetry)
+        let estimate = self.estimator.estimate_with_state(t, &state);
+        let target = Target {
+            center,
+            center_velocity,
+        };
+        self.finish(py, t, Some(&estimate), &target, telemetry)
     }
 
     /// The telemetry of the last step as a dict (None before the first step).
@@ -125,7 +134,18 @@ impl Controller {
 }
 
 impl Controller {
-    fn finish(&mut self, py: Python<'_>, output: Output, telemetry: bool) -> PyResult<Py<PyAny>> {
+    /// The controller's step at `t` [s] on `estimate` (stopped without one), its command handed
+    /// back to the estimator; returns like `step`.
+    fn finish(
+        &mut self,
+        py: Python<'_>,
+        t: f64,
+        estimate: Option<&Estimate>,
+        target: &Target,
+        telemetry: bool,
+    ) -> PyResult<Py<PyAny>> {
+        let output = estimate.map_or_else(|| Output::stopped(t), |e| self.inner.step(e, target));
+        self.estimator.apply(&output.command);
         self.last = Some(output);
         let (steering, wheel_speed) = (output.command.steering, output.command.wheel_speed);
         if telemetry {

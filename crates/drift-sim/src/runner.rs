@@ -2,8 +2,10 @@
 //!
 //! Time advances in physics steps of `physics_step` (RK4 with the command held). Every
 //! `steps_per_control` steps the controller runs: first every sensor observation that has
-//! *arrived* by then (capture time + latency) is handed to its Kalman filter with its capture
-//! timestamp, then the controller steps and its command holds until the next control step.
+//! *arrived* by then (capture time + latency) is handed to the state estimator's Kalman filter
+//! with its capture timestamp, then the controller steps on the estimate and its command holds
+//! until the next control step. With ideal sensors the true state goes through the same
+//! estimator (its curvature and friction estimators run on it).
 //! Sensors sample at their own rates; a sample that falls inside a physics step is taken from a
 //! cubic Hermite interpolation of the state across that step (exact to O(h⁴), like RK4).
 //!
@@ -12,7 +14,10 @@
 
 use std::collections::VecDeque;
 
-use drift_control::{DriftController, Output, Target, Telemetry};
+use drift_control::{
+    DriftController, Observation, Output, PoseObservation, StateEstimator, Target, Telemetry,
+    YawRateObservation,
+};
 use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -50,13 +55,6 @@ impl Ground {
             .map_or(base, |r| r.tire)
             .model()
     }
-}
-
-/// One observation on its way to the controller.
-#[derive(Debug, Clone, Copy)]
-enum Observation {
-    Pose { t: f64, x: f64, y: f64, yaw: f64 },
-    YawRate { t: f64, yaw_rate: f64 },
 }
 
 /// A sensor: its sample clock, latency and queue of observations in flight.
@@ -107,6 +105,7 @@ impl Channel {
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
     let vehicle = scenario.vehicle;
+    let mut estimator = StateEstimator::new(scenario.controller.estimator(), vehicle)?;
     let mut controller = DriftController::new(scenario.controller.clone(), vehicle)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let period = scenario.controller.period;
@@ -142,13 +141,15 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             center,
             center_velocity: (scenario.task.center_velocity_known).then_some(center_velocity),
         };
-        let output: Output = match &mut sensors {
-            None => controller.step_with_state(t, &state, &target),
+        let estimate = match &mut sensors {
+            None => Some(estimator.estimate_with_state(t, &state)),
             Some(suite) => {
-                suite.deliver(t, &mut controller);
-                controller.step(t, &target)
+                suite.deliver(t, &mut estimator);
+                estimator.estimate(t)
             }
         };
+        let output = estimate.map_or_else(|| Output::stopped(t), |e| controller.step(&e, &target));
+        estimator.apply(&output.command);
         run.rows.push(TraceRow::new(
             t,
             &state,
@@ -251,28 +252,28 @@ impl SensorSuite {
     fn sample(&mut self, segment: &Segment<'_>, rng: &mut Pcg64Mcg) {
         for t in self.mocap.due(segment.t1) {
             let s = segment.at(t);
-            let obs = Observation::Pose {
+            let obs = Observation::Pose(PoseObservation {
                 t,
                 x: s.x + self.position_noise * gaussian(rng),
                 y: s.y + self.position_noise * gaussian(rng),
                 yaw: wrap_angle(s.yaw + self.yaw_noise * gaussian(rng)),
-            };
+            });
             self.mocap
                 .in_flight
                 .push_back((t + self.mocap.latency, obs));
         }
         for t in self.imu.due(segment.t1) {
             let s = segment.at(t);
-            let obs = Observation::YawRate {
+            let obs = Observation::YawRate(YawRateObservation {
                 t,
                 yaw_rate: s.yaw_rate + self.gyro_bias + self.gyro_noise * gaussian(rng),
-            };
+            });
             self.imu.in_flight.push_back((t + self.imu.latency, obs));
         }
     }
 
-    /// Hands the controller every observation that has arrived by `t`, in arrival order.
-    fn deliver(&mut self, t: f64, controller: &mut DriftController) {
+    /// Hands the estimator every observation that has arrived by `t`, in arrival order.
+    fn deliver(&mut self, t: f64, estimator: &mut StateEstimator) {
         const EPS: f64 = 1e-9;
         loop {
             let m = self
@@ -294,12 +295,7 @@ impl SensorSuite {
                 (None, None) => break,
             };
             if let Some((_, obs)) = channel.in_flight.pop_front() {
-                match obs {
-                    Observation::Pose { t, x, y, yaw } => controller.observe_pose(t, x, y, yaw),
-                    Observation::YawRate { t, yaw_rate } => {
-                        controller.observe_yaw_rate(t, yaw_rate)
-                    }
-                }
+                estimator.observe(&obs);
             }
         }
     }

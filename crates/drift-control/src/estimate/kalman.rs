@@ -357,9 +357,40 @@ pub struct KalmanTelemetry {
     pub numerical: u64,
 }
 
-/// One observation, as stored in the history.
+/// A motion-capture pose of the car's body.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PoseObservation {
+    /// Capture time \[s\].
+    pub t: f64,
+    /// Position x \[m\], world frame.
+    pub x: f64,
+    /// Position y \[m\], world frame.
+    pub y: f64,
+    /// Yaw ψ \[rad\], counter-clockwise from +x, on any branch (the filter unwraps it).
+    pub yaw: f64,
+}
+
+/// A gyro's yaw rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct YawRateObservation {
+    /// Capture time \[s\].
+    pub t: f64,
+    /// Yaw rate ψ̇ \[rad/s\], counter-clockwise positive.
+    pub yaw_rate: f64,
+}
+
+/// One sensor observation, timestamped at its capture.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Observation {
+pub enum Observation {
+    /// A motion-capture pose.
+    Pose(PoseObservation),
+    /// An IMU yaw rate.
+    YawRate(YawRateObservation),
+}
+
+/// One observation's values, as stored in the history.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Measurement {
     /// Mocap pose: x \[m\], y \[m\], yaw \[rad\] (any branch).
     Pose { x: f64, y: f64, yaw: f64 },
     /// IMU yaw rate \[rad/s\].
@@ -440,7 +471,7 @@ struct Entry {
     /// Observation time \[s\].
     time: f64,
     /// The observation.
-    observation: Observation,
+    observation: Measurement,
     /// Posterior after the observation.
     posterior: Belief,
 }
@@ -448,16 +479,20 @@ struct Entry {
 /// The asynchronous Kalman filter on the constant-acceleration model of the module docs.
 ///
 /// ```
-/// use drift_control::estimate::kalman::{KalmanFilter, KalmanParams, Outcome};
+/// use drift_control::estimate::kalman::{
+///     KalmanFilter, KalmanParams, Observation, Outcome, PoseObservation, YawRateObservation,
+/// };
 /// let mut kf = KalmanFilter::new(KalmanParams::default())?;
+/// let pose = |t, x| Observation::Pose(PoseObservation { t, x, y: 1.0, yaw: 0.0 });
 /// for k in 0..120 {
 ///     let t = f64::from(k) / 120.0;
-///     kf.observe_pose(t, 2.0 * t, 1.0, 0.0); // 2 m/s along +x
+///     kf.observe(&pose(t, 2.0 * t)); // 2 m/s along +x
 /// }
 /// // A late yaw rate, 10 frames old: the filter rolls back, applies it, replays the 10 poses.
-/// assert_eq!(kf.observe_yaw_rate(0.91, 0.0), Outcome::AppliedLate { replayed: 10 });
+/// let late = Observation::YawRate(YawRateObservation { t: 0.91, yaw_rate: 0.0 });
+/// assert_eq!(kf.observe(&late), Outcome::AppliedLate { replayed: 10 });
 /// // Older than the 32 stored observations: dropped and counted.
-/// assert_eq!(kf.observe_pose(0.5, 1.0, 1.0, 0.0), Outcome::DroppedTooOld);
+/// assert_eq!(kf.observe(&pose(0.5, 1.0)), Outcome::DroppedTooOld);
 /// let now = kf.estimate_at(1.0);
 /// assert!((now.velocity()[0] - 2.0).abs() < 1e-3 && (now.position()[0] - 2.0).abs() < 1e-3);
 /// # Ok::<(), drift_control::Error>(())
@@ -535,29 +570,37 @@ impl KalmanFilter {
         self.telemetry = KalmanTelemetry::default();
     }
 
-    /// Applies a mocap pose observed at time `t` \[s\]: position `x`, `y` \[m\] and yaw \[rad\] on
-    /// any branch (it is unwrapped against the predicted yaw: the innovation is
-    /// wrap(yaw − ψ̂) ∈ (−π, π]).
+    /// Applies an observation at its capture time, rolling back for a late one (see the
+    /// module docs).
     ///
-    /// The first pose initialises the filter: mean [x, y, yaw, 0, …, 0], covariance
-    /// P0 = `initial_variance`·I, then updated with this pose.
-    pub fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) -> Outcome {
+    /// A pose's yaw is unwrapped against the predicted yaw: the innovation is
+    /// wrap(yaw − ψ̂) ∈ (−π, π]. The first pose initialises the filter: mean
+    /// [x, y, yaw, 0, …, 0], covariance P0 = `initial_variance`·I, then updated with this pose.
+    /// Yaw rates before the first pose are dropped (and counted).
+    pub fn observe(&mut self, observation: &Observation) -> Outcome {
+        match *observation {
+            Observation::Pose(p) => self.observe_pose(p.t, p.x, p.y, p.yaw),
+            Observation::YawRate(r) => self.observe_yaw_rate(r.t, r.yaw_rate),
+        }
+    }
+
+    /// Applies a mocap pose observed at time `t` \[s\]: position `x`, `y` \[m\] and yaw \[rad\] on
+    /// any branch.
+    fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) -> Outcome {
         if !(t.is_finite() && x.is_finite() && y.is_finite() && yaw.is_finite()) {
             self.telemetry.non_finite += 1;
             return Outcome::RejectedNonFinite;
         }
-        self.observe(t, Observation::Pose { x, y, yaw })
+        self.insert(t, Measurement::Pose { x, y, yaw })
     }
 
     /// Applies an IMU yaw rate `yaw_rate` \[rad/s\] observed at time `t` \[s\].
-    ///
-    /// Yaw rates before the first pose are dropped (and counted).
-    pub fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) -> Outcome {
+    fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) -> Outcome {
         if !(t.is_finite() && yaw_rate.is_finite()) {
             self.telemetry.non_finite += 1;
             return Outcome::RejectedNonFinite;
         }
-        self.observe(t, Observation::YawRate(yaw_rate))
+        self.insert(t, Measurement::YawRate(yaw_rate))
     }
 
     /// The estimate at time `t` \[s\], without changing the filter: the newest posterior not
@@ -595,11 +638,12 @@ impl KalmanFilter {
         self.history.partition_point(|e| e.time <= t).checked_sub(1)
     }
 
-    fn observe(&mut self, t: f64, observation: Observation) -> Outcome {
+    /// Applies `observation` at `t` \[s\] (both finite).
+    fn insert(&mut self, t: f64, observation: Measurement) -> Outcome {
         let Some(newest) = self.history.back() else {
             return match observation {
-                Observation::Pose { .. } => self.initialise(t, observation),
-                Observation::YawRate(_) => {
+                Measurement::Pose { .. } => self.initialise(t, observation),
+                Measurement::YawRate(_) => {
                     self.telemetry.uninitialised += 1;
                     Outcome::DroppedUninitialised
                 }
@@ -622,7 +666,7 @@ impl KalmanFilter {
             Some(base) => self.insert_late(base, t, observation),
             None => {
                 let room = self.history.len() < self.params.history;
-                if self.front_is_origin && room && matches!(observation, Observation::Pose { .. }) {
+                if self.front_is_origin && room && matches!(observation, Measurement::Pose { .. }) {
                     self.reinitialise(t, observation)
                 } else {
                     self.telemetry.too_old += 1;
@@ -633,7 +677,7 @@ impl KalmanFilter {
     }
 
     /// Starts the filter from the pose `observation` at `t` (history empty).
-    fn initialise(&mut self, t: f64, observation: Observation) -> Outcome {
+    fn initialise(&mut self, t: f64, observation: Measurement) -> Outcome {
         let Some(entry) = self.origin(t, observation) else {
             self.telemetry.numerical += 1;
             return Outcome::RejectedNumerical;
@@ -645,8 +689,8 @@ impl KalmanFilter {
     }
 
     /// The posterior after initialising from the pose `observation` at `t`.
-    fn origin(&self, t: f64, observation: Observation) -> Option<Entry> {
-        let Observation::Pose { x, y, yaw } = observation else {
+    fn origin(&self, t: f64, observation: Measurement) -> Option<Entry> {
+        let Measurement::Pose { x, y, yaw } = observation else {
             return None;
         };
         let mut mean = StateVector::zeros();
@@ -659,7 +703,7 @@ impl KalmanFilter {
 
     /// A pose older than the origin, while the history holds everything since the origin:
     /// start from it and replay the whole history.
-    fn reinitialise(&mut self, t: f64, observation: Observation) -> Outcome {
+    fn reinitialise(&mut self, t: f64, observation: Measurement) -> Outcome {
         let Some(entry) = self.origin(t, observation) else {
             self.telemetry.numerical += 1;
             return Outcome::RejectedNumerical;
@@ -672,7 +716,7 @@ impl KalmanFilter {
 
     /// Inserts a late `observation` at `t` after the entry `base` (time ≤ t) and replays the
     /// later entries.
-    fn insert_late(&mut self, base: usize, t: f64, observation: Observation) -> Outcome {
+    fn insert_late(&mut self, base: usize, t: f64, observation: Measurement) -> Outcome {
         let b = &self.history[base];
         let Some(entry) = self.apply(b.time, &b.posterior, t, observation) else {
             self.telemetry.numerical += 1;
@@ -712,10 +756,10 @@ impl KalmanFilter {
         self.history.len().saturating_sub(start)
     }
 
-    fn count(&mut self, observation: Observation, late: bool) {
+    fn count(&mut self, observation: Measurement, late: bool) {
         match observation {
-            Observation::Pose { .. } => self.telemetry.poses += 1,
-            Observation::YawRate(_) => self.telemetry.yaw_rates += 1,
+            Measurement::Pose { .. } => self.telemetry.poses += 1,
+            Measurement::YawRate(_) => self.telemetry.yaw_rates += 1,
         }
         if late {
             self.telemetry.late += 1;
@@ -724,12 +768,12 @@ impl KalmanFilter {
 
     /// Predicts the posterior `belief` at time `from` \[s\] to `t` \[s\] and updates it with
     /// `observation`: the resulting history entry, or `None` if the update failed.
-    fn apply(&self, from: f64, belief: &Belief, t: f64, observation: Observation) -> Option<Entry> {
+    fn apply(&self, from: f64, belief: &Belief, t: f64, observation: Measurement) -> Option<Entry> {
         let prior = self.predict(belief, t - from);
         let p = &self.params;
         let mut posterior = prior;
         match observation {
-            Observation::Pose { x, y, yaw } => {
+            Measurement::Pose { x, y, yaw } => {
                 // x and y share their covariance, hence the gain.
                 let (k_position, position) =
                     scalar_update(&prior.position, 0, p.pose_position_variance)?;
@@ -748,7 +792,7 @@ impl KalmanFilter {
                 posterior.position = position;
                 posterior.yaw = yaw_covariance;
             }
-            Observation::YawRate(rate) => {
+            Measurement::YawRate(rate) => {
                 let (k_yaw, yaw_covariance) = scalar_update(&prior.yaw, 1, p.yaw_rate_variance)?;
                 let innovation = rate - prior.mean[(YAW, 1)];
                 for k in 0..3 {
@@ -907,10 +951,10 @@ mod tests {
         }
 
         /// Applies `observation` at `t` (≥ every earlier one); whether it was applied.
-        fn observe(&mut self, t: f64, observation: Observation) -> bool {
+        fn observe(&mut self, t: f64, observation: Measurement) -> bool {
             let (from, mean, covariance) = match (self.posterior, observation) {
                 (Some(p), _) => p,
-                (None, Observation::Pose { x, y, yaw }) => {
+                (None, Measurement::Pose { x, y, yaw }) => {
                     let mut mean = StateVector::zeros();
                     mean[0] = x;
                     mean[1] = y;
@@ -921,13 +965,13 @@ mod tests {
                         StateCovariance::identity() * self.params.initial_variance,
                     )
                 }
-                (None, Observation::YawRate(_)) => return false,
+                (None, Measurement::YawRate(_)) => return false,
             };
             assert!(t >= from);
             let (mean, covariance) = self.predict(&mean, &covariance, t - from);
             let p = &self.params;
             let updated = match observation {
-                Observation::Pose { x, y, yaw } => {
+                Measurement::Pose { x, y, yaw } => {
                     let mut h = SMatrix::<f64, 3, STATE_DIM>::zeros();
                     h[(0, 0)] = 1.0;
                     h[(1, 1)] = 1.0;
@@ -944,7 +988,7 @@ mod tests {
                     ));
                     reference_update(&mean, &covariance, &h, &innovation, &r)
                 }
-                Observation::YawRate(rate) => {
+                Measurement::YawRate(rate) => {
                     let mut h = SMatrix::<f64, 1, STATE_DIM>::zeros();
                     h[(0, YAW_RATE)] = 1.0;
                     let innovation = SVector::<f64, 1>::new(rate - mean[YAW_RATE]);
@@ -1054,7 +1098,7 @@ mod tests {
     #[derive(Debug, Clone, Copy, PartialEq)]
     struct Timed {
         t: f64,
-        obs: Observation,
+        obs: Measurement,
     }
 
     /// A truth drawn from the filter's own model (exact sampling on the event times) and its
@@ -1077,12 +1121,12 @@ mod tests {
             x = transition(t - last) * x + process_draw(&params.process_noise, t - last, rng);
             last = t;
             let obs = match sensor {
-                Sensor::Pose => Observation::Pose {
+                Sensor::Pose => Measurement::Pose {
                     x: x[0] + params.pose_position_variance.sqrt() * normal(rng),
                     y: x[1] + params.pose_position_variance.sqrt() * normal(rng),
                     yaw: wrap_angle(x[YAW] + params.pose_yaw_variance.sqrt() * normal(rng)),
                 },
-                Sensor::YawRate => Observation::YawRate(
+                Sensor::YawRate => Measurement::YawRate(
                     x[YAW_RATE] + params.yaw_rate_variance.sqrt() * normal(rng),
                 ),
             };
@@ -1093,8 +1137,8 @@ mod tests {
 
     fn feed(kf: &mut KalmanFilter, o: &Timed) -> Outcome {
         match o.obs {
-            Observation::Pose { x, y, yaw } => kf.observe_pose(o.t, x, y, yaw),
-            Observation::YawRate(w) => kf.observe_yaw_rate(o.t, w),
+            Measurement::Pose { x, y, yaw } => kf.observe_pose(o.t, x, y, yaw),
+            Measurement::YawRate(w) => kf.observe_yaw_rate(o.t, w),
         }
     }
 
@@ -1230,7 +1274,7 @@ mod tests {
         // Delivery 2 below delays the mocap by 25 ms and the IMU by 2 ms: the yaw rates of the
         // first 23 ms arrive before any pose and would be dropped whatever the order, so they
         // are left out of every delivery.
-        observations.retain(|o| o.t >= 0.023 || matches!(o.obs, Observation::Pose { .. }));
+        observations.retain(|o| o.t >= 0.023 || matches!(o.obs, Measurement::Pose { .. }));
 
         // 1. Blocks of 8 shuffled (every observation at most 7 places late; the history holds
         //    32). The first pose stays first: before any pose a yaw rate cannot be used.
@@ -1241,11 +1285,11 @@ mod tests {
         // 2. The realistic case: mocap delayed by 25 ms, the IMU by 2 ms, delivered by arrival.
         let mut delayed = observations.clone();
         let arrival = |o: &Timed| match o.obs {
-            Observation::Pose { .. } => o.t + 0.025,
-            Observation::YawRate(_) => o.t + 0.002,
+            Measurement::Pose { .. } => o.t + 0.025,
+            Measurement::YawRate(_) => o.t + 0.002,
         };
         delayed.sort_by(|a, b| arrival(a).total_cmp(&arrival(b)));
-        assert!(matches!(delayed[0].obs, Observation::Pose { .. }));
+        assert!(matches!(delayed[0].obs, Measurement::Pose { .. }));
 
         let end = observations.last().unwrap().t;
         let mut in_order = KalmanFilter::new(params).unwrap();
@@ -1294,7 +1338,7 @@ mod tests {
         // Without the yaw rates before the second pose, which a filter initialised by the
         // second pose could not use.
         let second_pose = 1.0 / 120.0;
-        observations.retain(|o| o.t >= second_pose || matches!(o.obs, Observation::Pose { .. }));
+        observations.retain(|o| o.t >= second_pose || matches!(o.obs, Measurement::Pose { .. }));
         let mut in_order = KalmanFilter::new(params).unwrap();
         for o in &observations {
             feed(&mut in_order, o);
@@ -1520,13 +1564,13 @@ mod tests {
                         _ => rng.random_range(0.02..2.0),
                     };
                     let obs = if rng.random_bool(0.5) {
-                        Observation::Pose {
+                        Measurement::Pose {
                             x: rng.random_range(-50.0..50.0),
                             y: rng.random_range(-50.0..50.0),
                             yaw: rng.random_range(-10.0..10.0),
                         }
                     } else {
-                        Observation::YawRate(rng.random_range(-50.0..50.0))
+                        Measurement::YawRate(rng.random_range(-50.0..50.0))
                     };
                     Timed { t, obs }
                 })

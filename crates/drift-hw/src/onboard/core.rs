@@ -1,18 +1,23 @@
 //! The onboard loop's logic, without I/O: measurements in with their arrival times, one
 //! [`Core::tick`] per control period, VESC commands and the log's record out.
 //!
-//! A Kalman filter of its own runs all the time and feeds the failsafes (position, speed,
-//! sideslip, yaw rate) whether or not the car drives. The drift controller exists only while
-//! the failsafes allow driving: every arm starts a fresh copy of the configured controller, so
-//! integrators, estimators and the L1 state never carry over from an earlier drive, and the
-//! task's clock (a moving centre) starts at the arm.
+//! One state estimator runs all the time: its Kalman filter takes every pose and yaw rate and
+//! feeds the failsafes (position, speed, sideslip, yaw rate) whether or not the car drives, and
+//! the controller while it does. The drift controller exists only while the failsafes allow
+//! driving: every arm starts a fresh copy of the configured controller, so integrators and the
+//! L1 and grip-drop state never carry over from an earlier drive, and the task's clock (a
+//! moving centre) starts at the arm. At the arm the estimator's curvature and friction windows
+//! restart too (what they held was the car standing, pushed or braking, not the drive), while
+//! the filter keeps its converged estimate.
 //!
 //! Stop means brake current and the servo centred, every tick, for as long as the car is not
 //! driving: the servo holds its last position without commands (protocols.md §1.9), so the
 //! centre is commanded explicitly.
 
-use drift_control::estimate::kalman::KalmanFilter;
-use drift_control::{DriftController, Target, Telemetry};
+use drift_control::{
+    DriftController, Observation, Output, PoseObservation, StateEstimator, Target, Telemetry,
+    YawRateObservation,
+};
 use drift_model::{Actuation, VehicleState};
 use drift_sim::trace::TraceRow;
 use serde::Serialize;
@@ -169,7 +174,7 @@ pub struct Tick {
 pub struct Core {
     template: DriftController,
     controller: Option<DriftController>,
-    estimator: KalmanFilter,
+    estimator: StateEstimator,
     failsafe: Failsafe,
     car: CarConfig,
     task: drift_sim::scenario::Task,
@@ -199,13 +204,12 @@ impl Core {
     /// controller's period (a validated config always fits).
     pub fn new(config: &OnboardConfig) -> Result<Self> {
         let period = config.controller.config().period;
-        let estimator = KalmanFilter::new(config.controller.config().kalman).map_err(|_| {
-            crate::Error::InvalidParameter {
+        let estimator = StateEstimator::new(config.controller.config().estimator(), config.vehicle)
+            .map_err(|_| crate::Error::InvalidParameter {
                 name: "kalman",
                 value: f64::NAN,
-                reason: "rejected by the Kalman filter",
-            }
-        })?;
+                reason: "rejected by the state estimator",
+            })?;
         Ok(Self {
             template: config.controller.clone(),
             controller: None,
@@ -249,13 +253,12 @@ impl Core {
             return;
         }
         self.last_pose = Some(PoseAt { at, pose });
-        let captured = at - self.mocap_latency;
-        let _ = self
-            .estimator
-            .observe_pose(captured, pose.x, pose.y, pose.yaw);
-        if let Some(c) = &mut self.controller {
-            c.observe_pose(captured, pose.x, pose.y, pose.yaw);
-        }
+        self.estimator.observe(&Observation::Pose(PoseObservation {
+            t: at - self.mocap_latency,
+            x: pose.x,
+            y: pose.y,
+            yaw: pose.yaw,
+        }));
     }
 
     /// A GET_VALUES reply to a request sent at `at` \[s\].
@@ -278,11 +281,11 @@ impl Core {
         let Some(yaw_rate) = self.car.yaw_rate(imu).filter(|r| r.is_finite()) else {
             return;
         };
-        let captured = at - self.imu_latency;
-        let _ = self.estimator.observe_yaw_rate(captured, yaw_rate);
-        if let Some(c) = &mut self.controller {
-            c.observe_yaw_rate(captured, yaw_rate);
-        }
+        self.estimator
+            .observe(&Observation::YawRate(YawRateObservation {
+                t: at - self.imu_latency,
+                yaw_rate,
+            }));
     }
 
     /// An operator heartbeat. Reordered heartbeats (an older sequence number within the same
@@ -307,11 +310,12 @@ impl Core {
         self.failsafe.stop(reason)
     }
 
-    /// The estimator's state at `t` \[s\], once it has a pose and while it is finite.
+    /// The Kalman filter's state at `t` \[s\], once it has a pose and while it is finite.
     fn estimate(&self, t: f64) -> Option<VehicleState> {
-        self.estimator
+        let filter = self.estimator.filter();
+        filter
             .is_initialised()
-            .then(|| self.estimator.estimate_at(t).vehicle_state())
+            .then(|| filter.estimate_at(t).vehicle_state())
             .filter(|s| s.x.is_finite() && s.y.is_finite() && s.speed().is_finite())
     }
 
@@ -350,7 +354,14 @@ impl Core {
             center_velocity: self.task.center_velocity_known.then_some(center_velocity),
         };
         let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
-            (Some(c), true) => Some(c.step(t, &target)),
+            (Some(c), true) => {
+                let out = self
+                    .estimator
+                    .estimate(t)
+                    .map_or_else(|| Output::stopped(t), |e| c.step(&e, &target));
+                self.estimator.apply(&out.command);
+                Some(out)
+            }
             _ => None,
         };
         let mut actuators = self.neutral();
@@ -401,14 +412,11 @@ impl Core {
         }
     }
 
-    /// A fresh controller at arm time `t` \[s\], fed the last pose so that its filter starts
-    /// from it.
+    /// A fresh controller at arm time `t` \[s\], and the estimator's curvature and friction
+    /// windows restarted (its filter runs on).
     fn start_controller(&mut self, t: f64) {
-        let mut controller = self.template.clone();
-        if let Some(p) = self.last_pose {
-            controller.observe_pose(p.at - self.mocap_latency, p.pose.x, p.pose.y, p.pose.yaw);
-        }
-        self.controller = Some(controller);
+        self.controller = Some(self.template.clone());
+        self.estimator.restart();
         self.armed_at = t;
     }
 }

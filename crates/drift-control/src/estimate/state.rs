@@ -1,0 +1,450 @@
+//! The estimate the controller consumes: the vehicle state, its covariance, the curvature fit
+//! and the friction estimate, from one component.
+//!
+//! [`StateEstimator`] holds the asynchronous Kalman filter, the curvature estimator and the
+//! friction estimator. Per control step (period T):
+//!
+//! 1. sensor observations enter with their capture times, in any order
+//!    ([`StateEstimator::observe`]);
+//! 2. the state X̂ = [x, y, ψ, ẋ, ẏ, ψ̇] comes from the filter predicted to t
+//!    ([`StateEstimator::estimate`]) or from elsewhere, for example the simulator's true state
+//!    ([`StateEstimator::estimate_with_state`]); either way the same estimators follow;
+//! 3. the curvature window takes (x, y, ẋ, ẏ, ψ̇) and is refitted every `fit_every` steps;
+//! 4. the friction window takes the transition (X̂_prev, U_prev) → X̂, with U_prev the command
+//!    applied since the previous estimate ([`StateEstimator::apply`]), and is refitted every
+//!    `friction_every` steps, half a period after the circle so that the two never share a step;
+//! 5. the [`Estimate`] carries the state, the filter's covariance and the latest fits.
+//!
+//! Nothing allocates after [`StateEstimator::new`]. Units are SI; the world frame is x/y/z-up
+//! with ψ counter-clockwise from +x.
+
+use drift_model::{Actuation, Vehicle, VehicleState};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, positive};
+use crate::estimate::curvature::{
+    CurvatureEstimate, CurvatureEstimator, CurvatureParams, CurvatureSample,
+};
+use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
+use crate::estimate::kalman::{KalmanFilter, KalmanParams, Observation, Outcome, StateCovariance};
+
+/// Where the grip μ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GripSource {
+    /// The friction estimator's μ̂.
+    Estimated(FrictionParams),
+    /// A fixed μ [-] (the friction estimator does not run).
+    Fixed {
+        /// Friction coefficient [-].
+        mu: f64,
+    },
+}
+
+impl GripSource {
+    /// The grip before the first fit [-]: the estimator's `initial_mu`, or the fixed μ.
+    #[must_use]
+    pub fn initial_mu(&self) -> f64 {
+        match *self {
+            Self::Estimated(p) => p.initial_mu,
+            Self::Fixed { mu } => mu,
+        }
+    }
+}
+
+/// The estimator's configuration (see [`crate::ControllerConfig::estimator`], which takes it
+/// from the controller's configuration).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorParams {
+    /// Time between estimates, the control period T \[s\] (the Δt of the friction window's
+    /// transitions), > 0.
+    pub period: f64,
+    /// The Kalman filter.
+    pub kalman: KalmanParams,
+    /// The curvature estimator.
+    pub curvature: CurvatureParams,
+    /// The grip: estimated (the friction estimator runs) or fixed.
+    pub grip: GripSource,
+    /// The circle is refitted every this many estimates \[count\], ≥ 1.
+    pub fit_every: u32,
+    /// μ̂ is refitted every this many estimates \[count\], ≥ 1.
+    pub friction_every: u32,
+}
+
+impl EstimatorParams {
+    /// Checks the period, the counts and every estimator's parameters.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the first offending field.
+    pub fn validate(&self) -> Result<()> {
+        positive("period", self.period)?;
+        for (name, value) in [
+            ("fit_every", self.fit_every),
+            ("friction_every", self.friction_every),
+        ] {
+            if value == 0 {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: 0.0,
+                    reason: "must be >= 1",
+                });
+            }
+        }
+        self.kalman.validate()?;
+        self.curvature.validate()?;
+        match self.grip {
+            GripSource::Estimated(p) => p.validate(),
+            GripSource::Fixed { mu } => positive("mu", mu).map(|_| ()),
+        }
+    }
+}
+
+/// What the controller consumes at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Time the estimate refers to \[s\].
+    pub t: f64,
+    /// The vehicle state X̂ = [x, y, ψ, ẋ, ẏ, ψ̇] \[m, m, rad, m/s, m/s, rad/s\], world frame,
+    /// ψ unwrapped.
+    pub state: VehicleState,
+    /// The Kalman filter's covariance of its nine states, in
+    /// [`StateVector`](crate::estimate::kalman::StateVector)'s layout \[products of the
+    /// entries' units\]; `None` for a state given from elsewhere.
+    pub covariance: Option<StateCovariance>,
+    /// The latest circle fit (κ̂ [1/m], centre \[m\]); `None` until the window is full.
+    pub curvature: Option<CurvatureEstimate>,
+    /// The latest friction estimate (μ̂ [-]); the fixed μ with [`GripSource::Fixed`].
+    pub friction: FrictionEstimate,
+}
+
+/// The Kalman filter, the curvature estimator and the friction estimator behind one door.
+///
+/// ```
+/// use drift_control::estimate::kalman::{Observation, PoseObservation};
+/// use drift_control::estimate::state::StateEstimator;
+/// use drift_control::ControllerConfig;
+/// use drift_model::{Actuation, Vehicle, VehicleParams};
+///
+/// let config = ControllerConfig::default();
+/// let car = Vehicle::new(VehicleParams::fullsize())?;
+/// let mut estimator = StateEstimator::new(config.estimator(), car)?;
+/// assert!(estimator.estimate(0.0).is_none(), "no estimate before the first pose");
+/// for k in 0..100 {
+///     let t = f64::from(k) * 0.01;
+///     let pose = PoseObservation { t, x: 2.0 * t, y: 0.0, yaw: 0.0 }; // 2 m/s along +x
+///     estimator.observe(&Observation::Pose(pose));
+///     let estimate = estimator.estimate(t).expect("after a pose");
+///     estimator.apply(&Actuation { steering: 0.0, wheel_speed: 5.0 });
+///     assert!(estimate.covariance.is_some());
+/// }
+/// let last = estimator.estimate(1.0).expect("after a pose");
+/// assert!((last.state.vx - 2.0).abs() < 0.05);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct StateEstimator {
+    params: EstimatorParams,
+    kalman: KalmanFilter,
+    curvature: CurvatureEstimator,
+    /// `None` with a fixed grip.
+    friction: Option<FrictionEstimator>,
+    /// Estimates since the start or the last [`restart`](Self::restart) \[count\].
+    steps: u64,
+    /// The last circle fit.
+    fit: Option<CurvatureEstimate>,
+    /// The last friction estimate.
+    friction_estimate: FrictionEstimate,
+    /// The state of the last estimate.
+    previous: Option<VehicleState>,
+    /// The command applied since the last estimate.
+    input: Option<Actuation>,
+}
+
+impl StateEstimator {
+    /// An estimator for `vehicle` (the friction estimator's model), waiting for its first pose.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if `params` does not [validate](EstimatorParams::validate).
+    pub fn new(params: EstimatorParams, vehicle: Vehicle) -> Result<Self> {
+        params.validate()?;
+        let friction = match params.grip {
+            GripSource::Estimated(p) => Some(FrictionEstimator::new(p, vehicle)?),
+            GripSource::Fixed { .. } => None,
+        };
+        Ok(Self {
+            kalman: KalmanFilter::new(params.kalman)?,
+            curvature: CurvatureEstimator::new(params.curvature)?,
+            friction,
+            steps: 0,
+            fit: None,
+            friction_estimate: initial_friction(&params.grip),
+            previous: None,
+            input: None,
+            params,
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn params(&self) -> &EstimatorParams {
+        &self.params
+    }
+
+    /// The Kalman filter, for its estimate alone (no fits) and its telemetry.
+    #[must_use]
+    pub fn filter(&self) -> &KalmanFilter {
+        &self.kalman
+    }
+
+    /// Hands an observation to the Kalman filter (see [`KalmanFilter::observe`]).
+    pub fn observe(&mut self, observation: &Observation) -> Outcome {
+        self.kalman.observe(observation)
+    }
+
+    /// The command applied from the last estimate on: the input U of the transition to the
+    /// next estimate, for the friction window. Without it the next transition is skipped.
+    pub fn apply(&mut self, command: &Actuation) {
+        self.input = Some(*command);
+    }
+
+    /// The estimate at time `t` \[s\] from the Kalman filter predicted to `t`, with its
+    /// covariance, after the curvature and friction estimators have taken it; `None` (and no
+    /// estimator runs) before the first pose.
+    pub fn estimate(&mut self, t: f64) -> Option<Estimate> {
+        if !self.kalman.is_initialised() {
+            return None;
+        }
+        let filtered = self.kalman.estimate_at(t);
+        Some(self.follow(t, filtered.vehicle_state(), Some(filtered.covariance)))
+    }
+
+    /// The estimate at time `t` \[s\] on a state given from elsewhere (the simulator's true
+    /// state, for example), after the curvature and friction estimators have taken it; no
+    /// covariance.
+    pub fn estimate_with_state(&mut self, t: f64, state: &VehicleState) -> Estimate {
+        self.follow(t, *state, None)
+    }
+
+    /// Restarts the curvature and friction estimators (empty windows, μ̂ at its initial value,
+    /// the fit schedules from step 0); the Kalman filter keeps running.
+    pub fn restart(&mut self) {
+        self.curvature.reset();
+        if let Some(f) = &mut self.friction {
+            f.reset();
+        }
+        self.steps = 0;
+        self.fit = None;
+        self.friction_estimate = initial_friction(&self.params.grip);
+        self.previous = None;
+        self.input = None;
+    }
+
+    /// Feeds `state` at `t` \[s\] to the curvature and friction estimators.
+    fn follow(
+        &mut self,
+        t: f64,
+        state: VehicleState,
+        covariance: Option<StateCovariance>,
+    ) -> Estimate {
+        self.curvature.push(CurvatureSample {
+            x: state.x,
+            y: state.y,
+            vx: state.vx,
+            vy: state.vy,
+            yaw_rate: state.yaw_rate,
+        });
+        if self.steps.is_multiple_of(u64::from(self.params.fit_every)) {
+            self.fit = self.curvature.estimate();
+        }
+        let transition = self.previous.zip(self.input.take());
+        if let (Some(friction), Some((previous, input))) = (self.friction.as_mut(), transition) {
+            friction.push(&previous, &input, &state, self.params.period);
+            // Offset by half a period from the curvature fit, so that the two never share a step.
+            let period = u64::from(self.params.friction_every);
+            if (self.steps + period / 2).is_multiple_of(period) {
+                self.friction_estimate = friction.estimate();
+            }
+        }
+        self.previous = Some(state);
+        self.steps += 1;
+        Estimate {
+            t,
+            state,
+            covariance,
+            curvature: self.fit,
+            friction: self.friction_estimate,
+        }
+    }
+}
+
+/// The friction estimate before the first fit: μ at `grip`'s initial value, not excited.
+fn initial_friction(grip: &GripSource) -> FrictionEstimate {
+    FrictionEstimate {
+        mu: grip.initial_mu(),
+        ..FrictionEstimate::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::PI;
+
+    use drift_model::{Rk4, TireModel, TireParams, VehicleParams};
+
+    use super::*;
+    use crate::ControllerConfig;
+    use crate::estimate::kalman::{PoseObservation, YawRateObservation};
+
+    fn estimator(config: &ControllerConfig) -> StateEstimator {
+        let car = Vehicle::new(VehicleParams::fullsize()).expect("valid");
+        StateEstimator::new(config.estimator(), car).expect("valid")
+    }
+
+    /// The full-size car's steady drift on snow (R 10 m, β −3π/8) at 100 Hz, as (state,
+    /// actuation) pairs.
+    fn drift(seconds: f64) -> Vec<(VehicleState, Actuation)> {
+        let car = Vehicle::new(VehicleParams::fullsize()).expect("valid");
+        let tire = TireModel::from(TireParams::SNOW);
+        let eq = car
+            .drift_equilibria(10.0, -3.0 * PI / 8.0, &tire)
+            .expect("drift equilibria")[0];
+        let rk4 = Rk4::new(0.01, 1).expect("valid");
+        let mut state = VehicleState {
+            x: 10.0,
+            vy: eq.speed,
+            yaw: PI / 2.0 + 3.0 * PI / 8.0,
+            yaw_rate: eq.yaw_rate(),
+            ..VehicleState::default()
+        };
+        let u = eq.actuation();
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "a few hundred steps"
+        )]
+        let n = (seconds / 0.01).round() as usize;
+        (0..n)
+            .map(|_| {
+                let s = state;
+                state = car.step(&state, &u, &tire, &rk4);
+                (s, u)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn parameters_are_validated() {
+        let good = ControllerConfig::default().estimator();
+        assert!(good.validate().is_ok());
+        for bad in [
+            EstimatorParams {
+                period: 0.0,
+                ..good
+            },
+            EstimatorParams {
+                fit_every: 0,
+                ..good
+            },
+            EstimatorParams {
+                friction_every: 0,
+                ..good
+            },
+            EstimatorParams {
+                grip: GripSource::Fixed { mu: -1.0 },
+                ..good
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn the_filter_and_a_given_state_go_through_the_same_estimators() {
+        let config = ControllerConfig::default();
+        let (mut filtered, mut given) = (estimator(&config), estimator(&config));
+        let mut last = None;
+        for (k, (s, u)) in drift(3.0).iter().enumerate() {
+            #[expect(clippy::cast_precision_loss, reason = "k < 300")]
+            let t = k as f64 * 0.01;
+            filtered.observe(&Observation::Pose(PoseObservation {
+                t,
+                x: s.x,
+                y: s.y,
+                yaw: s.yaw,
+            }));
+            filtered.observe(&Observation::YawRate(YawRateObservation {
+                t,
+                yaw_rate: s.yaw_rate,
+            }));
+            let a = filtered.estimate(t).expect("after a pose");
+            let b = given.estimate_with_state(t, s);
+            assert!(a.covariance.is_some() && b.covariance.is_none());
+            assert_eq!(b.state, *s);
+            filtered.apply(u);
+            given.apply(u);
+            last = Some((a, b));
+        }
+        let (a, b) = last.expect("ran");
+        let (ka, kb) = (a.curvature.expect("a fit"), b.curvature.expect("a fit"));
+        assert!((kb.kappa - 0.1).abs() < 1e-3, "κ̂ {}", kb.kappa);
+        assert!(
+            (ka.kappa - kb.kappa).abs() < 5e-3,
+            "{} vs {}",
+            ka.kappa,
+            kb.kappa
+        );
+        assert!(a.friction.excited && b.friction.excited);
+        assert!(
+            (a.friction.mu - b.friction.mu).abs() < 0.02,
+            "μ̂ {a:?} vs {b:?}"
+        );
+    }
+
+    #[test]
+    fn without_an_applied_command_the_friction_window_stays_empty() {
+        let mut e = estimator(&ControllerConfig::default());
+        for (k, (s, _)) in drift(2.0).iter().enumerate() {
+            #[expect(clippy::cast_precision_loss, reason = "k < 200")]
+            let out = e.estimate_with_state(k as f64 * 0.01, s);
+            assert!(!out.friction.excited);
+        }
+    }
+
+    #[test]
+    fn a_restart_empties_the_fits_and_keeps_the_filter() {
+        let mut e = estimator(&ControllerConfig::default());
+        for (k, (s, u)) in drift(2.0).iter().enumerate() {
+            #[expect(clippy::cast_precision_loss, reason = "k < 200")]
+            let t = k as f64 * 0.01;
+            e.observe(&Observation::Pose(PoseObservation {
+                t,
+                x: s.x,
+                y: s.y,
+                yaw: s.yaw,
+            }));
+            e.estimate(t);
+            e.apply(u);
+        }
+        let before = e.filter().telemetry();
+        e.restart();
+        let out = e.estimate(2.0).expect("the filter kept its poses");
+        assert!(out.curvature.is_none());
+        assert!((out.friction.mu - 0.12).abs() < 1e-15 && !out.friction.excited);
+        assert_eq!(e.filter().telemetry(), before);
+    }
+
+    #[test]
+    fn a_fixed_grip_runs_no_friction_estimator() {
+        let config = ControllerConfig {
+            grip: GripSource::Fixed { mu: 0.3 },
+            ..ControllerConfig::default()
+        };
+        let mut e = estimator(&config);
+        for (k, (s, u)) in drift(1.0).iter().enumerate() {
+            #[expect(clippy::cast_precision_loss, reason = "k < 100")]
+            let out = e.estimate_with_state(k as f64 * 0.01, s);
+            assert!((out.friction.mu - 0.3).abs() < 1e-15);
+            e.apply(u);
+        }
+    }
+}
