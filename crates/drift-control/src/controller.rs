@@ -1,10 +1,11 @@
-//! The controller facade: every estimator and both loops behind one step method.
+//! The controller facade: the loops behind one step method, on the estimate of a
+//! [`StateEstimator`](crate::estimate::state::StateEstimator).
 //!
 //! Per control step (period T, 100 Hz on the car):
 //!
 //! 1. the [`Estimate`] comes in: the state X̂ (the Kalman filter's, or the true state in
 //!    simulation), the curvature estimate κ̂ (once its window is full) and the friction
-//!    estimate μ̂, from a [`StateEstimator`](crate::estimate::state::StateEstimator);
+//!    estimate μ̂;
 //! 2. the grip-drop detector watches μ̂ and sets β_ref
 //!    ([`GripDrop`](crate::control::grip_drop::GripDrop));
 //! 3. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;

@@ -3,6 +3,36 @@
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up with yaw
 //! counter-clockwise from +x, steering positive left, counter-clockwise drift with β < 0.
+//!
+//! One control step: timestamped observations into the [`StateEstimator`], its [`Estimate`]
+//! (state, covariance, κ̂, μ̂) into the [`DriftController`], the command back to the estimator
+//! (the friction estimator's input). In simulation the true state can take the filter's place
+//! ([`StateEstimator::estimate_with_state`]).
+//!
+//! ```
+//! use drift_control::{
+//!     ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
+//!     Target,
+//! };
+//! use drift_model::{Vehicle, VehicleParams};
+//!
+//! let config = ControllerConfig::default();
+//! let car = Vehicle::new(VehicleParams::fullsize())?;
+//! let mut estimator = StateEstimator::new(config.estimator(), car)?;
+//! let mut controller = DriftController::new(config, car)?;
+//! let pose = PoseObservation { t: 0.0, x: -1.0, y: -11.0, yaw: 0.0 }; // [s], [m], [m], [rad]
+//! estimator.observe(&Observation::Pose(pose));
+//! let t = 0.01; // [s]
+//! let output = match estimator.estimate(t) {
+//!     Some(estimate) => controller.step(&estimate, &Target::default()),
+//!     None => Output::stopped(t), // before the first pose
+//! };
+//! estimator.apply(&output.command);
+//! assert!(output.telemetry.state_valid);
+//! // No curvature estimate yet: the wheels turn at `initial_wheel_speed`, 20 rad/s.
+//! assert!((output.command.wheel_speed - 20.0).abs() < 1e-12);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod control;
 mod controller;
