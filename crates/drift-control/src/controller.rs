@@ -428,16 +428,17 @@ impl DriftController {
             });
         }
 
+        let initial_mu = config.grip.initial_mu();
+        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
         let outer = OuterLoop::new(config.outer)?;
         let table = build_table(&config, &vehicle, outer.kappa0())?;
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
             L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
         };
-        let initial_mu = config.grip.initial_mu();
         let nominal_wheel_speed = table.lookup(initial_mu, outer.kappa0()).wheel_speed;
         Ok(Self {
-            grip_drop: GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?,
+            grip_drop,
             nominal_wheel_speed,
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
@@ -641,6 +642,23 @@ fn build_table(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_estimator_fits_the_circle_when_the_loops_use_it() {
+        let default = ControllerConfig::default();
+        assert_eq!(default.estimator().fit_every, default.curvature.every);
+        assert_eq!(
+            ControllerConfig::paper().estimator().fit_every,
+            1,
+            "L1 uses κ̂ every step"
+        );
+        let bad = ControllerConfig {
+            friction_every: 0,
+            ..ControllerConfig::default()
+        };
+        let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+        assert!(DriftController::new(bad, vehicle).is_err());
+    }
 
     #[test]
     fn presets_of_the_authors_have_no_recovery() {

@@ -520,6 +520,41 @@ mod tests {
     }
 
     #[test]
+    fn the_controller_starts_on_the_filter_that_ran_before_the_arm() {
+        // Rolling at 0.3 m/s along +x before the arm: the one filter has tracked that all along,
+        // so the controller's first estimate has the speed (a filter started at the arm from the
+        // last pose would start at rest).
+        let mut c = core();
+        let mut k = 0;
+        let tick = loop {
+            let t = f64::from(k) * PERIOD;
+            let pose = Pose2 {
+                x: 0.3 * t,
+                y: -1.0,
+                yaw: 0.0,
+            };
+            c.on_pose(t, Some(pose));
+            c.on_values(t, &values());
+            c.on_heartbeat(Arrival {
+                at: t,
+                heartbeat: Heartbeat {
+                    enable: true,
+                    sequence: k,
+                },
+            });
+            let tick = c.tick(t);
+            if !tick.actuators.is_neutral() {
+                break tick;
+            }
+            k += 1;
+            assert!(k < 200, "never armed");
+        };
+        let vx = tick.telemetry.controller.vx;
+        assert!((vx - 0.3).abs() < 0.01, "vx {vx}");
+        assert_eq!(c.estimator.filter().telemetry().poses, u64::from(k) + 1);
+    }
+
+    #[test]
     fn jumps_and_invalid_poses_are_rejected_and_do_not_refresh_the_pose() {
         let mut c = core();
         c.on_pose(
