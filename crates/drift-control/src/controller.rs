@@ -1,51 +1,43 @@
-//! The controller facade: every estimator and both loops behind one step method.
+//! The controller facade: the loops behind one step method, on the estimate of a
+//! [`StateEstimator`](crate::estimate::state::StateEstimator).
 //!
 //! Per control step (period T, 100 Hz on the car):
 //!
-//! 1. the state estimate X̂: the Kalman filter predicted to t ([`DriftController::step`]), or the
-//!    true state ([`DriftController::step_with_state`]);
-//! 2. the curvature estimator takes (x, y, ẋ, ẏ, ψ̇) and returns κ̂ once its window is full;
-//! 3. the friction estimator takes the transition (X̂_prev, U_prev) → X̂ and returns μ̂;
-//! 4. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
-//! 5. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
-//! 6. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
-//! 7. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
-//! 8. every `every`-th step, the curvature loop: ω = clamp(ω_ff + PID(κ̂ − κ_c)) (or the
+//! 1. the [`Estimate`] comes in: the state X̂ (the Kalman filter's, or the true state in
+//!    simulation), the curvature estimate κ̂ (once its window is full) and the friction
+//!    estimate μ̂;
+//! 2. the grip-drop detector watches μ̂ and sets β_ref
+//!    ([`GripDrop`](crate::control::grip_drop::GripDrop));
+//! 3. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
+//! 4. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
+//! 5. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
+//! 6. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
+//! 7. every `every`-th step, the curvature loop: ω = clamp(ω_ff + PID(κ̂ − κ_c)) (or the
 //!    authors' radius form, ω = clamp(ω_ff − PID(R̂ − R_c))); ω is held in between, and is
 //!    `initial_wheel_speed` until κ̂ exists.
+//!
+//! The command goes back to the estimator ([`StateEstimator::apply`]) as the input of the next
+//! friction transition.
+//!
+//! [`StateEstimator::apply`]: crate::estimate::state::StateEstimator::apply
 //!
 //! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign), so every
 //! gain and limit is written for the counter-clockwise drift.
 
 use std::f64::consts::PI;
 
-use drift_model::{
-    Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, VehicleState, wrap_angle,
-};
+use drift_model::{Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, wrap_angle};
 use serde::{Deserialize, Serialize};
 
+use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
-use crate::error::{Error, Result, finite, non_negative, positive};
-use crate::estimate::curvature::{
-    CurvatureEstimate, CurvatureEstimator, CurvatureMethod, CurvatureParams, CurvatureSample,
-};
-use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
-use crate::estimate::kalman::{KalmanFilter, KalmanParams};
-
-/// Where the feedforward's grip comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum GripSource {
-    /// The friction estimator's μ̂.
-    Estimated(FrictionParams),
-    /// A fixed μ [-] (the friction estimator does not run).
-    Fixed {
-        /// Friction coefficient [-].
-        mu: f64,
-    },
-}
+use crate::error::{Error, Result, finite, positive};
+use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::friction::FrictionParams;
+use crate::estimate::kalman::KalmanParams;
+use crate::estimate::state::{Estimate, EstimatorParams, GripSource};
 
 /// At which curvature the feedforward table is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -183,169 +175,6 @@ impl Default for CurvatureLoop {
     }
 }
 
-/// What the curvature loop does after a detected loss of grip (spec.md §9: switch the
-/// feedforward to the new equilibrium and lower the bottom wheel-speed clamp).
-///
-/// A drop is detected when μ̂ falls below `drop_ratio` times the grip it has been tracking (a
-/// first-order filter of μ̂ with time constant `reference_time_constant`). For `duration`
-/// seconds after that the curvature loop uses its own wheel-speed limits and the PID output is
-/// multiplied by `gain_scale`; at the detection the PID can be re-seeded so that ω starts from
-/// the new equilibrium's ω_ff plus `reseed_offset`. The sideslip loop's β_ref is offset by
-/// `beta_ref_offset` for `beta_ref_hold` seconds, then the offset ramps out over
-/// `beta_ref_ramp` seconds. Detection is armed once the drift is established (see
-/// `armed_band`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GripDropRecovery {
-    /// Whether the recovery runs. Default true.
-    pub enabled: bool,
-    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.76.
-    pub drop_ratio: f64,
-    /// Time constant of the tracked grip \[s\], > 0. Default 5.
-    pub reference_time_constant: f64,
-    /// Detection is armed only once |β − β_ref| has stayed within `armed_band` \[rad\] for
-    /// `armed_time` \[s\] (an established drift), so that the start-up's swings of μ̂ do not
-    /// trigger it. Default 0.05.
-    pub armed_band: f64,
-    /// See `armed_band` \[s\], ≥ 0. Default 5.
-    pub armed_time: f64,
-    /// Length of the recovery \[s\], ≥ 0. Default 15.
-    pub duration: f64,
-    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.4.
-    pub wheel_speed_min: f64,
-    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 28.
-    pub wheel_speed_max: f64,
-    /// Largest wheel-speed command for the first `early_duration` of the recovery [rad/s],
-    /// within [`wheel_speed_min`, `wheel_speed_max`]. Default 18.
-    pub early_wheel_speed_max: f64,
-    /// See `early_wheel_speed_max` \[s\], ≥ 0. Default 5.
-    pub early_duration: f64,
-    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 0.73.
-    pub gain_scale: f64,
-    /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
-    /// Default false.
-    pub reseed: bool,
-    /// The re-seeded PID output [rad/s]. Default 0 (ω = ω_ff of the new grip).
-    pub reseed_offset: f64,
-    /// Added to β_ref at the detection \[rad\] (counter-clockwise frame: > 0 is a shallower
-    /// drift). Default 0.19.
-    pub beta_ref_offset: f64,
-    /// How long the β_ref offset is held after the detection \[s\], ≥ 0. Default 2.9.
-    pub beta_ref_hold: f64,
-    /// After the hold, the offset falls linearly to 0 over this time \[s\], ≥ 0. Default 3.8.
-    pub beta_ref_ramp: f64,
-}
-
-impl Default for GripDropRecovery {
-    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seeds 1, 2
-    /// and 4 of the realistic sensors and the ideal state): for 15 s after a detected drop
-    /// ω ∈ [10.4, 28] rad/s (at most 18 for the first 5 s), the PID output times 0.73, and
-    /// β_ref 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
-    /// sideslip loop counter-steer at its limit for about 3.5 s while the car brakes on the
-    /// floor (spec.md §9: briefly leaving the deep drift); the 18 rad/s cap holds the wheels
-    /// back until the car has turned back to the circle, the 28 rad/s cap stops the overshoot
-    /// after it. Peak radius error after the drop 26.6 % (realistic sensors, seed 1) and
-    /// 26.2 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
-    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–7 peak at 26.3–26.9 % and stay within 1.9 % from
-    /// 15 s. The late error is sensitive to the settings: ±5 % on them gave up to 5 %. A floor
-    /// below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the PID to
-    /// the new ω_ff made the peak worse (30–45 %).
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            drop_ratio: 0.76,
-            reference_time_constant: 5.0,
-            armed_band: 0.05,
-            armed_time: 5.0,
-            duration: 15.0,
-            wheel_speed_min: 10.4,
-            wheel_speed_max: 28.0,
-            early_wheel_speed_max: 18.0,
-            early_duration: 5.0,
-            gain_scale: 0.73,
-            reseed: false,
-            reseed_offset: 0.0,
-            beta_ref_offset: 0.19,
-            beta_ref_hold: 2.9,
-            beta_ref_ramp: 3.8,
-        }
-    }
-}
-
-impl GripDropRecovery {
-    /// The default settings, switched off (the authors' controller had no recovery).
-    #[must_use]
-    pub fn disabled() -> Self {
-        Self {
-            enabled: false,
-            ..Self::default()
-        }
-    }
-
-    /// Checks the ratios, times and limits.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] naming the field.
-    pub fn validate(&self) -> Result<()> {
-        if !(self.drop_ratio > 0.0 && self.drop_ratio < 1.0) {
-            return Err(Error::InvalidParameter {
-                name: "drop_ratio",
-                value: self.drop_ratio,
-                reason: "must lie in (0, 1)",
-            });
-        }
-        positive("reference_time_constant", self.reference_time_constant)?;
-        non_negative("duration", self.duration)?;
-        finite("wheel_speed_min", self.wheel_speed_min)?;
-        positive("wheel_speed_max", self.wheel_speed_max)?;
-        if self.wheel_speed_min > self.wheel_speed_max {
-            return Err(Error::InvalidParameter {
-                name: "wheel_speed_min",
-                value: self.wheel_speed_min,
-                reason: "must not exceed wheel_speed_max",
-            });
-        }
-        finite("early_wheel_speed_max", self.early_wheel_speed_max)?;
-        if !(self.wheel_speed_min..=self.wheel_speed_max).contains(&self.early_wheel_speed_max) {
-            return Err(Error::InvalidParameter {
-                name: "early_wheel_speed_max",
-                value: self.early_wheel_speed_max,
-                reason: "must lie in [wheel_speed_min, wheel_speed_max]",
-            });
-        }
-        positive("gain_scale", self.gain_scale)?;
-        finite("reseed_offset", self.reseed_offset)?;
-        finite("beta_ref_offset", self.beta_ref_offset)?;
-        positive("armed_band", self.armed_band)?;
-        non_negative("armed_time", self.armed_time)?;
-        non_negative("early_duration", self.early_duration)?;
-        non_negative("beta_ref_hold", self.beta_ref_hold)?;
-        non_negative("beta_ref_ramp", self.beta_ref_ramp)?;
-        Ok(())
-    }
-
-    /// The recovery's largest wheel-speed command [rad/s] at `elapsed` seconds after a
-    /// detection \[s\]: `early_wheel_speed_max` for `early_duration`, then `wheel_speed_max`.
-    fn wheel_speed_max_at(&self, elapsed: f64) -> f64 {
-        if elapsed < self.early_duration {
-            self.early_wheel_speed_max
-        } else {
-            self.wheel_speed_max
-        }
-    }
-
-    /// The β_ref offset \[rad\] at `elapsed` seconds after a detection \[s\].
-    fn beta_ref_offset_at(&self, elapsed: f64) -> f64 {
-        if elapsed <= self.beta_ref_hold {
-            self.beta_ref_offset
-        } else if elapsed < self.beta_ref_hold + self.beta_ref_ramp {
-            self.beta_ref_offset * (1.0 - (elapsed - self.beta_ref_hold) / self.beta_ref_ramp)
-        } else {
-            0.0
-        }
-    }
-}
-
 /// Everything the controller needs, validated once by [`DriftController::new`].
 ///
 /// In TOML every key is optional; unknown keys are errors.
@@ -354,11 +183,11 @@ impl GripDropRecovery {
 pub struct ControllerConfig {
     /// Control period T \[s\]. Default 0.01.
     pub period: f64,
-    /// The state estimator (used by [`DriftController::step`]).
+    /// The state estimator's Kalman filter.
     pub kalman: KalmanParams,
     /// The curvature estimator.
     pub curvature_estimator: CurvatureParams,
-    /// The grip of the feedforward.
+    /// The grip of the feedforward: estimated (the friction estimator runs) or fixed.
     pub grip: GripSource,
     /// The feedforward table and how it is read.
     pub feedforward: FeedforwardConfig,
@@ -409,6 +238,27 @@ impl Default for ControllerConfig {
             l1_hold_while_saturated: true,
             friction_every: 10,
             grip_drop: GripDropRecovery::default(),
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The parameters of the state estimator this controller consumes: its Kalman filter,
+    /// curvature estimator, grip and friction refit rate, and the circle refitted every step
+    /// with L1 (which uses κ̂ every step), else at the curvature loop's rate (the fit runs only
+    /// when its result is used).
+    #[must_use]
+    pub fn estimator(&self) -> EstimatorParams {
+        EstimatorParams {
+            period: self.period,
+            kalman: self.kalman,
+            curvature: self.curvature_estimator,
+            grip: self.grip,
+            fit_every: match self.l1 {
+                L1Setting::Enabled(_) => 1,
+                L1Setting::Disabled => self.curvature.every,
+            },
+            friction_every: self.friction_every,
         }
     }
 }
@@ -492,13 +342,25 @@ pub struct Output {
     pub telemetry: Telemetry,
 }
 
-/// The whole controller. `step` and `step_with_state` are infallible and do not allocate.
+impl Output {
+    /// The output at time `t` \[s\] while no estimate exists (before the first pose): wheels
+    /// stopped, steering centred, and the telemetry's time alone.
+    #[must_use]
+    pub fn stopped(t: f64) -> Self {
+        Self {
+            command: Command::default(),
+            telemetry: Telemetry {
+                t,
+                ..Telemetry::default()
+            },
+        }
+    }
+}
+
+/// The controller's loops on a given [`Estimate`]. `step` is infallible and does not allocate.
 #[derive(Debug, Clone)]
 pub struct DriftController {
     config: ControllerConfig,
-    kalman: KalmanFilter,
-    curvature_estimator: CurvatureEstimator,
-    friction: Option<FrictionEstimator>,
     table: EquilibriumTable,
     sideslip_pid: Pid,
     curvature_pid: Pid,
@@ -507,33 +369,21 @@ pub struct DriftController {
     /// +1 counter-clockwise, −1 clockwise.
     sign: f64,
     steps: u64,
-    previous: Option<(VehicleState, Command)>,
     wheel_speed: f64,
     wheel_speed_pid: PidOutput,
-    friction_estimate: FrictionEstimate,
     /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_limits_with_grip`.
     nominal_wheel_speed: f64,
     l1_started: bool,
     /// Whether the last curvature-loop update hit a wheel-speed limit.
     wheel_speed_saturated: bool,
-    /// The last circle fit.
-    fit: Option<CurvatureEstimate>,
-    /// The grip tracked for drop detection [-].
-    grip_reference: f64,
-    /// Start of the last grip-drop recovery \[s\] (−∞ when none ran).
-    recovery_start: f64,
-    /// Since when |β − β_ref| has stayed within the recovery's `armed_band` \[s\] (+∞ while
-    /// outside).
-    drifting_since: f64,
-    /// Whether drop detection is armed (latched once the drift was established).
-    drop_armed: bool,
-    /// Whether the curvature PID is to be re-seeded at its next update.
-    reseed_pending: bool,
+    /// The grip-drop detector and recovery schedule.
+    grip_drop: GripDrop,
 }
 
 impl DriftController {
-    /// Validates `config` and builds every component, the feedforward table included (a few
-    /// milliseconds of equilibrium solves).
+    /// Validates `config` (the estimator's part too, see [`ControllerConfig::estimator`]) and
+    /// builds every loop, the feedforward table included (a few milliseconds of equilibrium
+    /// solves).
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the offending field; [`Error::Model`] if the table
@@ -549,18 +399,14 @@ impl DriftController {
             });
         }
         let c = &config.curvature;
-        for (name, value) in [
-            ("every", c.every),
-            ("friction_every", config.friction_every),
-        ] {
-            if value == 0 {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value: 0.0,
-                    reason: "must be >= 1",
-                });
-            }
+        if c.every == 0 {
+            return Err(Error::InvalidParameter {
+                name: "every",
+                value: 0.0,
+                reason: "must be >= 1",
+            });
         }
+        config.estimator().validate()?;
         positive("wheel_speed_max", c.wheel_speed_max)?;
         finite("wheel_speed_min", c.wheel_speed_min)?;
         if c.wheel_speed_min > c.wheel_speed_max {
@@ -582,36 +428,18 @@ impl DriftController {
             });
         }
 
-        config.grip_drop.validate()?;
+        let initial_mu = config.grip.initial_mu();
+        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
         let outer = OuterLoop::new(config.outer)?;
         let table = build_table(&config, &vehicle, outer.kappa0())?;
-        let friction = match config.grip {
-            GripSource::Estimated(params) => Some(FrictionEstimator::new(params, vehicle)?),
-            GripSource::Fixed { mu } => {
-                positive("mu", mu)?;
-                None
-            }
-        };
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
             L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
         };
-        let friction_estimate = FrictionEstimate {
-            mu: match (&friction, config.grip) {
-                (Some(f), _) => f.mu(),
-                (None, GripSource::Fixed { mu }) => mu,
-                (None, GripSource::Estimated(p)) => p.initial_mu,
-            },
-            ..FrictionEstimate::default()
-        };
-        let nominal_wheel_speed = table
-            .lookup(friction_estimate.mu, outer.kappa0())
-            .wheel_speed;
+        let nominal_wheel_speed = table.lookup(initial_mu, outer.kappa0()).wheel_speed;
         Ok(Self {
+            grip_drop,
             nominal_wheel_speed,
-            kalman: KalmanFilter::new(config.kalman)?,
-            curvature_estimator: CurvatureEstimator::new(config.curvature_estimator)?,
-            friction,
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             curvature_pid: Pid::new(config.curvature.pid)?,
@@ -619,18 +447,10 @@ impl DriftController {
             sign: config.outer.direction.sign(),
             outer,
             steps: 0,
-            previous: None,
             wheel_speed: config.curvature.initial_wheel_speed,
             wheel_speed_pid: PidOutput::default(),
-            friction_estimate,
             l1_started: false,
             wheel_speed_saturated: false,
-            fit: None,
-            grip_reference: friction_estimate.mu,
-            recovery_start: f64::NEG_INFINITY,
-            drifting_since: f64::INFINITY,
-            drop_armed: false,
-            reseed_pending: false,
             config,
         })
     }
@@ -647,115 +467,17 @@ impl DriftController {
         &self.table
     }
 
-    /// The state estimator, for telemetry.
-    #[must_use]
-    pub fn kalman(&self) -> &KalmanFilter {
-        &self.kalman
-    }
-
-    /// A motion-capture pose observed at `t` \[s\]: x, y \[m\], yaw \[rad\] (any branch).
-    pub fn observe_pose(&mut self, t: f64, x: f64, y: f64, yaw: f64) {
-        let _ = self.kalman.observe_pose(t, x, y, yaw);
-    }
-
-    /// An IMU yaw rate observed at `t` \[s\] [rad/s].
-    pub fn observe_yaw_rate(&mut self, t: f64, yaw_rate: f64) {
-        let _ = self.kalman.observe_yaw_rate(t, yaw_rate);
-    }
-
-    /// One control step at time `t` \[s\] on the Kalman filter's estimate. Before the first pose
-    /// the wheels are stopped and the steering centred.
-    pub fn step(&mut self, t: f64, target: &Target) -> Output {
-        if !self.kalman.is_initialised() {
-            let command = Command::default();
-            return Output {
-                command,
-                telemetry: Telemetry {
-                    t,
-                    ..Telemetry::default()
-                },
-            };
-        }
-        let state = self.kalman.estimate_at(t).vehicle_state();
-        self.step_with_state(t, &state, target)
-    }
-
-    /// The grip-drop detection at time `t` \[s\], `dt` \[s\] after the last step, with sideslip
-    /// `beta` \[rad\] (counter-clockwise frame): starts a recovery on a detected drop of μ̂,
-    /// else tracks the grip. Returns whether a recovery runs and the sideslip reference β_ref
-    /// \[rad\] it sets.
-    fn watch_grip(&mut self, t: f64, dt: f64, beta: f64) -> (bool, f64) {
-        let recovery = self.config.grip_drop;
-        let beta_ref = self.config.sideslip.beta_ref;
-        if !recovery.enabled {
-            return (false, beta_ref);
-        }
-        if !self.drop_armed {
-            self.arm_drop_detection(t, beta);
-        }
-        let mu = self.friction_estimate.mu;
-        if t >= self.recovery_start + recovery.duration {
-            if self.drop_armed && mu < recovery.drop_ratio * self.grip_reference {
-                self.recovery_start = t;
-                self.reseed_pending = recovery.reseed;
-                self.grip_reference = mu;
-            } else {
-                let a = (dt / recovery.reference_time_constant).min(1.0);
-                self.grip_reference += a * (mu - self.grip_reference);
-            }
-        }
-        (
-            t < self.recovery_start + recovery.duration,
-            beta_ref + recovery.beta_ref_offset_at(t - self.recovery_start),
-        )
-    }
-
-    /// Arms the grip-drop detection once β \[rad\] (counter-clockwise frame) has stayed within
-    /// the recovery's `armed_band` of β_ref for its `armed_time`, at time `t` \[s\].
-    fn arm_drop_detection(&mut self, t: f64, beta: f64) {
-        let recovery = &self.config.grip_drop;
-        if wrap_angle(beta - self.config.sideslip.beta_ref).abs() > recovery.armed_band {
-            self.drifting_since = f64::INFINITY;
-        } else if self.drifting_since.is_infinite() {
-            self.drifting_since = t;
-        }
-        self.drop_armed = t - self.drifting_since >= recovery.armed_time;
-    }
-
-    /// One control step at time `t` \[s\] on a given state estimate (for example the true state
-    /// in simulation).
-    pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
+    /// One control step on `estimate` (at its time), towards `target`.
+    pub fn step(&mut self, estimate: &Estimate, target: &Target) -> Output {
+        let (t, state) = (estimate.t, &estimate.state);
         let sign = self.sign;
         let dt = self.config.period;
 
-        // Estimators.
-        self.curvature_estimator.push(CurvatureSample {
-            x: state.x,
-            y: state.y,
-            vx: state.vx,
-            vy: state.vy,
-            yaw_rate: state.yaw_rate,
-        });
-        // The fit runs only when its result is used: every step for L1, else at the curvature
-        // loop's rate (the telemetry holds the last fit in between).
+        let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
-        if self.l1.is_some() || self.steps.is_multiple_of(every) {
-            self.fit = self.curvature_estimator.estimate();
-        }
-        let fit = self.fit;
-        if let (Some(friction), Some((prev_state, prev_command))) =
-            (self.friction.as_mut(), self.previous.as_ref())
-        {
-            friction.push(prev_state, prev_command, state, dt);
-            // Offset by half a period from the curvature fit, so that the two never share a step.
-            let period = u64::from(self.config.friction_every);
-            if (self.steps + period / 2).is_multiple_of(period) {
-                self.friction_estimate = friction.estimate();
-            }
-        }
-        let mu = self.friction_estimate.mu;
-        let recovery = self.config.grip_drop;
-        let (recovering, beta_ref) = self.watch_grip(t, dt, self.sign * state.sideslip());
+        let mu = estimate.friction.mu;
+        let grip = self.grip_drop.update(t, dt, sign * state.sideslip(), mu);
+        let beta_ref = grip.beta_ref;
 
         // Outer loop.
         let outer: OuterOutput = self.outer.update(
@@ -814,10 +536,8 @@ impl DriftController {
             };
             #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
             let loop_dt = dt * every as f64;
-            if self.reseed_pending {
-                self.curvature_pid
-                    .reset_to(recovery.reseed_offset, error, measurement);
-                self.reseed_pending = false;
+            if let Some(offset) = self.grip_drop.take_reseed() {
+                self.curvature_pid.reset_to(offset, error, measurement);
             }
             self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
             let c = &cfg.curvature;
@@ -826,14 +546,9 @@ impl DriftController {
             } else {
                 1.0
             };
-            let (low, high, gain) = if recovering {
-                (
-                    recovery.wheel_speed_min,
-                    recovery.wheel_speed_max_at(t - self.recovery_start),
-                    recovery.gain_scale,
-                )
-            } else {
-                (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0)
+            let (low, high, gain) = match grip.recovery {
+                Some(r) => (r.wheel_speed_min, r.wheel_speed_max, r.gain_scale),
+                None => (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0),
             };
             let unclamped = ff.wheel_speed + gain * self.wheel_speed_pid.output;
             self.wheel_speed = unclamped.clamp(low, high);
@@ -846,7 +561,6 @@ impl DriftController {
             steering: sign * steering,
             wheel_speed: self.wheel_speed,
         };
-        self.previous = Some((*state, command));
         let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);
         Output {
             command,
@@ -870,7 +584,7 @@ impl DriftController {
                 phi: outer.phi,
                 distance: outer.distance,
                 mu_est: mu,
-                mu_excited: self.friction_estimate.excited,
+                mu_excited: estimate.friction.excited,
                 steering_ff: sign * steering_ff,
                 wheel_speed_ff: ff.wheel_speed,
                 steering_pid,
@@ -930,86 +644,20 @@ mod tests {
     use super::*;
 
     #[test]
-    fn grip_drop_recovery_is_validated() {
-        assert!(GripDropRecovery::default().validate().is_ok());
-        for bad in [
-            GripDropRecovery {
-                drop_ratio: 1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                duration: -1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                wheel_speed_min: 50.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                gain_scale: 0.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                reference_time_constant: f64::NAN,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                beta_ref_hold: -1.0,
-                ..GripDropRecovery::default()
-            },
-            GripDropRecovery {
-                armed_band: 0.0,
-                ..GripDropRecovery::default()
-            },
-        ] {
-            assert!(bad.validate().is_err(), "{bad:?}");
-        }
-    }
-
-    #[test]
-    fn early_wheel_speed_cap_ends_after_its_duration() {
-        let r = GripDropRecovery::default();
-        assert!((r.wheel_speed_max_at(0.0) - r.early_wheel_speed_max).abs() < 1e-12);
-        assert!((r.wheel_speed_max_at(r.early_duration) - r.wheel_speed_max).abs() < 1e-12);
-        let above = GripDropRecovery {
-            early_wheel_speed_max: r.wheel_speed_max + 1.0,
-            ..r
+    fn the_estimator_fits_the_circle_when_the_loops_use_it() {
+        let default = ControllerConfig::default();
+        assert_eq!(default.estimator().fit_every, default.curvature.every);
+        assert_eq!(
+            ControllerConfig::paper().estimator().fit_every,
+            1,
+            "L1 uses κ̂ every step"
+        );
+        let bad = ControllerConfig {
+            friction_every: 0,
+            ..ControllerConfig::default()
         };
-        assert!(above.validate().is_err());
-    }
-
-    #[test]
-    fn beta_ref_offset_is_held_then_ramped_out() {
-        let r = GripDropRecovery {
-            beta_ref_offset: 0.2,
-            beta_ref_hold: 3.0,
-            beta_ref_ramp: 4.0,
-            ..GripDropRecovery::default()
-        };
-        assert!((r.beta_ref_offset_at(0.0) - 0.2).abs() < 1e-12);
-        assert!((r.beta_ref_offset_at(3.0) - 0.2).abs() < 1e-12);
-        assert!((r.beta_ref_offset_at(5.0) - 0.1).abs() < 1e-12);
-        assert!(r.beta_ref_offset_at(7.0).abs() < 1e-12);
-        assert!(r.beta_ref_offset_at(f64::INFINITY).abs() < 1e-12);
-        let step = GripDropRecovery {
-            beta_ref_ramp: 0.0,
-            ..r
-        };
-        assert!(step.beta_ref_offset_at(3.001).abs() < 1e-12);
-    }
-
-    #[test]
-    fn drop_detection_arms_after_an_established_drift() {
-        let config = ControllerConfig::default();
-        let beta_ref = config.sideslip.beta_ref;
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
-        let mut c = DriftController::new(config, vehicle).expect("builds");
-        c.arm_drop_detection(0.0, beta_ref + 0.2);
-        c.arm_drop_detection(1.0, beta_ref + 0.01);
-        c.arm_drop_detection(5.9, beta_ref - 0.01);
-        assert!(!c.drop_armed, "armed before 5 s inside the band");
-        c.arm_drop_detection(6.0, beta_ref);
-        assert!(c.drop_armed);
+        assert!(DriftController::new(bad, vehicle).is_err());
     }
 
     #[test]

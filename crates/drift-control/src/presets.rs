@@ -2,14 +2,16 @@
 
 use std::f64::consts::PI;
 
+use crate::control::grip_drop::GripDropRecovery;
 use crate::control::l1::L1Params;
 use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    GripDropRecovery, GripSource, L1Setting, SideslipLoop,
+    L1Setting, SideslipLoop,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::state::GripSource;
 
 impl ControllerConfig {
     /// The authors' notebook configuration for the full-size car (spec.md §5–7): per-sample
