@@ -13,7 +13,8 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use drift::control::{ControllerConfig, DriftController, Target};
+use drift::control::reference::Reference;
+use drift::control::{ControllerConfig, DriftController};
 use drift::model::{
     Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
 };
@@ -149,13 +150,15 @@ fn fixed_circle_states() -> Vec<VehicleState> {
 fn observe_and_step(c: &mut DriftController, t: f64, s: &VehicleState) -> Actuation {
     c.observe_pose(t, s.x, s.y, s.yaw);
     c.observe_yaw_rate(t, s.yaw_rate);
-    c.step(t, &Target::default()).command
+    c.step(t).command
 }
 
 fn controller(c: &mut Criterion) {
     let states = fixed_circle_states();
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
-    let fresh = || DriftController::new(ControllerConfig::default(), car).expect("valid");
+    let fresh = || {
+        DriftController::new(ControllerConfig::default(), car, Reference::default()).expect("valid")
+    };
     let mut group = c.benchmark_group("controller");
     // The median over the whole run, start-up included: each sample replays consecutive steps.
     group.bench_function("step", |b| {

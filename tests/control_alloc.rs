@@ -1,30 +1,28 @@
 //! The controller's step does not allocate, with every estimator running (the test binary's
 //! allocator aborts on any allocation inside `assert_no_alloc`).
 
-use drift::control::{ControllerConfig, DriftController, L1Setting, Target};
+use drift::control::reference::Reference;
+use drift::control::{ControllerConfig, DriftController, L1Setting};
 use drift::model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState};
 
 fn drive(config: ControllerConfig) {
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
-    let mut controller = DriftController::new(config, car).unwrap();
+    // R 10 m about the origin, its (zero) velocity known.
+    let mut controller = DriftController::new(config, car, Reference::default()).unwrap();
     let mut state = VehicleState {
         x: -1.0,
         y: -11.0,
         vx: 1.0,
         ..VehicleState::default()
     };
-    let target = Target {
-        center: [0.0, 0.0],
-        center_velocity: Some([0.0, 0.0]),
-    };
     for k in 0..3000 {
         let t = f64::from(k) * 0.01;
         let command = assert_no_alloc::assert_no_alloc(|| {
             controller.observe_pose(t, state.x, state.y, state.yaw);
             controller.observe_yaw_rate(t, state.yaw_rate);
-            controller.step(t, &target).command
+            controller.step(t).command
         });
         state = car.step(&state, &command, &snow, &rk4);
     }

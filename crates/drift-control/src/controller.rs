@@ -6,7 +6,8 @@
 //!    true state ([`DriftController::step_with_state`]);
 //! 2. the curvature estimator takes (x, y, ẋ, ẏ, ψ̇) and returns κ̂ once its window is full;
 //! 3. the friction estimator takes the transition (X̂_prev, U_prev) → X̂ and returns μ̂;
-//! 4. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
+//! 4. the [`Reference`] states what to steer by at the task's time (for a circle: the centre
+//!    C, its velocity, the radius R0 and the direction) and the outer loop turns it into κ_ref;
 //! 5. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
 //! 6. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
 //! 7. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
@@ -14,8 +15,9 @@
 //!    authors' radius form, ω = clamp(ω_ff − PID(R̂ − R_c))); ω is held in between, and is
 //!    `initial_wheel_speed` until κ̂ exists.
 //!
-//! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign), so every
-//! gain and limit is written for the counter-clockwise drift.
+//! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign, by the
+//! direction of each step's guidance), so every gain and limit is written for the
+//! counter-clockwise drift.
 
 use std::f64::consts::PI;
 
@@ -33,6 +35,7 @@ use crate::estimate::curvature::{
 };
 use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
 use crate::estimate::kalman::{KalmanFilter, KalmanParams};
+use crate::reference::Reference;
 
 /// Where the feedforward's grip comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -368,7 +371,7 @@ pub struct ControllerConfig {
     pub curvature: CurvatureLoop,
     /// The L1 adaptive component.
     pub l1: L1Setting,
-    /// The outer loop and the task's radius and direction.
+    /// The outer loop's law (the task itself is the controller's [`Reference`]).
     pub outer: OuterParams,
     /// Hold the L1 component on the reference (bumpless, κ_c = κ_ref) while the wheel-speed
     /// command sits on a limit: conditional-integration anti-windup for L1's adaptation. Without
@@ -411,15 +414,6 @@ impl Default for ControllerConfig {
             grip_drop: GripDropRecovery::default(),
         }
     }
-}
-
-/// Where the task's centre is at the time of a step.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Target {
-    /// Centre C \[m\], world frame.
-    pub center: [f64; 2],
-    /// The centre's velocity [m/s], when known.
-    pub center_velocity: Option<[f64; 2]>,
 }
 
 /// The actuator commands of one step.
@@ -504,8 +498,12 @@ pub struct DriftController {
     curvature_pid: Pid,
     l1: Option<L1Adaptive>,
     outer: OuterLoop,
-    /// +1 counter-clockwise, −1 clockwise.
-    sign: f64,
+    /// The task.
+    reference: Reference,
+    /// The reference's nominal curvature κ0 [1/m], the feedforward table's centre.
+    kappa0: f64,
+    /// The controller's time at which the task's clock starts \[s\].
+    task_start: f64,
     steps: u64,
     previous: Option<(VehicleState, Command)>,
     wheel_speed: f64,
@@ -532,13 +530,15 @@ pub struct DriftController {
 }
 
 impl DriftController {
-    /// Validates `config` and builds every component, the feedforward table included (a few
-    /// milliseconds of equilibrium solves).
+    /// Validates `config` and `reference` (the task) and builds every component, the
+    /// feedforward table included (a few milliseconds of equilibrium solves, around the
+    /// reference's nominal curvature). The task's clock starts at t = 0 (see
+    /// [`start_task`](Self::start_task)).
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the offending field; [`Error::Model`] if the table
     /// cannot be built (no drift equilibrium at some grid point).
-    pub fn new(config: ControllerConfig, vehicle: Vehicle) -> Result<Self> {
+    pub fn new(config: ControllerConfig, vehicle: Vehicle, reference: Reference) -> Result<Self> {
         positive("period", config.period)?;
         finite("beta_ref", config.sideslip.beta_ref)?;
         if !(config.sideslip.beta_ref < 0.0 && config.sideslip.beta_ref > -PI / 2.0) {
@@ -583,8 +583,10 @@ impl DriftController {
         }
 
         config.grip_drop.validate()?;
+        reference.validate()?;
+        let kappa0 = reference.nominal_curvature();
         let outer = OuterLoop::new(config.outer)?;
-        let table = build_table(&config, &vehicle, outer.kappa0())?;
+        let table = build_table(&config, &vehicle, kappa0)?;
         let friction = match config.grip {
             GripSource::Estimated(params) => Some(FrictionEstimator::new(params, vehicle)?),
             GripSource::Fixed { mu } => {
@@ -604,9 +606,7 @@ impl DriftController {
             },
             ..FrictionEstimate::default()
         };
-        let nominal_wheel_speed = table
-            .lookup(friction_estimate.mu, outer.kappa0())
-            .wheel_speed;
+        let nominal_wheel_speed = table.lookup(friction_estimate.mu, kappa0).wheel_speed;
         Ok(Self {
             nominal_wheel_speed,
             kalman: KalmanFilter::new(config.kalman)?,
@@ -616,8 +616,10 @@ impl DriftController {
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             curvature_pid: Pid::new(config.curvature.pid)?,
             l1,
-            sign: config.outer.direction.sign(),
             outer,
+            reference,
+            kappa0,
+            task_start: 0.0,
             steps: 0,
             previous: None,
             wheel_speed: config.curvature.initial_wheel_speed,
@@ -639,6 +641,18 @@ impl DriftController {
     #[must_use]
     pub fn config(&self) -> &ControllerConfig {
         &self.config
+    }
+
+    /// The task.
+    #[must_use]
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Starts the task's clock at the controller's time `t` \[s\]: from then on the reference
+    /// is asked at t − `t` (a moving centre starts where it starts at 0). On the car, at arm.
+    pub fn start_task(&mut self, t: f64) {
+        self.task_start = t;
     }
 
     /// The feedforward table.
@@ -665,7 +679,7 @@ impl DriftController {
 
     /// One control step at time `t` \[s\] on the Kalman filter's estimate. Before the first pose
     /// the wheels are stopped and the steering centred.
-    pub fn step(&mut self, t: f64, target: &Target) -> Output {
+    pub fn step(&mut self, t: f64) -> Output {
         if !self.kalman.is_initialised() {
             let command = Command::default();
             return Output {
@@ -677,7 +691,7 @@ impl DriftController {
             };
         }
         let state = self.kalman.estimate_at(t).vehicle_state();
-        self.step_with_state(t, &state, target)
+        self.step_with_state(t, &state)
     }
 
     /// The grip-drop detection at time `t` \[s\], `dt` \[s\] after the last step, with sideslip
@@ -724,8 +738,9 @@ impl DriftController {
 
     /// One control step at time `t` \[s\] on a given state estimate (for example the true state
     /// in simulation).
-    pub fn step_with_state(&mut self, t: f64, state: &VehicleState, target: &Target) -> Output {
-        let sign = self.sign;
+    pub fn step_with_state(&mut self, t: f64, state: &VehicleState) -> Output {
+        let guidance = self.reference.at(t - self.task_start, state);
+        let sign = guidance.direction().sign();
         let dt = self.config.period;
 
         // Estimators.
@@ -755,15 +770,12 @@ impl DriftController {
         }
         let mu = self.friction_estimate.mu;
         let recovery = self.config.grip_drop;
-        let (recovering, beta_ref) = self.watch_grip(t, dt, self.sign * state.sideslip());
+        let (recovering, beta_ref) = self.watch_grip(t, dt, sign * state.sideslip());
 
         // Outer loop.
-        let outer: OuterOutput = self.outer.update(
-            [state.x, state.y],
-            [state.vx, state.vy],
-            target.center,
-            target.center_velocity,
-        );
+        let outer: OuterOutput =
+            self.outer
+                .update([state.x, state.y], [state.vx, state.vy], &guidance);
         let kappa_ref = sign * outer.kappa_ref; // counter-clockwise frame from here on
         let kappa_est = fit.map(|f| sign * f.kappa);
 
@@ -782,7 +794,7 @@ impl DriftController {
 
         // Feedforward.
         let ff_curvature = match self.config.feedforward.curvature {
-            FeedforwardCurvature::Nominal => self.outer.kappa0(),
+            FeedforwardCurvature::Nominal => self.kappa0,
             FeedforwardCurvature::Reference => kappa_ref,
         };
         let ff: Feedforward = self.table.lookup(mu, ff_curvature);
@@ -822,7 +834,7 @@ impl DriftController {
             self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
             let c = &cfg.curvature;
             let scale = if c.scale_limits_with_grip {
-                self.table.lookup(mu, self.outer.kappa0()).wheel_speed / self.nominal_wheel_speed
+                self.table.lookup(mu, self.kappa0).wheel_speed / self.nominal_wheel_speed
             } else {
                 1.0
             };
@@ -1003,7 +1015,7 @@ mod tests {
         let config = ControllerConfig::default();
         let beta_ref = config.sideslip.beta_ref;
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
-        let mut c = DriftController::new(config, vehicle).expect("builds");
+        let mut c = DriftController::new(config, vehicle, Reference::default()).expect("builds");
         c.arm_drop_detection(0.0, beta_ref + 0.2);
         c.arm_drop_detection(1.0, beta_ref + 0.01);
         c.arm_drop_detection(5.9, beta_ref - 0.01);

@@ -9,10 +9,10 @@ mod controller;
 mod error;
 pub mod estimate;
 mod presets;
+pub mod reference;
 
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, GripDropRecovery, GripSource, L1Setting, Output, SideslipLoop, Target,
-    Telemetry,
+    FeedforwardCurvature, GripDropRecovery, GripSource, L1Setting, Output, SideslipLoop, Telemetry,
 };
 pub use error::{Error, Result};

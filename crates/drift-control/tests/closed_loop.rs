@@ -8,8 +8,8 @@
 
 use std::f64::consts::PI;
 
-use drift_control::control::outer::Direction;
-use drift_control::{ControllerConfig, DriftController, Target};
+use drift_control::reference::{Circle, Direction, Reference};
+use drift_control::{ControllerConfig, DriftController};
 use drift_model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState, wrap_angle};
 
 /// What a run did, after `settle` seconds.
@@ -27,14 +27,13 @@ fn fixed_circle(config: ControllerConfig, seconds: f64, settle: f64) -> Summary 
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
     let beta_ref = config.sideslip.beta_ref;
-    let mut controller = DriftController::new(config, car).unwrap();
+    let mut controller = DriftController::new(config, car, Reference::default()).unwrap();
     let mut state = VehicleState {
         x: -1.0,
         y: -11.0,
         vx: 1.0,
         ..VehicleState::default()
     };
-    let target = Target::default();
     let mut summary = Summary {
         max_radius_error: 0.0,
         max_beta_error: 0.0,
@@ -43,7 +42,7 @@ fn fixed_circle(config: ControllerConfig, seconds: f64, settle: f64) -> Summary 
     let steps = (seconds / rk4.dt).round() as usize;
     for k in 0..steps {
         let t = k as f64 * rk4.dt;
-        let out = controller.step_with_state(t, &state, &target);
+        let out = controller.step_with_state(t, &state);
         state = car.step(&state, &out.command, &snow, &rk4);
         assert!(state.is_finite(), "diverged at {t} s: {state:?}");
         if t >= settle {
@@ -84,13 +83,16 @@ fn default_controller_sustains_the_fixed_circle_drift() {
 
 #[test]
 fn clockwise_is_the_mirror_image() {
-    let mut config = ControllerConfig::default();
-    config.outer.direction = Direction::Clockwise;
+    let config = ControllerConfig::default();
+    let clockwise = Reference::Circle(Circle {
+        direction: Direction::Clockwise,
+        ..Circle::default()
+    });
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
-    let mut cw = DriftController::new(config.clone(), car).unwrap();
-    let mut ccw = DriftController::new(ControllerConfig::default(), car).unwrap();
+    let mut cw = DriftController::new(config.clone(), car, clockwise.clone()).unwrap();
+    let mut ccw = DriftController::new(config.clone(), car, Reference::default()).unwrap();
     // The mirrored start: (−1, 11) heading +x.
     let mut a = VehicleState {
         x: -1.0,
@@ -109,8 +111,8 @@ fn clockwise_is_the_mirror_image() {
     // difference of order 1).
     for k in 0..200 {
         let t = k as f64 * 0.01;
-        let ua = ccw.step_with_state(t, &a, &Target::default()).command;
-        let ub = cw.step_with_state(t, &b, &Target::default()).command;
+        let ua = ccw.step_with_state(t, &a).command;
+        let ub = cw.step_with_state(t, &b).command;
         assert!(
             (ua.steering + ub.steering).abs() < 1e-6,
             "t {t}: {ua:?} vs {ub:?}"
@@ -134,13 +136,11 @@ fn clockwise_is_the_mirror_image() {
         vx: 1.0,
         ..VehicleState::default()
     };
-    let mut controller = DriftController::new(config, car).unwrap();
+    let mut controller = DriftController::new(config, car, clockwise).unwrap();
     let mut worst: f64 = 0.0;
     for k in 0..15_000 {
         let t = k as f64 * 0.01;
-        let u = controller
-            .step_with_state(t, &state, &Target::default())
-            .command;
+        let u = controller.step_with_state(t, &state).command;
         state = car.step(&state, &u, &snow, &rk4);
         if t >= 75.0 {
             assert!(

@@ -1,20 +1,21 @@
 //! `Controller`: the hierarchical drift controller of `drift_control`.
 
-use drift_control::{ControllerConfig, DriftController, Output, Target};
+use drift_control::reference::Reference;
+use drift_control::{ControllerConfig, DriftController, Output};
 use drift_model::VehicleState;
 use pyo3::IntoPyObjectExt;
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use drift_sim::scenario::merge;
+use drift_sim::scenario::{Task, merge, task_key};
 
 use crate::convert::state_of;
 use crate::errors;
 use crate::model::params_of;
 
 /// The drift controller: a Kalman filter on the observations, the estimators, the sideslip and
-/// curvature loops and the outer loop (`drift_control::DriftController`).
+/// curvature loops and the outer loop, following its task (`drift_control::DriftController`).
 #[pyclass(module = "drift_rc._native")]
 pub struct Controller {
     inner: DriftController,
@@ -26,23 +27,31 @@ impl Controller {
     /// A controller from the preset `preset` ("default", "reference", "paper") with `config`
     /// merged over it key by key (a dict or TOML text of `ControllerConfig` keys; a table whose
     /// `kind` changes is replaced whole), for `vehicle` (a `VehicleParams`, "fullsize", "rc10"
-    /// or a dict). Building the feedforward table takes a few milliseconds, without the GIL.
+    /// or a dict), following `task` (a dict or TOML text of a scenario's `[task]` table: radius
+    /// [m], direction, centre, center_velocity_known; default R 10 m counter-clockwise about a
+    /// centre fixed at the origin). Building the feedforward table takes a few milliseconds,
+    /// without the GIL.
     #[new]
-    #[pyo3(signature = (config = None, *, preset = "default", vehicle = None))]
+    #[pyo3(signature = (config = None, *, preset = "default", vehicle = None, task = None))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
         preset: &str,
         vehicle: Option<&Bound<'_, PyAny>>,
+        task: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let config = config_of(py, config, preset)?;
+        let reference = match task {
+            Some(task) => Reference::from(task_of(py, task)?),
+            None => Reference::default(),
+        };
         let params = match vehicle {
             Some(v) => params_of(py, v)?,
             None => drift_model::VehicleParams::fullsize(),
         };
         let vehicle = drift_model::Vehicle::new(params).map_err(|e| errors::model(py, &e))?;
         let inner = py
-            .detach(|| DriftController::new(config, vehicle))
+            .detach(|| DriftController::new(config, vehicle, reference))
             .map_err(|e| errors::control(py, &e))?;
         Ok(Self { inner, last: None })
     }
@@ -69,48 +78,27 @@ impl Controller {
         self.inner.observe_yaw_rate(t, yaw_rate);
     }
 
-    /// One control step at `t` [s] on the Kalman estimate: `(steering [rad], wheel_speed
-    /// [rad/s])`, plus the telemetry dict as a third element when `telemetry=True`.
-    #[pyo3(signature = (t, *, center = [0.0, 0.0], center_velocity = None, telemetry = false))]
-    fn step(
-        &mut self,
-        py: Python<'_>,
-        t: f64,
-        center: [f64; 2],
-        center_velocity: Option<[f64; 2]>,
-        telemetry: bool,
-    ) -> PyResult<Py<PyAny>> {
-        let output = self.inner.step(
-            t,
-            &Target {
-                center,
-                center_velocity,
-            },
-        );
+    /// One control step at `t` [s] (the task's time too) on the Kalman estimate: `(steering
+    /// [rad], wheel_speed [rad/s])`, plus the telemetry dict as a third element when
+    /// `telemetry=True`.
+    #[pyo3(signature = (t, *, telemetry = false))]
+    fn step(&mut self, py: Python<'_>, t: f64, telemetry: bool) -> PyResult<Py<PyAny>> {
+        let output = self.inner.step(t);
         self.finish(py, output, telemetry)
     }
 
     /// One control step at `t` [s] on a given state [x, y, yaw, vx, vy, yaw_rate] (for
     /// example the true state in simulation); returns like `step`.
-    #[pyo3(signature = (t, state, *, center = [0.0, 0.0], center_velocity = None, telemetry = false))]
+    #[pyo3(signature = (t, state, *, telemetry = false))]
     fn step_with_state(
         &mut self,
         py: Python<'_>,
         t: f64,
         state: &Bound<'_, PyAny>,
-        center: [f64; 2],
-        center_velocity: Option<[f64; 2]>,
         telemetry: bool,
     ) -> PyResult<Py<PyAny>> {
         let state = VehicleState::from_array(state_of(state)?);
-        let output = self.inner.step_with_state(
-            t,
-            &state,
-            &Target {
-                center,
-                center_velocity,
-            },
-        );
+        let output = self.inner.step_with_state(t, &state);
         self.finish(py, output, telemetry)
     }
 
@@ -162,22 +150,50 @@ fn config_of(
         return Ok(base);
     };
     let invalid = |what: String| errors::parameter(py, &format!("config: {what}"), None, None);
-    let update: toml::Value = if let Ok(text) = config.cast::<PyString>() {
-        toml::Value::Table(
-            text.to_str()?
-                .parse::<toml::Table>()
-                .map_err(|e| invalid(e.message().trim().to_owned()))?,
-        )
-    } else if config.cast::<PyDict>().is_ok() {
-        pythonize::depythonize(config).map_err(|e| invalid(e.to_string()))?
-    } else {
-        return Err(PyTypeError::new_err(
-            "config must be None, a dict or a TOML string",
+    let update = table_of(py, config, "config")?;
+    if let Some(key) = task_key(&update) {
+        return Err(errors::parameter(
+            py,
+            &format!(
+                "config: `outer.{key}` cannot apply: the {key} is the task's, not the \
+                 controller's; pass it in `task` (`Controller(task={{\"{key}\": ...}})`)"
+            ),
+            Some(key),
+            None,
         ));
-    };
+    }
+    let update = toml::Value::Table(update);
     let mut value = toml::Value::try_from(&base).map_err(|e| invalid(e.to_string()))?;
     merge(&mut value, &update);
     value
         .try_into::<ControllerConfig>()
         .map_err(|e| invalid(e.message().trim().to_owned()))
+}
+
+/// The task of a dict or TOML text of a scenario's `[task]` table (its values are checked by
+/// `DriftController::new`).
+fn task_of(py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<Task> {
+    let invalid = |what: String| errors::parameter(py, &format!("task: {what}"), None, None);
+    let table = table_of(py, task, "task")?;
+    let task: Task = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| invalid(e.message().trim().to_owned()))?;
+    Ok(task)
+}
+
+/// The table of `value` (TOML text or a dict), the argument `name` (which prefixes the
+/// messages).
+fn table_of(py: Python<'_>, value: &Bound<'_, PyAny>, name: &str) -> PyResult<toml::Table> {
+    let invalid = |what: String| errors::parameter(py, &format!("{name}: {what}"), None, None);
+    if let Ok(text) = value.cast::<PyString>() {
+        text.to_str()?
+            .parse::<toml::Table>()
+            .map_err(|e| invalid(e.message().trim().to_owned()))
+    } else if value.cast::<PyDict>().is_ok() {
+        pythonize::depythonize(value).map_err(|e| invalid(e.to_string()))
+    } else {
+        Err(PyTypeError::new_err(format!(
+            "{name} must be None, a dict or a TOML string"
+        )))
+    }
 }

@@ -21,14 +21,52 @@ def test_presets_and_config():
 
 
 def test_config_from_dict_and_toml_agree():
-    a = Controller({"outer": {"radius": 5.0}, "curvature": {"every": 5}})
-    b = Controller('outer.radius = 5.0\n[curvature]\nevery = 5\n')
+    a = Controller({"outer": {"min_speed": 0.1}, "curvature": {"every": 5}})
+    b = Controller('outer.min_speed = 0.1\n[curvature]\nevery = 5\n')
     assert a.config == b.config
-    assert a.config["outer"]["radius"] == 5.0
+    assert a.config["outer"]["min_speed"] == 0.1
     # Keys not given keep the preset's values.
     assert a.config["sideslip"] == Controller().config["sideslip"]
-    c = Controller({"outer": {"radius": 5.0}}, preset="reference")
+    assert a.config["outer"]["law"] == Controller().config["outer"]["law"]
+    c = Controller({"outer": {"min_speed": 0.1}}, preset="reference")
     assert c.config["curvature"]["every"] == Controller(preset="reference").config["curvature"]["every"]
+
+
+def test_the_task_is_the_tasks_not_the_configs():
+    """The radius and direction are set in `task`; as config keys they are rejected."""
+    for key, value in (("radius", 5.0), ("direction", "clockwise")):
+        for config in ({"outer": {key: value}}, f"outer.{key} = {value!r}\n".replace("'", '"')):
+            with pytest.raises(ParameterError, match=f"`outer.{key}`.*`task`") as info:
+                Controller(config)
+            assert info.value.field == key
+    # On a 5 m circle about (1, 2), moving counter-clockwise along it: κ_ref = 1/5.
+    on_circle = [6.0, 2.0, 0.0, 0.0, 3.0, 0.0]
+    fixed = '{ kind = "fixed", x = 1.0, y = 2.0 }'
+    for task in (
+        {"radius": 5.0, "center": {"kind": "fixed", "x": 1.0, "y": 2.0}},
+        f"radius = 5.0\ncenter = {fixed}\n",
+    ):
+        _, _, tel = Controller(task=task).step_with_state(0.0, on_circle, telemetry=True)
+        assert tel["kappa_ref"] == pytest.approx(0.2) and tel["distance"] == pytest.approx(5.0)
+    clockwise = {"radius": 5.0, "direction": "clockwise", "center": {"kind": "fixed", "x": 1.0, "y": 2.0}}
+    mirrored = [6.0, 2.0, 0.0, 0.0, -3.0, 0.0]
+    _, _, tel = Controller(task=clockwise).step_with_state(0.0, mirrored, telemetry=True)
+    assert tel["kappa_ref"] == pytest.approx(-0.2)
+    # The default task: R 10 m about the origin.
+    _, _, tel = Controller().step_with_state(0.0, [10.0, 0.0, 0.0, 0.0, 3.0, 0.0], telemetry=True)
+    assert tel["kappa_ref"] == pytest.approx(0.1)
+
+
+def test_bad_tasks():
+    with pytest.raises(ParameterError, match="`radius`") as info:
+        Controller(task={"radius": -1.0, "center": {"kind": "fixed", "x": 0.0, "y": 0.0}})
+    assert info.value.field == "radius" and info.value.value == -1.0
+    with pytest.raises(ParameterError, match="radiuss"):
+        Controller(task={"radiuss": 1.0, "center": {"kind": "fixed", "x": 0.0, "y": 0.0}})
+    with pytest.raises(ParameterError, match="task"):
+        Controller(task="radius = ")
+    with pytest.raises(TypeError, match="task"):
+        Controller(task=42)
 
 
 def test_bad_config_values():
@@ -54,9 +92,9 @@ def test_step_with_observations_and_telemetry():
     c = Controller()
     c.observe_pose(0.0, -1.0, -11.0, 0.0)
     c.observe_yaw_rate(0.0, 0.0)
-    steering, wheel_speed = c.step(0.0, center=(0.0, 0.0))
+    steering, wheel_speed = c.step(0.0)
     assert math.isfinite(steering) and math.isfinite(wheel_speed)
-    s2, w2, tel = c.step(0.01, center=[0.0, 0.0], center_velocity=(0.0, 0.0), telemetry=True)
+    s2, w2, tel = c.step(0.01, telemetry=True)
     assert tel["state_valid"] is True and tel["t"] == 0.01
     assert tel["steering"] == s2 and tel["wheel_speed"] == w2
     assert set(tel["steering_pid"]) == {"p", "i", "d", "output"}

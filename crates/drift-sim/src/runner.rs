@@ -12,7 +12,7 @@
 
 use std::collections::VecDeque;
 
-use drift_control::{DriftController, Output, Target, Telemetry};
+use drift_control::{DriftController, Output, Telemetry};
 use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -107,7 +107,8 @@ impl Channel {
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
     let vehicle = scenario.vehicle;
-    let mut controller = DriftController::new(scenario.controller.clone(), vehicle)?;
+    let reference = scenario.reference.clone();
+    let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let period = scenario.controller.period;
     #[expect(
@@ -137,16 +138,11 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             reason = "step counts stay far below 2^52"
         )]
         let t = k as f64 * period;
-        let (center, center_velocity) = scenario.task.center.at(t);
-        let target = Target {
-            center,
-            center_velocity: (scenario.task.center_velocity_known).then_some(center_velocity),
-        };
         let output: Output = match &mut sensors {
-            None => controller.step_with_state(t, &state, &target),
+            None => controller.step_with_state(t, &state),
             Some(suite) => {
                 suite.deliver(t, &mut controller);
-                controller.step(t, &target)
+                controller.step(t)
             }
         };
         run.rows.push(TraceRow::new(
@@ -154,8 +150,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             &state,
             &output.command,
             Some(&output.telemetry),
-            center,
-            scenario.task.radius,
+            &controller.reference().at(t, &state),
         ));
         run.telemetry.push(output.telemetry);
 

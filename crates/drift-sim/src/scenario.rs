@@ -9,7 +9,7 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use drift_control::control::outer::Direction;
+use drift_control::reference::{Circle, Reference};
 use drift_control::{ControllerConfig, DriftController};
 use drift_model::{TireModel, TireParams, Vehicle, VehicleParams, VehicleState};
 use serde::{Deserialize, Serialize};
@@ -93,161 +93,10 @@ pub struct Ground {
     pub regions: Vec<Region>,
 }
 
-/// How the task's centre moves.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum CenterMotion {
-    /// A fixed centre.
-    Fixed {
-        /// x \[m\].
-        x: f64,
-        /// y \[m\].
-        y: f64,
-    },
-    /// Continuous motion on a circle (the paper's moving-centre task).
-    Orbit {
-        /// Orbit centre x \[m\].
-        x: f64,
-        /// Orbit centre y \[m\].
-        y: f64,
-        /// Orbit radius \[m\].
-        radius: f64,
-        /// Speed along the orbit [m/s]; negative is clockwise.
-        speed: f64,
-        /// Angle of the centre on the orbit at t = 0 \[rad\].
-        start_angle: f64,
-    },
-    /// Jumps along a circle, as the authors' code moves the centre.
-    OrbitJumps {
-        /// Orbit centre x \[m\].
-        x: f64,
-        /// Orbit centre y \[m\].
-        y: f64,
-        /// Orbit radius \[m\].
-        radius: f64,
-        /// Angle of each jump \[rad\]; negative is clockwise.
-        step_angle: f64,
-        /// Time between jumps \[s\].
-        period: f64,
-        /// Angle of the centre on the orbit at t = 0 \[rad\].
-        start_angle: f64,
-    },
-}
-
-impl CenterMotion {
-    /// The centre \[m\] and its velocity [m/s] at time `t` \[s\]. A jumping centre has zero
-    /// velocity between jumps.
-    #[must_use]
-    pub fn at(&self, t: f64) -> ([f64; 2], [f64; 2]) {
-        match *self {
-            Self::Fixed { x, y } => ([x, y], [0.0, 0.0]),
-            Self::Orbit {
-                x,
-                y,
-                radius,
-                speed,
-                start_angle,
-            } => {
-                let rate = speed / radius;
-                let (s, c) = (start_angle + rate * t).sin_cos();
-                (
-                    [x + radius * c, y + radius * s],
-                    [-radius * rate * s, radius * rate * c],
-                )
-            }
-            Self::OrbitJumps {
-                x,
-                y,
-                radius,
-                step_angle,
-                period,
-                start_angle,
-            } => {
-                let jumps = (t / period).floor();
-                let (s, c) = (start_angle + step_angle * jumps).sin_cos();
-                ([x + radius * c, y + radius * s], [0.0, 0.0])
-            }
-        }
-    }
-
-    /// Whether the centre moves at all.
-    #[must_use]
-    pub fn moves(&self) -> bool {
-        !matches!(self, Self::Fixed { .. })
-    }
-}
-
-/// What the car must do.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Task {
-    /// Expected radius R_exp \[m\].
-    pub radius: f64,
-    /// Which way to circle.
-    #[serde(default)]
-    pub direction: Direction,
-    /// The centre and its motion.
-    pub center: CenterMotion,
-    /// Whether the controller is told the centre's velocity (a tracked second robot); the
-    /// authors' controller was not. Default true.
-    #[serde(default = "yes")]
-    pub center_velocity_known: bool,
-}
-
-fn yes() -> bool {
-    true
-}
-
-impl Task {
-    /// Checks the radius and the centre's motion: the offending key and a message naming its
-    /// value.
-    ///
-    /// # Errors
-    /// `(key, message)` for a radius or period that is not finite and > 0, or a non-finite
-    /// centre value.
-    pub fn check(&self) -> Result<(), (&'static str, String)> {
-        let positive = |key: &'static str, value: f64| {
-            if value.is_finite() && value > 0.0 {
-                Ok(())
-            } else {
-                Err((key, format!("`{key}` = {value}: must be finite and > 0")))
-            }
-        };
-        let finite = |values: &[f64]| {
-            if values.iter().all(|v| v.is_finite()) {
-                Ok(())
-            } else {
-                Err(("center", "`task.center` values must be finite".to_owned()))
-            }
-        };
-        positive("radius", self.radius)?;
-        match self.center {
-            CenterMotion::Fixed { x, y } => finite(&[x, y]),
-            CenterMotion::Orbit {
-                x,
-                y,
-                radius,
-                speed,
-                start_angle,
-            } => {
-                positive("radius", radius)?;
-                finite(&[x, y, speed, start_angle])
-            }
-            CenterMotion::OrbitJumps {
-                x,
-                y,
-                radius,
-                step_angle,
-                period,
-                start_angle,
-            } => {
-                positive("radius", radius)?;
-                positive("period", period)?;
-                finite(&[x, y, step_angle, start_angle])
-            }
-        }
-    }
-}
+/// What the car must do: the `[task]` table, a circle about a fixed or moving centre (see
+/// [`Circle`] for the keys). It is the controller's [`Reference`](drift_control::reference::Reference)
+/// ([`Scenario::reference`]); a kind of task other than a circle adds its table here.
+pub type Task = Circle;
 
 /// A named vehicle or explicit parameters (exactly one).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -310,29 +159,45 @@ pub struct ControllerChoice {
 }
 
 impl ControllerChoice {
-    /// The preset with the overrides merged in, and `task`'s radius and direction.
+    /// The preset with the overrides merged in.
     ///
     /// # Errors
-    /// A message naming the override that does not fit the configuration's schema.
-    pub fn config(&self, task: &Task) -> Result<ControllerConfig, String> {
+    /// A message naming the override that does not fit the configuration's schema, or that
+    /// sets the task (`outer.radius`, `outer.direction`: they belong in `[task]`).
+    pub fn config(&self) -> Result<ControllerConfig, String> {
+        if let Some(key) = task_key(&self.overrides) {
+            return Err(format!(
+                "`controller.overrides.outer.{key}` cannot apply: the {key} is the task's, not \
+                 the controller's; set it in `[task]` (`task.{key}`)"
+            ));
+        }
         let preset = match self.preset {
             ControllerPreset::Default => ControllerConfig::default(),
             ControllerPreset::Reference => ControllerConfig::reference(),
             ControllerPreset::Paper => ControllerConfig::paper(),
         };
-        let mut config = if self.overrides.is_empty() {
-            preset
+        if self.overrides.is_empty() {
+            Ok(preset)
         } else {
             let mut value = toml::Value::try_from(&preset).map_err(|e| e.to_string())?;
             merge(&mut value, &toml::Value::Table(self.overrides.clone()));
             value
                 .try_into::<ControllerConfig>()
-                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))?
-        };
-        config.outer.radius = task.radius;
-        config.outer.direction = task.direction;
-        Ok(config)
+                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))
+        }
     }
+}
+
+/// The key of the task's (`radius` or `direction`) that `overrides`, a table of
+/// [`ControllerConfig`] keys, sets under `outer`, if any. The task lives in one place, the
+/// `[task]` table (the controller's reference), so such an override cannot apply; front ends
+/// reject it with this key (the Python package too).
+#[must_use]
+pub fn task_key(overrides: &toml::Table) -> Option<&'static str> {
+    let outer = overrides.get("outer")?.as_table()?;
+    ["radius", "direction"]
+        .into_iter()
+        .find(|key| outer.contains_key(*key))
 }
 
 /// The motion-capture system.
@@ -480,9 +345,9 @@ pub struct Scenario {
     pub initial: VehicleState,
     /// The ground.
     pub ground: Ground,
-    /// The task.
-    pub task: Task,
-    /// The controller's configuration (the task's radius and direction already applied).
+    /// The task, as the controller's reference.
+    pub reference: Reference,
+    /// The controller's configuration (the task is [`Scenario::reference`]).
     pub controller: ControllerConfig,
     /// The sensors.
     pub sensors: Sensors,
@@ -602,10 +467,14 @@ impl ScenarioFile {
                 ));
             }
         }
-        self.task.check().map_err(|(key, m)| fail(key, m))?;
+        let control_error = |e: drift_control::Error| match e {
+            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            other => fail("controller", other.to_string()),
+        };
+        self.task.validate().map_err(control_error)?;
         let controller = self
             .controller
-            .config(&self.task)
+            .config()
             .map_err(|m| fail("controller", m))?;
         let ratio = controller.period / self.physics_step;
         let steps_per_control = ratio.round();
@@ -618,10 +487,9 @@ impl ScenarioFile {
                 ),
             ));
         }
-        DriftController::new(controller.clone(), vehicle).map_err(|e| match e {
-            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            other => fail("controller", other.to_string()),
-        })?;
+        let reference = Reference::from(self.task);
+        DriftController::new(controller.clone(), vehicle, reference.clone())
+            .map_err(control_error)?;
         if let Sensors::Realistic { mocap, imu } = self.sensors {
             positive("rate", mocap.rate)?;
             positive("rate", imu.rate)?;
@@ -672,7 +540,7 @@ impl ScenarioFile {
             vehicle,
             initial: self.initial,
             ground: self.ground,
-            task: self.task,
+            reference,
             controller,
             sensors: self.sensors,
             metrics: self.metrics,
@@ -773,7 +641,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert_eq!(s.name, "test");
         assert_eq!(s.steps_per_control, 1);
         assert!(matches!(s.sensors, Sensors::Realistic { .. }));
-        assert_eq!(s.controller.outer.radius, 10.0);
+        assert_eq!(s.reference, Reference::Circle(Circle::default()));
     }
 
     #[test]
@@ -818,27 +686,25 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
     }
 
     #[test]
-    fn orbit_centre_moves_at_its_speed() {
-        let orbit = CenterMotion::Orbit {
-            x: 0.0,
-            y: 0.0,
-            radius: 15.0,
-            speed: 0.131,
-            start_angle: PI,
-        };
-        let (c0, v0) = orbit.at(0.0);
-        assert!((c0[0] + 15.0).abs() < 1e-12 && c0[1].abs() < 1e-12);
-        assert!((v0[0].hypot(v0[1]) - 0.131).abs() < 1e-12);
-        let jumps = CenterMotion::OrbitJumps {
-            x: 0.0,
-            y: 0.0,
-            radius: 15.0,
-            step_angle: 5f64.to_radians(),
-            period: 10.0,
-            start_angle: 0.0,
-        };
-        assert_eq!(jumps.at(9.99).0, jumps.at(0.0).0);
-        let (c, _) = jumps.at(10.0);
-        assert!((c[0] - 15.0 * 5f64.to_radians().cos()).abs() < 1e-12);
+    fn an_override_of_the_task_is_an_error_naming_the_key() {
+        for (key, value) in [("radius", "5.0"), ("direction", "\"clockwise\"")] {
+            let text =
+                format!("{FIXED}[controller]\n[controller.overrides.outer]\n{key} = {value}\n");
+            let err = load_str(&text).unwrap_err();
+            assert!(
+                err.message
+                    .contains(&format!("`controller.overrides.outer.{key}`"))
+                    && err.message.contains("`[task]`"),
+                "{err}"
+            );
+        }
+        // The law's keys under `outer` still apply.
+        let text =
+            format!("{FIXED}[controller.overrides.outer]\nlaw = {{ kind = \"authors_radius\" }}\n");
+        let s = load_str(&text).unwrap();
+        assert_eq!(
+            s.controller.outer.law,
+            drift_control::control::outer::OuterLaw::AuthorsRadius { gain: 0.5 }
+        );
     }
 }

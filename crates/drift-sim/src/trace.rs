@@ -1,6 +1,7 @@
 //! The record of one simulated run: one row per control step.
 
 use drift_control::Telemetry;
+use drift_control::reference::Guidance;
 use drift_model::{Actuation, VehicleState};
 use serde::{Deserialize, Serialize};
 
@@ -32,11 +33,11 @@ pub struct TraceRow {
     pub kappa_est: f64,
     /// The outer loop's target curvature κ_ref [1/m].
     pub kappa_ref: f64,
-    /// The task centre at t, x \[m\].
+    /// The task circle's centre at t, x \[m\].
     pub center_x: f64,
-    /// The task centre at t, y \[m\].
+    /// The task circle's centre at t, y \[m\].
     pub center_y: f64,
-    /// The task's expected radius at t \[m\].
+    /// The task circle's expected radius at t \[m\].
     pub radius_ref: f64,
     /// The sideslip reference β_ref \[rad\].
     pub beta_ref: f64,
@@ -50,16 +51,17 @@ pub struct TraceRow {
 
 impl TraceRow {
     /// The row at `t` \[s\] of `state` under `actuation`, with the estimator signals of
-    /// `telemetry` (NaN without it), the task's `center` \[m\] and `radius` \[m\].
+    /// `telemetry` (NaN without it) and what the task's reference asked for at t, `guidance`
+    /// (a circle's centre and radius).
     #[must_use]
     pub fn new(
         t: f64,
         state: &VehicleState,
         actuation: &Actuation,
         telemetry: Option<&Telemetry>,
-        center: [f64; 2],
-        radius: f64,
+        guidance: &Guidance,
     ) -> Self {
+        let Guidance::Circle(circle) = guidance;
         let signal = |f: fn(&Telemetry) -> f64| telemetry.map_or(f64::NAN, f);
         Self {
             t,
@@ -74,9 +76,9 @@ impl TraceRow {
             omega: actuation.wheel_speed,
             kappa_est: signal(|t| t.kappa_est),
             kappa_ref: signal(|t| t.kappa_ref),
-            center_x: center[0],
-            center_y: center[1],
-            radius_ref: radius,
+            center_x: circle.center[0],
+            center_y: circle.center[1],
+            radius_ref: circle.radius,
             beta_ref: signal(|t| t.beta_ref),
             fit_center_x: signal(|t| t.fit_center_x),
             fit_center_y: signal(|t| t.fit_center_y),

@@ -1,5 +1,6 @@
-//! The outer (centre) loop: from the car's position and velocity and the task's centre and
-//! radius to the target path curvature κ_ref of the inner loop (paper §III-C, spec §6 and §9).
+//! The outer (centre) loop: from the car's position and velocity and the reference's
+//! [`Guidance`] (for a circle: its centre, the centre's velocity, the radius and the direction)
+//! to the target path curvature κ_ref of the inner loop (paper §III-C, spec §6 and §9).
 //!
 //! Signed curvature: κ > 0 turns counter-clockwise (left). The bearing angle of a
 //! counter-clockwise task is
@@ -27,6 +28,7 @@ use serde::{Deserialize, Serialize};
 use drift_model::wrap_angle;
 
 use crate::error::{Error, Result, positive};
+use crate::reference::{CircleGuidance, Guidance};
 
 /// The control law that turns the bearing angle φ and distance d into a target curvature.
 ///
@@ -109,31 +111,8 @@ impl OuterLaw {
     }
 }
 
-/// Which way the task circles its centre.
-///
-/// In TOML: `direction = "counter_clockwise"` or `direction = "clockwise"`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Direction {
-    /// Counter-clockwise (κ_ref > 0), the paper's case.
-    #[default]
-    CounterClockwise,
-    /// Clockwise (κ_ref < 0): every sign mirrored.
-    Clockwise,
-}
-
-impl Direction {
-    /// +1 for counter-clockwise, −1 for clockwise [-].
-    #[must_use]
-    pub fn sign(self) -> f64 {
-        match self {
-            Self::CounterClockwise => 1.0,
-            Self::Clockwise => -1.0,
-        }
-    }
-}
-
-/// Parameters of the [`OuterLoop`].
+/// Parameters of the [`OuterLoop`]: the law's, not the task's (the radius and direction come
+/// with each step's [`Guidance`] from the [`Reference`](crate::reference::Reference)).
 ///
 /// In TOML every key is optional (omitted keys take the defaults); unknown keys are errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -141,12 +120,8 @@ impl Direction {
 pub struct OuterParams {
     /// The control law. Default [`OuterLaw::PaperCurvature`] with γ 1.2.
     pub law: OuterLaw,
-    /// Task radius R0 = R_exp = 1/κ0 \[m\]. Default 10 (the authors' simulation tasks).
-    pub radius: f64,
-    /// Which way to circle. Default counter-clockwise.
-    pub direction: Direction,
-    /// Run the law in the centre's frame when the centre's velocity is passed to
-    /// [`OuterLoop::update`] (spec §9). Default true: with a fixed centre (velocity `None` or
+    /// Run the law in the centre's frame when the guidance tells the centre's velocity
+    /// (spec §9). Default true: with a fixed centre (velocity `None` or
     /// zero) the result is exactly the plain law, so enabling it costs nothing.
     pub use_center_velocity: bool,
     /// Smallest |κ_ref| as a fraction of κ0 [-], in (0, 1). Default 0.25.
@@ -162,8 +137,6 @@ impl Default for OuterParams {
     fn default() -> Self {
         Self {
             law: OuterLaw::default(),
-            radius: 10.0,
-            direction: Direction::CounterClockwise,
             use_center_velocity: true,
             min_curvature_ratio: 0.25,
             max_curvature_ratio: 4.0,
@@ -173,13 +146,12 @@ impl Default for OuterParams {
 }
 
 impl OuterParams {
-    /// Checks the law, the radius, the clamp ratios (0 < min < 1 < max) and the speed floor.
+    /// Checks the law, the clamp ratios (0 < min < 1 < max) and the speed floor.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the first offending field.
     pub fn validate(&self) -> Result<()> {
         self.law.validate()?;
-        positive("radius", self.radius)?;
         let min = self.min_curvature_ratio;
         if !(min.is_finite() && min > 0.0 && min < 1.0) {
             return Err(Error::InvalidParameter {
@@ -265,33 +237,35 @@ const MIN_FORWARD_RATIO: f64 = 0.5;
 ///
 /// ```
 /// use drift_control::control::outer::{OuterLoop, OuterParams};
-/// let outer = OuterLoop::new(OuterParams::default())?; // paper's law, γ 1.2, R0 10 m
+/// use drift_control::reference::{CircleGuidance, Direction, Guidance};
+/// let outer = OuterLoop::new(OuterParams::default())?; // paper's law, γ 1.2
+/// let circle = Guidance::Circle(CircleGuidance {
+///     center: [0.0, 0.0],
+///     center_velocity: None,
+///     radius: 10.0,
+///     direction: Direction::CounterClockwise,
+/// });
 /// // On the circle, moving counter-clockwise along it: φ = π/2, κ_ref = κ0.
-/// let on = outer.update([10.0, 0.0], [0.0, 3.45], [0.0, 0.0], None);
+/// let on = outer.update([10.0, 0.0], [0.0, 3.45], &circle);
 /// assert!((on.kappa_ref - 0.1).abs() < 1e-12);
 /// // Heading straight out (φ = 0): turn harder, κ0 (1 + γ).
-/// let out = outer.update([10.0, 0.0], [3.45, 0.0], [0.0, 0.0], None);
+/// let out = outer.update([10.0, 0.0], [3.45, 0.0], &circle);
 /// assert!((out.kappa_ref - 0.22).abs() < 1e-12);
 /// # Ok::<(), drift_control::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct OuterLoop {
     params: OuterParams,
-    /// κ0 = 1/R0 [1/m].
-    kappa0: f64,
 }
 
 impl OuterLoop {
-    /// The loop for the given task parameters.
+    /// The loop with the given law parameters.
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] from [`OuterParams::validate`].
     pub fn new(params: OuterParams) -> Result<Self> {
         params.validate()?;
-        Ok(Self {
-            params,
-            kappa0: 1.0 / params.radius,
-        })
+        Ok(Self { params })
     }
 
     /// The parameters.
@@ -300,37 +274,50 @@ impl OuterLoop {
         &self.params
     }
 
-    /// κ0 = 1/R0 [1/m] (unsigned).
-    #[must_use]
-    pub fn kappa0(&self) -> f64 {
-        self.kappa0
-    }
-
     /// The target curvature for the car at `position` \[m\] with world-frame `velocity` [m/s],
-    /// circling `center` \[m\], which moves at `center_velocity` [m/s] if known.
-    ///
-    /// `center_velocity` is used only with `use_center_velocity`; `None`, zero or non-finite
-    /// mean a fixed centre and give exactly the plain law. Fallbacks, all finite: |v| below
-    /// `min_speed` ([`OuterStatus::TooSlow`]), p = C ([`OuterStatus::AtCenter`]) and non-finite
-    /// inputs ([`OuterStatus::InvalidInput`]) give κ_ref = ±κ0, the curvature of the task
-    /// circle; see [`OuterStatus`] for the rest.
+    /// following `guidance` (a validated reference's answer for this step).
     #[must_use]
     pub fn update(
         &self,
         position: [f64; 2],
         velocity: [f64; 2],
-        center: [f64; 2],
-        center_velocity: Option<[f64; 2]>,
+        guidance: &Guidance,
     ) -> OuterOutput {
-        let sign = self.params.direction.sign();
+        match guidance {
+            Guidance::Circle(circle) => self.circle(position, velocity, circle),
+        }
+    }
+
+    /// The bearing law about `circle`'s centre C \[m\] of radius R0 = 1/κ0 \[m\], which moves at
+    /// its `center_velocity` [m/s] if known.
+    ///
+    /// The centre's velocity is used only with `use_center_velocity`; `None`, zero or
+    /// non-finite mean a fixed centre and give exactly the plain law. Fallbacks, all finite: |v|
+    /// below `min_speed` ([`OuterStatus::TooSlow`]), p = C ([`OuterStatus::AtCenter`]) and
+    /// non-finite inputs ([`OuterStatus::InvalidInput`]) give κ_ref = ±κ0, the curvature of the
+    /// task circle; see [`OuterStatus`] for the rest.
+    fn circle(
+        &self,
+        position: [f64; 2],
+        velocity: [f64; 2],
+        circle: &CircleGuidance,
+    ) -> OuterOutput {
+        let CircleGuidance {
+            center,
+            center_velocity,
+            radius,
+            direction,
+        } = *circle;
+        let kappa0 = 1.0 / radius;
+        let sign = direction.sign();
         let r = [position[0] - center[0], position[1] - center[1]];
         let distance = r[0].hypot(r[1]);
         let speed = velocity[0].hypot(velocity[1]);
         let bearing = |v: [f64; 2]| wrap_angle(sign * (v[1].atan2(v[0]) - r[1].atan2(r[0])));
         let phi = bearing(velocity);
         let nominal = |phi: f64, status| OuterOutput {
-            kappa_ref: sign * self.kappa0,
-            radius_ref: self.params.radius,
+            kappa_ref: sign * kappa0,
+            radius_ref: radius,
             phi,
             distance,
             status,
@@ -342,7 +329,7 @@ impl OuterLoop {
         if speed < self.params.min_speed {
             return nominal(phi, OuterStatus::TooSlow);
         }
-        if distance < AT_CENTER_RATIO * self.params.radius {
+        if distance < AT_CENTER_RATIO * radius {
             return nominal(phi, OuterStatus::AtCenter);
         }
 
@@ -354,7 +341,7 @@ impl OuterLoop {
         });
         let (kappa, phi, status) = match moving_center {
             None => (
-                self.params.law.curvature(self.kappa0, phi, distance),
+                self.params.law.curvature(kappa0, phi, distance),
                 phi,
                 OuterStatus::Absolute,
             ),
@@ -363,13 +350,13 @@ impl OuterLoop {
                 let w_dot_v = w[0] * velocity[0] + w[1] * velocity[1];
                 if w_dot_v < MIN_FORWARD_RATIO * speed * speed {
                     (
-                        self.params.law.curvature(self.kappa0, phi, distance),
+                        self.params.law.curvature(kappa0, phi, distance),
                         phi,
                         OuterStatus::CenterTooFast,
                     )
                 } else {
                     let phi_rel = bearing(w);
-                    let kappa_rel = self.params.law.curvature(self.kappa0, phi_rel, distance);
+                    let kappa_rel = self.params.law.curvature(kappa0, phi_rel, distance);
                     let w_norm = w[0].hypot(w[1]);
                     let factor = w_norm * w_norm * w_norm / (speed * w_dot_v);
                     (kappa_rel * factor, phi_rel, OuterStatus::CenterFrame)
@@ -377,8 +364,8 @@ impl OuterLoop {
             }
         };
         let magnitude = kappa.clamp(
-            self.params.min_curvature_ratio * self.kappa0,
-            self.params.max_curvature_ratio * self.kappa0,
+            self.params.min_curvature_ratio * kappa0,
+            self.params.max_curvature_ratio * kappa0,
         );
         OuterOutput {
             kappa_ref: sign * magnitude,
@@ -393,17 +380,59 @@ impl OuterLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::reference::Direction;
     use drift_model::Rk4;
     use proptest::prelude::*;
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
 
-    fn outer(law: OuterLaw, direction: Direction) -> OuterLoop {
-        OuterLoop::new(OuterParams {
-            law,
+    /// The loop on a circle of radius `radius` \[m\] in `direction`.
+    struct Task {
+        outer: OuterLoop,
+        radius: f64,
+        direction: Direction,
+    }
+
+    impl Task {
+        fn new(params: OuterParams, radius: f64, direction: Direction) -> Self {
+            Self {
+                outer: OuterLoop::new(params).unwrap(),
+                radius,
+                direction,
+            }
+        }
+
+        fn params(&self) -> &OuterParams {
+            self.outer.params()
+        }
+
+        /// The loop at `p` \[m\] with velocity `v` [m/s] about the centre `c` \[m\] moving at
+        /// `vc` [m/s] if known.
+        fn update(
+            &self,
+            p: [f64; 2],
+            v: [f64; 2],
+            c: [f64; 2],
+            vc: Option<[f64; 2]>,
+        ) -> OuterOutput {
+            let circle = CircleGuidance {
+                center: c,
+                center_velocity: vc,
+                radius: self.radius,
+                direction: self.direction,
+            };
+            self.outer.update(p, v, &Guidance::Circle(circle))
+        }
+    }
+
+    fn outer(law: OuterLaw, direction: Direction) -> Task {
+        Task::new(
+            OuterParams {
+                law,
+                ..OuterParams::default()
+            },
+            10.0,
             direction,
-            ..OuterParams::default()
-        })
-        .unwrap()
+        )
     }
 
     const PAPER: OuterLaw = OuterLaw::PaperCurvature { gain: 1.2 };
@@ -495,13 +524,13 @@ mod tests {
         // κ_authors = κ0 / (1 − x), x = g tanh(d) cos φ; the paper's with γ = g tanh(d) is
         // κ0 (1 + x). The difference κ0 x²/(1 − x) is second order in g.
         let wide = |law| {
-            OuterLoop::new(OuterParams {
+            let params = OuterParams {
                 law,
                 min_curvature_ratio: 0.01,
                 max_curvature_ratio: 100.0,
                 ..OuterParams::default()
-            })
-            .unwrap()
+            };
+            Task::new(params, 10.0, CCW)
         };
         for g in [1e-2, 1e-3, 1e-4] {
             let authors = wide(OuterLaw::AuthorsRadius { gain: g });
@@ -530,11 +559,14 @@ mod tests {
         for law in [PAPER, AUTHORS] {
             for direction in [CCW, CW] {
                 let on = outer(law, direction);
-                let off = OuterLoop::new(OuterParams {
-                    use_center_velocity: false,
-                    ..*on.params()
-                })
-                .unwrap();
+                let off = Task::new(
+                    OuterParams {
+                        use_center_velocity: false,
+                        ..*on.params()
+                    },
+                    on.radius,
+                    on.direction,
+                );
                 for k in 0..60 {
                     let t = f64::from(k);
                     let p = [8.0 * (0.7 * t).cos() + 1.0, 11.0 * (0.3 * t).sin()];
@@ -703,13 +735,6 @@ mod tests {
             name(with_law(OuterLaw::AuthorsRadius { gain: 1.0 })),
             "gain"
         );
-        assert_eq!(
-            name(OuterParams {
-                radius: -1.0,
-                ..base
-            }),
-            "radius"
-        );
         let ratio = |min_curvature_ratio, max_curvature_ratio| OuterParams {
             min_curvature_ratio,
             max_curvature_ratio,
@@ -730,17 +755,19 @@ mod tests {
 
     #[test]
     fn toml_defaults_omitted_keys_and_rejects_unknown_ones() {
-        let text = "radius = 1.2\ndirection = \"clockwise\"\nlaw = { kind = \"authors_radius\" }\n";
+        let text = "law = { kind = \"authors_radius\" }\nuse_center_velocity = false\n";
         let parsed: OuterParams = toml::from_str(text).unwrap();
         assert_eq!(
             parsed,
             OuterParams {
-                radius: 1.2,
-                direction: CW,
                 law: AUTHORS,
+                use_center_velocity: false,
                 ..OuterParams::default()
             }
         );
+        // The radius and direction are the task's (the reference's), not the law's.
+        assert!(toml::from_str::<OuterParams>("radius = 1.2\n").is_err());
+        assert!(toml::from_str::<OuterParams>("direction = \"clockwise\"\n").is_err());
         let paper: OuterParams =
             toml::from_str("law = { kind = \"paper_curvature\", gain = 0.4 }\n").unwrap();
         assert_eq!(paper.law, OuterLaw::PaperCurvature { gain: 0.4 });
@@ -777,15 +804,15 @@ mod tests {
     /// increase of V over one step relative to R0², and the final (d, φ) in the task frame, with
     /// d and φ relative to the centre when `vc` is not `None`.
     fn fly(
-        outer: &OuterLoop,
+        outer: &Task,
         start: [f64; 3],
         speed: f64,
         c0: [f64; 2],
         vc: Option<[f64; 2]>,
         duration: f64,
     ) -> (f64, f64, f64) {
-        let r0 = outer.params().radius;
-        let sign = outer.params().direction.sign();
+        let r0 = outer.radius;
+        let sign = outer.direction.sign();
         let vcv = vc.unwrap_or([0.0, 0.0]);
         let geometry = |s: &[f64; 4]| {
             let c = [c0[0] + vcv[0] * s[3], c0[1] + vcv[1] * s[3]];
@@ -827,7 +854,7 @@ mod tests {
             c in prop::array::uniform2(-1e3..1e3),
             vc in prop::option::of(prop::array::uniform2(-10.0..10.0)),
         ) {
-            let outer = OuterLoop::new(OuterParams { law, direction, radius, ..OuterParams::default() }).unwrap();
+            let outer = Task::new(OuterParams { law, ..OuterParams::default() }, radius, direction);
             let out = outer.update(p, v, c, vc);
             let k0 = 1.0 / radius;
             prop_assert!(out.kappa_ref.is_finite() && out.radius_ref.is_finite(), "{out:?}");
@@ -849,7 +876,7 @@ mod tests {
             offset in 0.05..4.0,
             heading in -PI..PI,
         ) {
-            let outer = OuterLoop::new(OuterParams { law, direction, radius, ..OuterParams::default() }).unwrap();
+            let outer = Task::new(OuterParams { law, ..OuterParams::default() }, radius, direction);
             let start = [
                 c0[0] + offset * radius * offset_angle.cos(),
                 c0[1] + offset * radius * offset_angle.sin(),
@@ -880,7 +907,7 @@ mod tests {
             offset in 0.05..4.0,
             heading in -PI..PI,
         ) {
-            let outer = OuterLoop::new(OuterParams { law, direction, radius, ..OuterParams::default() }).unwrap();
+            let outer = Task::new(OuterParams { law, ..OuterParams::default() }, radius, direction);
             let vc = [
                 centre_speed_ratio * speed * centre_heading.cos(),
                 centre_speed_ratio * speed * centre_heading.sin(),

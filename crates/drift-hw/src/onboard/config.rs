@@ -15,6 +15,7 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
 use drift_control::DriftController;
+use drift_control::reference::Reference;
 use drift_model::Vehicle;
 use drift_sim::scenario::{ControllerChoice, Task, VehicleChoice};
 use serde::{Deserialize, Serialize};
@@ -192,9 +193,8 @@ pub struct OnboardConfig {
     pub text: String,
     /// The vehicle model.
     pub vehicle: Vehicle,
-    /// The task.
-    pub task: Task,
-    /// The controller, built and ready (cloned afresh at every arm).
+    /// The controller, built and ready with the task as its reference (cloned afresh at every
+    /// arm).
     pub controller: DriftController,
     /// Drive train and steering calibration.
     pub car: CarConfig,
@@ -247,17 +247,19 @@ impl OnboardConfig {
             drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
             _ => fail("vehicle", e.to_string()),
         })?;
-        file.task.check().map_err(|(key, m)| fail(key, m))?;
+        let control_error = |e: drift_control::Error| match &e {
+            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
+            _ => fail("controller", e.to_string()),
+        };
+        file.task.validate().map_err(control_error)?;
         let controller_config = file
             .controller
-            .config(&file.task)
+            .config()
             .map_err(|m| fail("controller", m))?;
         let period = controller_config.period;
         let controller =
-            DriftController::new(controller_config, vehicle).map_err(|e| match &e {
-                drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-                _ => fail("controller", e.to_string()),
-            })?;
+            DriftController::new(controller_config, vehicle, Reference::from(file.task))
+                .map_err(control_error)?;
         file.car.validate().map_err(hw_error)?;
         file.mocap.validate().map_err(hw_error)?;
         file.failsafe.validate(period).map_err(hw_error)?;
@@ -321,7 +323,6 @@ impl OnboardConfig {
             path: path.to_owned(),
             text: text.to_owned(),
             vehicle,
-            task: file.task,
             controller,
             car: file.car,
             vesc: file.vesc,

@@ -12,7 +12,7 @@
 //! centre is commanded explicitly.
 
 use drift_control::estimate::kalman::KalmanFilter;
-use drift_control::{DriftController, Target, Telemetry};
+use drift_control::{DriftController, Telemetry};
 use drift_model::{Actuation, VehicleState};
 use drift_sim::trace::TraceRow;
 use serde::Serialize;
@@ -172,7 +172,6 @@ pub struct Core {
     estimator: KalmanFilter,
     failsafe: Failsafe,
     car: CarConfig,
-    task: drift_sim::scenario::Task,
     brake_current: f64,
     mocap_latency: f64,
     imu_latency: f64,
@@ -212,7 +211,6 @@ impl Core {
             estimator,
             failsafe: Failsafe::new(config.failsafe, period)?,
             car: config.car,
-            task: config.task,
             brake_current: config.vesc.brake_current,
             mocap_latency: config.timing.mocap_latency,
             imu_latency: config.timing.imu_latency,
@@ -344,13 +342,8 @@ impl Core {
         if self.failsafe.mode().drives() && self.controller.is_none() {
             self.start_controller(t);
         }
-        let (center, center_velocity) = self.task.center.at(t - self.armed_at);
-        let target = Target {
-            center,
-            center_velocity: self.task.center_velocity_known.then_some(center_velocity),
-        };
         let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
-            (Some(c), true) => Some(c.step(t, &target)),
+            (Some(c), true) => Some(c.step(t)),
             _ => None,
         };
         let mut actuators = self.neutral();
@@ -371,14 +364,14 @@ impl Core {
         }
 
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
-        // The estimate where the simulator's row has the truth.
+        // The estimate where the simulator's row has the truth; the task at the task's time.
+        let state = estimate.unwrap_or_default();
         let row = TraceRow::new(
             t,
-            &estimate.unwrap_or_default(),
+            &state,
             &actuators.actuation(&self.car),
             Some(&telemetry),
-            center,
-            self.task.radius,
+            &self.template.reference().at(t - self.armed_at, &state),
         );
         Tick {
             actuators,
@@ -402,9 +395,10 @@ impl Core {
     }
 
     /// A fresh controller at arm time `t` \[s\], fed the last pose so that its filter starts
-    /// from it.
+    /// from it, its task starting at `t`.
     fn start_controller(&mut self, t: f64) {
         let mut controller = self.template.clone();
+        controller.start_task(t);
         if let Some(p) = self.last_pose {
             controller.observe_pose(p.at - self.mocap_latency, p.pose.x, p.pose.y, p.pose.yaw);
         }

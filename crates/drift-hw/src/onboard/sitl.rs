@@ -403,10 +403,10 @@ pub fn run(
 /// A trace row of the true state (no estimator signals; the task's β_ref for the settling
 /// metric).
 fn true_row(t: f64, s: &VehicleState, a: &Actuation, scenario: &Scenario) -> TraceRow {
-    let (center, _) = scenario.task.center.at(t);
+    let guidance = scenario.reference.at(t, s);
     TraceRow {
-        beta_ref: scenario.controller.sideslip.beta_ref * scenario.task.direction.sign(),
-        ..TraceRow::new(t, s, a, None, center, scenario.task.radius)
+        beta_ref: scenario.controller.sideslip.beta_ref * guidance.direction().sign(),
+        ..TraceRow::new(t, s, a, None, &guidance)
     }
 }
 

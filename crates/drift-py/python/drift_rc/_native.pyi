@@ -162,6 +162,7 @@ class Controller:
         *,
         preset: Literal["default", "reference", "paper"] = "default",
         vehicle: _VehicleLike | None = None,
+        task: dict[str, Any] | str | None = None,
     ) -> Controller: ...
     @property
     def config(self) -> dict[str, Any]: ...
@@ -176,8 +177,6 @@ class Controller:
         self,
         t: float,
         *,
-        center: Sequence[float] = (0.0, 0.0),
-        center_velocity: Sequence[float] | None = None,
         telemetry: Literal[False] = False,
     ) -> tuple[float, float]: ...
     @overload
@@ -185,8 +184,6 @@ class Controller:
         self,
         t: float,
         *,
-        center: Sequence[float] = (0.0, 0.0),
-        center_velocity: Sequence[float] | None = None,
         telemetry: Literal[True],
     ) -> tuple[float, float, dict[str, Any]]: ...
     @overload
@@ -195,8 +192,6 @@ class Controller:
         t: float,
         state: _State,
         *,
-        center: Sequence[float] = (0.0, 0.0),
-        center_velocity: Sequence[float] | None = None,
         telemetry: Literal[False] = False,
     ) -> tuple[float, float]: ...
     @overload
@@ -205,8 +200,6 @@ class Controller:
         t: float,
         state: _State,
         *,
-        center: Sequence[float] = (0.0, 0.0),
-        center_velocity: Sequence[float] | None = None,
         telemetry: Literal[True],
     ) -> tuple[float, float, dict[str, Any]]: ...
 
