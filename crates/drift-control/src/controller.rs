@@ -649,10 +649,11 @@ impl DriftController {
         &self.reference
     }
 
-    /// Starts the task's clock at the controller's time `t` \[s\]: from then on the reference
-    /// is asked at t − `t` (a moving centre starts where it starts at 0). On the car, at arm.
-    pub fn start_task(&mut self, t: f64) {
-        self.task_start = t;
+    /// Starts the task's clock at the controller's time `t0` \[s\]: a step at t then asks the
+    /// reference at t − t0, so a moving centre starts where the task says it is at 0. On the
+    /// car, at arm.
+    pub fn start_task(&mut self, t0: f64) {
+        self.task_start = t0;
     }
 
     /// The feedforward table.
@@ -737,7 +738,7 @@ impl DriftController {
     }
 
     /// One control step at time `t` \[s\] on a given state estimate (for example the true state
-    /// in simulation).
+    /// in simulation), toward what the reference asks at t on the task's clock.
     pub fn step_with_state(&mut self, t: f64, state: &VehicleState) -> Output {
         let guidance = self.reference.at(t - self.task_start, state);
         let sign = guidance.direction().sign();
