@@ -384,6 +384,15 @@ mod tests {
                 Some("radius = -10.0"),
             ),
             (
+                // The task is the `[task]` table's alone.
+                SITL.replace(
+                    "[car]\n",
+                    "[controller.overrides.outer]\nradius = 5.0\n[car]\n",
+                ),
+                "`controller.overrides.outer.radius` cannot apply",
+                Some("[controller]"),
+            ),
+            (
                 SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),
                 "`priority` = 120",
                 Some("priority = 120"),
