@@ -94,7 +94,7 @@ pub struct Ground {
 }
 
 /// What the car must do: the `[task]` table, a circle about a fixed or moving centre (see
-/// [`Circle`] for the keys). It is the controller's [`Reference`](drift_control::reference::Reference)
+/// [`Circle`] for the keys). It becomes the controller's [`Reference`]
 /// ([`Scenario::reference`]); a kind of task other than a circle adds its table here.
 pub type Task = Circle;
 
