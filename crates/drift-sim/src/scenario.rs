@@ -188,6 +188,28 @@ impl ControllerChoice {
     }
 }
 
+impl ControllerChoice {
+    /// [`config`](Self::config) of the file at `path` whose contents are `text`: the error
+    /// has the line of the override of the task, else of the `controller` table.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] with the message of [`config`](Self::config).
+    pub fn config_in(&self, text: &str, path: &Path) -> Result<ControllerConfig, ScenarioError> {
+        self.config().map_err(|message| {
+            let line = match task_key(&self.overrides) {
+                Some(key) => find_key_line(text, &format!("outer.{key}"))
+                    .or_else(|| find_key_line(text, "outer")),
+                None => find_key_line(text, "controller"),
+            };
+            ScenarioError {
+                path: path.to_owned(),
+                line,
+                message,
+            }
+        })
+    }
+}
+
 /// The key of the task's (`radius` or `direction`) that `overrides`, a table of
 /// [`ControllerConfig`] keys, sets under `outer`, if any. The task lives in one place, the
 /// `[task]` table (the controller's reference), so such an override cannot apply; front ends
@@ -472,10 +494,7 @@ impl ScenarioFile {
             other => fail("controller", other.to_string()),
         };
         self.task.validate().map_err(control_error)?;
-        let controller = self
-            .controller
-            .config()
-            .map_err(|m| fail("controller", m))?;
+        let controller = self.controller.config_in(text, path)?;
         let ratio = controller.period / self.physics_step;
         let steps_per_control = ratio.round();
         if !(steps_per_control >= 1.0 && (ratio - steps_per_control).abs() < 1e-9 * ratio) {
@@ -697,6 +716,10 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
                     && err.message.contains("`[task]`"),
                 "{err}"
             );
+            // The line of the `outer` table, or of the dotted key.
+            assert_eq!(err.line, Some(15), "{err}");
+            let dotted = format!("{FIXED}[controller.overrides]\nouter.{key} = {value}\n");
+            assert_eq!(load_str(&dotted).unwrap_err().line, Some(15));
         }
         // The law's keys under `outer` still apply.
         let text =

@@ -252,10 +252,7 @@ impl OnboardConfig {
             _ => fail("controller", e.to_string()),
         };
         file.task.validate().map_err(control_error)?;
-        let controller_config = file
-            .controller
-            .config()
-            .map_err(|m| fail("controller", m))?;
+        let controller_config = file.controller.config_in(text, path)?;
         let period = controller_config.period;
         let controller =
             DriftController::new(controller_config, vehicle, Reference::from(file.task))
@@ -390,7 +387,7 @@ mod tests {
                     "[controller.overrides.outer]\nradius = 5.0\n[car]\n",
                 ),
                 "`controller.overrides.outer.radius` cannot apply",
-                Some("[controller]"),
+                Some("[controller.overrides.outer]"),
             ),
             (
                 SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),
