@@ -1,5 +1,6 @@
 //! Estimators and controllers of the hierarchical drift controller (Yang, Lu, Yang, Mo): the
-//! same code runs in the simulator, on the car and from Python.
+//! same code runs in the simulator, on the car and from Python. The task is the controller's
+//! [`reference::Reference`], which the outer loop asks at every step what to steer by.
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up with yaw
 //! counter-clockwise from +x, steering positive left, counter-clockwise drift with β < 0.

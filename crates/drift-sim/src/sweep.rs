@@ -1067,6 +1067,14 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert!(msg.contains("s.toml:3"), "{msg}");
         let err = load("controller.overrides.sideslip.beta_reff=1.0");
         assert!(err.to_string().contains("beta_reff"), "{err}");
+        // The task's radius is varied as `task.radius`; as a controller override it is an error.
+        let err = load("controller.overrides.outer.radius=5.0");
+        assert!(err.is_invalid_input(), "{err}");
+        assert!(
+            err.to_string()
+                .contains("`controller.overrides.outer.radius` cannot apply"),
+            "{err}"
+        );
         let err = load("seed.x=1");
         assert!(err.is_invalid_input() && err.to_string().contains("variant 0"));
         let missing = Base::load(Path::new("/nonexistent/x.toml"), None).unwrap_err();
