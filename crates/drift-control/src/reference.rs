@@ -125,3 +125,30 @@ impl Guidance {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_circle_states_its_curvature_and_answers_with_its_direction() {
+        let circle = Circle {
+            radius: 4.0,
+            direction: Direction::Clockwise,
+            ..Circle::default()
+        };
+        let reference = Reference::from(circle);
+        assert_eq!(reference.nominal_curvature(), 0.25);
+        let guidance = reference.at(2.0, &VehicleState::default());
+        assert_eq!(guidance, Guidance::Circle(circle.at(2.0)));
+        assert_eq!(guidance.direction(), Direction::Clockwise);
+        assert_eq!(Direction::Clockwise.sign(), -1.0);
+        assert_eq!(Direction::CounterClockwise.sign(), 1.0);
+        assert!(Reference::default().validate().is_ok());
+        let flat = Reference::from(Circle {
+            radius: 0.0,
+            ..circle
+        });
+        assert!(flat.validate().is_err());
+    }
+}
