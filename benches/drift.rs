@@ -13,9 +13,10 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use drift::control::reference::Reference;
 use drift::control::{
     ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
-    Target, YawRateObservation,
+    YawRateObservation,
 };
 use drift::io::scenario;
 use drift::model::{
@@ -168,10 +169,7 @@ fn observe_and_step(
     }));
     let command = estimator
         .estimate(t)
-        .map_or_else(
-            || Output::stopped(t),
-            |e| controller.step(&e, &Target::default()),
-        )
+        .map_or_else(|| Output::stopped(t), |e| controller.step(&e))
         .command;
     estimator.apply(&command);
     command
@@ -184,7 +182,7 @@ fn controller(c: &mut Criterion) {
         let config = ControllerConfig::default();
         (
             StateEstimator::new(config.estimator(), car).expect("valid"),
-            DriftController::new(config, car).expect("valid"),
+            DriftController::new(config, car, Reference::default()).expect("valid"),
         )
     };
     let mut group = c.benchmark_group("controller");

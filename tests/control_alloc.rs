@@ -1,9 +1,10 @@
 //! The estimator's and the controller's steps do not allocate, with every estimator running (the test binary's
 //! allocator aborts on any allocation inside `assert_no_alloc`).
 
+use drift::control::reference::Reference;
 use drift::control::{
     ControllerConfig, DriftController, L1Setting, Observation, Output, PoseObservation,
-    StateEstimator, Target, YawRateObservation,
+    StateEstimator, YawRateObservation,
 };
 use drift::model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState};
 
@@ -11,17 +12,14 @@ fn drive(config: ControllerConfig) {
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
+    // R 10 m about the origin, its (zero) velocity known.
     let mut estimator = StateEstimator::new(config.estimator(), car).unwrap();
-    let mut controller = DriftController::new(config, car).unwrap();
+    let mut controller = DriftController::new(config, car, Reference::default()).unwrap();
     let mut state = VehicleState {
         x: -1.0,
         y: -11.0,
         vx: 1.0,
         ..VehicleState::default()
-    };
-    let target = Target {
-        center: [0.0, 0.0],
-        center_velocity: Some([0.0, 0.0]),
     };
     for k in 0..3000 {
         let t = f64::from(k) * 0.01;
@@ -38,7 +36,7 @@ fn drive(config: ControllerConfig) {
             }));
             let command = estimator
                 .estimate(t)
-                .map_or_else(|| Output::stopped(t), |e| controller.step(&e, &target))
+                .map_or_else(|| Output::stopped(t), |e| controller.step(&e))
                 .command;
             estimator.apply(&command);
             command

@@ -8,7 +8,8 @@
 //!    estimate μ̂;
 //! 2. the grip-drop detector watches μ̂ and sets β_ref
 //!    ([`GripDrop`](crate::control::grip_drop::GripDrop));
-//! 3. the outer loop turns the task (centre C, its velocity, radius R0) into κ_ref;
+//! 3. the [`Reference`] states what to steer by at the task's time (for a circle: the centre
+//!    C, its velocity, the radius R0 and the direction) and the outer loop turns it into κ_ref;
 //! 4. the L1 component turns (κ_ref, κ̂) into the curvature command κ_c (or κ_c = κ_ref);
 //! 5. the feedforward (δ_ff, ω_ff) is looked up in the equilibrium table at (μ̂, κ);
 //! 6. the sideslip loop: δ = clamp(δ_ff + PID(wrap(β̂ − β_ref)));
@@ -21,8 +22,9 @@
 //!
 //! [`StateEstimator::apply`]: crate::estimate::state::StateEstimator::apply
 //!
-//! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign), so every
-//! gain and limit is written for the counter-clockwise drift.
+//! Clockwise tasks run the same loops on mirrored quantities (β, δ and κ change sign, by the
+//! direction of each step's guidance), so every gain and limit is written for the
+//! counter-clockwise drift.
 
 use std::f64::consts::PI;
 
@@ -38,6 +40,7 @@ use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
 use crate::estimate::friction::FrictionParams;
 use crate::estimate::kalman::KalmanParams;
 use crate::estimate::state::{Estimate, EstimatorParams, GripSource};
+use crate::reference::Reference;
 
 /// At which curvature the feedforward table is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -197,7 +200,7 @@ pub struct ControllerConfig {
     pub curvature: CurvatureLoop,
     /// The L1 adaptive component.
     pub l1: L1Setting,
-    /// The outer loop and the task's radius and direction.
+    /// The outer loop's law (the task itself is the controller's [`Reference`]).
     pub outer: OuterParams,
     /// Hold the L1 component on the reference (bumpless, κ_c = κ_ref) while the wheel-speed
     /// command sits on a limit: conditional-integration anti-windup for L1's adaptation. Without
@@ -261,15 +264,6 @@ impl ControllerConfig {
             friction_every: self.friction_every,
         }
     }
-}
-
-/// Where the task's centre is at the time of a step.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Target {
-    /// Centre C \[m\], world frame.
-    pub center: [f64; 2],
-    /// The centre's velocity [m/s], when known.
-    pub center_velocity: Option<[f64; 2]>,
 }
 
 /// The actuator commands of one step.
@@ -366,8 +360,12 @@ pub struct DriftController {
     curvature_pid: Pid,
     l1: Option<L1Adaptive>,
     outer: OuterLoop,
-    /// +1 counter-clockwise, −1 clockwise.
-    sign: f64,
+    /// The task.
+    reference: Reference,
+    /// The reference's nominal curvature κ0 [1/m], the feedforward table's centre.
+    kappa0: f64,
+    /// The controller's time at which the task's clock starts \[s\].
+    task_start: f64,
     steps: u64,
     wheel_speed: f64,
     wheel_speed_pid: PidOutput,
@@ -382,13 +380,14 @@ pub struct DriftController {
 
 impl DriftController {
     /// Validates `config` (the estimator's part too, see [`ControllerConfig::estimator`]) and
-    /// builds every loop, the feedforward table included (a few milliseconds of equilibrium
-    /// solves).
+    /// `reference` (the task), and builds every loop, the feedforward table included (a few
+    /// milliseconds of equilibrium solves, around the reference's nominal curvature). The
+    /// task's clock starts at t = 0 (see [`start_task`](Self::start_task)).
     ///
     /// # Errors
     /// [`Error::InvalidParameter`] naming the offending field; [`Error::Model`] if the table
     /// cannot be built (no drift equilibrium at some grid point).
-    pub fn new(config: ControllerConfig, vehicle: Vehicle) -> Result<Self> {
+    pub fn new(config: ControllerConfig, vehicle: Vehicle, reference: Reference) -> Result<Self> {
         positive("period", config.period)?;
         finite("beta_ref", config.sideslip.beta_ref)?;
         if !(config.sideslip.beta_ref < 0.0 && config.sideslip.beta_ref > -PI / 2.0) {
@@ -430,13 +429,15 @@ impl DriftController {
 
         let initial_mu = config.grip.initial_mu();
         let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
+        reference.validate()?;
+        let kappa0 = reference.nominal_curvature();
         let outer = OuterLoop::new(config.outer)?;
-        let table = build_table(&config, &vehicle, outer.kappa0())?;
+        let table = build_table(&config, &vehicle, kappa0)?;
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
             L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
         };
-        let nominal_wheel_speed = table.lookup(initial_mu, outer.kappa0()).wheel_speed;
+        let nominal_wheel_speed = table.lookup(initial_mu, kappa0).wheel_speed;
         Ok(Self {
             grip_drop,
             nominal_wheel_speed,
@@ -444,8 +445,10 @@ impl DriftController {
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             curvature_pid: Pid::new(config.curvature.pid)?,
             l1,
-            sign: config.outer.direction.sign(),
             outer,
+            reference,
+            kappa0,
+            task_start: 0.0,
             steps: 0,
             wheel_speed: config.curvature.initial_wheel_speed,
             wheel_speed_pid: PidOutput::default(),
@@ -461,16 +464,31 @@ impl DriftController {
         &self.config
     }
 
+    /// The task.
+    #[must_use]
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Starts the task's clock at the controller's time `t0` \[s\]: a step at t then asks the
+    /// reference at t − t0, so a moving centre starts where the task says it is at 0. On the
+    /// car, at arm.
+    pub fn start_task(&mut self, t0: f64) {
+        self.task_start = t0;
+    }
+
     /// The feedforward table.
     #[must_use]
     pub fn table(&self) -> &EquilibriumTable {
         &self.table
     }
 
-    /// One control step on `estimate` (at its time), towards `target`.
-    pub fn step(&mut self, estimate: &Estimate, target: &Target) -> Output {
+    /// One control step on `estimate` (at its time), toward what the reference asks at that
+    /// time on the task's clock.
+    pub fn step(&mut self, estimate: &Estimate) -> Output {
         let (t, state) = (estimate.t, &estimate.state);
-        let sign = self.sign;
+        let guidance = self.reference.at(t - self.task_start, state);
+        let sign = guidance.direction().sign();
         let dt = self.config.period;
 
         let fit = estimate.curvature;
@@ -480,12 +498,9 @@ impl DriftController {
         let beta_ref = grip.beta_ref;
 
         // Outer loop.
-        let outer: OuterOutput = self.outer.update(
-            [state.x, state.y],
-            [state.vx, state.vy],
-            target.center,
-            target.center_velocity,
-        );
+        let outer: OuterOutput =
+            self.outer
+                .update([state.x, state.y], [state.vx, state.vy], &guidance);
         let kappa_ref = sign * outer.kappa_ref; // counter-clockwise frame from here on
         let kappa_est = fit.map(|f| sign * f.kappa);
 
@@ -504,7 +519,7 @@ impl DriftController {
 
         // Feedforward.
         let ff_curvature = match self.config.feedforward.curvature {
-            FeedforwardCurvature::Nominal => self.outer.kappa0(),
+            FeedforwardCurvature::Nominal => self.kappa0,
             FeedforwardCurvature::Reference => kappa_ref,
         };
         let ff: Feedforward = self.table.lookup(mu, ff_curvature);
@@ -542,7 +557,7 @@ impl DriftController {
             self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
             let c = &cfg.curvature;
             let scale = if c.scale_limits_with_grip {
-                self.table.lookup(mu, self.outer.kappa0()).wheel_speed / self.nominal_wheel_speed
+                self.table.lookup(mu, self.kappa0).wheel_speed / self.nominal_wheel_speed
             } else {
                 1.0
             };
@@ -657,7 +672,7 @@ mod tests {
             ..ControllerConfig::default()
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
-        assert!(DriftController::new(bad, vehicle).is_err());
+        assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
     }
 
     #[test]

@@ -8,8 +8,8 @@
 
 use std::f64::consts::PI;
 
-use drift_control::control::outer::Direction;
-use drift_control::{ControllerConfig, DriftController, Output, StateEstimator, Target};
+use drift_control::reference::{Circle, Direction, Reference};
+use drift_control::{ControllerConfig, DriftController, Output, StateEstimator};
 use drift_model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState, wrap_angle};
 
 /// The controller on the true state, through the estimator's door.
@@ -19,17 +19,17 @@ struct Ideal {
 }
 
 impl Ideal {
-    fn new(config: ControllerConfig, car: Vehicle) -> Self {
+    fn new(config: ControllerConfig, car: Vehicle, reference: Reference) -> Self {
         Self {
             estimator: StateEstimator::new(config.estimator(), car).unwrap(),
-            controller: DriftController::new(config, car).unwrap(),
+            controller: DriftController::new(config, car, reference).unwrap(),
         }
     }
 
-    /// One control step at `t` on the true `state`, towards the centre at the origin.
+    /// One control step at `t` on the true `state`, towards the reference.
     fn step(&mut self, t: f64, state: &VehicleState) -> Output {
         let estimate = self.estimator.estimate_with_state(t, state);
-        let out = self.controller.step(&estimate, &Target::default());
+        let out = self.controller.step(&estimate);
         self.estimator.apply(&out.command);
         out
     }
@@ -50,7 +50,7 @@ fn fixed_circle(config: ControllerConfig, seconds: f64, settle: f64) -> Summary 
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
     let beta_ref = config.sideslip.beta_ref;
-    let mut controller = Ideal::new(config, car);
+    let mut controller = Ideal::new(config, car, Reference::default());
     let mut state = VehicleState {
         x: -1.0,
         y: -11.0,
@@ -106,13 +106,16 @@ fn default_controller_sustains_the_fixed_circle_drift() {
 
 #[test]
 fn clockwise_is_the_mirror_image() {
-    let mut config = ControllerConfig::default();
-    config.outer.direction = Direction::Clockwise;
+    let config = ControllerConfig::default();
+    let clockwise = Reference::Circle(Circle {
+        direction: Direction::Clockwise,
+        ..Circle::default()
+    });
     let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
-    let mut cw = Ideal::new(config.clone(), car);
-    let mut ccw = Ideal::new(ControllerConfig::default(), car);
+    let mut cw = Ideal::new(config.clone(), car, clockwise.clone());
+    let mut ccw = Ideal::new(config.clone(), car, Reference::default());
     // The mirrored start: (−1, 11) heading +x.
     let mut a = VehicleState {
         x: -1.0,
@@ -156,7 +159,7 @@ fn clockwise_is_the_mirror_image() {
         vx: 1.0,
         ..VehicleState::default()
     };
-    let mut controller = Ideal::new(config, car);
+    let mut controller = Ideal::new(config, car, clockwise);
     let mut worst: f64 = 0.0;
     for k in 0..15_000 {
         let t = k as f64 * 0.01;

@@ -15,7 +15,7 @@
 use std::collections::VecDeque;
 
 use drift_control::{
-    DriftController, Observation, Output, PoseObservation, StateEstimator, Target, Telemetry,
+    DriftController, Observation, Output, PoseObservation, StateEstimator, Telemetry,
     YawRateObservation,
 };
 use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
@@ -87,7 +87,8 @@ impl Channel {
 pub fn run(scenario: &Scenario) -> Result<Run> {
     let vehicle = scenario.vehicle;
     let mut estimator = StateEstimator::new(scenario.controller.estimator(), vehicle)?;
-    let mut controller = DriftController::new(scenario.controller.clone(), vehicle)?;
+    let reference = scenario.reference.clone();
+    let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let period = scenario.controller.period;
     #[expect(
@@ -117,11 +118,6 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             reason = "step counts stay far below 2^52"
         )]
         let t = k as f64 * period;
-        let (center, center_velocity) = scenario.task.center.at(t);
-        let target = Target {
-            center,
-            center_velocity: (scenario.task.center_velocity_known).then_some(center_velocity),
-        };
         let estimate = match &mut sensors {
             None => Some(estimator.estimate_with_state(t, &state)),
             Some(suite) => {
@@ -129,15 +125,14 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
                 estimator.estimate(t)
             }
         };
-        let output = estimate.map_or_else(|| Output::stopped(t), |e| controller.step(&e, &target));
+        let output = estimate.map_or_else(|| Output::stopped(t), |e| controller.step(&e));
         estimator.apply(&output.command);
         run.rows.push(TraceRow::new(
             t,
             &state,
             &output.command,
             Some(&output.telemetry),
-            center,
-            scenario.task.radius,
+            &controller.reference().at(t, &state),
         ));
         run.telemetry.push(output.telemetry);
 

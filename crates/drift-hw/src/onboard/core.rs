@@ -15,7 +15,7 @@
 //! centre is commanded explicitly.
 
 use drift_control::{
-    DriftController, Observation, Output, PoseObservation, StateEstimator, Target, Telemetry,
+    DriftController, Observation, Output, PoseObservation, StateEstimator, Telemetry,
     YawRateObservation,
 };
 use drift_io::trace::TraceRow;
@@ -177,7 +177,6 @@ pub struct Core {
     estimator: StateEstimator,
     failsafe: Failsafe,
     car: CarConfig,
-    task: drift_io::scenario::Task,
     brake_current: f64,
     mocap_latency: f64,
     imu_latency: f64,
@@ -216,7 +215,6 @@ impl Core {
             estimator,
             failsafe: Failsafe::new(config.failsafe, period)?,
             car: config.car,
-            task: config.task,
             brake_current: config.vesc.brake_current,
             mocap_latency: config.timing.mocap_latency,
             imu_latency: config.timing.imu_latency,
@@ -348,17 +346,12 @@ impl Core {
         if self.failsafe.mode().drives() && self.controller.is_none() {
             self.start_controller(t);
         }
-        let (center, center_velocity) = self.task.center.at(t - self.armed_at);
-        let target = Target {
-            center,
-            center_velocity: self.task.center_velocity_known.then_some(center_velocity),
-        };
         let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
             (Some(c), true) => {
                 let out = self
                     .estimator
                     .estimate(t)
-                    .map_or_else(|| Output::stopped(t), |e| c.step(&e, &target));
+                    .map_or_else(|| Output::stopped(t), |e| c.step(&e));
                 self.estimator.apply(&out.command);
                 Some(out)
             }
@@ -382,14 +375,14 @@ impl Core {
         }
 
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
-        // The estimate where the simulator's row has the truth.
+        // The estimate where the simulator's row has the truth; the task at the task's time.
+        let state = estimate.unwrap_or_default();
         let row = TraceRow::new(
             t,
-            &estimate.unwrap_or_default(),
+            &state,
             &actuators.actuation(&self.car),
             Some(&telemetry),
-            center,
-            self.task.radius,
+            &self.template.reference().at(t - self.armed_at, &state),
         );
         Tick {
             actuators,
@@ -412,10 +405,12 @@ impl Core {
         }
     }
 
-    /// A fresh controller at arm time `t` \[s\], and the estimator's curvature and friction
-    /// windows restarted (its filter runs on).
+    /// A fresh controller at arm time `t` \[s\], its task starting at `t`, and the
+    /// estimator's curvature and friction windows restarted (its filter runs on).
     fn start_controller(&mut self, t: f64) {
-        self.controller = Some(self.template.clone());
+        let mut controller = self.template.clone();
+        controller.start_task(t);
+        self.controller = Some(controller);
         self.estimator.restart();
         self.armed_at = t;
     }
