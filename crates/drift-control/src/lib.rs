@@ -11,21 +11,22 @@
 //! ([`StateEstimator::estimate_with_state`]).
 //!
 //! ```
+//! use drift_control::reference::Reference;
 //! use drift_control::{
 //!     ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
-//!     Target,
 //! };
 //! use drift_model::{Vehicle, VehicleParams};
 //!
 //! let config = ControllerConfig::default();
 //! let car = Vehicle::new(VehicleParams::fullsize())?;
 //! let mut estimator = StateEstimator::new(config.estimator(), car)?;
-//! let mut controller = DriftController::new(config, car)?;
+//! // The task: R 10 m counter-clockwise about the origin.
+//! let mut controller = DriftController::new(config, car, Reference::default())?;
 //! let pose = PoseObservation { t: 0.0, x: -1.0, y: -11.0, yaw: 0.0 }; // [s], [m], [m], [rad]
 //! estimator.observe(&Observation::Pose(pose));
 //! let t = 0.01; // [s]
 //! let output = match estimator.estimate(t) {
-//!     Some(estimate) => controller.step(&estimate, &Target::default()),
+//!     Some(estimate) => controller.step(&estimate),
 //!     None => Output::stopped(t), // before the first pose
 //! };
 //! estimator.apply(&output.command);
