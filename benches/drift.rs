@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use drift::control::reference::Reference;
 use drift::control::{
-    ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
+    ControllerConfig, DriftController, Observation, PoseObservation, StateEstimator,
     YawRateObservation,
 };
 use drift::io::scenario;
@@ -167,12 +167,7 @@ fn observe_and_step(
         t,
         yaw_rate: s.yaw_rate,
     }));
-    let command = estimator
-        .estimate(t)
-        .map_or_else(|| Output::stopped(t), |e| controller.step(&e))
-        .command;
-    estimator.apply(&command);
-    command
+    controller.step_through(estimator, t, None).command
 }
 
 fn controller(c: &mut Criterion) {

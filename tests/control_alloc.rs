@@ -3,8 +3,8 @@
 
 use drift::control::reference::Reference;
 use drift::control::{
-    ControllerConfig, DriftController, L1Setting, Observation, Output, PoseObservation,
-    StateEstimator, YawRateObservation,
+    ControllerConfig, DriftController, L1Setting, Observation, PoseObservation, StateEstimator,
+    YawRateObservation,
 };
 use drift::model::{Rk4, TireParams, Vehicle, VehicleParams, VehicleState};
 
@@ -34,12 +34,7 @@ fn drive(config: ControllerConfig) {
                 t,
                 yaw_rate: state.yaw_rate,
             }));
-            let command = estimator
-                .estimate(t)
-                .map_or_else(|| Output::stopped(t), |e| controller.step(&e))
-                .command;
-            estimator.apply(&command);
-            command
+            controller.step_through(&mut estimator, t, None).command
         });
         state = car.step(&state, &command, &snow, &rk4);
     }

@@ -28,7 +28,9 @@
 
 use std::f64::consts::PI;
 
-use drift_model::{Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, wrap_angle};
+use drift_model::{
+    Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, VehicleState, wrap_angle,
+};
 use serde::{Deserialize, Serialize};
 
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
@@ -39,7 +41,7 @@ use crate::error::{Error, Result, finite, positive};
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
 use crate::estimate::friction::FrictionParams;
 use crate::estimate::kalman::KalmanParams;
-use crate::estimate::state::{Estimate, EstimatorParams, GripSource};
+use crate::estimate::state::{Estimate, EstimatorParams, GripSource, StateEstimator};
 use crate::reference::Reference;
 
 /// At which curvature the feedforward table is read.
@@ -481,6 +483,27 @@ impl DriftController {
     #[must_use]
     pub fn table(&self) -> &EquilibriumTable {
         &self.table
+    }
+
+    /// One control step at `t` \[s\] through `estimator`: its estimate at `t` (from the
+    /// Kalman filter, or from `truth`, a state given from elsewhere such as the simulator's
+    /// true state) into [`step`](Self::step), and the command handed back to the estimator as
+    /// the input of its next friction transition. Before the filter's first pose the output is
+    /// [`Output::stopped`]. This is the step of the simulator, the car and the Python
+    /// `Controller`.
+    pub fn step_through(
+        &mut self,
+        estimator: &mut StateEstimator,
+        t: f64,
+        truth: Option<&VehicleState>,
+    ) -> Output {
+        let estimate = match truth {
+            Some(state) => Some(estimator.estimate_with_state(t, state)),
+            None => estimator.estimate(t),
+        };
+        let output = estimate.map_or_else(|| Output::stopped(t), |e| self.step(&e));
+        estimator.apply(&output.command);
+        output
     }
 
     /// One control step on `estimate` (at its time), toward what the reference asks at that

@@ -13,7 +13,7 @@
 //! ```
 //! use drift_control::reference::Reference;
 //! use drift_control::{
-//!     ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
+//!     ControllerConfig, DriftController, Observation, PoseObservation, StateEstimator,
 //! };
 //! use drift_model::{Vehicle, VehicleParams};
 //!
@@ -25,11 +25,8 @@
 //! let pose = PoseObservation { t: 0.0, x: -1.0, y: -11.0, yaw: 0.0 }; // [s], [m], [m], [rad]
 //! estimator.observe(&Observation::Pose(pose));
 //! let t = 0.01; // [s]
-//! let output = match estimator.estimate(t) {
-//!     Some(estimate) => controller.step(&estimate),
-//!     None => Output::stopped(t), // before the first pose
-//! };
-//! estimator.apply(&output.command);
+//! // The filter's estimate at t into the loops, the command back to the estimator.
+//! let output = controller.step_through(&mut estimator, t, None);
 //! assert!(output.telemetry.state_valid);
 //! // No curvature estimate yet: the wheels turn at `initial_wheel_speed`, 20 rad/s.
 //! assert!((output.command.wheel_speed - 20.0).abs() < 1e-12);

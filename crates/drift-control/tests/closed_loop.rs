@@ -28,10 +28,8 @@ impl Ideal {
 
     /// One control step at `t` on the true `state`, towards the reference.
     fn step(&mut self, t: f64, state: &VehicleState) -> Output {
-        let estimate = self.estimator.estimate_with_state(t, state);
-        let out = self.controller.step(&estimate);
-        self.estimator.apply(&out.command);
-        out
+        self.controller
+            .step_through(&mut self.estimator, t, Some(state))
     }
 }
 

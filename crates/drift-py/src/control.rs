@@ -2,8 +2,8 @@
 
 use drift_control::reference::Reference;
 use drift_control::{
-    ControllerConfig, DriftController, Estimate, Observation, Output, PoseObservation,
-    StateEstimator, YawRateObservation,
+    ControllerConfig, DriftController, Observation, Output, PoseObservation, StateEstimator,
+    YawRateObservation,
 };
 use drift_model::VehicleState;
 use pyo3::IntoPyObjectExt;
@@ -97,8 +97,8 @@ impl Controller {
     /// `telemetry=True`.
     #[pyo3(signature = (t, *, telemetry = false))]
     fn step(&mut self, py: Python<'_>, t: f64, telemetry: bool) -> PyResult<Py<PyAny>> {
-        let estimate = self.estimator.estimate(t);
-        self.finish(py, t, estimate.as_ref(), telemetry)
+        let output = self.inner.step_through(&mut self.estimator, t, None);
+        self.finish(py, output, telemetry)
     }
 
     /// One control step at `t` [s] on a given state [x, y, yaw, vx, vy, yaw_rate] (for
@@ -112,8 +112,10 @@ impl Controller {
         telemetry: bool,
     ) -> PyResult<Py<PyAny>> {
         let state = VehicleState::from_array(state_of(state)?);
-        let estimate = self.estimator.estimate_with_state(t, &state);
-        self.finish(py, t, Some(&estimate), telemetry)
+        let output = self
+            .inner
+            .step_through(&mut self.estimator, t, Some(&state));
+        self.finish(py, output, telemetry)
     }
 
     /// The telemetry of the last step as a dict (None before the first step).
@@ -127,17 +129,8 @@ impl Controller {
 }
 
 impl Controller {
-    /// The controller's step at `t` [s] on `estimate` (stopped without one), its command handed
-    /// back to the estimator; returns like `step`.
-    fn finish(
-        &mut self,
-        py: Python<'_>,
-        t: f64,
-        estimate: Option<&Estimate>,
-        telemetry: bool,
-    ) -> PyResult<Py<PyAny>> {
-        let output = estimate.map_or_else(|| Output::stopped(t), |e| self.inner.step(e));
-        self.estimator.apply(&output.command);
+    /// Keeps `output` as the last step's and returns it like `step`.
+    fn finish(&mut self, py: Python<'_>, output: Output, telemetry: bool) -> PyResult<Py<PyAny>> {
         self.last = Some(output);
         let (steering, wheel_speed) = (output.command.steering, output.command.wheel_speed);
         if telemetry {

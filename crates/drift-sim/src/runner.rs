@@ -15,8 +15,7 @@
 use std::collections::VecDeque;
 
 use drift_control::{
-    DriftController, Observation, Output, PoseObservation, StateEstimator, Telemetry,
-    YawRateObservation,
+    DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
 use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
@@ -118,15 +117,14 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             reason = "step counts stay far below 2^52"
         )]
         let t = k as f64 * period;
-        let estimate = match &mut sensors {
-            None => Some(estimator.estimate_with_state(t, &state)),
+        let truth = match &mut sensors {
+            None => Some(&state),
             Some(suite) => {
                 suite.deliver(t, &mut estimator);
-                estimator.estimate(t)
+                None
             }
         };
-        let output = estimate.map_or_else(|| Output::stopped(t), |e| controller.step(&e));
-        estimator.apply(&output.command);
+        let output = controller.step_through(&mut estimator, t, truth);
         run.rows.push(TraceRow::new(
             t,
             &state,

@@ -15,8 +15,7 @@
 //! centre is commanded explicitly.
 
 use drift_control::{
-    DriftController, Observation, Output, PoseObservation, StateEstimator, Telemetry,
-    YawRateObservation,
+    DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
 use drift_io::trace::TraceRow;
 use drift_model::{Actuation, VehicleState};
@@ -347,14 +346,7 @@ impl Core {
             self.start_controller(t);
         }
         let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
-            (Some(c), true) => {
-                let out = self
-                    .estimator
-                    .estimate(t)
-                    .map_or_else(|| Output::stopped(t), |e| c.step(&e));
-                self.estimator.apply(&out.command);
-                Some(out)
-            }
+            (Some(c), true) => Some(c.step_through(&mut self.estimator, t, None)),
             _ => None,
         };
         let mut actuators = self.neutral();
