@@ -39,6 +39,8 @@ mod error;
 pub mod estimate;
 mod presets;
 pub mod reference;
+#[cfg(test)]
+mod testing;
 
 pub use control::grip_drop::GripDropRecovery;
 pub use controller::{

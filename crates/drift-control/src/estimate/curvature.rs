@@ -932,7 +932,7 @@ fn fused<I: Iterator<Item = Point>>(points: impl Fn() -> I, taubin: Circle, w: f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use drift_model::{Rk4, TireParams, Vehicle, VehicleParams};
+    use drift_model::TireParams;
     use proptest::prelude::*;
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
@@ -1338,21 +1338,11 @@ mod tests {
     /// The reference drift of the crate docs (full-size car, snow, R 10 m, β = −3π/8), run
     /// open loop for `seconds` at 100 Hz; `mirror` reflects it into a clockwise drift.
     fn drift(seconds: usize, mirror: bool) -> Vec<CurvatureSample> {
-        let car = Vehicle::new(VehicleParams::fullsize()).unwrap();
-        let snow = TireParams::SNOW.into();
-        let eq = car.drift_equilibria(10.0, -3.0 * PI / 8.0, &snow).unwrap()[0];
-        let mut state = VehicleState {
-            x: 10.0,
-            vy: eq.speed,
-            yaw: PI / 2.0 + 3.0 * PI / 8.0,
-            yaw_rate: eq.yaw_rate(),
-            ..VehicleState::default()
-        };
-        let rk4 = Rk4::new(0.01, 1).unwrap();
-        (0..seconds * 100)
-            .map(|_| {
-                state = car.step(&state, &eq.actuation(), &snow, &rk4);
-                let mut s = CurvatureSample::from(&state);
+        let (states, _) = crate::testing::steady_drift(TireParams::SNOW.into(), seconds * 100);
+        states[1..]
+            .iter()
+            .map(|state| {
+                let mut s = CurvatureSample::from(state);
                 if mirror {
                     (s.y, s.vy, s.yaw_rate) = (-s.y, -s.vy, -s.yaw_rate);
                 }

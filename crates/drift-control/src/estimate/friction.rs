@@ -274,24 +274,12 @@ mod tests {
 
     /// Drives the estimator with `steps` RK4 steps of the held equilibrium drift on `tire`.
     fn drift_on(tire: TireParams, steps: usize) -> FrictionEstimate {
-        let car = car();
-        let tire = TireModel::from(tire);
-        let eq = car.drift_equilibria(10.0, -3.0 * PI / 8.0, &tire).unwrap()[0];
-        let rk4 = Rk4::new(0.01, 1).unwrap();
-        let mut state = VehicleState {
-            x: 10.0,
-            vy: eq.speed,
-            yaw: PI / 2.0 + 3.0 * PI / 8.0,
-            yaw_rate: eq.yaw_rate(),
-            ..VehicleState::default()
-        };
-        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        let (states, u) = crate::testing::steady_drift(tire.into(), steps);
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car()).unwrap();
         let mut last = FrictionEstimate::default();
-        for _ in 0..steps {
-            let next = car.step(&state, &eq.actuation(), &tire, &rk4);
-            est.push(&state, &eq.actuation(), &next, rk4.dt);
+        for pair in states.windows(2) {
+            est.push(&pair[0], &u, &pair[1], 0.01);
             last = est.estimate();
-            state = next;
         }
         last
     }

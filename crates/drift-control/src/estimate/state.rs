@@ -246,13 +246,7 @@ impl StateEstimator {
         state: VehicleState,
         covariance: Option<StateCovariance>,
     ) -> Estimate {
-        self.curvature.push(CurvatureSample {
-            x: state.x,
-            y: state.y,
-            vx: state.vx,
-            vy: state.vy,
-            yaw_rate: state.yaw_rate,
-        });
+        self.curvature.push(CurvatureSample::from(&state));
         if self.steps.is_multiple_of(u64::from(self.params.fit_every)) {
             self.fit = self.curvature.estimate();
         }
@@ -287,9 +281,7 @@ fn initial_friction(grip: &GripSource) -> FrictionEstimate {
 
 #[cfg(test)]
 mod tests {
-    use std::f64::consts::PI;
-
-    use drift_model::{Rk4, TireModel, TireParams, VehicleParams};
+    use drift_model::{TireParams, VehicleParams};
 
     use super::*;
     use crate::ControllerConfig;
@@ -303,33 +295,14 @@ mod tests {
     /// The full-size car's steady drift on snow (R 10 m, β −3π/8) at 100 Hz, as (state,
     /// actuation) pairs.
     fn drift(seconds: f64) -> Vec<(VehicleState, Actuation)> {
-        let car = Vehicle::new(VehicleParams::fullsize()).expect("valid");
-        let tire = TireModel::from(TireParams::SNOW);
-        let eq = car
-            .drift_equilibria(10.0, -3.0 * PI / 8.0, &tire)
-            .expect("drift equilibria")[0];
-        let rk4 = Rk4::new(0.01, 1).expect("valid");
-        let mut state = VehicleState {
-            x: 10.0,
-            vy: eq.speed,
-            yaw: PI / 2.0 + 3.0 * PI / 8.0,
-            yaw_rate: eq.yaw_rate(),
-            ..VehicleState::default()
-        };
-        let u = eq.actuation();
         #[expect(
             clippy::cast_possible_truncation,
             clippy::cast_sign_loss,
             reason = "a few hundred steps"
         )]
         let n = (seconds / 0.01).round() as usize;
-        (0..n)
-            .map(|_| {
-                let s = state;
-                state = car.step(&state, &u, &tire, &rk4);
-                (s, u)
-            })
-            .collect()
+        let (states, u) = crate::testing::steady_drift(TireParams::SNOW.into(), n);
+        states[..n].iter().map(|&s| (s, u)).collect()
     }
 
     #[test]
