@@ -477,9 +477,7 @@ fn write_outputs(
     let metrics = drift_sim::metrics::compute(rows, &scenario.metrics, &events);
     let write_json = |name: &str, json: Result<Vec<u8>, serde_json::Error>| {
         let path = dir.join(name);
-        let bytes = json
-            .map_err(|e| std::io::Error::other(e.to_string()))
-            .map_err(io(&path))?;
+        let bytes = json.map_err(std::io::Error::from).map_err(io(&path))?;
         std::fs::write(&path, bytes).map_err(io(&path))
     };
     write_json("metrics.json", serde_json::to_vec_pretty(&metrics))?;
