@@ -174,10 +174,11 @@ fn controller(c: &mut Criterion) {
     let states = fixed_circle_states();
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
     let fresh = || {
-        let config = ControllerConfig::default();
+        let controller = DriftController::new(ControllerConfig::default(), car, Reference::default())
+            .expect("valid");
         (
-            StateEstimator::new(config.estimator(), car).expect("valid"),
-            DriftController::new(config, car, Reference::default()).expect("valid"),
+            StateEstimator::new(controller.estimator(), car).expect("valid"),
+            controller,
         )
     };
     let mut group = c.benchmark_group("controller");

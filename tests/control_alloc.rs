@@ -13,8 +13,8 @@ fn drive(config: ControllerConfig) {
     let snow = TireParams::SNOW.into();
     let rk4 = Rk4::new(0.01, 1).unwrap();
     // R 10 m about the origin, its (zero) velocity known.
-    let mut estimator = StateEstimator::new(config.estimator(), car).unwrap();
     let mut controller = DriftController::new(config, car, Reference::default()).unwrap();
+    let mut estimator = StateEstimator::new(controller.estimator(), car).unwrap();
     let mut state = VehicleState {
         x: -1.0,
         y: -11.0,

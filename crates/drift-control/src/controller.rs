@@ -35,10 +35,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
+use crate::control::operating_point::OperatingPoint;
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
 use crate::error::{Error, Result, finite, positive};
-use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::friction::FrictionParams;
 use crate::estimate::kalman::KalmanParams;
 use crate::estimate::state::{Estimate, EstimatorParams, GripSource, StateEstimator};
@@ -92,13 +93,35 @@ pub enum L1Setting {
     Enabled(L1Params),
 }
 
+/// In which units a loop's PID gains are written.
+///
+/// In TOML: `units = "plant"` or `units = "si"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainUnits {
+    /// The plant's own units at the current [`OperatingPoint`]: time in 1/Ω (radians of the
+    /// drift's yaw), the error relative to the drift's scale, the output in the actuator's
+    /// authority there, so that the gains are dimensionless and one set holds for every car,
+    /// radius and grip. Each loop's docs say how its error and output are scaled.
+    Plant,
+    /// SI units, as written (the authors' gains).
+    Si,
+}
+
 /// The sideslip loop: steering holds β near β_ref.
+///
+/// With [`GainUnits::Plant`] the PID runs on e = wrap(β − β_ref) \[rad\] in time Ω·t and its
+/// output u is steering in units of Ω²/(∂ṙ/∂δ): δ = δ_ff + u·Ω²/(∂ṙ/∂δ). A proportional gain
+/// k_p and derivative gain k_d then place the loop β̈ ≈ −(∂ṙ/∂δ)·δ at a natural frequency
+/// √k_p·Ω with damping k_d/(2√k_p), whatever the car.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SideslipLoop {
     /// β_ref of the counter-clockwise drift \[rad\] (mirrored for clockwise). Default −3π/8.
     pub beta_ref: f64,
-    /// The PID on e = wrap(β − β_ref) [rad → rad].
+    /// The units of `pid`. Default [`GainUnits::Plant`].
+    pub units: GainUnits,
+    /// The PID on e = wrap(β − β_ref) (see `units`).
     pub pid: PidParams,
     /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8.
     pub steering_min: f64,
@@ -107,17 +130,17 @@ pub struct SideslipLoop {
 }
 
 impl Default for SideslipLoop {
-    /// β_ref −3π/8 and a soft P with a strong, filtered D on the measurement: Kp 3.12,
-    /// Ki 0, Kd 1.265 s, derivative filter 0.02 s (spec.md §9's per-sample gains at 100 Hz as
-    /// continuous ones; the filter and the derivative on measurement keep the Kalman filter's
-    /// noise out of the steering).
+    /// β_ref −3π/8, a P and a filtered D on the measurement in the plant's units (no
+    /// integral: the feedforward carries the steady steering), and a steering range of ±π/8.
+    /// The values and how they were chosen are in `docs/tuning.md`.
     fn default() -> Self {
         Self {
             beta_ref: -3.0 * PI / 8.0,
+            units: GainUnits::Plant,
             pid: PidParams {
                 derivative_on_measurement: true,
-                derivative_filter: 0.02,
-                ..PidParams::continuous(3.12, 0.0, 1.265)
+                derivative_filter: 0.01,
+                ..PidParams::continuous(25.0, 0.0, 3.5)
             },
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
@@ -135,47 +158,107 @@ pub enum CurvatureForm {
     Radius,
 }
 
+/// The wheel-speed command's limits.
+///
+/// In TOML: `limits = { kind = "relative", min = 0.46, max = 1.39, initial = 0.62 }` or
+/// `limits = { kind = "absolute", min = 15.0, max = 45.0, initial = 20.0 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum WheelSpeedLimits {
+    /// Fractions of the drift's own wheel speed ω_ff at the estimated grip and the reference's
+    /// curvature [-], so that the limits follow the drift to any car, radius and grip.
+    Relative {
+        /// Smallest command over ω_ff [-], in (0, 1).
+        min: f64,
+        /// Largest command over ω_ff [-], > 1.
+        max: f64,
+        /// Command before the first curvature estimate, over ω_ff at the initial grip [-], > 0.
+        initial: f64,
+    },
+    /// Fixed limits [rad/s] (the authors': 15 and 45, 20 at the start).
+    Absolute {
+        /// Smallest command [rad/s].
+        min: f64,
+        /// Largest command [rad/s], ≥ `min`.
+        max: f64,
+        /// Command before the first curvature estimate [rad/s].
+        initial: f64,
+        /// Scale both limits by ω_ff(μ̂, κ0)/ω_ff(μ_0, κ0), the drift wheel speed at the
+        /// estimated grip over that at the initial grip. Default false.
+        #[serde(default)]
+        scale_with_grip: bool,
+    },
+}
+
+impl WheelSpeedLimits {
+    /// Checks the ordering and ranges.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming the field.
+    fn validate(&self) -> Result<()> {
+        let invalid = |name, value, reason| Err(Error::InvalidParameter { name, value, reason });
+        match *self {
+            Self::Relative { min, max, initial } => {
+                if !(min > 0.0 && min < 1.0) {
+                    return invalid("min", min, "a fraction of the drift's wheel speed in (0, 1)");
+                }
+                if !(max > 1.0 && max.is_finite()) {
+                    return invalid("max", max, "a multiple of the drift's wheel speed, > 1");
+                }
+                positive("initial", initial)?;
+            }
+            Self::Absolute { min, max, initial, .. } => {
+                finite("min", min)?;
+                positive("max", max)?;
+                if min > max {
+                    return invalid("min", min, "must not exceed max");
+                }
+                finite("initial", initial)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The curvature loop: wheel speed tracks the curvature command.
+///
+/// With [`GainUnits::Plant`] (curvature form only) the PID runs on the relative error
+/// (κ̂ − κ_c)/κ in time Ω·t, and its output u is wheel speed in units of κ·|∂ω/∂κ|, the wheel
+/// speed that a relative change of curvature of 1 takes in steady state:
+/// ω = ω_ff + u·κ·|∂ω/∂κ|. A proportional gain k_p is then the loop gain at low frequency.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CurvatureLoop {
     /// The fed-back quantity.
     pub form: CurvatureForm,
-    /// The PID on the curvature (or radius) error.
+    /// The units of `pid`. Default [`GainUnits::Plant`].
+    pub units: GainUnits,
+    /// The PID on the curvature (or radius) error (see `units`).
     pub pid: PidParams,
     /// The loop runs every `every`-th control step and holds ω in between \[count\], ≥ 1.
     pub every: u32,
-    /// Smallest wheel-speed command [rad/s]. Default 15 (the full-size car).
-    pub wheel_speed_min: f64,
-    /// Largest wheel-speed command [rad/s]. Default 45.
-    pub wheel_speed_max: f64,
-    /// Wheel speed before the first curvature estimate [rad/s]. Default 20.
-    pub initial_wheel_speed: f64,
-    /// Scale both limits by ω_ff(μ̂, κ0)/ω_ff(μ_0, κ0), the drift wheel speed at the estimated
-    /// grip over that at the initial grip, so that they follow the drift down after a loss of
-    /// grip (spec.md §9: the lower limit must drop from 15 to about 10 rad/s on ice; this gives
-    /// 11.5). On grip above the initial estimate both limits rise in proportion. Default true.
-    pub scale_limits_with_grip: bool,
+    /// The wheel-speed command's limits.
+    pub limits: WheelSpeedLimits,
 }
 
 impl Default for CurvatureLoop {
-    /// The curvature form at 10 Hz with Kp 1470 rad·m/s, Ki 1 rad·m/s², Kd 80.6 rad·m (spec.md
-    /// §9's softer radius loop, Kp 14.7, Ki 0.001 and Kd 8.06 per 10 Hz sample on R, times
-    /// R0² = 100 m² for the curvature form), its derivative filtered over 0.1 s, and
-    /// ω ∈ [15, 45] rad/s scaled with the grip. Without the filter the clockwise task with seed 1
-    /// settled at 13.8 s with 1.9 % radius error from 20 s; with it, 7.9 s and 0.57 %.
+    /// The curvature form at 10 Hz in the plant's units, its derivative filtered, and ω within
+    /// [0.46, 1.39]·ω_ff, 0.62·ω_ff before the first curvature estimate. The values and how
+    /// they were chosen are in `docs/tuning.md`.
     fn default() -> Self {
         Self {
             form: CurvatureForm::Curvature,
+            units: GainUnits::Plant,
             pid: PidParams {
-                derivative_filter: 0.1,
-                ..PidParams::continuous(1470.0, 1.0, 80.6)
+                derivative_filter: 0.035,
+                ..PidParams::continuous(6.5, 0.023, 0.22)
             },
-            every: 10,
-            wheel_speed_min: 15.0,
-            wheel_speed_max: 45.0,
-            initial_wheel_speed: 20.0,
-            scale_limits_with_grip: true,
+            every: 1,
+            limits: WheelSpeedLimits::Relative {
+                min: 0.46,
+                max: 1.39,
+                initial: 0.62,
+            },
         }
     }
 }
@@ -231,7 +314,9 @@ impl Default for ControllerConfig {
             kalman: KalmanParams::default(),
             curvature_estimator: CurvatureParams {
                 method: CurvatureMethod::Taubin,
-                window: 100,
+                window: FitWindow::Noise {
+                    relative_noise: 0.0025,
+                },
                 ..CurvatureParams::default()
             },
             grip: GripSource::Estimated(FrictionParams::default()),
@@ -248,16 +333,25 @@ impl Default for ControllerConfig {
 }
 
 impl ControllerConfig {
-    /// The parameters of the state estimator this controller consumes: its Kalman filter,
-    /// curvature estimator, grip and friction refit rate, and the circle refitted every step
-    /// with L1 (which uses κ̂ every step), else at the curvature loop's rate (the fit runs only
-    /// when its result is used).
-    #[must_use]
-    pub fn estimator(&self) -> EstimatorParams {
+    /// The parameters of the state estimator this controller consumes, for a drift at
+    /// `point` of radius `radius` \[m\]: its Kalman filter, curvature estimator (a window set by
+    /// its noise resolved for that drift, [`FitWindow::resolve`]), grip and friction refit rate,
+    /// and the circle refitted every step with L1 (which uses κ̂ every step), else at the
+    /// curvature loop's rate (the fit runs only when its result is used).
+    fn estimator_at(&self, point: &OperatingPoint, radius: f64) -> EstimatorParams {
+        let window = self.curvature_estimator.window.resolve(
+            radius,
+            point.time_scale,
+            self.period,
+            self.kalman.pose_position_variance.sqrt(),
+        );
         EstimatorParams {
             period: self.period,
             kalman: self.kalman,
-            curvature: self.curvature_estimator,
+            curvature: CurvatureParams {
+                window: FitWindow::Samples(window),
+                ..self.curvature_estimator
+            },
             grip: self.grip,
             fit_every: match self.l1 {
                 L1Setting::Enabled(_) => 1,
@@ -357,6 +451,7 @@ impl Output {
 #[derive(Debug, Clone)]
 pub struct DriftController {
     config: ControllerConfig,
+    vehicle: Vehicle,
     table: EquilibriumTable,
     sideslip_pid: Pid,
     curvature_pid: Pid,
@@ -371,13 +466,20 @@ pub struct DriftController {
     steps: u64,
     wheel_speed: f64,
     wheel_speed_pid: PidOutput,
-    /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_limits_with_grip`.
+    /// The drift at the estimated grip and the reference's curvature, and its scales (the
+    /// last usable one).
+    point: OperatingPoint,
+    /// ω_ff at the initial grip and κ0 [rad/s], the reference of `scale_with_grip`.
     nominal_wheel_speed: f64,
+    /// The drift's yaw travelled since the start, ∫Ω dt \[rad\]: the grip-drop schedule's clock.
+    travel: f64,
     l1_started: bool,
     /// Whether the last curvature-loop update hit a wheel-speed limit.
     wheel_speed_saturated: bool,
     /// The grip-drop detector and recovery schedule.
     grip_drop: GripDrop,
+    /// The parameters of the estimator whose estimates the loops expect.
+    estimator: EstimatorParams,
 }
 
 impl DriftController {
@@ -407,17 +509,15 @@ impl DriftController {
                 reason: "must be >= 1",
             });
         }
-        config.estimator().validate()?;
-        positive("wheel_speed_max", c.wheel_speed_max)?;
-        finite("wheel_speed_min", c.wheel_speed_min)?;
-        if c.wheel_speed_min > c.wheel_speed_max {
+        c.limits.validate()?;
+        if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
-                name: "wheel_speed_min",
-                value: c.wheel_speed_min,
-                reason: "must not exceed wheel_speed_max",
+                name: "units",
+                value: f64::NAN,
+                reason: "the plant's units need the curvature form (form = \"curvature\"); \
+                         write the radius form's gains in SI units (units = \"si\")",
             });
         }
-        finite("initial_wheel_speed", c.initial_wheel_speed)?;
         let s = &config.sideslip;
         finite("steering_min", s.steering_min)?;
         finite("steering_max", s.steering_max)?;
@@ -439,10 +539,28 @@ impl DriftController {
             L1Setting::Disabled => None,
             L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
         };
-        let nominal_wheel_speed = table.lookup(initial_mu, kappa0).wheel_speed;
+        let point = OperatingPoint::at(&table, &vehicle, initial_mu, kappa0).ok_or(
+            Error::InvalidParameter {
+                name: "grip",
+                value: initial_mu,
+                reason: "the drift at the initial grip and the task's curvature has no usable \
+                         time scale, wheel-speed sensitivity or steering authority",
+            },
+        )?;
+        let estimator = config.estimator_at(&point, 1.0 / kappa0);
+        estimator.validate()?;
+        let nominal_wheel_speed = point.feedforward.wheel_speed;
+        let wheel_speed = match config.curvature.limits {
+            WheelSpeedLimits::Relative { initial, .. } => initial * nominal_wheel_speed,
+            WheelSpeedLimits::Absolute { initial, .. } => initial,
+        };
         Ok(Self {
+            estimator,
             grip_drop,
             nominal_wheel_speed,
+            point,
+            travel: 0.0,
+            vehicle,
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             curvature_pid: Pid::new(config.curvature.pid)?,
@@ -452,7 +570,7 @@ impl DriftController {
             kappa0,
             task_start: 0.0,
             steps: 0,
-            wheel_speed: config.curvature.initial_wheel_speed,
+            wheel_speed,
             wheel_speed_pid: PidOutput::default(),
             l1_started: false,
             wheel_speed_saturated: false,
@@ -464,6 +582,14 @@ impl DriftController {
     #[must_use]
     pub fn config(&self) -> &ControllerConfig {
         &self.config
+    }
+
+    /// The parameters of the [`StateEstimator`] whose estimates this controller's loops
+    /// expect: the configuration's, with the curvature window resolved for the task's drift.
+    /// Build the estimator from these.
+    #[must_use]
+    pub fn estimator(&self) -> EstimatorParams {
+        self.estimator
     }
 
     /// The task.
@@ -517,7 +643,19 @@ impl DriftController {
         let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
         let mu = estimate.friction.mu;
-        let grip = self.grip_drop.update(t, dt, sign * state.sideslip(), mu);
+        if let Some(point) = OperatingPoint::at(&self.table, &self.vehicle, mu, guidance.curvature())
+        {
+            self.point = point;
+        }
+        let point = self.point;
+        let time_scale = point.time_scale;
+        self.travel += time_scale * dt;
+        let grip = self.grip_drop.update(
+            self.travel,
+            time_scale * dt,
+            sign * state.sideslip(),
+            mu,
+        );
         let beta_ref = grip.beta_ref;
 
         // Outer loop.
@@ -556,37 +694,72 @@ impl DriftController {
         let cfg = &self.config;
         let beta = sign * state.sideslip();
         let beta_error = wrap_angle(beta - beta_ref);
+        let (steering_time, steering_unit) = match cfg.sideslip.units {
+            GainUnits::Si => (dt, 1.0),
+            GainUnits::Plant => (
+                time_scale * dt,
+                time_scale * time_scale / point.steering_authority,
+            ),
+        };
         // e = β − β_ref is measurement − setpoint: the PID's measurement is −β.
-        let steering_pid = self.sideslip_pid.update(beta_error, -beta, dt);
+        let steering_pid = self
+            .sideslip_pid
+            .update(beta_error, -beta, steering_time)
+            .scaled(steering_unit);
         let steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
 
         // Curvature loop.
         if let Some(k) = kappa_est.filter(|_| self.steps.is_multiple_of(every)) {
-            let (error, measurement) = match cfg.curvature.form {
-                // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
-                CurvatureForm::Curvature => (k - kappa_cmd, -k),
-                // e = R_c − R̂ is setpoint − measurement: the measurement is R̂.
-                CurvatureForm::Radius => {
-                    let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
-                    (radius(kappa_cmd) - radius(k), radius(k))
-                }
-            };
+            let c = &cfg.curvature;
             #[expect(clippy::cast_precision_loss, reason = "every is a small count")]
             let loop_dt = dt * every as f64;
-            if let Some(offset) = self.grip_drop.take_reseed() {
-                self.curvature_pid.reset_to(offset, error, measurement);
-            }
-            self.wheel_speed_pid = self.curvature_pid.update(error, measurement, loop_dt);
-            let c = &cfg.curvature;
-            let scale = if c.scale_limits_with_grip {
-                self.table.lookup(mu, self.kappa0).wheel_speed / self.nominal_wheel_speed
-            } else {
-                1.0
+            // The PID's error, measurement, time step and output unit.
+            let (error, measurement, loop_time, unit) = match (c.form, c.units) {
+                // e = κ̂ − κ_c is measurement − setpoint: the measurement is −κ̂.
+                (CurvatureForm::Curvature, GainUnits::Si) => (k - kappa_cmd, -k, loop_dt, 1.0),
+                (CurvatureForm::Curvature, GainUnits::Plant) => {
+                    let scale = point.curvature;
+                    (
+                        (k - kappa_cmd) / scale,
+                        -k / scale,
+                        time_scale * loop_dt,
+                        scale * point.wheel_speed_sensitivity,
+                    )
+                }
+                // e = R_c − R̂ is setpoint − measurement: the measurement is R̂ (validation
+                // keeps the radius form in SI units).
+                (CurvatureForm::Radius, _) => {
+                    let radius = |kappa: f64| 1.0 / kappa.abs().max(MIN_CURVATURE);
+                    (radius(kappa_cmd) - radius(k), radius(k), loop_dt, 1.0)
+                }
             };
-            let (low, high, gain) = match grip.recovery {
-                Some(r) => (r.wheel_speed_min, r.wheel_speed_max, r.gain_scale),
-                None => (scale * c.wheel_speed_min, scale * c.wheel_speed_max, 1.0),
+            if let Some(offset) = self.grip_drop.take_reseed() {
+                self.curvature_pid
+                    .reset_to(offset * point.feedforward.wheel_speed / unit, error, measurement);
+            }
+            self.wheel_speed_pid = self
+                .curvature_pid
+                .update(error, measurement, loop_time)
+                .scaled(unit);
+            let drift_wheel_speed = point.feedforward.wheel_speed;
+            let (low, high, gain) = match (grip.recovery, c.limits) {
+                (Some(r), _) => (
+                    r.wheel_speed_min * drift_wheel_speed,
+                    r.wheel_speed_max * drift_wheel_speed,
+                    r.gain_scale,
+                ),
+                (None, WheelSpeedLimits::Relative { min, max, .. }) => {
+                    (min * drift_wheel_speed, max * drift_wheel_speed, 1.0)
+                }
+                (None, WheelSpeedLimits::Absolute { min, max, scale_with_grip, .. }) => {
+                    let scale = if scale_with_grip {
+                        self.table.lookup(mu, self.kappa0).wheel_speed / self.nominal_wheel_speed
+                    } else {
+                        1.0
+                    };
+                    (scale * min, scale * max, 1.0)
+                }
             };
             let unclamped = ff.wheel_speed + gain * self.wheel_speed_pid.output;
             self.wheel_speed = unclamped.clamp(low, high);
@@ -681,12 +854,18 @@ fn build_table(
 mod tests {
     use super::*;
 
+    fn built(config: ControllerConfig) -> DriftController {
+        let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+        DriftController::new(config, vehicle, Reference::default()).expect("valid")
+    }
+
     #[test]
     fn the_estimator_fits_the_circle_when_the_loops_use_it() {
-        let default = ControllerConfig::default();
-        assert_eq!(default.estimator().fit_every, default.curvature.every);
+        let mut config = ControllerConfig::default();
+        config.curvature.every = 4;
+        assert_eq!(built(config).estimator().fit_every, 4);
         assert_eq!(
-            ControllerConfig::paper().estimator().fit_every,
+            built(ControllerConfig::paper()).estimator().fit_every,
             1,
             "L1 uses κ̂ every step"
         );
@@ -696,6 +875,33 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    #[test]
+    fn a_window_set_by_its_noise_grows_with_the_pose_noise_and_shrinks_with_the_radius() {
+        let window = |noise: f64, radius: f64| {
+            let mut config = ControllerConfig::default();
+            config.kalman.pose_position_variance = noise * noise;
+            let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+            let circle = crate::reference::Circle {
+                radius,
+                ..crate::reference::Circle::default()
+            };
+            let controller =
+                DriftController::new(config, vehicle, circle.into()).expect("valid");
+            match controller.estimator().curvature.window {
+                FitWindow::Samples(n) => n,
+                FitWindow::Noise { .. } => panic!("resolved"),
+            }
+        };
+        let base = window(0.001, 10.0);
+        assert!((40..90).contains(&base), "{base}");
+        assert!(window(0.004, 10.0) > base);
+        assert!(window(0.001, 20.0) < window(0.001, 10.0) + 20);
+        // The given count is kept.
+        let mut fixed = ControllerConfig::default();
+        fixed.curvature_estimator.window = FitWindow::Samples(17);
+        assert_eq!(built(fixed).estimator().curvature.window, FitWindow::Samples(17));
     }
 
     #[test]

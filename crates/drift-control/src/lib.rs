@@ -19,17 +19,19 @@
 //!
 //! let config = ControllerConfig::default();
 //! let car = Vehicle::new(VehicleParams::fullsize())?;
-//! let mut estimator = StateEstimator::new(config.estimator(), car)?;
 //! // The task: R 10 m counter-clockwise about the origin.
 //! let mut controller = DriftController::new(config, car, Reference::default())?;
+//! // The estimator the loops expect (its circle-fit window sized for the task's drift).
+//! let mut estimator = StateEstimator::new(controller.estimator(), car)?;
 //! let pose = PoseObservation { t: 0.0, x: -1.0, y: -11.0, yaw: 0.0 }; // [s], [m], [m], [rad]
 //! estimator.observe(&Observation::Pose(pose));
 //! let t = 0.01; // [s]
 //! // The filter's estimate at t into the loops, the command back to the estimator.
 //! let output = controller.step_through(&mut estimator, t, None);
 //! assert!(output.telemetry.state_valid);
-//! // No curvature estimate yet: the wheels turn at `initial_wheel_speed`, 20 rad/s.
-//! assert!((output.command.wheel_speed - 20.0).abs() < 1e-12);
+//! // No curvature estimate yet: the wheels turn at the limits' `initial` fraction of the
+//! // drift's wheel speed (0.62 × 32.3 rad/s).
+//! assert!((output.command.wheel_speed - 0.62 * controller.table().lookup(0.12224, 0.1).wheel_speed).abs() < 0.5);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -45,7 +47,7 @@ mod testing;
 pub use control::grip_drop::GripDropRecovery;
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, L1Setting, Output, SideslipLoop, Telemetry,
+    FeedforwardCurvature, GainUnits, L1Setting, Output, SideslipLoop, Telemetry, WheelSpeedLimits,
 };
 pub use error::{Error, Result};
 pub use estimate::kalman::{Observation, PoseObservation, YawRateObservation};

@@ -8,9 +8,9 @@ use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    L1Setting, SideslipLoop,
+    GainUnits, L1Setting, SideslipLoop, WheelSpeedLimits,
 };
-use crate::estimate::curvature::{CurvatureMethod, CurvatureParams};
+use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::state::GripSource;
 
 impl ControllerConfig {
@@ -31,7 +31,7 @@ impl ControllerConfig {
             period: 0.01,
             curvature_estimator: CurvatureParams {
                 method: CurvatureMethod::Geometric,
-                window: 10,
+                window: FitWindow::Samples(10),
                 ..CurvatureParams::default()
             },
             grip: GripSource::Fixed { mu: 0.12224 },
@@ -42,18 +42,22 @@ impl ControllerConfig {
             },
             sideslip: SideslipLoop {
                 beta_ref: -3.0 * PI / 8.0,
+                units: GainUnits::Si,
                 pid: PidParams::per_sample(4.0, 0.001, 60.0),
                 steering_min: -PI / 8.0,
                 steering_max: PI / 8.0,
             },
             curvature: CurvatureLoop {
                 form: CurvatureForm::Radius,
+                units: GainUnits::Si,
                 pid: PidParams::per_sample(30.0, 0.001, 5.0),
                 every: 10,
-                wheel_speed_min: 15.0,
-                wheel_speed_max: 45.0,
-                initial_wheel_speed: 20.0,
-                scale_limits_with_grip: false,
+                limits: WheelSpeedLimits::Absolute {
+                    min: 15.0,
+                    max: 45.0,
+                    initial: 20.0,
+                    scale_with_grip: false,
+                },
             },
             l1: L1Setting::Disabled,
             // The authors' L1 (where a task turns it on) had no anti-windup.
@@ -93,16 +97,34 @@ impl ControllerConfig {
         Self {
             curvature_estimator: CurvatureParams {
                 method: CurvatureMethod::Fused,
-                window: 50,
+                window: FitWindow::Samples(50),
                 kinematic_weight: 1.0,
             },
+            // The sideslip loop of our controller before its gains were written in the plant's
+            // units: spec.md §9's per-sample gains at 100 Hz as continuous ones.
+            sideslip: SideslipLoop {
+                units: GainUnits::Si,
+                pid: PidParams {
+                    derivative_on_measurement: true,
+                    derivative_filter: 0.02,
+                    ..PidParams::continuous(3.12, 0.0, 1.265)
+                },
+                ..SideslipLoop::default()
+            },
             curvature: CurvatureLoop {
+                form: CurvatureForm::Curvature,
+                units: GainUnits::Si,
                 every: 2,
                 pid: PidParams {
                     derivative_filter: 0.05,
                     ..PidParams::continuous(308.7, 0.0, 80.0)
                 },
-                ..CurvatureLoop::default()
+                limits: WheelSpeedLimits::Absolute {
+                    min: 15.0,
+                    max: 45.0,
+                    initial: 20.0,
+                    scale_with_grip: true,
+                },
             },
             l1: L1Setting::Enabled(L1Params {
                 c: 1.65,

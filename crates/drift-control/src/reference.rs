@@ -124,6 +124,15 @@ impl Guidance {
             Self::Circle(circle) => circle.direction,
         }
     }
+
+    /// The magnitude of the curvature the drift is to hold at this step [1/m], before the
+    /// outer loop's correction: the loops' gains are scheduled on it. For a circle 1/R.
+    #[must_use]
+    pub fn curvature(&self) -> f64 {
+        match self {
+            Self::Circle(circle) => 1.0 / circle.radius,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -20,9 +20,10 @@ struct Ideal {
 
 impl Ideal {
     fn new(config: ControllerConfig, car: Vehicle, reference: Reference) -> Self {
+        let controller = DriftController::new(config, car, reference).unwrap();
         Self {
-            estimator: StateEstimator::new(config.estimator(), car).unwrap(),
-            controller: DriftController::new(config, car, reference).unwrap(),
+            estimator: StateEstimator::new(controller.estimator(), car).unwrap(),
+            controller,
         }
     }
 

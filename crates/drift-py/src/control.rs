@@ -57,8 +57,8 @@ impl Controller {
         let vehicle = drift_model::Vehicle::new(params).map_err(|e| errors::model(py, &e))?;
         let (estimator, inner) = py
             .detach(|| {
-                let estimator = StateEstimator::new(config.estimator(), vehicle)?;
-                Ok((estimator, DriftController::new(config, vehicle, reference)?))
+                let controller = DriftController::new(config, vehicle, reference)?;
+                Ok((StateEstimator::new(controller.estimator(), vehicle)?, controller))
             })
             .map_err(|e| errors::control(py, &e))?;
         Ok(Self {

@@ -85,9 +85,9 @@ impl Channel {
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
     let vehicle = scenario.vehicle;
-    let mut estimator = StateEstimator::new(scenario.controller.estimator(), vehicle)?;
     let reference = scenario.reference.clone();
     let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
+    let mut estimator = StateEstimator::new(controller.estimator(), vehicle)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let period = scenario.controller.period;
     #[expect(

@@ -7,6 +7,11 @@
 //! detector starts a recovery when μ̂ falls below `drop_ratio` times the grip it tracks (a
 //! first-order filter of μ̂). During a recovery the grip is not tracked; at its end tracking
 //! resumes from the μ̂ of the detection. Angles are in the counter-clockwise frame (β < 0).
+//!
+//! The schedule is written in the drift's own units, so that it holds for any car, radius
+//! and grip: its clock is the drift's yaw travel ∫Ω dt \[rad\] (Ω = V κ at the estimated grip,
+//! see [`OperatingPoint`](crate::control::operating_point::OperatingPoint)), and its
+//! wheel-speed limits are fractions of the drift's wheel speed ω_ff at the estimated grip.
 
 use drift_model::wrap_angle;
 use serde::{Deserialize, Serialize};
@@ -18,86 +23,75 @@ use crate::error::{Error, Result, finite, non_negative, positive};
 ///
 /// A drop is detected when μ̂ falls below `drop_ratio` times the grip it has been tracking (a
 /// first-order filter of μ̂ with time constant `reference_time_constant`). For `duration`
-/// seconds after that the curvature loop uses its own wheel-speed limits and the PID output is
+/// after that the curvature loop uses its own wheel-speed limits and the PID output is
 /// multiplied by `gain_scale`; at the detection the PID can be re-seeded so that ω starts from
 /// the new equilibrium's ω_ff plus `reseed_offset`. The sideslip loop's β_ref is offset by
-/// `beta_ref_offset` for `beta_ref_hold` seconds, then the offset ramps out over
-/// `beta_ref_ramp` seconds. Detection is armed once the drift is established (see
-/// `armed_band`).
+/// `beta_ref_offset` for `beta_ref_hold`, then the offset ramps out over `beta_ref_ramp`.
+/// Detection is armed once the drift is established (see `armed_band`).
+///
+/// Durations are yaw travel of the drift \[rad\] (time × Ω: 2π is one lap of the steady
+/// drift), wheel speeds fractions of ω_ff [-].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GripDropRecovery {
     /// Whether the recovery runs. Default true.
     pub enabled: bool,
-    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1). Default 0.76.
+    /// μ̂ below this fraction of the tracked grip is a drop [-], in (0, 1).
     pub drop_ratio: f64,
-    /// Time constant of the tracked grip \[s\], > 0. Default 5.
+    /// Time constant of the tracked grip \[rad\] of travel, > 0.
     pub reference_time_constant: f64,
     /// Detection is armed only once |β − β_ref| has stayed within `armed_band` \[rad\] for
-    /// `armed_time` \[s\] (an established drift), so that the start-up's swings of μ̂ do not
-    /// trigger it. Default 0.05.
+    /// `armed_time` (an established drift), so that the start-up's swings of μ̂ do not trigger
+    /// it.
     pub armed_band: f64,
-    /// See `armed_band` \[s\], ≥ 0. Default 5.
+    /// See `armed_band` \[rad\] of travel, ≥ 0.
     pub armed_time: f64,
-    /// Length of the recovery \[s\], ≥ 0. Default 15.
+    /// Length of the recovery \[rad\] of travel, ≥ 0.
     pub duration: f64,
-    /// Smallest wheel-speed command during the recovery [rad/s] (not scaled). Default 10.4.
+    /// Smallest wheel-speed command during the recovery, over ω_ff [-], in (0, 1].
     pub wheel_speed_min: f64,
-    /// Largest wheel-speed command during the recovery [rad/s] (not scaled). Default 28.
+    /// Largest wheel-speed command during the recovery, over ω_ff [-], ≥ `wheel_speed_min`.
     pub wheel_speed_max: f64,
-    /// Largest wheel-speed command for the first `early_duration` of the recovery [rad/s],
-    /// within [`wheel_speed_min`, `wheel_speed_max`]. Default 18.
+    /// Largest wheel-speed command for the first `early_duration` of the recovery, over ω_ff
+    /// [-], within [`wheel_speed_min`, `wheel_speed_max`].
     pub early_wheel_speed_max: f64,
-    /// See `early_wheel_speed_max` \[s\], ≥ 0. Default 5.
+    /// See `early_wheel_speed_max` \[rad\] of travel, ≥ 0.
     pub early_duration: f64,
-    /// Factor on the curvature PID's output during the recovery [-], > 0. Default 0.73.
+    /// Factor on the curvature PID's output during the recovery [-], > 0.
     pub gain_scale: f64,
     /// Re-seed the curvature PID at the detection so that its output is `reseed_offset`.
-    /// Default false.
     pub reseed: bool,
-    /// The re-seeded PID output [rad/s]. Default 0 (ω = ω_ff of the new grip).
+    /// The re-seeded PID output, over ω_ff [-] (0: ω = ω_ff of the new grip).
     pub reseed_offset: f64,
     /// Added to β_ref at the detection \[rad\] (counter-clockwise frame: > 0 is a shallower
-    /// drift). Default 0.19.
+    /// drift).
     pub beta_ref_offset: f64,
-    /// How long the β_ref offset is held after the detection \[s\], ≥ 0. Default 2.9.
+    /// How long the β_ref offset is held after the detection \[rad\] of travel, ≥ 0.
     pub beta_ref_hold: f64,
-    /// After the hold, the offset falls linearly to 0 over this time \[s\], ≥ 0. Default 3.8.
+    /// After the hold, the offset falls linearly to 0 over this travel \[rad\], ≥ 0.
     pub beta_ref_ramp: f64,
 }
 
 impl Default for GripDropRecovery {
-    /// On, tuned on the full-size car's snow-to-ice task (`varying_interaction`, seeds 1, 2
-    /// and 4 of the realistic sensors and the ideal state): for 15 s after a detected drop
-    /// ω ∈ [10.4, 28] rad/s (at most 18 for the first 5 s), the PID output times 0.73, and
-    /// β_ref 0.19 rad shallower for 2.9 s, then back over 3.8 s. The shallower β_ref makes the
-    /// sideslip loop counter-steer at its limit for about 3.5 s while the car brakes on the
-    /// floor (spec.md §9: briefly leaving the deep drift); the 18 rad/s cap holds the wheels
-    /// back until the car has turned back to the circle, the 28 rad/s cap stops the overshoot
-    /// after it. Peak radius error after the drop 26.6 % (realistic sensors, seed 1) and
-    /// 26.2 % (ideal state), from 15 s after it 1.8 % and 1.8 % (without the recovery 28.8 % /
-    /// 28.3 % and 9.3 % / 10.1 %); seeds 2–7 peak at 26.3–26.9 % and stay within 1.9 % from
-    /// 15 s. The late error is sensitive to the settings: ±5 % on them gave up to 5 %. A floor
-    /// below 10.3 rad/s or a β_ref offset above 0.3 rad lost the drift; re-seeding the PID to
-    /// the new ω_ff made the peak worse (30–45 %).
+    /// On. The values and how they were chosen are in `docs/tuning.md`.
     fn default() -> Self {
         Self {
             enabled: true,
             drop_ratio: 0.76,
-            reference_time_constant: 5.0,
+            reference_time_constant: 1.35,
             armed_band: 0.05,
-            armed_time: 5.0,
-            duration: 15.0,
-            wheel_speed_min: 10.4,
-            wheel_speed_max: 28.0,
-            early_wheel_speed_max: 18.0,
-            early_duration: 5.0,
+            armed_time: 1.35,
+            duration: 4.0,
+            wheel_speed_min: 0.42,
+            wheel_speed_max: 1.13,
+            early_wheel_speed_max: 0.73,
+            early_duration: 1.35,
             gain_scale: 0.73,
             reseed: false,
             reseed_offset: 0.0,
             beta_ref_offset: 0.19,
-            beta_ref_hold: 2.9,
-            beta_ref_ramp: 3.8,
+            beta_ref_hold: 0.78,
+            beta_ref_ramp: 1.03,
         }
     }
 }
@@ -126,7 +120,13 @@ impl GripDropRecovery {
         }
         positive("reference_time_constant", self.reference_time_constant)?;
         non_negative("duration", self.duration)?;
-        finite("wheel_speed_min", self.wheel_speed_min)?;
+        if !(self.wheel_speed_min > 0.0 && self.wheel_speed_min <= 1.0) {
+            return Err(Error::InvalidParameter {
+                name: "wheel_speed_min",
+                value: self.wheel_speed_min,
+                reason: "must lie in (0, 1]: a fraction of the drift's wheel speed",
+            });
+        }
         positive("wheel_speed_max", self.wheel_speed_max)?;
         if self.wheel_speed_min > self.wheel_speed_max {
             return Err(Error::InvalidParameter {
@@ -154,8 +154,8 @@ impl GripDropRecovery {
         Ok(())
     }
 
-    /// The recovery's largest wheel-speed command [rad/s] at `elapsed` seconds after a
-    /// detection \[s\]: `early_wheel_speed_max` for `early_duration`, then `wheel_speed_max`.
+    /// The recovery's largest wheel-speed command over ω_ff [-] at `elapsed` travel after a
+    /// detection \[rad\]: `early_wheel_speed_max` for `early_duration`, then `wheel_speed_max`.
     fn wheel_speed_max_at(&self, elapsed: f64) -> f64 {
         if elapsed < self.early_duration {
             self.early_wheel_speed_max
@@ -164,7 +164,7 @@ impl GripDropRecovery {
         }
     }
 
-    /// The β_ref offset \[rad\] at `elapsed` seconds after a detection \[s\].
+    /// The β_ref offset \[rad\] at `elapsed` travel after a detection \[rad\].
     fn beta_ref_offset_at(&self, elapsed: f64) -> f64 {
         if elapsed <= self.beta_ref_hold {
             self.beta_ref_offset
@@ -179,9 +179,9 @@ impl GripDropRecovery {
 /// What a recovery imposes on the curvature loop at one step.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RecoveryLimits {
-    /// Smallest wheel-speed command [rad/s].
+    /// Smallest wheel-speed command over ω_ff [-].
     pub wheel_speed_min: f64,
-    /// Largest wheel-speed command [rad/s] (the early cap for the recovery's first
+    /// Largest wheel-speed command over ω_ff [-] (the early cap for the recovery's first
     /// `early_duration`).
     pub wheel_speed_max: f64,
     /// Factor on the curvature PID's output [-].
@@ -207,9 +207,10 @@ pub struct GripDrop {
     beta_ref: f64,
     /// The grip tracked for drop detection [-].
     grip_reference: f64,
-    /// Start of the last recovery \[s\] (−∞ when none ran).
+    /// Start of the last recovery, as travel \[rad\] (−∞ when none ran).
     recovery_start: f64,
-    /// Since when |β − β_ref| has stayed within `armed_band` \[s\] (+∞ while outside).
+    /// Since when (travel \[rad\]) |β − β_ref| has stayed within `armed_band` (+∞ while
+    /// outside).
     drifting_since: f64,
     /// Whether detection is armed (latched once the drift was established).
     armed: bool,
@@ -254,9 +255,10 @@ impl GripDrop {
         self.grip_reference
     }
 
-    /// One control step at time `t` \[s\], `dt` \[s\] after the last one, with sideslip `beta`
-    /// \[rad\] (counter-clockwise frame) and friction estimate `mu` [-]: starts a recovery on
-    /// a detected drop of μ̂, else tracks the grip; returns β_ref and the recovery's limits.
+    /// One control step at travel `t` \[rad\] (the schedule's clock, ∫Ω dt), `dt` \[rad\]
+    /// after the last one, with sideslip `beta` \[rad\] (counter-clockwise frame) and friction
+    /// estimate `mu` [-]: starts a recovery on a detected drop of μ̂, else tracks the grip;
+    /// returns β_ref and the recovery's limits.
     pub fn update(&mut self, t: f64, dt: f64, beta: f64, mu: f64) -> GripDropOutput {
         let p = self.params;
         if !p.enabled {
@@ -289,14 +291,14 @@ impl GripDrop {
         }
     }
 
-    /// The curvature PID's output [rad/s] to re-seed it to, once after a detection with
+    /// The curvature PID's output over ω_ff [-] to re-seed it to, once after a detection with
     /// `reseed` on; `None` otherwise. The curvature loop calls it when it updates.
     pub fn take_reseed(&mut self) -> Option<f64> {
         std::mem::take(&mut self.reseed_pending).then_some(self.params.reseed_offset)
     }
 
     /// Arms the detection once β \[rad\] (counter-clockwise frame) has stayed within
-    /// `armed_band` of β_ref for `armed_time`, at time `t` \[s\].
+    /// `armed_band` of β_ref for `armed_time`, at travel `t` \[rad\].
     fn arm(&mut self, t: f64, beta: f64) {
         let p = &self.params;
         if wrap_angle(beta - self.beta_ref).abs() > p.armed_band {

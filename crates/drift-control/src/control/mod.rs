@@ -5,3 +5,4 @@ pub mod grip_drop;
 pub mod l1;
 pub mod outer;
 pub mod pid;
+pub mod operating_point;

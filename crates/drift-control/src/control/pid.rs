@@ -177,6 +177,19 @@ pub struct PidOutput {
     pub output: f64,
 }
 
+impl PidOutput {
+    /// Every term times `unit` (a PID written in other units than its actuator's).
+    #[must_use]
+    pub fn scaled(self, unit: f64) -> Self {
+        Self {
+            p: self.p * unit,
+            i: self.i * unit,
+            d: self.d * unit,
+            output: self.output * unit,
+        }
+    }
+}
+
 /// A PID controller (see the [module docs](self) for the law).
 ///
 /// `update` is infallible and does not allocate.

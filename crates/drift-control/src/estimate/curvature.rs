@@ -160,9 +160,9 @@ pub enum CurvatureMethod {
 pub struct CurvatureParams {
     /// The fit. Default [`CurvatureMethod::Geometric`] (the authors' simulations).
     pub method: CurvatureMethod,
-    /// Window length T \[samples\], ≥ 3. Default 10, the authors' simulations (0.09 s of arc at
+    /// Window length T. Default 10 samples, the authors' simulations (0.09 s of arc at
     /// 100 Hz); their car used Kåsa on 25.
-    pub window: usize,
+    pub window: FitWindow,
     /// Weight w ∈ [0, 1] of the kinematic term of [`CurvatureMethod::Fused`] \[-\]: 1 is the
     /// paper (equal weights), 0 the geometric fit. Unused by the other methods. Default 1 (the
     /// paper); on short windows anything above about 1e-4 behaves like 1 (see
@@ -174,11 +174,60 @@ impl Default for CurvatureParams {
     fn default() -> Self {
         Self {
             method: CurvatureMethod::Geometric,
-            window: 10,
+            window: FitWindow::Samples(10),
             kinematic_weight: 1.0,
         }
     }
 }
+
+/// The length of the fit window.
+///
+/// In TOML: `window = 60` (samples) or `window = { relative_noise = 0.0025 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum FitWindow {
+    /// A number of samples \[count\], ≥ 3.
+    Samples(usize),
+    /// The shortest window whose curvature noise is at most `relative_noise` of the curvature,
+    /// resolved by the controller from its drift and the pose noise its filter is told about
+    /// ([`FitWindow::resolve`]).
+    Noise {
+        /// Largest standard deviation of κ̂/κ from the pose noise [-], in (0, 1).
+        relative_noise: f64,
+    },
+}
+
+impl FitWindow {
+    /// The window in samples \[count\] for a drift of radius `radius` \[m\] travelled at yaw
+    /// rate `time_scale` \[rad/s\], sampled every `period` \[s\], with a position noise of
+    /// standard deviation `position_noise` \[m\].
+    ///
+    /// A fit over N samples spanning an arc θ = N·Ω·T reads κ from the arc's sagitta
+    /// R θ²/8; a noise σ averaged over N samples moves it by about σ/√N, so the relative
+    /// noise is 8σ/(R θ² √N) and the shortest window that meets a bound ε is
+    /// N = (8σ/(R ε) / (Ω T)²)^(2/5), at least 3 samples. [`FitWindow::Samples`] is returned
+    /// as it is.
+    #[must_use]
+    pub fn resolve(self, radius: f64, time_scale: f64, period: f64, position_noise: f64) -> usize {
+        match self {
+            Self::Samples(n) => n,
+            Self::Noise { relative_noise } => {
+                let step = time_scale * period;
+                let n = (8.0 * position_noise / (radius * relative_noise) / (step * step)).powf(0.4);
+                #[expect(
+                    clippy::cast_possible_truncation,
+                    clippy::cast_sign_loss,
+                    reason = "clamped to a small positive count first"
+                )]
+                let samples = n.ceil().clamp(3.0, MAX_WINDOW as f64) as usize;
+                samples
+            }
+        }
+    }
+}
+
+/// Longest fit window \[samples\].
+const MAX_WINDOW: usize = 100_000;
 
 impl CurvatureParams {
     /// Checks the window (≥ 3 samples) and the weight (finite, in [0, 1]).
@@ -186,12 +235,22 @@ impl CurvatureParams {
     /// # Errors
     /// [`Error::InvalidParameter`] naming `window` or `kinematic_weight`.
     pub fn validate(&self) -> Result<()> {
-        if self.window < 3 {
-            return Err(Error::InvalidParameter {
-                name: "window",
-                value: self.window as f64,
-                reason: "must be >= 3 (a circle needs three points)",
-            });
+        match self.window {
+            FitWindow::Samples(n) if !(3..=MAX_WINDOW).contains(&n) => {
+                return Err(Error::InvalidParameter {
+                    name: "window",
+                    value: n as f64,
+                    reason: "must be between 3 and 100000 samples (a circle needs three points)",
+                });
+            }
+            FitWindow::Noise { relative_noise } if !(relative_noise > 0.0 && relative_noise < 1.0) => {
+                return Err(Error::InvalidParameter {
+                    name: "relative_noise",
+                    value: relative_noise,
+                    reason: "must be in (0, 1)",
+                });
+            }
+            _ => {}
         }
         if !(0.0..=1.0).contains(&self.kinematic_weight) {
             return Err(Error::InvalidParameter {
@@ -255,9 +314,17 @@ impl CurvatureEstimator {
     /// [`Error::InvalidParameter`] if `params` does not [validate](CurvatureParams::validate).
     pub fn new(params: CurvatureParams) -> Result<Self> {
         params.validate()?;
+        let FitWindow::Samples(window) = params.window else {
+            return Err(Error::InvalidParameter {
+                name: "window",
+                value: f64::NAN,
+                reason: "a window set by its noise is resolved by the controller \
+                         (DriftController::estimator); give the estimator a number of samples",
+            });
+        };
         Ok(Self {
             params,
-            samples: vec![CurvatureSample::default(); params.window].into_boxed_slice(),
+            samples: vec![CurvatureSample::default(); window].into_boxed_slice(),
             next: 0,
             len: 0,
         })
@@ -976,7 +1043,7 @@ mod tests {
     fn estimator(method: CurvatureMethod, window: usize) -> CurvatureEstimator {
         CurvatureEstimator::new(CurvatureParams {
             method,
-            window,
+            window: FitWindow::Samples(window),
             ..CurvatureParams::default()
         })
         .unwrap()
@@ -1227,7 +1294,7 @@ mod tests {
             let geometric = fit(CurvatureMethod::Geometric, &samples).unwrap();
             let mut est = CurvatureEstimator::new(CurvatureParams {
                 method: CurvatureMethod::Fused,
-                window: samples.len(),
+                window: FitWindow::Samples(samples.len()),
                 kinematic_weight: 0.0,
             })
             .unwrap();
@@ -1253,7 +1320,7 @@ mod tests {
         let fused = |w: f64| {
             let mut est = CurvatureEstimator::new(CurvatureParams {
                 method: CurvatureMethod::Fused,
-                window: 10,
+                window: FitWindow::Samples(10),
                 kinematic_weight: w,
             })
             .unwrap();
@@ -1302,7 +1369,7 @@ mod tests {
             }
             let mut est = CurvatureEstimator::new(CurvatureParams {
                 method: CurvatureMethod::Fused,
-                window: n,
+                window: FitWindow::Samples(n),
                 kinematic_weight: w,
             })
             .unwrap();
@@ -1416,7 +1483,7 @@ mod tests {
         CurvatureParams::default().validate().unwrap();
         for (window, w) in [(2, 1.0), (10, 1.5), (10, -0.1), (10, f64::NAN)] {
             let p = CurvatureParams {
-                window,
+                window: FitWindow::Samples(window),
                 kinematic_weight: w,
                 ..CurvatureParams::default()
             };

@@ -122,12 +122,13 @@ pub struct Estimate {
 /// ```
 /// use drift_control::estimate::kalman::{Observation, PoseObservation};
 /// use drift_control::estimate::state::StateEstimator;
-/// use drift_control::ControllerConfig;
+/// use drift_control::reference::Reference;
+/// use drift_control::{ControllerConfig, DriftController};
 /// use drift_model::{Actuation, Vehicle, VehicleParams};
 ///
-/// let config = ControllerConfig::default();
 /// let car = Vehicle::new(VehicleParams::fullsize())?;
-/// let mut estimator = StateEstimator::new(config.estimator(), car)?;
+/// let controller = DriftController::new(ControllerConfig::default(), car, Reference::default())?;
+/// let mut estimator = StateEstimator::new(controller.estimator(), car)?;
 /// assert!(estimator.estimate(0.0).is_none(), "no estimate before the first pose");
 /// for k in 0..100 {
 ///     let t = f64::from(k) * 0.01;
@@ -287,9 +288,16 @@ mod tests {
     use crate::ControllerConfig;
     use crate::estimate::kalman::{PoseObservation, YawRateObservation};
 
+    fn params(config: &ControllerConfig) -> EstimatorParams {
+        let car = Vehicle::new(VehicleParams::fullsize()).expect("valid");
+        crate::DriftController::new(config.clone(), car, crate::reference::Reference::default())
+            .expect("valid")
+            .estimator()
+    }
+
     fn estimator(config: &ControllerConfig) -> StateEstimator {
         let car = Vehicle::new(VehicleParams::fullsize()).expect("valid");
-        StateEstimator::new(config.estimator(), car).expect("valid")
+        StateEstimator::new(params(config), car).expect("valid")
     }
 
     /// The full-size car's steady drift on snow (R 10 m, β −3π/8) at 100 Hz, as (state,
@@ -307,7 +315,7 @@ mod tests {
 
     #[test]
     fn parameters_are_validated() {
-        let good = ControllerConfig::default().estimator();
+        let good = params(&ControllerConfig::default());
         assert!(good.validate().is_ok());
         for bad in [
             EstimatorParams {

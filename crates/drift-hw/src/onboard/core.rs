@@ -202,7 +202,7 @@ impl Core {
     /// controller's period (a validated config always fits).
     pub fn new(config: &OnboardConfig) -> Result<Self> {
         let period = config.controller.config().period;
-        let estimator = StateEstimator::new(config.controller.config().estimator(), config.vehicle)
+        let estimator = StateEstimator::new(config.controller.estimator(), config.vehicle)
             .map_err(|_| crate::Error::InvalidParameter {
                 name: "kalman",
                 value: f64::NAN,
