@@ -35,10 +35,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
+use crate::control::low_pass::AngleLowPass;
 use crate::control::operating_point::OperatingPoint;
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
-use crate::error::{Error, Result, finite, positive};
+use crate::error::{Error, Result, finite, non_negative, positive};
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::friction::FrictionParams;
 use crate::estimate::kalman::KalmanParams;
@@ -123,6 +124,15 @@ pub struct SideslipLoop {
     pub units: GainUnits,
     /// The PID on e = wrap(β − β_ref) (see `units`).
     pub pid: PidParams,
+    /// Time constant of each of two cascaded first-order low-passes on β̂ before the PID, in
+    /// the loop's time (see `units`: radians of travel, or seconds), ≥ 0; 0 disables them.
+    /// They keep the estimate's noise out of the steering rate.
+    pub measurement_filter: f64,
+    /// Time constant of the first-order reference model through which the loop's sideslip
+    /// command approaches β_ref from the sideslip of the first step, in the loop's time (see
+    /// `units`), ≥ 0; 0 tracks β_ref at once. It keeps the start of a drift (β from 0 to
+    /// β_ref) and the grip-drop recovery's β_ref steps within what the steering can catch.
+    pub reference_time: f64,
     /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8.
     pub steering_min: f64,
     /// Largest steering command \[rad\]. Default π/8.
@@ -139,9 +149,10 @@ impl Default for SideslipLoop {
             units: GainUnits::Plant,
             pid: PidParams {
                 derivative_on_measurement: true,
-                derivative_filter: 0.01,
-                ..PidParams::continuous(25.0, 0.0, 3.5)
+                ..PidParams::continuous(25.0, 0.0, 6.0)
             },
+            measurement_filter: 0.03,
+            reference_time: 0.5,
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
         }
@@ -220,6 +231,31 @@ impl WheelSpeedLimits {
     }
 }
 
+/// The wheel speed of an over-rotated car (β past β_ref, the drift deeper than asked): it
+/// blends from the curvature loop's command to ω_ff·(1 + gain·(V_ff − V̂)/V_ff), a
+/// proportional loop on the speed excess over the drift's speed V_ff, fully at `band` past
+/// β_ref. A car that arrives at its drift too fast (a small circle entered from a run-up) then
+/// sheds the speed that makes it spin, instead of following the curvature, which an
+/// over-rotating car no longer obeys.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpeedGuard {
+    /// Over-rotation at which the speed loop takes over completely \[rad\], ≥ 0; 0 is off.
+    pub band: f64,
+    /// Gain of the speed loop [-]: the fraction of ω_ff per unit of relative speed excess.
+    pub gain: f64,
+}
+
+impl Default for SpeedGuard {
+    /// Off.
+    fn default() -> Self {
+        Self {
+            band: 0.0,
+            gain: 0.0,
+        }
+    }
+}
+
 /// The curvature loop: wheel speed tracks the curvature command.
 ///
 /// With [`GainUnits::Plant`] (curvature form only) the PID runs on the relative error
@@ -237,6 +273,8 @@ pub struct CurvatureLoop {
     pub pid: PidParams,
     /// The loop runs every `every`-th control step and holds ω in between \[count\], ≥ 1.
     pub every: u32,
+    /// What the wheel speed does while the car is over-rotated.
+    pub speed_guard: SpeedGuard,
     /// The wheel-speed command's limits.
     pub limits: WheelSpeedLimits,
 }
@@ -250,14 +288,18 @@ impl Default for CurvatureLoop {
             form: CurvatureForm::Curvature,
             units: GainUnits::Plant,
             pid: PidParams {
-                derivative_filter: 0.035,
-                ..PidParams::continuous(6.5, 0.023, 0.22)
+                derivative_filter: 0.15,
+                ..PidParams::continuous(5.0, 0.023, 0.6)
             },
             every: 1,
+            speed_guard: SpeedGuard {
+                band: 0.3,
+                gain: 3.0,
+            },
             limits: WheelSpeedLimits::Relative {
                 min: 0.46,
                 max: 1.39,
-                initial: 0.62,
+                initial: 1.0,
             },
         }
     }
@@ -454,6 +496,11 @@ pub struct DriftController {
     vehicle: Vehicle,
     table: EquilibriumTable,
     sideslip_pid: Pid,
+    /// The low-pass on β̂ before the sideslip PID.
+    sideslip_filter: AngleLowPass,
+    /// The sideslip loop's command, shaped from β_ref by its reference model \[rad\]
+    /// (counter-clockwise frame); `None` before the first step.
+    beta_command: Option<f64>,
     curvature_pid: Pid,
     l1: Option<L1Adaptive>,
     outer: OuterLoop,
@@ -510,6 +557,8 @@ impl DriftController {
             });
         }
         c.limits.validate()?;
+        non_negative("speed_guard.band", c.speed_guard.band)?;
+        finite("speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
                 name: "units",
@@ -519,6 +568,8 @@ impl DriftController {
             });
         }
         let s = &config.sideslip;
+        non_negative("measurement_filter", s.measurement_filter)?;
+        non_negative("reference_time", s.reference_time)?;
         finite("steering_min", s.steering_min)?;
         finite("steering_max", s.steering_max)?;
         if s.steering_min > s.steering_max {
@@ -563,6 +614,8 @@ impl DriftController {
             vehicle,
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
+            sideslip_filter: AngleLowPass::default(),
+            beta_command: None,
             curvature_pid: Pid::new(config.curvature.pid)?,
             l1,
             outer,
@@ -692,8 +745,6 @@ impl DriftController {
 
         // Sideslip loop.
         let cfg = &self.config;
-        let beta = sign * state.sideslip();
-        let beta_error = wrap_angle(beta - beta_ref);
         let (steering_time, steering_unit) = match cfg.sideslip.units {
             GainUnits::Si => (dt, 1.0),
             GainUnits::Plant => (
@@ -701,6 +752,24 @@ impl DriftController {
                 time_scale * time_scale / point.steering_authority,
             ),
         };
+        let beta = self.sideslip_filter.update(
+            sign * state.sideslip(),
+            cfg.sideslip.measurement_filter,
+            steering_time,
+        );
+        let tau = cfg.sideslip.reference_time;
+        let beta_command = match self.beta_command {
+            Some(previous) if tau > 0.0 => {
+                previous + steering_time / (tau + steering_time) * (beta_ref - previous)
+            }
+            Some(_) => beta_ref,
+            // A car that starts from (near) rest has no sideslip to start from: it drives straight.
+            None if tau > 0.0 && state.speed() > cfg.outer.min_speed => beta,
+            None if tau > 0.0 => 0.0,
+            None => beta_ref,
+        };
+        self.beta_command = Some(beta_command);
+        let beta_error = wrap_angle(beta - beta_command);
         // e = β − β_ref is measurement − setpoint: the PID's measurement is −β.
         let steering_pid = self
             .sideslip_pid
@@ -761,7 +830,19 @@ impl DriftController {
                     (scale * min, scale * max, 1.0)
                 }
             };
-            let unclamped = ff.wheel_speed + gain * self.wheel_speed_pid.output;
+            // The speed guard: over-rotated by `over` past β_ref, the command blends from the
+            // curvature loop's to a proportional loop on the speed excess over the drift's.
+            let guard = &c.speed_guard;
+            let over = (beta_ref - sign * state.sideslip()).max(0.0);
+            let w = if guard.band > 0.0 {
+                (over / guard.band).min(1.0)
+            } else {
+                0.0
+            };
+            let speed_error = (point.feedforward.speed - state.speed()) / point.feedforward.speed;
+            let guarded = guard.gain * ff.wheel_speed * speed_error;
+            let unclamped =
+                ff.wheel_speed + (1.0 - w) * gain * self.wheel_speed_pid.output + w * guarded;
             self.wheel_speed = unclamped.clamp(low, high);
             self.wheel_speed_saturated = self.wheel_speed != unclamped;
         }

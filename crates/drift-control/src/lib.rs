@@ -29,9 +29,9 @@
 //! // The filter's estimate at t into the loops, the command back to the estimator.
 //! let output = controller.step_through(&mut estimator, t, None);
 //! assert!(output.telemetry.state_valid);
-//! // No curvature estimate yet: the wheels turn at the limits' `initial` fraction of the
-//! // drift's wheel speed (0.62 × 32.3 rad/s).
-//! assert!((output.command.wheel_speed - 0.62 * controller.table().lookup(0.12224, 0.1).wheel_speed).abs() < 0.5);
+//! // No curvature estimate yet: the wheels turn at the drift's own wheel speed ω_ff, about
+//! // 32 rad/s at the initial grip (the limits' `initial` fraction of it is 1).
+//! assert!((output.command.wheel_speed - 32.2).abs() < 0.5);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
@@ -47,7 +47,8 @@ mod testing;
 pub use control::grip_drop::GripDropRecovery;
 pub use controller::{
     Command, ControllerConfig, CurvatureForm, CurvatureLoop, DriftController, FeedforwardConfig,
-    FeedforwardCurvature, GainUnits, L1Setting, Output, SideslipLoop, Telemetry, WheelSpeedLimits,
+    FeedforwardCurvature, GainUnits, L1Setting, Output, SideslipLoop, SpeedGuard, Telemetry,
+    WheelSpeedLimits,
 };
 pub use error::{Error, Result};
 pub use estimate::kalman::{Observation, PoseObservation, YawRateObservation};

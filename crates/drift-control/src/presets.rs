@@ -8,7 +8,7 @@ use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
-    GainUnits, L1Setting, SideslipLoop, WheelSpeedLimits,
+    GainUnits, L1Setting, SideslipLoop, SpeedGuard, WheelSpeedLimits,
 };
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::state::GripSource;
@@ -44,6 +44,8 @@ impl ControllerConfig {
                 beta_ref: -3.0 * PI / 8.0,
                 units: GainUnits::Si,
                 pid: PidParams::per_sample(4.0, 0.001, 60.0),
+                measurement_filter: 0.0,
+                reference_time: 0.0,
                 steering_min: -PI / 8.0,
                 steering_max: PI / 8.0,
             },
@@ -52,6 +54,7 @@ impl ControllerConfig {
                 units: GainUnits::Si,
                 pid: PidParams::per_sample(30.0, 0.001, 5.0),
                 every: 10,
+                speed_guard: SpeedGuard::default(),
                 limits: WheelSpeedLimits::Absolute {
                     min: 15.0,
                     max: 45.0,
@@ -109,12 +112,15 @@ impl ControllerConfig {
                     derivative_filter: 0.02,
                     ..PidParams::continuous(3.12, 0.0, 1.265)
                 },
+                measurement_filter: 0.0,
+                reference_time: 0.0,
                 ..SideslipLoop::default()
             },
             curvature: CurvatureLoop {
                 form: CurvatureForm::Curvature,
                 units: GainUnits::Si,
                 every: 2,
+                speed_guard: SpeedGuard::default(),
                 pid: PidParams {
                     derivative_filter: 0.05,
                     ..PidParams::continuous(308.7, 0.0, 80.0)

@@ -319,11 +319,11 @@ mod tests {
     const BETA_REF: f64 = -3.0 * PI / 8.0;
     const DT: f64 = 0.01;
 
-    /// A detector of `params` driven at β_ref for `seconds` with μ̂ = `mu`, from t = 0.
-    fn drifted(params: GripDropRecovery, mu: f64, seconds: f64) -> (GripDrop, f64) {
+    /// A detector of `params` driven at β_ref for `travel` \[rad\] with μ̂ = `mu`, from 0.
+    fn drifted(params: GripDropRecovery, mu: f64, travel: f64) -> (GripDrop, f64) {
         let mut g = GripDrop::new(params, BETA_REF, mu).expect("valid");
         let mut t = 0.0;
-        while t < seconds {
+        while t < travel {
             g.update(t, DT, BETA_REF, mu);
             t += DT;
         }
@@ -343,7 +343,7 @@ mod tests {
                 ..GripDropRecovery::default()
             },
             GripDropRecovery {
-                wheel_speed_min: 50.0,
+                wheel_speed_min: 10.4, // rad/s, not a fraction of ω_ff
                 ..GripDropRecovery::default()
             },
             GripDropRecovery {
@@ -402,15 +402,16 @@ mod tests {
 
     #[test]
     fn detection_arms_after_an_established_drift() {
-        let mut g = GripDrop::new(GripDropRecovery::default(), BETA_REF, 0.3).expect("valid");
+        let p = GripDropRecovery::default();
+        let mut g = GripDrop::new(p, BETA_REF, 0.3).expect("valid");
         g.arm(0.0, BETA_REF + 0.2);
-        g.arm(1.0, BETA_REF + 0.01);
-        g.arm(5.9, BETA_REF - 0.01);
-        assert!(!g.is_armed(), "armed before 5 s inside the band");
-        g.arm(6.0, BETA_REF);
+        g.arm(0.1, BETA_REF + 0.01);
+        g.arm(0.1 + p.armed_time - 0.01, BETA_REF - 0.01);
+        assert!(!g.is_armed(), "armed before `armed_time` inside the band");
+        g.arm(0.1 + p.armed_time, BETA_REF);
         assert!(g.is_armed());
         // Latched: leaving the band later does not disarm it.
-        g.update(6.01, DT, BETA_REF + 1.0, 0.3);
+        g.update(0.11 + p.armed_time, DT, BETA_REF + 1.0, 0.3);
         assert!(g.is_armed());
     }
 
@@ -421,14 +422,15 @@ mod tests {
         assert!(out.recovery.is_none());
         assert!((out.beta_ref - BETA_REF).abs() < 1e-15);
         // The tracked grip follows μ̂ with the reference time constant.
-        let expected = 0.3 + DT / 5.0 * (0.05 - 0.3);
+        let expected =
+            0.3 + DT / GripDropRecovery::default().reference_time_constant * (0.05 - 0.3);
         assert!((g.grip_reference() - expected).abs() < 1e-15);
     }
 
     #[test]
     fn an_armed_drop_starts_the_recovery_and_its_schedules() {
         let p = GripDropRecovery::default();
-        let (mut g, t0) = drifted(p, 0.3, 6.0);
+        let (mut g, t0) = drifted(p, 0.3, p.armed_time + 1.0);
         assert!(g.is_armed());
         // A small fall is no drop; 0.76 · 0.3 = 0.228 is the threshold.
         assert!(g.update(t0, DT, BETA_REF, 0.23).recovery.is_none());
@@ -449,12 +451,14 @@ mod tests {
             "restarts at the new μ̂"
         );
         // After the early cap, the recovery's own upper limit; the β_ref offset ramps out.
-        let later = g.update(start + 6.5, DT, BETA_REF, 0.1);
+        let ramped = p.beta_ref_hold + 0.95 * p.beta_ref_ramp;
+        assert!(ramped > p.early_duration, "the test's instant is past the early cap");
+        let later = g.update(start + ramped, DT, BETA_REF, 0.1);
         let limits = later.recovery.expect("still recovering");
         assert!((limits.wheel_speed_max - p.wheel_speed_max).abs() < 1e-12);
         assert!((later.beta_ref - BETA_REF).abs() < 0.2 * p.beta_ref_offset);
         // The grip is not tracked during the recovery, even through a further fall.
-        g.update(start + 7.0, DT, BETA_REF, 0.01);
+        g.update(start + ramped + 0.1, DT, BETA_REF, 0.01);
         assert!((g.grip_reference() - 0.1).abs() < 1e-15);
         // It ends after `duration`, with no offset left.
         let after = g.update(start + p.duration, DT, BETA_REF, 0.1);
@@ -470,7 +474,7 @@ mod tests {
                 reseed_offset: 1.5,
                 ..GripDropRecovery::default()
             };
-            let (mut g, t0) = drifted(p, 0.3, 6.0);
+            let (mut g, t0) = drifted(p, 0.3, p.armed_time + 1.0);
             assert_eq!(g.take_reseed(), None);
             g.update(t0, DT, BETA_REF, 0.1);
             assert_eq!(g.take_reseed(), reseed.then_some(1.5));

@@ -3,6 +3,7 @@
 
 pub mod grip_drop;
 pub mod l1;
+pub mod low_pass;
 pub mod outer;
 pub mod pid;
 pub mod operating_point;

@@ -1493,7 +1493,7 @@ mod tests {
             toml::from_str("window = 25\nmethod = { kind = \"kasa\" }\n").unwrap();
         assert_eq!(
             (p.method, p.window, p.kinematic_weight),
-            (CurvatureMethod::Kasa, 25, 1.0)
+            (CurvatureMethod::Kasa, FitWindow::Samples(25), 1.0)
         );
         let p: CurvatureParams =
             toml::from_str("method = { kind = \"fused\" }\nkinematic_weight = 0.2\n").unwrap();
