@@ -41,6 +41,7 @@
 //! # Ok::<(), drift_model::Error>(())
 //! ```
 
+mod actuator;
 mod angle;
 mod batch;
 mod bicycle;
@@ -55,6 +56,9 @@ mod table;
 mod tire;
 mod trig;
 
+pub use actuator::{
+    ActuatorModel, ActuatorParams, Actuators, MAX_DEAD_TIME, SteeringParams, WheelSpeedParams,
+};
 pub use angle::wrap_angle;
 pub use bicycle::{AxleKinetics, HeldInput, Kinetics, Vehicle};
 pub use equilibrium::{Eigenvalue, Equilibrium, EquilibriumSearch};
