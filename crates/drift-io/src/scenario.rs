@@ -11,7 +11,10 @@ use std::path::{Path, PathBuf};
 
 use drift_control::reference::{Circle, Reference};
 use drift_control::{ControllerConfig, DriftController};
-use drift_model::{TireModel, TireParams, Vehicle, VehicleParams, VehicleState};
+use drift_model::{
+    Actuation, ActuatorModel, ActuatorParams, SteeringParams, TireModel, TireParams, Vehicle,
+    VehicleParams, VehicleState, WheelSpeedParams,
+};
 use serde::{Deserialize, Serialize};
 
 /// A tire–ground pairing: a named preset or explicit coefficients.
@@ -239,6 +242,190 @@ pub fn task_key(overrides: &toml::Table) -> Option<&'static str> {
         .find(|key| outer.contains_key(*key))
 }
 
+/// The `[actuators]` table: what stands between the controller's command and the vehicle
+/// model. Without the table, `kind = "ideal"`.
+///
+/// `kind = "realistic"` takes its values from the vehicle preset ([`ActuatorParams::rc10`],
+/// [`ActuatorParams::fullsize`], each value with its source) and replaces any of them given in
+/// `[actuators.steering]` or `[actuators.wheel_speed]`. Explicit `vehicle.params` have no
+/// actuator defaults: then every key of both tables must be given. Ideal actuators take no
+/// parameters (either table is an error).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActuatorChoice {
+    /// Which model. Default `"ideal"`.
+    #[serde(default)]
+    pub kind: ActuatorKind,
+    /// Values replacing the preset's steering servo.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steering: Option<SteeringOverrides>,
+    /// Values replacing the preset's wheel-speed loop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel_speed: Option<WheelSpeedOverrides>,
+}
+
+/// The kinds of actuators.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActuatorKind {
+    /// The command is applied at once ([`ActuatorModel::Ideal`]).
+    #[default]
+    Ideal,
+    /// Dead time, rate-limited lag and range ([`ActuatorModel::Realistic`]).
+    Realistic,
+}
+
+/// `[actuators.steering]`: any of [`SteeringParams`]' keys.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SteeringOverrides {
+    /// Dead time \[s\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dead_time: Option<f64>,
+    /// First-order lag τ \[s\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_constant: Option<f64>,
+    /// Steering rate limit [rad/s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rate_limit: Option<f64>,
+    /// Steering range ± \[rad\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range: Option<f64>,
+}
+
+/// `[actuators.wheel_speed]`: any of [`WheelSpeedParams`]' keys.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WheelSpeedOverrides {
+    /// Dead time \[s\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dead_time: Option<f64>,
+    /// First-order lag τ of the speed loop \[s\].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub time_constant: Option<f64>,
+    /// Wheel acceleration limit [rad/s²].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub acceleration_limit: Option<f64>,
+}
+
+impl ActuatorChoice {
+    /// The actuator model for the vehicle `preset` (`None`: explicit `vehicle.params`).
+    ///
+    /// # Errors
+    /// The key (as `actuators.steering.dead_time`) and a message: a key missing without a
+    /// preset, or a value out of range.
+    pub fn model(
+        &self,
+        preset: Option<VehiclePreset>,
+    ) -> Result<ActuatorModel, (&'static str, String)> {
+        if self.kind == ActuatorKind::Ideal {
+            let given = [
+                ("actuators.steering", self.steering.is_some()),
+                ("actuators.wheel_speed", self.wheel_speed.is_some()),
+            ];
+            return match given.into_iter().find(|(_, given)| *given) {
+                Some((key, _)) => Err((
+                    key,
+                    format!(
+                        "`{key}` does not apply to ideal actuators: set `actuators.kind = \
+                         \"realistic\"`, or remove it"
+                    ),
+                )),
+                None => Ok(ActuatorModel::Ideal),
+            };
+        }
+        let steering = self.steering.unwrap_or_default();
+        let wheel_speed = self.wheel_speed.unwrap_or_default();
+        let defaults = match preset {
+            Some(VehiclePreset::Rc10) => Some(ActuatorParams::rc10()),
+            Some(VehiclePreset::Fullsize) => Some(ActuatorParams::fullsize()),
+            None => None,
+        };
+        let pick = |key: &'static str, given: Option<f64>, default: Option<f64>| {
+            given.or(default).ok_or_else(|| {
+                (
+                    key,
+                    format!(
+                        "`{key}` is missing: `kind = \"realistic\"` with `vehicle.params` (no \
+                         preset, so no actuator defaults) needs every key of \
+                         `[actuators.steering]` and `[actuators.wheel_speed]`"
+                    ),
+                )
+            })
+        };
+        let s = defaults.map(|d| d.steering);
+        let w = defaults.map(|d| d.wheel_speed);
+        let params = ActuatorParams {
+            steering: SteeringParams {
+                dead_time: pick(
+                    "actuators.steering.dead_time",
+                    steering.dead_time,
+                    s.map(|s| s.dead_time),
+                )?,
+                time_constant: pick(
+                    "actuators.steering.time_constant",
+                    steering.time_constant,
+                    s.map(|s| s.time_constant),
+                )?,
+                rate_limit: pick(
+                    "actuators.steering.rate_limit",
+                    steering.rate_limit,
+                    s.map(|s| s.rate_limit),
+                )?,
+                range: pick(
+                    "actuators.steering.range",
+                    steering.range,
+                    s.map(|s| s.range),
+                )?,
+            },
+            wheel_speed: WheelSpeedParams {
+                dead_time: pick(
+                    "actuators.wheel_speed.dead_time",
+                    wheel_speed.dead_time,
+                    w.map(|w| w.dead_time),
+                )?,
+                time_constant: pick(
+                    "actuators.wheel_speed.time_constant",
+                    wheel_speed.time_constant,
+                    w.map(|w| w.time_constant),
+                )?,
+                acceleration_limit: pick(
+                    "actuators.wheel_speed.acceleration_limit",
+                    wheel_speed.acceleration_limit,
+                    w.map(|w| w.acceleration_limit),
+                )?,
+            },
+        };
+        params.validate().map_err(|e| match e {
+            drift_model::Error::InvalidParameter {
+                name,
+                value,
+                reason,
+            } => {
+                let key = ACTUATOR_KEYS
+                    .iter()
+                    .copied()
+                    .find(|k| k.strip_prefix("actuators.") == Some(name))
+                    .unwrap_or("actuators");
+                (key, format!("`{key}` = {value}: {reason}"))
+            }
+            other => ("actuators", other.to_string()),
+        })?;
+        Ok(ActuatorModel::Realistic(params))
+    }
+}
+
+/// Every key of a realistic `[actuators]` table, in full.
+const ACTUATOR_KEYS: [&str; 7] = [
+    "actuators.steering.dead_time",
+    "actuators.steering.time_constant",
+    "actuators.steering.rate_limit",
+    "actuators.steering.range",
+    "actuators.wheel_speed.dead_time",
+    "actuators.wheel_speed.time_constant",
+    "actuators.wheel_speed.acceleration_limit",
+];
+
 /// The motion-capture system.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -350,6 +537,9 @@ pub struct ScenarioFile {
     /// The sensors.
     #[serde(default)]
     pub sensors: Sensors,
+    /// The actuators; default ideal.
+    #[serde(default)]
+    pub actuators: ActuatorChoice,
     /// The metrics.
     #[serde(default)]
     pub metrics: MetricsParams,
@@ -414,10 +604,26 @@ pub struct Scenario {
     pub controller: ControllerConfig,
     /// The sensors.
     pub sensors: Sensors,
+    /// The actuators between the controller's command and the model.
+    pub actuators: ActuatorModel,
     /// The metrics.
     pub metrics: MetricsParams,
     /// Physics steps per control step.
     pub steps_per_control: u32,
+}
+
+impl Scenario {
+    /// Where the actuators rest at t = 0 (and what they take the commands before t = 0 to
+    /// be): steering straight (0 rad) and the wheels rolling with the car, at the initial
+    /// forward speed over the rear wheel radius [rad/s].
+    #[must_use]
+    pub fn resting_actuation(&self) -> Actuation {
+        Actuation {
+            steering: 0.0,
+            wheel_speed: self.initial.body_velocity().forward
+                / self.vehicle.params().wheel_radius_rear,
+        }
+    }
 }
 
 /// A scenario (or another TOML file of the project, such as the car's configuration) that
@@ -574,6 +780,14 @@ impl ScenarioFile {
                 ));
             }
         }
+        let actuators = self
+            .actuators
+            .model(self.vehicle.preset)
+            .map_err(|(key, message)| ScenarioError {
+                path: path.to_owned(),
+                line: find_dotted_key_line(text, key),
+                message,
+            })?;
         if let Some(t) = self.metrics.from_times.iter().find(|t| !t.is_finite()) {
             return Err(fail(
                 "from_times",
@@ -603,6 +817,7 @@ impl ScenarioFile {
             reference,
             controller,
             sensors: self.sensors,
+            actuators,
             metrics: self.metrics,
             steps_per_control,
         })
@@ -669,6 +884,49 @@ fn find_key_line(text: &str, key: &str) -> Option<usize> {
             assigned || inline || table
         })
         .map(|i| i + 1)
+}
+
+/// The 1-based line of the dotted key `key` (`a.b.c`): assigned under its table (`[a.b]`,
+/// then `c =`), as a dotted key (`[a]`, then `b.c =`) or in an inline table (`[a]`, then
+/// `b = { c = … }`); else the line that opens it or the innermost of its tables.
+fn find_dotted_key_line(text: &str, key: &str) -> Option<usize> {
+    let mut table = "";
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if let Some(header) = l.strip_prefix('[') {
+            table = header
+                .trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or_default()
+                .trim();
+            continue;
+        }
+        let rest = if table.is_empty() {
+            Some(key)
+        } else {
+            key.strip_prefix(table).and_then(|r| r.strip_prefix('.'))
+        };
+        let Some(rest) = rest else { continue };
+        let assigns = |name: &str| {
+            l.strip_prefix(name)
+                .is_some_and(|r| r.trim_start().starts_with('='))
+        };
+        let inline = rest.split_once('.').is_some_and(|(first, leaf)| {
+            assigns(first)
+                && (l.contains(&format!(" {leaf} =")) || l.contains(&format!("{{{leaf} =")))
+        });
+        if assigns(rest) || inline {
+            return Some(i + 1);
+        }
+    }
+    let mut table = key;
+    loop {
+        if let Some(line) = find_key_line(text, table) {
+            return Some(line);
+        }
+        table = table.rsplit_once('.')?.0;
+    }
 }
 
 #[cfg(test)]
@@ -770,5 +1028,149 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             s.controller.outer.law,
             drift_control::control::outer::OuterLaw::AuthorsRadius { gain: 0.5 }
         );
+    }
+
+    /// The 1-based line of `text` that starts with `start`.
+    fn line_starting(text: &str, start: &str) -> Option<usize> {
+        text.lines()
+            .position(|l| l.starts_with(start))
+            .map(|i| i + 1)
+    }
+
+    #[test]
+    fn actuators_are_ideal_without_the_table() {
+        assert_eq!(load_str(FIXED).unwrap().actuators, ActuatorModel::Ideal);
+        let text = format!("{FIXED}[actuators]\nkind = \"ideal\"\n");
+        assert_eq!(load_str(&text).unwrap().actuators, ActuatorModel::Ideal);
+    }
+
+    #[test]
+    fn realistic_actuators_take_the_vehicle_presets_defaults() {
+        let text = format!("{FIXED}[actuators]\nkind = \"realistic\"\n");
+        assert_eq!(
+            load_str(&text).unwrap().actuators,
+            ActuatorModel::Realistic(ActuatorParams::fullsize())
+        );
+        let rc = text.replace("preset = \"fullsize\"", "preset = \"rc10\"");
+        assert_eq!(
+            load_str(&rc).unwrap().actuators,
+            ActuatorModel::Realistic(ActuatorParams::rc10())
+        );
+    }
+
+    #[test]
+    fn every_actuator_key_can_be_overridden() {
+        let text = format!(
+            "{FIXED}[actuators]\nkind = \"realistic\"\n[actuators.steering]\nrate_limit = 6.0\n\
+             [actuators.wheel_speed]\ndead_time = 0.1\n"
+        );
+        let mut want = ActuatorParams::fullsize();
+        want.steering.rate_limit = 6.0;
+        want.wheel_speed.dead_time = 0.1;
+        assert_eq!(
+            load_str(&text).unwrap().actuators,
+            ActuatorModel::Realistic(want)
+        );
+        // Inline and dotted forms are the same tables.
+        let inline = format!(
+            "{FIXED}[actuators]\nkind = \"realistic\"\nsteering = {{ rate_limit = 6.0 }}\n\
+             wheel_speed.dead_time = 0.1\n"
+        );
+        assert_eq!(
+            load_str(&inline).unwrap().actuators,
+            ActuatorModel::Realistic(want)
+        );
+    }
+
+    #[test]
+    fn bad_actuator_values_name_the_key_value_and_line() {
+        let base = format!(
+            "{FIXED}[actuators]\nkind = \"realistic\"\n[actuators.steering]\ndead_time = 0.1\n\
+             [actuators.wheel_speed]\n"
+        );
+        let cases = [
+            (
+                format!("{base}dead_time = -0.1\n"),
+                "test.toml:19: `actuators.wheel_speed.dead_time` = -0.1: must be in [0, 10] s",
+            ),
+            (
+                base.replace("dead_time = 0.1", "dead_time = 0.1\nrate_limit = 0.0"),
+                "test.toml:18: `actuators.steering.rate_limit` = 0: must be finite and > 0",
+            ),
+            (
+                format!("{base}time_constant = nan\n"),
+                "test.toml:19: `actuators.wheel_speed.time_constant` = NaN: must be finite and >= 0",
+            ),
+            (
+                format!(
+                    "{FIXED}[actuators]\nkind = \"realistic\"\nsteering = {{ range = -0.5 }}\n"
+                ),
+                "test.toml:16: `actuators.steering.range` = -0.5: must be finite and > 0",
+            ),
+        ];
+        for (text, want) in cases {
+            assert_eq!(load_str(&text).unwrap_err().to_string(), want);
+        }
+        // Unknown keys and kinds, and parameters of ideal actuators, are schema errors.
+        for (text, needle, line) in [
+            (format!("{base}acceleration = 3.0\n"), "acceleration", 19),
+            (format!("{base}range = 3.0\n"), "range", 19),
+            (
+                format!("{FIXED}[actuators]\nkind = \"servo\"\n"),
+                "servo",
+                15,
+            ),
+        ] {
+            let err = load_str(&text).unwrap_err();
+            assert!(err.message.contains(needle), "{err}");
+            assert_eq!(err.line, Some(line), "{err}");
+        }
+        let ideal = format!("{FIXED}[actuators]\n[actuators.steering]\nrange = 0.4\n");
+        let err = load_str(&ideal).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "test.toml:15: `actuators.steering` does not apply to ideal actuators: set \
+             `actuators.kind = \"realistic\"`, or remove it"
+        );
+    }
+
+    #[test]
+    fn explicit_vehicle_params_need_every_actuator_key() {
+        let params = "params = { mass = 2220.0, yaw_inertia = 1549.034, lf = 1.446, lr = 1.408, \
+                      wheel_radius_front = 0.33, wheel_radius_rear = 0.33, cg_height = 0.53, \
+                      gravity = 9.8 }";
+        let explicit = FIXED.replace("preset = \"fullsize\"", params);
+        let all = format!(
+            "{explicit}[actuators]\nkind = \"realistic\"\n\
+             [actuators.steering]\ndead_time = 0.1\ntime_constant = 0.1\nrate_limit = 1.0\nrange = 0.5\n\
+             [actuators.wheel_speed]\ndead_time = 0.05\ntime_constant = 0.15\nacceleration_limit = 80.0\n"
+        );
+        let ActuatorModel::Realistic(p) = load_str(&all).unwrap().actuators else {
+            panic!("realistic expected");
+        };
+        assert_eq!(
+            (p.steering.range, p.wheel_speed.acceleration_limit),
+            (0.5, 80.0)
+        );
+        let missing = all.replace("rate_limit = 1.0\n", "");
+        let err = load_str(&missing).unwrap_err();
+        assert!(
+            err.message
+                .starts_with("`actuators.steering.rate_limit` is missing")
+                && err.message.contains("`vehicle.params`"),
+            "{err}"
+        );
+        assert_eq!(err.line, line_starting(&missing, "[actuators.steering]"));
+        let bare = format!("{explicit}[actuators]\nkind = \"realistic\"\n");
+        let err = load_str(&bare).unwrap_err();
+        assert!(
+            err.message
+                .starts_with("`actuators.steering.dead_time` is missing"),
+            "{err}"
+        );
+        assert_eq!(err.line, line_starting(&bare, "[actuators]"));
+        // Ideal actuators need nothing.
+        let ideal = format!("{explicit}[actuators]\nkind = \"ideal\"\n");
+        assert_eq!(load_str(&ideal).unwrap().actuators, ActuatorModel::Ideal);
     }
 }

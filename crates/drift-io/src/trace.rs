@@ -11,6 +11,13 @@ use serde::{Deserialize, Serialize};
 /// The fields use the code's words; the published column names of `trace.csv`, the MCAP
 /// `/trace` topic and the Python trace (`psi`, `delta`, `omega` for the yaw, steering and
 /// wheel speed) are the serde names, listed with their units in [`TraceRow::COLUMNS`].
+///
+/// `delta` and `omega` are the controller's command; `applied_steering` and
+/// `applied_wheel_speed` what the actuators made of it: the input the vehicle model holds over
+/// the physics step that starts at the row's time (the mean over the step of the actuators'
+/// output, see [`drift_model::Actuators`]; with ideal actuators the command itself). They are
+/// NaN where nothing models the actuators (the car's log), and when read from a trace written
+/// before they existed.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TraceRow {
     /// Time \[s\].
@@ -54,6 +61,17 @@ pub struct TraceRow {
     pub fit_center_y: f64,
     /// The friction estimator's μ̂ [-].
     pub mu_est: f64,
+    /// Applied steering δ \[rad\]: the actuators' output over the step (NaN where unknown).
+    #[serde(default = "unknown")]
+    pub applied_steering: f64,
+    /// Applied wheel speed ω [rad/s]: the actuators' output over the step (NaN where unknown).
+    #[serde(default = "unknown")]
+    pub applied_wheel_speed: f64,
+}
+
+/// The value of a column a row does not know: NaN.
+fn unknown() -> f64 {
+    f64::NAN
 }
 
 /// One column of the trace: its published name, what it holds with its unit, and its value.
@@ -70,7 +88,7 @@ pub struct Column {
 impl TraceRow {
     /// Every column, in the order of `trace.csv`: the one place where the published names meet
     /// the fields (a test checks them against the serde names).
-    pub const COLUMNS: [Column; 19] = [
+    pub const COLUMNS: [Column; 21] = [
         column("t", "time [s]", |r| r.t),
         column("x", "position x [m], world", |r| r.x),
         column("y", "position y [m], world", |r| r.y),
@@ -108,6 +126,16 @@ impl TraceRow {
             |r| r.fit_center_y,
         ),
         column("mu_est", "estimated friction μ̂ [-]", |r| r.mu_est),
+        column(
+            "applied_steering",
+            "applied steering δ [rad], the actuators' output; null where unknown",
+            |r| r.applied_steering,
+        ),
+        column(
+            "applied_wheel_speed",
+            "applied wheel speed ω [rad/s], the actuators' output; null where unknown",
+            |r| r.applied_wheel_speed,
+        ),
     ];
 
     /// The column called `name`, if there is one.
@@ -116,14 +144,16 @@ impl TraceRow {
         Self::COLUMNS.iter().find(|c| c.name == name)
     }
 
-    /// The row at `t` \[s\] of `state` under `actuation`, with the estimator signals of
-    /// `telemetry` (NaN without it) and what the task's reference asked for at t, `guidance`
-    /// (a circle's centre and radius).
+    /// The row at `t` \[s\] of `state` under the command `actuation` and what the actuators
+    /// applied of it, `applied` (NaN without it), with the estimator signals of `telemetry`
+    /// (NaN without it) and what the task's reference asked for at t, `guidance` (a circle's
+    /// centre and radius).
     #[must_use]
     pub fn new(
         t: f64,
         state: &VehicleState,
         actuation: &Actuation,
+        applied: Option<&Actuation>,
         telemetry: Option<&Telemetry>,
         guidance: &Guidance,
     ) -> Self {
@@ -149,6 +179,8 @@ impl TraceRow {
             fit_center_x: signal(|t| t.fit_center_x),
             fit_center_y: signal(|t| t.fit_center_y),
             mu_est: signal(|t| t.mu_est),
+            applied_steering: applied.map_or(f64::NAN, |a| a.steering),
+            applied_wheel_speed: applied.map_or(f64::NAN, |a| a.wheel_speed),
         }
     }
 
@@ -203,7 +235,7 @@ mod tests {
         assert_eq!(keys, sorted, "serde_json's map is sorted by key");
         for (i, c) in TraceRow::COLUMNS.iter().enumerate() {
             let mut fields = serde_json::to_value(row).unwrap_or_default();
-            #[expect(clippy::cast_precision_loss, reason = "19 columns")]
+            #[expect(clippy::cast_precision_loss, reason = "21 columns")]
             let marker = 1.0 + i as f64;
             fields[c.name] = marker.into();
             row = serde_json::from_value(fields).unwrap_or_default();

@@ -108,6 +108,8 @@ mod tests {
                     fit_center_x: if i < 10 { f64::NAN } else { 0.01 },
                     fit_center_y: if i == 20 { f64::INFINITY } else { -0.02 },
                     mu_est: if i == 21 { f64::NEG_INFINITY } else { 0.35 },
+                    applied_steering: if i < 3 { 0.0 } else { 0.049 },
+                    applied_wheel_speed: if i == 22 { f64::NAN } else { 16.1 },
                 }
             })
             .collect()
@@ -136,6 +138,8 @@ mod tests {
                 r.fit_center_x,
                 r.fit_center_y,
                 r.mu_est,
+                r.applied_steering,
+                r.applied_wheel_speed,
             ]
             .map(f64::to_bits)
         };
@@ -168,7 +172,7 @@ mod tests {
         let required = "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,\
                         center_x,center_y,radius_ref";
         assert!(header().starts_with(required));
-        assert_eq!(header().split(',').count(), 19);
+        assert_eq!(header().split(',').count(), 21);
         // The header serde writes (from the struct) is the documented one.
         let mut buf = Vec::new();
         write_to(&[TraceRow::default()], &mut buf).unwrap();
@@ -176,6 +180,26 @@ mod tests {
             String::from_utf8(buf).unwrap().lines().next(),
             Some(header().as_str())
         );
+    }
+
+    #[test]
+    fn a_trace_without_the_applied_columns_reads_them_as_nan() {
+        // trace.csv as written before the actuators: the first 19 columns.
+        let mut buf = Vec::new();
+        write_to(&sample_rows(), &mut buf).unwrap();
+        let text = String::from_utf8(buf).unwrap();
+        let old: String = text
+            .lines()
+            .map(|l| l.rsplitn(3, ',').nth(2).unwrap_or_default().to_owned() + "\n")
+            .collect();
+        let names: Vec<&str> = TraceRow::COLUMNS[..19].iter().map(|c| c.name).collect();
+        assert_eq!(old.lines().next(), Some(names.join(",").as_str()));
+        let back = read_from(old.as_bytes()).unwrap();
+        assert_eq!(back.len(), sample_rows().len());
+        for (a, b) in sample_rows().iter().zip(&back) {
+            assert!(b.applied_steering.is_nan() && b.applied_wheel_speed.is_nan());
+            assert_eq!(a.mu_est.to_bits(), b.mu_est.to_bits());
+        }
     }
 
     #[test]

@@ -1,11 +1,14 @@
 //! The closed-loop runner: fixed physics steps, the controller at its period, seeded sensors.
 //!
-//! Time advances in physics steps of `physics_step` (RK4 with the command held). Every
-//! `steps_per_control` steps the controller runs: first every sensor observation that has
-//! *arrived* by then (capture time + latency) is handed to the state estimator's Kalman filter
-//! with its capture timestamp, then the controller steps on the estimate and its command holds
-//! until the next control step. With ideal sensors the true state goes through the same
-//! estimator (its curvature and friction estimators run on it).
+//! Time advances in physics steps of `physics_step`. Every `steps_per_control` steps the
+//! controller runs: first every sensor observation that has *arrived* by then (capture time +
+//! latency) is handed to the state estimator's Kalman filter with its capture timestamp, then
+//! the controller steps on the estimate and its command holds until the next control step.
+//! With ideal sensors the true state goes through the same estimator (its curvature and
+//! friction estimators run on it). In every physics step the scenario's actuators
+//! ([`drift_model::Actuators`]) turn the held command into the applied input, which RK4 holds
+//! over the step; ideal actuators apply the command as it is. They start at rest
+//! ([`Scenario::resting_actuation`]).
 //! Sensors sample at their own rates; a sample that falls inside a physics step is taken from a
 //! cubic Hermite interpolation of the state across that step (exact to O(h⁴), like RK4).
 //!
@@ -17,7 +20,7 @@ use std::collections::VecDeque;
 use drift_control::{
     DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
-use drift_model::{Actuation, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
+use drift_model::{Actuation, Actuators, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
@@ -89,6 +92,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
     let reference = scenario.reference.clone();
     let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
+    let mut actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
     let period = scenario.controller.period;
     #[expect(
         clippy::cast_possible_truncation,
@@ -125,24 +129,30 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             }
         };
         let output = controller.step_through(&mut estimator, t, truth);
+        // The first physics step's input is the row's applied actuation.
+        let mut applied = actuators.step(&output.command);
         run.rows.push(TraceRow::new(
             t,
             &state,
             &output.command,
+            Some(&applied),
             Some(&output.telemetry),
             &controller.reference().at(t, &state),
         ));
         run.telemetry.push(output.telemetry);
 
-        for _ in 0..scenario.steps_per_control {
+        for i in 0..scenario.steps_per_control {
+            if i > 0 {
+                applied = actuators.step(&output.command);
+            }
             let t0 = time_of(step_index);
             let tire = scenario.ground.tire_at(t0, state.x, state.y);
-            let next = vehicle.step(&state, &output.command, &tire, &rk4);
+            let next = vehicle.step(&state, &applied, &tire, &rk4);
             if let Some(suite) = &mut sensors {
                 let segment = Segment {
                     vehicle: &vehicle,
                     tire: &tire,
-                    input: &output.command,
+                    input: &applied,
                     t0,
                     t1: time_of(step_index + 1),
                     start: &state,

@@ -6,9 +6,15 @@
 //!
 //! The car waits on its start pose (physics frozen, poses streamed) until the first SET_RPM,
 //! so that the onboard program can arm; every time in the report and the trace counts from that
-//! release. Physics steps 1 ms (RK4) against the wall clock. The VESC is ideal: SET_RPM sets
-//! the wheel speed, a brake current locks the wheels, no command (or the firmware's timeout at
-//! 0 A) lets them roll freely; the servo position maps back to steering through `[car]`.
+//! release. Physics steps 1 ms (RK4) against the wall clock. The VESC's state is the
+//! command: SET_RPM sets the wheel speed, a brake current locks the wheels, no command (or the
+//! firmware's timeout at 0 A) lets them roll freely; the servo position maps back to steering
+//! through `[car]`. The scenario's `[actuators]` ([`drift_model::Actuators`], as in the
+//! simulator, here at the 1 ms step) turn that command into what the wheels and the steering
+//! do, in every mode (a brake's or free rolling's wheel speed is the target the wheel-speed
+//! lag follows); ideal actuators apply it at once. They start at rest
+//! ([`Scenario::resting_actuation`]). Each trace row holds the state at the end of a physics
+//! step, with that step's command and applied input.
 //!
 //! Faults for tests: mocap outages (frames not sent) and closing the serial line at a given
 //! time. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
@@ -35,7 +41,7 @@ use drift_hw::mocap::{Pose2, UpAxis};
 use drift_hw::onboard::config::OnboardConfig;
 use drift_io::scenario::{Scenario, Sensors};
 use drift_io::trace::TraceRow;
-use drift_model::{Actuation, Rk4, VehicleState, wrap_angle};
+use drift_model::{Actuation, Actuators, Rk4, VehicleState, wrap_angle};
 use drift_sim::metrics::Metrics;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -260,6 +266,7 @@ pub fn run(
     let vehicle = scenario.vehicle;
     let radius = vehicle.params().wheel_radius_rear;
     let rk4 = Rk4::new(STEP, 1)?;
+    let mut actuators = Actuators::new(&scenario.actuators, STEP, scenario.resting_actuation())?;
     let duration = options.duration.unwrap_or(scenario.duration);
     let (mocap_rate, mocap_latency, position_noise, yaw_noise, imu_noise, imu_bias) =
         match scenario.sensors {
@@ -365,7 +372,8 @@ pub fn run(
             )]
             let t0 = steps as f64 * STEP;
             let tire = scenario.ground.tire_at(t0, state.x, state.y);
-            state = vehicle.step(&state, &actuation, &tire, &rk4);
+            let applied = actuators.step(&actuation);
+            state = vehicle.step(&state, &applied, &tire, &rk4);
             steps += 1;
             if steps.is_multiple_of(u64::from(1000 / TRACE_RATE)) {
                 #[expect(
@@ -373,7 +381,7 @@ pub fn run(
                     reason = "step counts stay far below 2^52"
                 )]
                 let t = steps as f64 * STEP;
-                rows.push(true_row(t, &state, &actuation, scenario));
+                rows.push(true_row(t, &state, &actuation, &applied, scenario));
             }
         }
 
@@ -450,13 +458,19 @@ pub fn run(
     Ok(Outcome { report, metrics })
 }
 
-/// A trace row of the true state (no estimator signals; the task's β_ref for the settling
-/// metric).
-fn true_row(t: f64, s: &VehicleState, a: &Actuation, scenario: &Scenario) -> TraceRow {
+/// A trace row of the true state under the command `a` and the applied input `applied` (no
+/// estimator signals; the task's β_ref for the settling metric).
+fn true_row(
+    t: f64,
+    s: &VehicleState,
+    a: &Actuation,
+    applied: &Actuation,
+    scenario: &Scenario,
+) -> TraceRow {
     let guidance = scenario.reference.at(t, s);
     TraceRow {
         beta_ref: scenario.controller.sideslip.beta_ref * guidance.direction().sign(),
-        ..TraceRow::new(t, s, a, None, &guidance)
+        ..TraceRow::new(t, s, a, Some(applied), None, &guidance)
     }
 }
 

@@ -367,12 +367,14 @@ impl Core {
         }
 
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
-        // The estimate where the simulator's row has the truth; the task at the task's time.
+        // The estimate where the simulator's row has the truth, and no applied actuation (the
+        // car's actuators are the real ones); the task at the task's time.
         let state = estimate.unwrap_or_default();
         let row = TraceRow::new(
             t,
             &state,
             &actuators.actuation(&self.car),
+            None,
             Some(&telemetry),
             &self.template.reference().at(t - self.armed_at, &state),
         );
