@@ -557,6 +557,9 @@ pub struct MetricsParams {
     /// Start of the steady-state window for the mean speed and commands \[s\]. `None` (the
     /// default) takes the second half of the run.
     pub steady_from: Option<f64>,
+    /// Start of the window of the steering and wheel-speed smoothness (rate RMS, total
+    /// variation per second) \[s\]. Default 30.
+    pub smoothness_from: f64,
 }
 
 impl Default for MetricsParams {
@@ -565,6 +568,7 @@ impl Default for MetricsParams {
             settle_band: 0.05,
             from_times: vec![15.0, 20.0, 30.0],
             steady_from: None,
+            smoothness_from: 30.0,
         }
     }
 }
@@ -788,6 +792,15 @@ impl ScenarioFile {
                 line: find_dotted_key_line(text, key),
                 message,
             })?;
+        if !self.metrics.smoothness_from.is_finite() {
+            return Err(fail(
+                "smoothness_from",
+                format!(
+                    "`smoothness_from` = {}: must be finite",
+                    self.metrics.smoothness_from
+                ),
+            ));
+        }
         if let Some(t) = self.metrics.from_times.iter().find(|t| !t.is_finite()) {
             return Err(fail(
                 "from_times",

@@ -1,6 +1,7 @@
 //! Benchmark metrics of one run (spec §7): β settling time, radius error, curvature tracking
-//! error, steady-state speed and commands, fitted-centre error and the response to events such
-//! as a friction change.
+//! error, steady-state speed and commands, fitted-centre error, the response to events such
+//! as a friction change, and how smooth the commanded and applied steering and wheel speed are
+//! ([`Smoothness`]).
 //!
 //! [`compute`] makes one pass over the trace for the per-row quantities plus one backward pass
 //! for settling, so it is O(n) in the rows (times O(log k) for k window boundaries) and allocates
@@ -87,6 +88,41 @@ pub struct SteadyState {
     pub steering: MeanStd,
 }
 
+/// How much an input moves over a window, from the differences of consecutive rows (both
+/// in the window and finite). Units: the input's per second (steering [rad/s], wheel speed
+/// [rad/s²]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Variation {
+    /// Intervals between consecutive finite samples \[-\].
+    pub intervals: usize,
+    /// Root mean square of the rate Δu/Δt, weighted by Δt: √(Σ(Δu/Δt)²Δt / ΣΔt) (unit/s);
+    /// `None` without intervals.
+    pub rate_rms: Option<f64>,
+    /// Total variation per second Σ|Δu| / ΣΔt (unit/s); `None` without intervals.
+    pub variation_per_second: Option<f64>,
+}
+
+/// [`Variation`] of an input as commanded (`delta`, `omega`) and as applied by the actuators
+/// (`applied_steering`, `applied_wheel_speed`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct InputVariation {
+    /// The controller's command.
+    pub commanded: Variation,
+    /// What the actuators applied (no intervals where unknown).
+    pub applied: Variation,
+}
+
+/// How smooth the steering and the wheel speed are over `t ≥ from`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Smoothness {
+    /// Start of the window \[s\] ([`MetricsParams::smoothness_from`]).
+    pub from: f64,
+    /// Steering δ: rates in [rad/s].
+    pub steering: InputVariation,
+    /// Wheel speed ω: rates in [rad/s²].
+    pub wheel_speed: InputVariation,
+}
+
 /// The response to one event (for example a friction change), over the window from the event
 /// to the next event (or the end of the run).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -137,6 +173,8 @@ pub struct Metrics {
     pub center_error_from: Option<Vec<WindowStats>>,
     /// The response to each event, in increasing time.
     pub events: Vec<EventMetrics>,
+    /// Smoothness of the commanded and applied steering and wheel speed.
+    pub smoothness: Smoothness,
 }
 
 /// Accumulates RMS and max of a non-negative error.
@@ -262,6 +300,51 @@ impl Welford {
     }
 }
 
+/// Accumulates the [`Variation`] of one input over consecutive samples.
+#[derive(Debug, Clone, Copy, Default)]
+struct VariationAcc {
+    /// The last finite sample: time \[s\] and value.
+    last: Option<(f64, f64)>,
+    intervals: usize,
+    /// ΣΔt \[s\].
+    time: f64,
+    /// Σ|Δu|.
+    total: f64,
+    /// Σ Δu²/Δt.
+    squares: f64,
+}
+
+impl VariationAcc {
+    fn push(&mut self, t: f64, v: f64) {
+        if !(t.is_finite() && v.is_finite()) {
+            self.last = None;
+            return;
+        }
+        if let Some((t0, v0)) = self.last {
+            let dt = t - t0;
+            if dt > 0.0 {
+                let dv = v - v0;
+                self.intervals += 1;
+                self.time += dt;
+                self.total += dv.abs();
+                self.squares += dv * dv / dt;
+            }
+        }
+        self.last = Some((t, v));
+    }
+
+    fn stats(&self) -> Variation {
+        if self.intervals == 0 {
+            return Variation::default();
+        }
+        Variation {
+            intervals: self.intervals,
+            rate_rms: Some((self.squares / self.time).sqrt()),
+            variation_per_second: Some(self.total / self.time),
+        }
+    }
+}
+
 /// Whether the sideslip error of `row` is inside the band (NaN counts as outside).
 fn beta_in_band(row: &TraceRow, band: f64) -> bool {
     wrap_angle(row.beta - row.beta_ref).abs() <= band
@@ -308,6 +391,10 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                     beta_settling_time: None,
                 })
                 .collect(),
+            smoothness: Smoothness {
+                from: params.smoothness_from,
+                ..Smoothness::default()
+            },
             ..Metrics::default()
         };
     };
@@ -331,6 +418,8 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
     let (mut speed, mut wheel_speed, mut steering) =
         (Welford::default(), Welford::default(), Welford::default());
     let mut center_moves = false;
+    // Commanded and applied steering, commanded and applied wheel speed.
+    let mut variation = [VariationAcc::default(); 4];
 
     for row in rows {
         let e = row.radius_error();
@@ -345,7 +434,19 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
             wheel_speed.push(row.wheel_speed);
             steering.push(row.steering);
         }
+        if row.t >= params.smoothness_from {
+            let inputs = [
+                row.steering,
+                row.applied_steering,
+                row.wheel_speed,
+                row.applied_wheel_speed,
+            ];
+            for (acc, v) in variation.iter_mut().zip(inputs) {
+                acc.push(row.t, v);
+            }
+        }
     }
+    let [steering_cmd, steering_applied, wheel_cmd, wheel_applied] = variation.map(|a| a.stats());
 
     let windows = |buckets: &Buckets| -> Vec<WindowStats> {
         params
@@ -409,6 +510,17 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
         center_moves,
         center_error_from: center_moves.then(|| windows(&center)),
         events: event_metrics,
+        smoothness: Smoothness {
+            from: params.smoothness_from,
+            steering: InputVariation {
+                commanded: steering_cmd,
+                applied: steering_applied,
+            },
+            wheel_speed: InputVariation {
+                commanded: wheel_cmd,
+                applied: wheel_applied,
+            },
+        },
     }
 }
 
@@ -516,6 +628,32 @@ pub fn print_table(m: &Metrics) -> String {
             s.samples,
             opt(s.mean, 1.0, 4, unit),
             opt(s.std, 1.0, 4, unit)
+        );
+    }
+
+    let s = &m.smoothness;
+    let title = format!("smoothness (t ≥ {:.1} s)", s.from);
+    let _ = writeln!(
+        w,
+        "\n{title:<26} {:>7} {:>14} {:>14}",
+        "steps", "RMS rate", "variation/s"
+    );
+    for (label, v, unit) in [
+        ("steering δ commanded", &s.steering.commanded, "rad/s"),
+        ("steering δ applied", &s.steering.applied, "rad/s"),
+        (
+            "wheel speed ω commanded",
+            &s.wheel_speed.commanded,
+            "rad/s²",
+        ),
+        ("wheel speed ω applied", &s.wheel_speed.applied, "rad/s²"),
+    ] {
+        let _ = writeln!(
+            w,
+            "  {label:<24} {:>7} {:>14} {:>14}",
+            v.intervals,
+            opt(v.rate_rms, 1.0, 4, unit),
+            opt(v.variation_per_second, 1.0, 4, unit)
         );
     }
 
@@ -861,6 +999,66 @@ mod tests {
                 .radius_error
                 .samples,
             0
+        );
+    }
+
+    #[test]
+    fn smoothness_of_known_signals() {
+        // From 30 s of a 60 s run at 100 Hz: a steering ramp of 0.1 rad/s, an applied steering
+        // of amplitude A = 0.2 rad at 1 rad/s (rate RMS Aω/√2, variation 2Aω/π per second
+        // over whole periods, up to the sampling), a wheel speed that jumps by 2 rad/s every
+        // second (variation 2 rad/s², rate RMS √(Σ(2/h)²h / T) = √(4/h) = 20 rad/s²), and no
+        // applied wheel speed (NaN).
+        let rows: Vec<TraceRow> = (0..6000)
+            .map(|i| {
+                let t = f64::from(i) * 0.01;
+                TraceRow {
+                    t,
+                    steering: 0.1 * t,
+                    applied_steering: 0.2 * t.sin(),
+                    wheel_speed: if i / 100 % 2 == 0 { 20.0 } else { 22.0 },
+                    applied_wheel_speed: f64::NAN,
+                    ..TraceRow::default()
+                }
+            })
+            .collect();
+        let m = compute(&rows, &MetricsParams::default(), &[]);
+        let s = m.smoothness;
+        assert_eq!(s.from, 30.0);
+        let c = s.steering.commanded;
+        assert_eq!(c.intervals, 2999);
+        assert_relative_eq!(c.rate_rms.unwrap(), 0.1, epsilon = 1e-9);
+        assert_relative_eq!(c.variation_per_second.unwrap(), 0.1, epsilon = 1e-9);
+        let a = s.steering.applied;
+        assert_relative_eq!(a.rate_rms.unwrap(), 0.2 / 2f64.sqrt(), epsilon = 2e-3);
+        assert_relative_eq!(
+            a.variation_per_second.unwrap(),
+            0.4 / std::f64::consts::PI,
+            epsilon = 2e-3
+        );
+        let w = s.wheel_speed.commanded;
+        // 29 jumps (at 31, 32, …, 59 s) over 29.99 s.
+        assert_relative_eq!(
+            w.variation_per_second.unwrap(),
+            58.0 / 29.99,
+            epsilon = 1e-9
+        );
+        assert_relative_eq!(
+            w.rate_rms.unwrap(),
+            (29.0 * 4.0 / 0.01 / 29.99f64).sqrt(),
+            epsilon = 1e-6
+        );
+        assert_eq!(s.wheel_speed.applied, Variation::default());
+        assert!(print_table(&m).contains("rad/s²"));
+        // A window after the run has no intervals.
+        let late = MetricsParams {
+            smoothness_from: 100.0,
+            ..MetricsParams::default()
+        };
+        let s = compute(&rows, &late, &[]).smoothness;
+        assert_eq!(
+            (s.from, s.steering.commanded),
+            (100.0, Variation::default())
         );
     }
 
