@@ -13,8 +13,9 @@ use drift_io::record::{McapRecorder, RecorderOptions};
 use drift_io::scenario::Scenario;
 
 /// Writes a run's outputs into `dir`: `trace.csv` (one row per control step), `metrics.json`,
-/// `log.mcap` (Foxglove-ready, see [`drift_io::record`]) and the paper's four panels as SVG
-/// (`beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`, and `panels.svg` with all four).
+/// `log.mcap` (Foxglove-ready, see [`drift_io::record`]), the paper's four panels as SVG
+/// (`beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`, and `panels.svg` with all four)
+/// and the commanded and applied steering and wheel speed (`actuators.svg`).
 ///
 /// Everything is written into a sibling temporary folder first, which then replaces `dir`, so
 /// that a failure leaves no half-written output behind.

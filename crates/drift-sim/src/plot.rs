@@ -1,9 +1,10 @@
 //! The paper's four panels of a run, as SVG: (a) sideslip β against β_ref, (b) estimated and
 //! target curvature, (c) the trajectory with the reference circle and heading arrows, (d) the
-//! radius error in percent.
+//! radius error in percent; and the actuation: the commanded and applied steering and wheel
+//! speed.
 //!
-//! [`write_panels`] writes `beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg` and
-//! `panels.svg` (all four, 2 × 2). Plotters' SVG backend writes text as `<text>` elements and
+//! [`write_panels`] writes `beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`,
+//! `panels.svg` (all four, 2 × 2) and `actuators.svg` (steering above wheel speed). Plotters' SVG backend writes text as `<text>` elements and
 //! estimates its size without fonts, so no font files or system libraries are needed (the
 //! crate enables only plotters' `svg_backend` and `line_series` features).
 //!
@@ -30,12 +31,13 @@ pub const MAX_POINTS: usize = 3000;
 pub const BETA_BAND: f64 = 0.05;
 
 /// File names written by [`write_panels`], in the order returned.
-pub const FILES: [&str; 5] = [
+pub const FILES: [&str; 6] = [
     "beta.svg",
     "kappa.svg",
     "trajectory.svg",
     "radius_error.svg",
     "panels.svg",
+    "actuators.svg",
 ];
 
 const MEASURED: RGBColor = RGBColor(31, 119, 180);
@@ -58,8 +60,9 @@ fn msg<E: Display>(e: E) -> String {
     e.to_string()
 }
 
-/// Writes the four panels and the combined 2 × 2 figure into `dir` (which must exist), with
-/// `title` as the figure title. Returns the files written ([`FILES`], in order).
+/// Writes the four panels, the combined 2 × 2 figure and the actuation figure into `dir`
+/// (which must exist), with `title` as the figure title. Returns the files written
+/// ([`FILES`], in order).
 ///
 /// # Errors
 /// [`Error::Plot`] if drawing fails and [`Error::Io`] if a file cannot be written; both name
@@ -86,6 +89,17 @@ pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<Pa
         let body = root.titled(title, (FONT, 28)).map_err(msg)?;
         let areas = body.split_evenly((2, 2));
         for (area, panel) in areas.iter().zip(Panel::ALL) {
+            panel.draw(area, &data, panel.caption())?;
+        }
+        Ok(())
+    })?;
+    write_file(&path, &svg)?;
+    written.push(path);
+    let path = dir.join(FILES[5]);
+    let svg = render((1400, 1000), &path, |root| {
+        let body = root.titled(title, (FONT, 28)).map_err(msg)?;
+        let areas = body.split_evenly((2, 1));
+        for (area, panel) in areas.iter().zip(Panel::ACTUATION) {
             panel.draw(area, &data, panel.caption())?;
         }
         Ok(())
@@ -124,17 +138,20 @@ fn write_file(path: &Path, content: &str) -> Result<()> {
     })
 }
 
-/// One of the four panels.
+/// One of the paper's four panels, or of the two of the actuation.
 #[derive(Debug, Clone, Copy)]
 enum Panel {
     Beta,
     Kappa,
     Trajectory,
     RadiusError,
+    Steering,
+    WheelSpeed,
 }
 
 impl Panel {
     const ALL: [Self; 4] = [Self::Beta, Self::Kappa, Self::Trajectory, Self::RadiusError];
+    const ACTUATION: [Self; 2] = [Self::Steering, Self::WheelSpeed];
 
     fn caption(self) -> &'static str {
         match self {
@@ -142,6 +159,8 @@ impl Panel {
             Self::Kappa => "(b) path curvature κ",
             Self::Trajectory => "(c) trajectory",
             Self::RadiusError => "(d) radius error |d − R|/R",
+            Self::Steering => "steering δ, commanded and applied",
+            Self::WheelSpeed => "wheel speed ω, commanded and applied",
         }
     }
 
@@ -197,6 +216,34 @@ impl Panel {
                 )
             }
             Self::Trajectory => trajectory_panel(&body, data).map(|_| ()),
+            Self::Steering => {
+                let lines = [
+                    Series::new(&data.steering, REFERENCE_LIGHT, "δ commanded", false),
+                    Series::new(&data.applied_steering, MEASURED, "δ applied", false),
+                ];
+                time_panel(
+                    &body,
+                    data.t_range,
+                    data.steering_range,
+                    "δ [rad]",
+                    &lines,
+                    None,
+                )
+            }
+            Self::WheelSpeed => {
+                let lines = [
+                    Series::new(&data.wheel_speed, REFERENCE_LIGHT, "ω commanded", false),
+                    Series::new(&data.applied_wheel_speed, MEASURED, "ω applied", false),
+                ];
+                time_panel(
+                    &body,
+                    data.t_range,
+                    data.wheel_speed_range,
+                    "ω [rad/s]",
+                    &lines,
+                    None,
+                )
+            }
         }
     }
 }
@@ -256,6 +303,14 @@ struct Data {
     heading_interval: f64,
     start: Option<(f64, f64)>,
     end: Option<(f64, f64)>,
+    /// Commanded and applied steering \[rad\], and the range of both.
+    steering: Segments,
+    applied_steering: Segments,
+    steering_range: (f64, f64),
+    /// Commanded and applied wheel speed [rad/s], and the range of both.
+    wheel_speed: Segments,
+    applied_wheel_speed: Segments,
+    wheel_speed_range: (f64, f64),
 }
 
 impl Data {
@@ -328,6 +383,22 @@ impl Data {
             }
         }
         let finite_xy = |r: &&TraceRow| r.x.is_finite() && r.y.is_finite();
+        let both = |a: fn(&TraceRow) -> f64, b: fn(&TraceRow) -> f64| {
+            union(
+                finite_range(rows.iter().map(a)),
+                finite_range(rows.iter().map(b)),
+            )
+        };
+        let steering_range = padded(
+            both(|r| r.steering, |r| r.applied_steering),
+            0.05,
+            (-0.1, 0.1),
+        );
+        let wheel_speed_range = padded(
+            both(|r| r.wheel_speed, |r| r.applied_wheel_speed),
+            0.05,
+            (0.0, 1.0),
+        );
         Self {
             t_range,
             beta,
@@ -346,6 +417,12 @@ impl Data {
             heading_interval,
             start: rows.iter().find(finite_xy).map(|r| (r.x, r.y)),
             end: rows.iter().rev().find(finite_xy).map(|r| (r.x, r.y)),
+            steering: series(rows, |r| r.t, |r| r.steering),
+            applied_steering: series(rows, |r| r.t, |r| r.applied_steering),
+            steering_range,
+            wheel_speed: series(rows, |r| r.t, |r| r.wheel_speed),
+            applied_wheel_speed: series(rows, |r| r.t, |r| r.applied_wheel_speed),
+            wheel_speed_range,
         }
     }
 }
@@ -858,6 +935,10 @@ mod tests {
                     kappa_ref: 0.1 + 0.02 * decay,
                     center_x: cx,
                     radius_ref: 10.0,
+                    steering: 0.1 + 0.01 * (t * 30.0).sin(),
+                    applied_steering: 0.1 + 0.005 * (t * 30.0 - 1.0).sin(),
+                    wheel_speed: 30.0 - 5.0 * decay,
+                    applied_wheel_speed: 30.0 - 6.0 * decay,
                     ..TraceRow::default()
                 }
             })
@@ -865,10 +946,10 @@ mod tests {
     }
 
     #[test]
-    fn writes_five_svg_files_with_their_series() {
+    fn writes_six_svg_files_with_their_series() {
         let dir = tempfile::tempdir().unwrap();
         let files = write_panels(&run(3000, false), dir.path(), "fixed circle & test").unwrap();
-        assert_eq!(files.len(), 5);
+        assert_eq!(files.len(), 6);
         for (path, name) in files.iter().zip(FILES) {
             assert_eq!(path.file_name().unwrap(), name);
             let svg = std::fs::read_to_string(path).unwrap();
@@ -906,6 +987,16 @@ mod tests {
         for caption in Panel::ALL.map(Panel::caption) {
             let escaped = caption.replace('&', "&amp;");
             assert!(panels.contains(&escaped), "panels.svg lacks {caption}");
+        }
+        let actuators = read("actuators.svg");
+        for needle in Panel::ACTUATION.map(Panel::caption).into_iter().chain([
+            "δ commanded",
+            "δ applied",
+            "ω applied",
+            "δ [rad]",
+            "ω [rad/s]",
+        ]) {
+            assert!(actuators.contains(needle), "actuators.svg lacks {needle}");
         }
     }
 
@@ -974,7 +1065,7 @@ mod tests {
     fn empty_and_nan_traces_still_plot() {
         let dir = tempfile::tempdir().unwrap();
         let files = write_panels(&[], dir.path(), "empty").unwrap();
-        assert_eq!(files.len(), 5);
+        assert_eq!(files.len(), 6);
         let nan: Vec<TraceRow> = (0..10)
             .map(|i| TraceRow {
                 t: f64::from(i),
