@@ -12,6 +12,19 @@ fn bits(name: &str, seed: Option<u64>) -> Vec<u64> {
     if let Some(seed) = seed {
         s.seed = seed;
     }
+    run_bits(s)
+}
+
+/// `name` with `[actuators] kind = "realistic"` appended.
+fn with_realistic_actuators(name: &str) -> scenario::Scenario {
+    let path = scenarios_dir().join(Path::new(name));
+    let text = std::fs::read_to_string(&path).unwrap() + "\n[actuators]\nkind = \"realistic\"\n";
+    scenario::ScenarioFile::parse(&text, &path)
+        .and_then(|f| f.validate(&text, &path))
+        .unwrap()
+}
+
+fn run_bits(mut s: scenario::Scenario) -> Vec<u64> {
     s.duration = 60.0;
     let run = runner::run(&s).unwrap();
     run.rows
@@ -28,6 +41,8 @@ fn bits(name: &str, seed: Option<u64>) -> Vec<u64> {
                 r.wheel_speed,
                 r.kappa_est,
                 r.mu_est,
+                r.applied_steering,
+                r.applied_wheel_speed,
             ]
         })
         .map(f64::to_bits)
@@ -45,6 +60,16 @@ fn the_same_scenario_gives_the_same_bits() {
         bits("moving_center.toml", None),
         bits("moving_center.toml", None)
     );
+}
+
+#[test]
+fn realistic_actuators_give_the_same_bits() {
+    for name in ["fixed_circle.toml", "rc10_fixed_circle.toml"] {
+        let a = run_bits(with_realistic_actuators(name));
+        assert_eq!(a, run_bits(with_realistic_actuators(name)), "{name}");
+        // And they are not the ideal run.
+        assert_ne!(a, bits(name, None), "{name}");
+    }
 }
 
 #[test]

@@ -1,4 +1,5 @@
-//! The model through its integrator: accuracy over a long drift, determinism, no allocation.
+//! The model through its integrator: accuracy over a long drift, determinism, no allocation
+//! (the actuators' step included).
 
 use std::f64::consts::PI;
 
@@ -72,6 +73,35 @@ fn a_step_does_not_allocate() {
         (car.step(&start, &input, &snow, &rk4), d)
     });
     assert!(next.0.is_finite() && next.1.to_array().iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn an_actuator_step_does_not_allocate() {
+    use drift::model::{Actuation, ActuatorModel, ActuatorParams, Actuators};
+    // A dead time of 2.5 steps: both pieces of the step, and the ring buffer wrapping.
+    let mut params = ActuatorParams::fullsize();
+    params.steering.dead_time = 0.025;
+    let mut actuators = Actuators::new(
+        &ActuatorModel::Realistic(params),
+        0.01,
+        Actuation::default(),
+    )
+    .unwrap();
+    let command = Actuation {
+        steering: 0.3,
+        wheel_speed: 20.0,
+    };
+    let applied = assert_no_alloc::assert_no_alloc(|| {
+        let mut applied = Actuation::default();
+        for _ in 0..100 {
+            applied = actuators.step(&command);
+        }
+        applied
+    });
+    assert!(
+        applied.steering > 0.29 && applied.wheel_speed > 0.0,
+        "{applied:?}"
+    );
 }
 
 /// From standstill with the wheels locked or spinning up, the state stays finite.

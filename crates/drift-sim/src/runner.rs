@@ -289,3 +289,120 @@ impl SensorSuite {
 fn gaussian(rng: &mut Pcg64Mcg) -> f64 {
     StandardNormal.sample(rng)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drift_io::scenario::ScenarioFile;
+    use drift_model::ActuatorModel;
+    use std::path::Path;
+
+    const RC10: &str = include_str!("../../../scenarios/rc10_fixed_circle.toml");
+
+    /// The rc10 task for `duration` \[s\], with `actuators` appended as its `[actuators]` table.
+    fn rc10(duration: f64, actuators: &str) -> Scenario {
+        let text = format!("{RC10}\n{actuators}");
+        let path = Path::new("rc10.toml");
+        let mut s = ScenarioFile::parse(&text, path)
+            .and_then(|f| f.validate(&text, path))
+            .unwrap();
+        s.duration = duration;
+        s
+    }
+
+    #[test]
+    fn ideal_actuators_apply_the_command_and_change_nothing() {
+        let absent = run(&rc10(5.0, "")).unwrap();
+        let ideal = run(&rc10(5.0, "[actuators]\nkind = \"ideal\"\n")).unwrap();
+        let bits = |r: &TraceRow| {
+            [r.x, r.y, r.yaw, r.steering, r.wheel_speed, r.kappa_est].map(f64::to_bits)
+        };
+        for (a, b) in absent.rows.iter().zip(&ideal.rows) {
+            assert_eq!(bits(a), bits(b));
+            assert_eq!(a.applied_steering.to_bits(), a.steering.to_bits());
+            assert_eq!(a.applied_wheel_speed.to_bits(), a.wheel_speed.to_bits());
+        }
+    }
+
+    #[test]
+    fn realistic_actuators_delay_limit_and_smooth_the_steering() {
+        let scenario = rc10(10.0, "[actuators]\nkind = \"realistic\"\n");
+        let ActuatorModel::Realistic(params) = scenario.actuators else {
+            panic!("realistic expected");
+        };
+        let rows = run(&scenario).unwrap().rows;
+        let period = scenario.controller.period;
+
+        // The rows' applied input is the first physics step's of the actuators under the
+        // rows' commands.
+        let mut replay = Actuators::new(
+            &scenario.actuators,
+            scenario.physics_step,
+            scenario.resting_actuation(),
+        )
+        .unwrap();
+        for r in &rows {
+            let command = Actuation {
+                steering: r.steering,
+                wheel_speed: r.wheel_speed,
+            };
+            let applied = replay.step(&command);
+            for _ in 1..scenario.steps_per_control {
+                replay.step(&command);
+            }
+            assert_eq!(applied.steering.to_bits(), r.applied_steering.to_bits());
+            assert_eq!(
+                applied.wheel_speed.to_bits(),
+                r.applied_wheel_speed.to_bits()
+            );
+        }
+
+        // Nothing moves before the dead time (3 control steps of the rc10's servo) although
+        // the controller steers at once.
+        let dead_steps = (params.steering.dead_time / period).round() as usize;
+        assert_eq!(dead_steps, 3);
+        assert!(rows[..dead_steps].iter().all(|r| r.applied_steering == 0.0));
+        assert!(rows[..dead_steps].iter().any(|r| r.steering.abs() > 0.1));
+        // The applied steering never moves faster than the rate limit.
+        for w in rows.windows(2) {
+            let rate = (w[1].applied_steering - w[0].applied_steering) / period;
+            assert!(
+                rate.abs() <= params.steering.rate_limit * (1.0 + 1e-9),
+                "{rate}"
+            );
+        }
+        // It lags the command: the command shifted by L steps fits it best at L ≥ the dead
+        // time (here the dead time plus about τ/period, and the ramps of the rate limit).
+        let misfit = |lag: usize| {
+            let n = rows.len() - lag;
+            rows[lag..]
+                .iter()
+                .zip(&rows[..n])
+                .map(|(a, c)| (a.applied_steering - c.steering).abs())
+                .sum::<f64>()
+                / n as f64
+        };
+        let best = (0..50)
+            .min_by(|a, b| misfit(*a).total_cmp(&misfit(*b)))
+            .unwrap();
+        assert!((dead_steps..=30).contains(&best), "best lag {best} steps");
+        assert!(
+            misfit(best) < 0.5 * misfit(0),
+            "{} vs {}",
+            misfit(best),
+            misfit(0)
+        );
+        // And it is smoother than the command.
+        let m = crate::metrics::compute(
+            &rows,
+            &crate::metrics::MetricsParams {
+                smoothness_from: 0.0,
+                ..Default::default()
+            },
+            &[],
+        );
+        let s = m.smoothness.steering;
+        assert!(s.applied.rate_rms < s.commanded.rate_rms, "{s:?}");
+        assert!(s.applied.variation_per_second < s.commanded.variation_per_second);
+    }
+}
