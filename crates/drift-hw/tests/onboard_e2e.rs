@@ -325,6 +325,11 @@ fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
     let log = read_log("complete", &rig.path("car.mcap"));
     // The radius error of the true trajectory from 30 s to the interrupt (at about 42 s).
     let rows = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
+    // The scenario's actuators are ideal: the car applies what the VESC was told.
+    assert!(
+        rows.iter()
+            .all(|r| r.applied_steering == r.steering && r.applied_wheel_speed == r.wheel_speed)
+    );
     let window: Vec<f64> = rows
         .iter()
         .filter(|r| (30.0..=41.0).contains(&r.t))
