@@ -29,7 +29,8 @@
 use std::f64::consts::PI;
 
 use drift_model::{
-    Actuation, EquilibriumTable, Feedforward, TableGrip, Vehicle, VehicleState, wrap_angle,
+    Actuation, ActuatorModel, Actuators, EquilibriumTable, Feedforward, Rk4, TableGrip, Vehicle,
+    VehicleState, wrap_angle,
 };
 use serde::{Deserialize, Serialize};
 
@@ -340,6 +341,10 @@ pub struct ControllerConfig {
     pub friction_every: u32,
     /// The curvature loop's response to a detected loss of grip.
     pub grip_drop: GripDropRecovery,
+    /// The car's actuators as the controller models them (a scenario's `[actuators]` table
+    /// unless overridden). With realistic ones the loops act on the state predicted over the
+    /// steering's dead time and lag (see [`DriftController`]). Default ideal: no prediction.
+    pub actuators: ActuatorModel,
 }
 
 impl Default for ControllerConfig {
@@ -370,6 +375,7 @@ impl Default for ControllerConfig {
             l1_hold_while_saturated: true,
             friction_every: 10,
             grip_drop: GripDropRecovery::default(),
+            actuators: ActuatorModel::Ideal,
         }
     }
 }
@@ -527,6 +533,16 @@ pub struct DriftController {
     grip_drop: GripDrop,
     /// The parameters of the estimator whose estimates the loops expect.
     estimator: EstimatorParams,
+    /// The model of the car's actuators, fed every command: what they apply now.
+    actuators: Actuators,
+    /// Scratch copy of `actuators` for the prediction.
+    predicted_actuators: Actuators,
+    /// The prediction's integrator, one control period per step.
+    integrator: Rk4,
+    /// Control periods predicted over [count]: the steering's dead time and lag.
+    horizon: usize,
+    /// The last command \[rad\], [rad/s], held over the prediction.
+    last_command: Command,
 }
 
 impl DriftController {
@@ -598,6 +614,21 @@ impl DriftController {
                          time scale, wheel-speed sensitivity or steering authority",
             },
         )?;
+        let resting = Actuation::default();
+        let actuators = Actuators::new(&config.actuators, config.period, resting)?;
+        let horizon = match config.actuators {
+            ActuatorModel::Ideal => 0,
+            ActuatorModel::Realistic(p) => {
+                let steps = (p.steering.dead_time + p.steering.time_constant) / config.period;
+                #[expect(
+                    clippy::cast_possible_truncation,
+                    clippy::cast_sign_loss,
+                    reason = "a small non-negative count (dead times are at most 10 s)"
+                )]
+                let steps = steps.round() as usize;
+                steps
+            }
+        };
         let estimator = config.estimator_at(&point, 1.0 / kappa0);
         estimator.validate()?;
         let nominal_wheel_speed = point.feedforward.wheel_speed;
@@ -606,6 +637,11 @@ impl DriftController {
             WheelSpeedLimits::Absolute { initial, .. } => initial,
         };
         Ok(Self {
+            predicted_actuators: actuators.clone(),
+            actuators,
+            integrator: Rk4::new(config.period, 1)?,
+            horizon,
+            last_command: resting,
             estimator,
             grip_drop,
             nominal_wheel_speed,
@@ -688,14 +724,16 @@ impl DriftController {
     /// One control step on `estimate` (at its time), toward what the reference asks at that
     /// time on the task's clock.
     pub fn step(&mut self, estimate: &Estimate) -> Output {
-        let (t, state) = (estimate.t, &estimate.state);
+        let t = estimate.t;
+        let mu = estimate.friction.mu;
+        let predicted = self.predict(&estimate.state, mu);
+        let state = &predicted;
         let guidance = self.reference.at(t - self.task_start, state);
         let sign = guidance.direction().sign();
         let dt = self.config.period;
 
         let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
-        let mu = estimate.friction.mu;
         if let Some(point) = OperatingPoint::at(&self.table, &self.vehicle, mu, guidance.curvature())
         {
             self.point = point;
@@ -853,6 +891,9 @@ impl DriftController {
             steering: sign * steering,
             wheel_speed: self.wheel_speed,
         };
+        self.actuators.step(&command);
+        self.last_command = command;
+        let state = &estimate.state;
         let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);
         Output {
             command,
@@ -884,6 +925,30 @@ impl DriftController {
                 steering: command.steering,
                 wheel_speed: command.wheel_speed,
             },
+        }
+    }
+}
+
+impl DriftController {
+    /// The state `horizon` control periods after `state`: the vehicle model at grip `mu` (the
+    /// table's tire model) under what the modelled actuators apply while the last command holds.
+    /// With ideal actuators, `state` itself. The loops act on it, so that the steering's dead
+    /// time and lag do not eat their phase margin.
+    fn predict(&mut self, state: &VehicleState, mu: f64) -> VehicleState {
+        if self.horizon == 0 {
+            return *state;
+        }
+        let tire = self.table.grip_model().tire(mu);
+        self.predicted_actuators.copy_from(&self.actuators);
+        let mut x = *state;
+        for _ in 0..self.horizon {
+            let applied = self.predicted_actuators.step(&self.last_command);
+            x = self.vehicle.step(&x, &applied, &tire, &self.integrator);
+        }
+        if x.to_array().iter().all(|v| v.is_finite()) {
+            x
+        } else {
+            *state
         }
     }
 }

@@ -817,6 +817,12 @@ impl ScenarioFile {
             reason = "checked >= 1 and a whole number"
         )]
         let steps_per_control = steps_per_control as u32;
+        // The controller models the car's actuators (to predict over their delay) unless its
+        // overrides say otherwise.
+        let mut controller = controller;
+        if !self.controller.overrides.contains_key("actuators") {
+            controller.actuators = actuators;
+        }
         Ok(Scenario {
             name,
             description: self.description,

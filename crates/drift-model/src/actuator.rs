@@ -278,6 +278,32 @@ impl Actuators {
         })
     }
 
+    /// Becomes a copy of `other` without allocating, when both were built from the same model
+    /// and step (as a prediction's scratch copy of the actuators it predicts); otherwise a clone.
+    pub fn copy_from(&mut self, other: &Self) {
+        match (&mut self.channels, &other.channels) {
+            (Some(mine), Some(theirs))
+                if mine
+                    .iter()
+                    .zip(theirs.iter())
+                    .all(|(a, b)| a.history.len() == b.history.len()) =>
+            {
+                for (a, b) in mine.iter_mut().zip(theirs.iter()) {
+                    a.history.copy_from_slice(&b.history);
+                    a.head = b.head;
+                    a.whole = b.whole;
+                    a.first = b.first;
+                    a.dt = b.dt;
+                    a.time_constant = b.time_constant;
+                    a.rate_limit = b.rate_limit;
+                    a.range = b.range;
+                    a.value = b.value;
+                }
+            }
+            _ => *self = other.clone(),
+        }
+    }
+
     /// Advances one physics step under `command` (held over the step) and returns the mean
     /// applied input over it: the command itself for [`ActuatorModel::Ideal`].
     #[inline]
