@@ -1,7 +1,8 @@
 //! The drift vehicle: the bicycle model of Yang, Lu, Yang and Mo, "A Hierarchical Control
 //! Framework for Drift Maneuvering of Autonomous Vehicles", with combined-slip Pacejka tires and
-//! load transfer; a deterministic fixed-step RK4 integrator; and the drift-equilibrium solver
-//! with the feedforward table built from it.
+//! load transfer; a deterministic fixed-step RK4 integrator; the actuators between a command
+//! and the model's input ([`Actuators`]: dead time, rate-limited lag, range); and the
+//! drift-equilibrium solver with the feedforward table built from it.
 //!
 //! # Conventions
 //!
