@@ -37,6 +37,9 @@ use drift_io::trace::TraceRow;
 /// How long after an event the "late" radius error window starts \[s\].
 pub const EVENT_LATE_DELAY: f64 = 15.0;
 
+/// The band of the radius error an event's recovery time waits for [-] (2.5 %).
+pub const EVENT_RECOVERY_BAND: f64 = 0.025;
+
 /// The smallest movement of the task centre that counts as a moving centre \[m\].
 const CENTER_MOVE_TOLERANCE: f64 = 1e-9;
 
@@ -102,6 +105,9 @@ pub struct EventMetrics {
     /// Time after the event from which |β − β_ref| stays within the band until the end of the
     /// window \[s\]; `None` if it never does.
     pub beta_settling_time: Option<f64>,
+    /// Time after the event from which the radius error stays within
+    /// [`EVENT_RECOVERY_BAND`] until the end of the window \[s\]; `None` if it never does.
+    pub radius_recovery_time: Option<f64>,
 }
 
 /// The metrics of one run; serialised as `metrics.json`.
@@ -120,6 +126,9 @@ pub struct Metrics {
     /// First time after which |wrap(β − β_ref)| stays within the band until the end \[s\];
     /// `None` if it never does (or the last row is outside the band).
     pub beta_settling_time: Option<f64>,
+    /// Largest |β| over the run \[rad\] (β of a car at rest is 0); `None` without finite
+    /// samples. Past π/2 the car moves backwards relative to its nose.
+    pub sideslip_abs_max: Option<f64>,
     /// Radius error e = |d − R|/R \[-\] over the whole run.
     pub radius_error: ErrorStats,
     /// Radius error \[-\] from each of [`MetricsParams::from_times`] on.
@@ -269,7 +278,12 @@ fn beta_in_band(row: &TraceRow, band: f64) -> bool {
 
 /// First time after which every row of `rows` is inside the band, or `None`.
 fn settling_time(rows: &[TraceRow], band: f64) -> Option<f64> {
-    match rows.iter().rposition(|r| !beta_in_band(r, band)) {
+    stays_from(rows, |r| beta_in_band(r, band))
+}
+
+/// First time after which every row of `rows` is `inside`, or `None`.
+fn stays_from(rows: &[TraceRow], inside: impl Fn(&TraceRow) -> bool) -> Option<f64> {
+    match rows.iter().rposition(|r| !inside(r)) {
         None => rows.first().map(|r| r.t),
         Some(i) => rows.get(i + 1).map(|r| r.t),
     }
@@ -306,6 +320,7 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                     radius_error: ErrorStats::default(),
                     radius_error_late: ErrorStats::default(),
                     beta_settling_time: None,
+                    radius_recovery_time: None,
                 })
                 .collect(),
             ..Metrics::default()
@@ -370,6 +385,7 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
             let lo = rows.partition_point(|r| r.t < t);
             let hi = until.map_or(rows.len(), |u| rows.partition_point(|r| r.t < u));
             let late = t + EVENT_LATE_DELAY;
+            let window = rows.get(lo..hi);
             EventMetrics {
                 t,
                 until,
@@ -379,9 +395,9 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                 } else {
                     radius.window(late, until).stats()
                 },
-                beta_settling_time: rows
-                    .get(lo..hi)
-                    .and_then(|w| settling_time(w, band))
+                beta_settling_time: window.and_then(|w| settling_time(w, band)).map(|s| s - t),
+                radius_recovery_time: window
+                    .and_then(|w| stays_from(w, |r| r.radius_error() <= EVENT_RECOVERY_BAND))
                     .map(|s| s - t),
             }
         })
@@ -393,6 +409,11 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
         t_end: Some(t_end),
         settle_band: band,
         beta_settling_time: settling_time(rows, band),
+        sideslip_abs_max: rows
+            .iter()
+            .map(|r| r.beta.abs())
+            .filter(|b| b.is_finite())
+            .reduce(f64::max),
         radius_error: radius_all.stats(),
         radius_error_from: windows(&radius),
         radius_error_second_half: t_mid.is_finite().then(|| WindowStats {
@@ -466,6 +487,7 @@ pub fn print_table(m: &Metrics) -> String {
         m.settle_band,
         opt(m.beta_settling_time, 1.0, 2, "s")
     );
+    let _ = writeln!(w, "largest |β|: {}", opt(m.sideslip_abs_max, 1.0, 3, "rad"));
     let header = |w: &mut String, title: &str| {
         let _ = writeln!(
             w,
@@ -532,6 +554,12 @@ pub fn print_table(m: &Metrics) -> String {
             "  {:<24} {}",
             "β settles after",
             opt(ev.beta_settling_time, 1.0, 2, "s")
+        );
+        let _ = writeln!(
+            w,
+            "  {:<24} {}",
+            format!("within {} % after", EVENT_RECOVERY_BAND * 100.0),
+            opt(ev.radius_recovery_time, 1.0, 2, "s")
         );
     }
     out
@@ -727,6 +755,63 @@ mod tests {
         let m = compute(&rows, &MetricsParams::default(), &[20.0]);
         assert_eq!(m.beta_settling_time, Some(26.5));
         assert_relative_eq!(m.events[0].beta_settling_time.unwrap(), 6.5, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn event_recovery_waits_for_the_last_entry_into_the_radius_band() {
+        // 40 s on a 10 m circle; after the event at 20 s the radius is 12 m (20 %), then 10.2 m
+        // (2 %, inside the 2.5 % band) from 23 s, out again at 10.3 m (3 %) over 25–27 s, and
+        // back on the circle from 27 s.
+        let mut rows = circle_rows(4000);
+        for r in &mut rows {
+            let d = match r.t {
+                t if t < 20.0 => 10.0,
+                t if t < 23.0 => 12.0,
+                t if (25.0..27.0).contains(&t) => 10.3,
+                _ => 10.2,
+            };
+            let phi = 0.3 * r.t;
+            r.x = d * phi.cos();
+            r.y = d * phi.sin();
+        }
+        let m = compute(&rows, &MetricsParams::default(), &[20.0]);
+        assert_relative_eq!(
+            m.events[0].radius_recovery_time.unwrap(),
+            7.0,
+            epsilon = 1e-9
+        );
+        // Outside the band at the end of the window: never recovered.
+        if let Some(last) = rows.last_mut() {
+            last.x *= 1.5;
+        }
+        let m = compute(&rows, &MetricsParams::default(), &[20.0]);
+        assert_eq!(m.events[0].radius_recovery_time, None);
+        // An event's window ends at the next event.
+        let m = compute(&rows, &MetricsParams::default(), &[20.0, 30.0]);
+        assert_relative_eq!(
+            m.events[0].radius_recovery_time.unwrap(),
+            7.0,
+            epsilon = 1e-9
+        );
+    }
+
+    #[test]
+    fn the_largest_sideslip_skips_nan_and_counts_both_signs() {
+        let mut rows = circle_rows(300);
+        for (i, r) in rows.iter_mut().enumerate() {
+            r.beta = match i {
+                10 => -2.5,
+                20 => 2.0,
+                30 => f64::NAN,
+                _ => -1.0,
+            };
+        }
+        let m = compute(&rows, &MetricsParams::default(), &[]);
+        assert_eq!(m.sideslip_abs_max, Some(2.5));
+        assert_eq!(
+            compute(&[], &MetricsParams::default(), &[]).sideslip_abs_max,
+            None
+        );
     }
 
     #[test]

@@ -215,7 +215,7 @@ pub struct Variant {
     /// Position in the sweep, from 0.
     pub index: usize,
     /// (dotted key, value) pairs, applied in order.
-    pub assignments: Vec<(String, toml::Value)>,
+    pub assignments: Assignments,
 }
 
 impl Variant {
@@ -241,15 +241,7 @@ impl Variant {
 /// [`SweepError::Argument`] if `random` > 0 without ranges (or ranges without `random`), or a
 /// zero count.
 pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
-    let base_seed = match get_key(document, "seed") {
-        Some(v) => v
-            .as_integer()
-            .and_then(|s| u64::try_from(s).ok())
-            .ok_or_else(|| {
-                SweepError::Argument(format!("the scenario's `seed` = {v} is not a u64"))
-            })?,
-        None => 0,
-    };
+    let base_seed = base_seed(document)?;
     let integer: Vec<bool> = spec
         .vary
         .iter()
@@ -274,19 +266,17 @@ pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
     if spec.seeds == Some(0) {
         return Err(SweepError::Argument("--seeds must be >= 1".into()));
     }
-    let mut grid: Vec<Vec<(String, toml::Value)>> = vec![Vec::new()];
-    for axis in &spec.grid {
-        grid = grid
-            .iter()
-            .flat_map(|prefix| {
-                axis.values.iter().map(move |v| {
-                    let mut a = prefix.clone();
-                    a.push((axis.key.clone(), v.clone()));
-                    a
-                })
-            })
-            .collect();
-    }
+    let levels: Vec<Vec<Assignments>> = spec
+        .grid
+        .iter()
+        .map(|axis| {
+            axis.values
+                .iter()
+                .map(|v| vec![(axis.key.clone(), v.clone())])
+                .collect()
+        })
+        .collect();
+    let grid = product(&levels);
     let mut rng = Pcg64Mcg::seed_from_u64(spec.draw_seed);
     let draws: Vec<Vec<(String, toml::Value)>> = if spec.random == 0 {
         vec![Vec::new()]
@@ -303,14 +293,7 @@ pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
     };
     let seeds: Vec<Option<toml::Value>> = match spec.seeds {
         None => vec![None],
-        Some(n) => (0..n as u64)
-            .map(|i| {
-                let seed = base_seed.wrapping_add(i);
-                Some(toml::Value::Integer(
-                    i64::try_from(seed).unwrap_or(i64::MAX),
-                ))
-            })
-            .collect(),
+        Some(n) => noise_seeds(base_seed, n).into_iter().map(Some).collect(),
     };
     let mut variants = Vec::with_capacity(grid.len() * draws.len() * seeds.len());
     for g in &grid {
@@ -329,6 +312,53 @@ pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
         }
     }
     Ok(variants)
+}
+
+/// (dotted key, value) pairs, applied in order.
+pub type Assignments = Vec<(String, toml::Value)>;
+
+/// The Cartesian product of `axes`, each a list of levels (the assignments one value of the
+/// axis makes), in order: the first axis varies slowest. No axes give one empty combination.
+#[must_use]
+pub fn product(axes: &[Vec<Assignments>]) -> Vec<Assignments> {
+    let mut combinations: Vec<Assignments> = vec![Vec::new()];
+    for levels in axes {
+        combinations = combinations
+            .iter()
+            .flat_map(|prefix| {
+                levels.iter().map(move |level| {
+                    let mut a = prefix.clone();
+                    a.extend(level.iter().cloned());
+                    a
+                })
+            })
+            .collect();
+    }
+    combinations
+}
+
+/// The scenario document's noise seed (`seed`, default 0).
+///
+/// # Errors
+/// [`SweepError::Argument`] if `seed` is not a non-negative integer.
+pub fn base_seed(document: &toml::Value) -> Result<u64> {
+    match get_key(document, "seed") {
+        Some(v) => v
+            .as_integer()
+            .and_then(|s| u64::try_from(s).ok())
+            .ok_or_else(|| {
+                SweepError::Argument(format!("the scenario's `seed` = {v} is not a u64"))
+            }),
+        None => Ok(0),
+    }
+}
+
+/// `n` consecutive noise seeds from `first` on, as the values of the `seed` key.
+#[must_use]
+pub fn noise_seeds(first: u64, n: usize) -> Vec<toml::Value> {
+    (0..n as u64)
+        .map(|i| toml::Value::Integer(i64::try_from(first.wrapping_add(i)).unwrap_or(i64::MAX)))
+        .collect()
 }
 
 /// The varied keys, in order of first appearance.
@@ -413,17 +443,27 @@ impl Base {
     /// # Errors
     /// [`SweepError::Scenario`] with the loader's message (file, line, key, value).
     pub fn load(path: &Path, duration: Option<f64>) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Scenario {
+            context: String::new(),
+            source: ScenarioError {
+                path: path.to_owned(),
+                line: None,
+                message: e.to_string(),
+            },
+        })?;
+        Self::parse(text, path, duration)
+    }
+
+    /// Parses and validates scenario `text`, as [`load`](Self::load) does the file's; `path`
+    /// names it in errors.
+    ///
+    /// # Errors
+    /// [`SweepError::Scenario`] with the loader's message (file, line, key, value).
+    pub fn parse(text: String, path: &Path, duration: Option<f64>) -> Result<Self> {
         let base_error = |source| SweepError::Scenario {
             context: String::new(),
             source,
         };
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            base_error(ScenarioError {
-                path: path.to_owned(),
-                line: None,
-                message: e.to_string(),
-            })
-        })?;
         // The file as written first, so that its own errors carry their lines.
         let file = ScenarioFile::parse(&text, path).map_err(base_error)?;
         let table: toml::Table = toml::from_str(&text).map_err(|e| {
@@ -651,7 +691,7 @@ fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
 }
 
 /// A float as the CSV writes it: shortest round-trip form, empty for `None`.
-fn cell(v: Option<f64>) -> String {
+pub(crate) fn cell(v: Option<f64>) -> String {
     v.map_or_else(String::new, |v| format!("{v}"))
 }
 
@@ -765,6 +805,18 @@ pub fn summarise(variants: &[Variant], outcomes: &[Outcome], success_radius_erro
 /// # Errors
 /// [`crate::Error::Io`] or [`crate::Error::Csv`] naming the file.
 pub fn write_csv(summary: &Summary, path: &Path) -> Result<(), crate::Error> {
+    write_rows(&summary.header, &summary.rows, path)
+}
+
+/// Writes a CSV file of `header` and `rows` to `path`, creating its folder.
+///
+/// # Errors
+/// [`crate::Error::Io`] or [`crate::Error::Csv`] naming the file.
+pub fn write_rows(
+    header: &[String],
+    rows: &[Vec<String>],
+    path: &Path,
+) -> Result<(), crate::Error> {
     if let Some(dir) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| crate::Error::Io {
             path: dir.to_owned(),
@@ -776,8 +828,8 @@ pub fn write_csv(summary: &Summary, path: &Path) -> Result<(), crate::Error> {
         source,
     };
     let mut w = csv::Writer::from_path(path).map_err(csv_error)?;
-    w.write_record(&summary.header).map_err(csv_error)?;
-    for row in &summary.rows {
+    w.write_record(header).map_err(csv_error)?;
+    for row in rows {
         w.write_record(row).map_err(csv_error)?;
     }
     w.flush().map_err(|source| crate::Error::Io {
