@@ -4,6 +4,7 @@
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
 
+pub mod bench;
 pub mod csv_trace;
 mod error;
 pub mod metrics;

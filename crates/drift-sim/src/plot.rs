@@ -50,7 +50,7 @@ const MARGIN: u32 = 14;
 const X_LABEL_AREA: u32 = 48;
 const Y_LABEL_AREA: u32 = 72;
 
-type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
 type Segments = Vec<Vec<(f64, f64)>>;
 type DrawResult<T> = std::result::Result<T, String>;
 
@@ -96,7 +96,7 @@ pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<Pa
 }
 
 /// Draws into an SVG string of `size` pixels.
-fn render(
+pub(crate) fn render(
     size: (u32, u32),
     path: &Path,
     draw: impl FnOnce(&Area<'_>) -> DrawResult<()>,
@@ -117,7 +117,7 @@ fn render(
     Ok(svg)
 }
 
-fn write_file(path: &Path, content: &str) -> Result<()> {
+pub(crate) fn write_file(path: &Path, content: &str) -> Result<()> {
     std::fs::write(path, content).map_err(|source| Error::Io {
         path: path.to_path_buf(),
         source,

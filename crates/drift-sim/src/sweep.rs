@@ -317,11 +317,12 @@ pub fn plan(spec: &SweepSpec, document: &toml::Value) -> Result<Vec<Variant>> {
 /// (dotted key, value) pairs, applied in order.
 pub type Assignments = Vec<(String, toml::Value)>;
 
-/// The Cartesian product of `axes`, each a list of levels (the assignments one value of the
-/// axis makes), in order: the first axis varies slowest. No axes give one empty combination.
+/// The Cartesian product of `axes`, each a list of levels (such as the assignments one value
+/// of the axis makes), each combination the concatenation of one level per axis, in order: the
+/// first axis varies slowest. No axes give one empty combination.
 #[must_use]
-pub fn product(axes: &[Vec<Assignments>]) -> Vec<Assignments> {
-    let mut combinations: Vec<Assignments> = vec![Vec::new()];
+pub fn product<T: Clone>(axes: &[Vec<Vec<T>>]) -> Vec<Vec<T>> {
+    let mut combinations: Vec<Vec<T>> = vec![Vec::new()];
     for levels in axes {
         combinations = combinations
             .iter()

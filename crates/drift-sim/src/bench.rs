@@ -1,0 +1,637 @@
+//! Benchmark suites: groups of scenario variations, each run over noise seeds and scored
+//! against declared limits.
+//!
+//! A suite is a TOML file (format in `suites/README.md`; the project's are
+//! `suites/robustness.toml` and its reduced twin `suites/ci.toml`). Each `[[group]]` has a base
+//! scenario (a file, or an inline table), fixed assignments (`set`), axes whose Cartesian
+//! product gives its *cases* (an axis is one dotted key with its values, several keys that
+//! change together, or named variants that set several keys), a number of noise seeds, and
+//! limits on metrics of `metrics.json` ([`score`]). Keys are edited into the scenario's TOML
+//! document before validation, with [`sweep`](crate::sweep)'s machinery, so any key of the
+//! scenario schema, present or future, can be set or varied, and a misspelt one fails as it
+//! would in the scenario file.
+//!
+//! [`load`] parses the suite, [`prepare`] plans and validates every run (case × seed),
+//! [`run`] runs them in parallel ([`sweep::run_all`]: results in run order, so the
+//! [`Report`] is the same bits whatever the thread count) and scores each: a run passes when
+//! every limit does, a case when every seed does. [`report`] prints the table and writes
+//! `cases.csv`, `runs.csv`, `summary.json` and `overview.svg`.
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let dir = tempfile::tempdir()?;
+//! let suite = dir.path().join("tiny.toml");
+//! std::fs::write(&suite, r#"
+//! seeds = 2
+//! [[group]]
+//! name = "tiny"
+//! scenario = { duration = 2.0, vehicle = { preset = "fullsize" }, initial = { x = -1.0, y = -11.0, vx = 1.0 },
+//!              ground = { tire = { kind = "snow" } }, task = { radius = 10.0, center = { kind = "fixed", x = 0.0, y = 0.0 } } }
+//! axes = [{ key = "task.radius", values = [9.0, 10.0] }]
+//! limits = [{ metric = "sideslip_abs_max", max = 2.0, unit = "rad" }]
+//! "#)?;
+//! let suite = drift_sim::bench::load(&suite)?;
+//! let pool = drift_sim::sweep::pool(Some(1))?;
+//! let plan = drift_sim::bench::prepare(&suite, &pool)?;
+//! assert_eq!(plan.scenarios.len(), 4); // 2 cases × 2 seeds
+//! let report = drift_sim::bench::run(&suite, &plan, &pool, &|| {})?;
+//! assert_eq!(report.groups[0].cases.len(), 2);
+//! assert!(report.passed());
+//! # Ok(()) }
+//! ```
+
+pub mod report;
+pub mod score;
+mod suite;
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::sweep::{self, Assignments, Base, SweepError, Variant};
+use drift_io::scenario::{Scenario, ScenarioError};
+use score::{Limit, Score};
+
+/// What can go wrong with a suite.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The suite file does not parse or validate: file, line, key and value.
+    #[error("{0}")]
+    Suite(ScenarioError),
+    /// A group's base scenario or one of its cases does not load.
+    #[error("group `{group}`: {source}")]
+    Group {
+        /// The group.
+        group: String,
+        /// The loader's error, with the case's assignments.
+        source: SweepError,
+    },
+    /// `--group` names no group of the suite.
+    #[error("no group `{name}` in {path}; its groups: {groups}")]
+    UnknownGroup {
+        /// The name asked for.
+        name: String,
+        /// The suite.
+        path: PathBuf,
+        /// The suite's groups, comma-separated.
+        groups: String,
+    },
+    /// Running the cases failed.
+    #[error(transparent)]
+    Run(SweepError),
+    /// Writing the outputs failed.
+    #[error(transparent)]
+    Output(#[from] crate::Error),
+}
+
+impl BenchError {
+    /// Whether the error is the user's input (the suite, its scenarios or arguments).
+    #[must_use]
+    pub fn is_invalid_input(&self) -> bool {
+        match self {
+            Self::Suite(_) | Self::UnknownGroup { .. } => true,
+            Self::Group { source, .. } => source.is_invalid_input(),
+            Self::Run(_) | Self::Output(_) => false,
+        }
+    }
+}
+
+/// A validated suite.
+#[derive(Debug, Clone)]
+pub struct Suite {
+    /// The suite file.
+    pub path: PathBuf,
+    /// Its name (default: the file's stem); the default output folder is
+    /// `runs/<name>-bench/`.
+    pub name: String,
+    /// What it measures.
+    pub description: String,
+    /// Its groups, in file order.
+    pub groups: Vec<Group>,
+}
+
+/// A group of cases on one base scenario.
+#[derive(Debug, Clone)]
+pub struct Group {
+    /// Its name, unique in the suite.
+    pub name: String,
+    /// What it measures.
+    pub description: String,
+    /// The base scenario's path as written in the suite, or `inline`.
+    pub scenario: String,
+    /// Whether the base scenario is an inline table (its errors then carry no line).
+    pub inline: bool,
+    /// The base scenario.
+    pub base: Base,
+    /// Noise seeds per case, from the scenario's `seed` on.
+    pub seeds: usize,
+    /// Assignments made in every case, before the axes'.
+    pub set: Assignments,
+    /// The axes; their Cartesian product (the first slowest) gives the cases.
+    pub axes: Vec<Axis>,
+    /// The limits every run is scored against: the group's, then the suite's.
+    pub limits: Vec<Limit>,
+}
+
+/// One axis of a group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Axis {
+    /// Its name, a column of the table.
+    pub name: String,
+    /// Its values.
+    pub levels: Vec<Level>,
+}
+
+/// One value of an axis: what it sets, and its label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Level {
+    /// The label in tables.
+    pub label: String,
+    /// The (dotted key, value) pairs it assigns.
+    pub assignments: Assignments,
+}
+
+impl Suite {
+    /// Keeps only the groups named in `names` (all when empty), in the suite's order.
+    ///
+    /// # Errors
+    /// [`BenchError::UnknownGroup`] for a name that is not a group of the suite.
+    pub fn retain_groups(&mut self, names: &[String]) -> Result<(), BenchError> {
+        if let Some(name) = names
+            .iter()
+            .find(|n| !self.groups.iter().any(|g| &g.name == *n))
+        {
+            let all: Vec<&str> = self.groups.iter().map(|g| g.name.as_str()).collect();
+            return Err(BenchError::UnknownGroup {
+                name: name.clone(),
+                path: self.path.clone(),
+                groups: all.join(", "),
+            });
+        }
+        if !names.is_empty() {
+            self.groups.retain(|g| names.contains(&g.name));
+        }
+        Ok(())
+    }
+}
+
+/// Loads and validates the suite file at `path`; the groups' scenario paths are relative to
+/// its folder.
+///
+/// # Errors
+/// [`BenchError::Suite`] naming the file, line, key and value; [`BenchError::Group`] when a
+/// group's scenario does not load.
+pub fn load(path: &Path) -> Result<Suite, BenchError> {
+    suite::load(path)
+}
+
+/// A case: one combination of a group's axis values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Case {
+    /// The group's index in the suite.
+    pub group: usize,
+    /// The case's index in its group, from 0.
+    pub index: usize,
+    /// One label per axis.
+    pub labels: Vec<String>,
+    /// What the case assigns: the group's `set`, then its axis values.
+    pub assignments: Assignments,
+    /// The runs of the case, one per seed: indices into [`Plan::scenarios`].
+    pub runs: std::ops::Range<usize>,
+}
+
+/// Every run of a suite, validated.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The cases, group by group.
+    pub cases: Vec<Case>,
+    /// The scenario of every run (case by case, seed by seed).
+    pub scenarios: Vec<Scenario>,
+}
+
+/// Plans every case and seed of `suite` and validates each run's scenario (on `pool`: the
+/// validation builds each controller).
+///
+/// # Errors
+/// [`BenchError::Group`] with the loader's message and the case's assignments for the first
+/// run (in order) that does not load.
+pub fn prepare(suite: &Suite, pool: &rayon::ThreadPool) -> Result<Plan, BenchError> {
+    let mut cases = Vec::new();
+    let mut scenarios = Vec::new();
+    for (gi, group) in suite.groups.iter().enumerate() {
+        let group_error = |source: SweepError| BenchError::Group {
+            group: group.name.clone(),
+            source: if group.inline {
+                without_line(source)
+            } else {
+                source
+            },
+        };
+        let first_seed = sweep::base_seed(&group.base.document).map_err(group_error)?;
+        let seeds = sweep::noise_seeds(first_seed, group.seeds);
+        let levels: Vec<Vec<Assignments>> = group
+            .axes
+            .iter()
+            .map(|a| a.levels.iter().map(|l| l.assignments.clone()).collect())
+            .collect();
+        let labels: Vec<Vec<Vec<String>>> = group
+            .axes
+            .iter()
+            .map(|a| a.levels.iter().map(|l| vec![l.label.clone()]).collect())
+            .collect();
+        let combinations = sweep::product(&levels);
+        let label_combinations = sweep::product(&labels);
+        let mut variants = Vec::with_capacity(combinations.len() * seeds.len());
+        for (index, (combination, labels)) in
+            combinations.iter().zip(&label_combinations).enumerate()
+        {
+            let mut assignments = group.set.clone();
+            assignments.extend(combination.iter().cloned());
+            let start = scenarios.len() + variants.len();
+            for seed in &seeds {
+                let mut a = assignments.clone();
+                a.push(("seed".into(), seed.clone()));
+                variants.push(Variant {
+                    index: variants.len(),
+                    assignments: a,
+                });
+            }
+            cases.push(Case {
+                group: gi,
+                index,
+                labels: labels.clone(),
+                assignments,
+                runs: start..scenarios.len() + variants.len(),
+            });
+        }
+        let validated = pool
+            .install(|| group.base.variants(&variants))
+            .map_err(group_error)?;
+        scenarios.extend(validated);
+    }
+    Ok(Plan { cases, scenarios })
+}
+
+/// The error of an inline scenario without its line, which would count lines of the scenario
+/// as the suite re-wrote it, not of the suite file.
+pub(crate) fn without_line(error: SweepError) -> SweepError {
+    match error {
+        SweepError::Scenario { context, source } => SweepError::Scenario {
+            context,
+            source: ScenarioError {
+                line: None,
+                ..source
+            },
+        },
+        other => other,
+    }
+}
+
+/// Runs every run of `plan` on `pool` (`on_done` after each, from the worker threads) and
+/// scores them against their group's limits.
+///
+/// # Errors
+/// [`BenchError::Run`] for the first run (in order) that fails to run.
+pub fn run(
+    suite: &Suite,
+    plan: &Plan,
+    pool: &rayon::ThreadPool,
+    on_done: &(dyn Fn() + Sync),
+) -> Result<Report, BenchError> {
+    let outcomes = sweep::run_all(&plan.scenarios, pool, on_done).map_err(BenchError::Run)?;
+    let mut groups: Vec<GroupReport> = suite
+        .groups
+        .iter()
+        .map(|g| GroupReport {
+            name: g.name.clone(),
+            description: g.description.clone(),
+            scenario: g.scenario.clone(),
+            duration: None,
+            seeds: g.seeds,
+            axes: g.axes.iter().map(|a| a.name.clone()).collect(),
+            limits: g.limits.clone(),
+            cases: Vec::new(),
+        })
+        .collect();
+    for case in &plan.cases {
+        let Some(group) = groups.get_mut(case.group) else {
+            continue;
+        };
+        let runs: Vec<RunReport> = outcomes
+            .get(case.runs.clone())
+            .unwrap_or(&[])
+            .iter()
+            .map(|o| {
+                let metrics = serde_json::to_value(&o.metrics).unwrap_or(serde_json::Value::Null);
+                RunReport {
+                    seed: o.seed,
+                    scores: group.limits.iter().map(|l| l.score(&metrics)).collect(),
+                    metrics,
+                }
+            })
+            .collect();
+        let worst = group
+            .limits
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let scores: Vec<Score> = runs
+                    .iter()
+                    .filter_map(|r| r.scores.get(i).cloned())
+                    .collect();
+                l.worst(&scores)
+            })
+            .collect();
+        if group.duration.is_none() {
+            group.duration = plan.scenarios.get(case.runs.start).map(|s| s.duration);
+        }
+        group.cases.push(CaseReport {
+            index: case.index,
+            labels: case.labels.clone(),
+            assignments: case.assignments.clone(),
+            worst,
+            runs,
+        });
+    }
+    Ok(Report {
+        suite: suite.name.clone(),
+        file: suite.path.clone(),
+        description: suite.description.clone(),
+        groups,
+    })
+}
+
+/// A scored suite.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// The suite's name.
+    pub suite: String,
+    /// The suite file.
+    pub file: PathBuf,
+    /// What it measures.
+    pub description: String,
+    /// The groups, in the suite's order.
+    pub groups: Vec<GroupReport>,
+}
+
+/// A scored group.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GroupReport {
+    /// Its name.
+    pub name: String,
+    /// What it measures.
+    pub description: String,
+    /// The base scenario as the suite names it.
+    pub scenario: String,
+    /// Simulated time of its first run \[s\].
+    pub duration: Option<f64>,
+    /// Noise seeds per case.
+    pub seeds: usize,
+    /// The axes' names.
+    pub axes: Vec<String>,
+    /// The limits.
+    pub limits: Vec<Limit>,
+    /// The cases.
+    pub cases: Vec<CaseReport>,
+}
+
+/// A scored case.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CaseReport {
+    /// Its index in the group.
+    pub index: usize,
+    /// One label per axis.
+    pub labels: Vec<String>,
+    /// What it assigns.
+    pub assignments: Assignments,
+    /// The worst score of each limit over the seeds.
+    pub worst: Vec<Score>,
+    /// One run per seed.
+    pub runs: Vec<RunReport>,
+}
+
+/// A scored run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunReport {
+    /// Its noise seed.
+    pub seed: u64,
+    /// One score per limit.
+    pub scores: Vec<Score>,
+    /// Its metrics (as in `metrics.json`).
+    pub metrics: serde_json::Value,
+}
+
+impl RunReport {
+    /// Whether every limit passed.
+    #[must_use]
+    pub fn passed(&self) -> bool {
+        self.scores.iter().all(Score::passed)
+    }
+}
+
+impl CaseReport {
+    /// Runs that passed.
+    #[must_use]
+    pub fn passed_runs(&self) -> usize {
+        self.runs.iter().filter(|r| r.passed()).count()
+    }
+
+    /// Whether every run passed.
+    #[must_use]
+    pub fn passed(&self) -> bool {
+        self.runs.iter().all(RunReport::passed)
+    }
+
+    /// The labels, comma-separated.
+    #[must_use]
+    pub fn label(&self) -> String {
+        self.labels.join(", ")
+    }
+}
+
+impl Report {
+    /// Whether every run of every case passed.
+    #[must_use]
+    pub fn passed(&self) -> bool {
+        self.cases().all(|(_, c)| c.passed())
+    }
+
+    /// Every case with its group.
+    pub fn cases(&self) -> impl Iterator<Item = (&GroupReport, &CaseReport)> {
+        self.groups
+            .iter()
+            .flat_map(|g| g.cases.iter().map(move |c| (g, c)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, reason = "tests")]
+
+    use super::*;
+
+    /// A suite of two short groups on inline and file scenarios; `limits` goes into the
+    /// second group.
+    fn write_suite(dir: &Path, limits: &str) -> PathBuf {
+        std::fs::write(
+            dir.join("base.toml"),
+            "seed = 3\nduration = 2.0\n[vehicle]\npreset = \"fullsize\"\n\
+             [initial]\nx = -1.0\ny = -11.0\nvx = 1.0\n[ground]\ntire = { kind = \"snow\" }\n\
+             [task]\nradius = 10.0\ncenter = { kind = \"fixed\", x = 0.0, y = 0.0 }\n",
+        )
+        .unwrap();
+        let suite = format!(
+            r#"
+name = "tiny"
+seeds = 2
+limits = [{{ metric = "sideslip_abs_max", max = 2.0, name = "spin" }}]
+
+[[group]]
+name = "file"
+scenario = "base.toml"
+set = {{ initial.vx = 2.0 }}
+axes = [
+  {{ key = "task.radius", values = [9.0, 11.0] }},
+  {{ name = "start", variants = [{{ label = "fast", set = {{ initial = {{ vx = 3.0 }} }} }},
+                                 {{ label = "slow", set = {{ "initial.vx" = 1.0 }} }}] }},
+]
+
+[[group]]
+name = "inline"
+seeds = 1
+limits = [{limits}]
+[group.scenario]
+duration = 1.5
+vehicle = {{ preset = "rc10" }}
+initial = {{ x = -0.1, y = -1.1, vx = 0.3 }}
+ground = {{ tire = {{ kind = "rc_floor" }} }}
+task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
+"#
+        );
+        let path = dir.join("suite.toml");
+        std::fs::write(&path, suite).unwrap();
+        path
+    }
+
+    #[test]
+    fn cases_are_the_product_of_the_axes_times_the_seeds() {
+        let dir = tempfile::tempdir().unwrap();
+        let suite = load(&write_suite(dir.path(), "")).unwrap();
+        assert_eq!(suite.name, "tiny");
+        assert_eq!(suite.groups[0].limits[0].name, "spin");
+        assert_eq!(suite.groups[1].limits.len(), 1);
+        let plan = prepare(&suite, &sweep::pool(Some(1)).unwrap()).unwrap();
+        assert_eq!(plan.cases.len(), 5);
+        assert_eq!(plan.scenarios.len(), 4 * 2 + 1);
+        let c = &plan.cases[1];
+        assert_eq!(c.labels, ["9.0", "slow"]);
+        assert_eq!(c.runs, 2..4);
+        // The group's `set` comes first, the axes' values after it.
+        assert_eq!(plan.scenarios[2].initial.vx, 1.0);
+        assert_eq!(plan.scenarios[0].initial.vx, 3.0);
+        assert_eq!(plan.scenarios[2].reference.nominal_curvature(), 1.0 / 9.0);
+        // Seeds from the scenario's own on.
+        assert_eq!((plan.scenarios[2].seed, plan.scenarios[3].seed), (3, 4));
+        assert_eq!(plan.scenarios[8].seed, 0);
+        assert_eq!(plan.scenarios[8].duration, 1.5);
+        assert_eq!(plan.cases[4].labels, Vec::<String>::new());
+    }
+
+    #[test]
+    fn a_report_is_the_same_bits_on_one_thread_and_two() {
+        let dir = tempfile::tempdir().unwrap();
+        let suite = load(&write_suite(
+            dir.path(),
+            r#"{ metric = "radius_error.max", max = 1e-9 }"#,
+        ))
+        .unwrap();
+        let report = |threads| {
+            let pool = sweep::pool(Some(threads)).unwrap();
+            let plan = prepare(&suite, &pool).unwrap();
+            run(&suite, &plan, &pool, &|| {}).unwrap()
+        };
+        let (one, two) = (report(1), report(2));
+        assert_eq!(one, two);
+        let out = |r: &Report, name: &str| {
+            let d = dir.path().join(name);
+            report::write_all(r, &d).unwrap();
+            ["cases.csv", "runs.csv", "summary.json", "overview.svg"]
+                .map(|f| std::fs::read_to_string(d.join(f)).unwrap())
+        };
+        assert_eq!(out(&one, "a"), out(&two, "b"));
+        // The inline group's impossible bound fails; the other group passes.
+        assert!(!one.passed());
+        assert!(one.groups[0].cases.iter().all(CaseReport::passed));
+        assert!(!one.groups[1].cases[0].passed());
+    }
+
+    #[test]
+    fn bad_suites_fail_naming_the_file_line_and_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = write_suite(dir.path(), "");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let broken = |from: &str, to: &str| {
+            assert!(text.contains(from), "{from}");
+            std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
+            let err =
+                load(&path).and_then(|s| prepare(&s, &sweep::pool(Some(1)).unwrap()).map(|_| s));
+            err.unwrap_err()
+        };
+        // An unknown key of the suite: its line.
+        let err = broken("seeds = 2", "seeds = 2\nseedz = 3");
+        assert!(err.is_invalid_input());
+        let msg = err.to_string();
+        assert!(
+            msg.contains("suite.toml:4") && msg.contains("seedz"),
+            "{msg}"
+        );
+        // A bad metric path, named with the suite's key.
+        let msg = broken("sideslip_abs_max\"", "sideslip_abs_max[\"").to_string();
+        assert!(
+            msg.contains("suite.toml:") && msg.contains("`sideslip_abs_max[`"),
+            "{msg}"
+        );
+        let msg = broken("max = 2.0", "min = 3.0, max = 2.0").to_string();
+        assert!(msg.contains("min <= max"), "{msg}");
+        // A misspelt scenario key in an axis: the loader's message, with the case and group.
+        let err = broken("task.radius", "task.radiuss");
+        assert!(err.is_invalid_input());
+        let msg = err.to_string();
+        assert!(
+            msg.contains("group `file`") && msg.contains("radiuss") && msg.contains("base.toml"),
+            "{msg}"
+        );
+        // A bad value in an inline scenario: the suite file, the group, no line.
+        let msg = broken("duration = 1.5", "duration = -1.5").to_string();
+        assert!(
+            msg.contains("group `inline`")
+                && msg.contains("inline scenario")
+                && msg.contains("`duration` = -1.5"),
+            "{msg}"
+        );
+        // No line: it would count the lines of the scenario as re-written, not the suite's.
+        assert!(msg.contains("inline scenario): `duration`"), "{msg}");
+        let msg = broken("scenario = \"base.toml\"", "scenario = \"nope.toml\"").to_string();
+        assert!(msg.contains("nope.toml"), "{msg}");
+        let msg = broken("name = \"inline\"", "name = \"file\"").to_string();
+        assert!(msg.contains("unique"), "{msg}");
+        let msg = broken(
+            "{ key = \"task.radius\", values = [9.0, 11.0] }",
+            "{ key = \"task.radius\" }",
+        )
+        .to_string();
+        assert!(
+            msg.contains("group `file`: axis 1") && msg.contains("suite.toml:7"),
+            "{msg}"
+        );
+        // No group of that name.
+        let mut suite = load(&write_suite(dir.path(), "")).unwrap();
+        let err = suite.retain_groups(&["nope".into()]).unwrap_err();
+        assert!(
+            err.is_invalid_input() && err.to_string().contains("file, inline"),
+            "{err}"
+        );
+        suite.retain_groups(&["inline".into()]).unwrap();
+        assert_eq!(suite.groups.len(), 1);
+    }
+}
