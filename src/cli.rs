@@ -1,4 +1,4 @@
-//! The `drift` command line: run scenarios, check them, print drift equilibria, sweep.
+//! The `drift` command line: run scenarios, check them, print drift equilibria, sweep, bench.
 //!
 //! A binary's module: it reports errors with `anyhow`, the libraries it calls return typed
 //! ones.
@@ -15,6 +15,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 
 use drift::io::scenario::{self, Scenario};
+use drift::sim::bench;
 use drift::sim::sweep::{self, GridAxis, RandomRange, SweepSpec};
 use drift::sim::{metrics, output, runner};
 
@@ -77,6 +78,25 @@ enum Command {
         drift sweep scenarios/fixed_circle.toml --random 32 --vary task.radius=8..12 \\\n      \
         --vary controller.overrides.curvature.pid.kp=0.5..2 --seed 7 --threads 2")]
     Sweep(SweepArgs),
+    /// Run a benchmark suite: every case over its noise seeds, in parallel, scored against the
+    /// suite's limits; print a table and the failed cases, write the summary.
+    ///
+    /// A suite (TOML, format in suites/README.md) has groups: a base scenario, axes of dotted
+    /// scenario keys whose Cartesian product gives the cases (one key, several keys that change
+    /// together, or named variants), seeds per case, and limits on metrics of metrics.json
+    /// (`radius_error_from[from=30].max`, `events[0].radius_recovery_time`…). A run passes when
+    /// every limit holds; a metric that is null (β never settled) or missing fails. Writes
+    /// cases.csv (worst value per case and limit), runs.csv, summary.json (every run's
+    /// metrics) and overview.svg. Exit code 0 when every run passes, 1 when any fails (or a
+    /// run cannot be made), 2 for an invalid suite; --no-fail reports failures and exits 0.
+    /// The same suite gives the same files whatever --threads.
+    #[command(after_help = "Examples:\n  \
+        drift bench suites/ci.toml --no-fail\n      \
+        the reduced suite CI runs, report only (seconds), into runs/ci-bench/\n  \
+        drift bench\n      \
+        the full robustness suite, suites/robustness.toml, into runs/robustness-bench/\n  \
+        drift bench --group rc10_fixed_circle --threads 2 --out runs/rc10")]
+    Bench(BenchArgs),
 }
 
 /// The vehicle presets.
@@ -181,6 +201,25 @@ struct SweepArgs {
     success_radius_error: f64,
 }
 
+#[derive(Debug, clap::Args)]
+struct BenchArgs {
+    /// The suite file (TOML).
+    #[arg(default_value = "suites/robustness.toml")]
+    suite: PathBuf,
+    /// Where to write the summary [default: runs/<suite name>-bench/].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Run only this group (repeatable).
+    #[arg(long, value_name = "NAME")]
+    group: Vec<String>,
+    /// Worker threads [default: one per core].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Report only: list the failed cases but exit 0.
+    #[arg(long)]
+    no_fail: bool,
+}
+
 /// Parses the command line, runs the command and returns the process's exit code: 0 on
 /// success, 2 for invalid input (a scenario or an argument), 1 for other failures.
 #[must_use]
@@ -232,6 +271,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Equilibria(args) => equilibria(&args),
         Command::Sweep(args) => run_sweep(&args),
+        Command::Bench(args) => run_bench(&args),
         Command::Check { files } => {
             let mut ok = true;
             for file in &files {
@@ -568,5 +608,68 @@ fn sweep_spec(args: &SweepArgs) -> sweep::Result<SweepSpec> {
             .collect::<Result<_, _>>()?,
         draw_seed: args.seed,
         seeds: args.seeds,
+    })
+}
+
+fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
+    if args.threads == Some(0) {
+        return Ok(invalid("--threads must be >= 1"));
+    }
+    let input = |e: bench::BenchError| {
+        if e.is_invalid_input() {
+            Ok(invalid(&e.to_string()))
+        } else {
+            Err(anyhow::Error::new(e))
+        }
+    };
+    let mut suite = match bench::load(&args.suite) {
+        Ok(s) => s,
+        Err(e) => return input(e),
+    };
+    if let Err(e) = suite.retain_groups(&args.group) {
+        return input(e);
+    }
+    let pool = sweep::pool(args.threads)?;
+    let plan = match bench::prepare(&suite, &pool) {
+        Ok(p) => p,
+        Err(e) => return input(e),
+    };
+    let bar = ProgressBar::with_draw_target(
+        Some(plan.scenarios.len() as u64),
+        ProgressDrawTarget::stderr(),
+    );
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:40} {pos}/{len} runs  {elapsed} (eta {eta})")
+    {
+        bar.set_style(style);
+    }
+    let report = bench::run(&suite, &plan, &pool, &|| bar.inc(1))?;
+    // The bar's own clock: the simulation itself never reads one.
+    let elapsed = bar.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| Path::new("runs").join(format!("{}-bench", suite.name)));
+    bench::report::write_all(&report, &dir)
+        .with_context(|| format!("writing the summary to {}", dir.display()))?;
+    print!("{}", bench::report::format_table(&report));
+    let failures = bench::report::format_failures(&report);
+    if !failures.is_empty() {
+        print!("\n{failures}");
+    }
+    println!(
+        "\n{} runs in {elapsed:.1} s wall; wrote {}: {}",
+        plan.scenarios.len(),
+        dir.display(),
+        bench::report::FILES.join(", ")
+    );
+    Ok(if report.passed() {
+        ExitCode::SUCCESS
+    } else if args.no_fail {
+        println!("--no-fail: failures reported, exit code 0");
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
     })
 }

@@ -538,6 +538,59 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
     }
 
     #[test]
+    fn a_reduced_suite_keeps_the_groups_with_fewer_seeds_and_values() {
+        let dir = tempfile::tempdir().unwrap();
+        write_suite(dir.path(), "");
+        let path = dir.path().join("ci.toml");
+        let write = |text: &str| std::fs::write(&path, text).unwrap();
+        write(
+            "reduces = \"suite.toml\"\nseeds = 1\n[keep]\nfile = { \"task.radius\" = [\"11.0\"] }\n",
+        );
+        let suite = load(&path).unwrap();
+        assert_eq!(
+            (suite.name.as_str(), suite.path.as_path()),
+            ("ci", path.as_path())
+        );
+        assert_eq!(suite.groups.len(), 2);
+        assert_eq!(suite.groups[0].seeds, 1);
+        assert_eq!(suite.groups[0].axes[0].levels.len(), 1);
+        assert_eq!(suite.groups[0].axes[0].levels[0].label, "11.0");
+        assert_eq!(suite.groups[0].axes[1].levels.len(), 2);
+        assert_eq!(
+            suite.groups[0].limits,
+            load(&dir.path().join("suite.toml")).unwrap().groups[0].limits
+        );
+        for (text, needle) in [
+            (
+                "reduces = \"suite.toml\"\n[keep]\nnope = {}\n",
+                "no group `nope`",
+            ),
+            (
+                "reduces = \"suite.toml\"\n[keep]\nfile = { R = [\"1\"] }\n",
+                "no axis \"R\"",
+            ),
+            (
+                "reduces = \"suite.toml\"\n[keep]\nfile = { start = [\"medium\"] }\n",
+                "labelled \"medium\"",
+            ),
+            ("reduces = \"ci.toml\"\n", "cannot reduce a third"),
+            ("[keep]\nfile = {}\n", "`keep` needs `reduces`"),
+            (
+                "reduces = \"suite.toml\"\nlimits = [{ metric = \"rows\", min = 1.0 }]\n",
+                "of its own",
+            ),
+        ] {
+            write(text);
+            let err = load(&path).unwrap_err();
+            assert!(
+                err.is_invalid_input() && err.to_string().contains(needle),
+                "{text}: {err}"
+            );
+            assert!(err.to_string().contains("ci.toml"), "{err}");
+        }
+    }
+
+    #[test]
     fn a_report_is_the_same_bits_on_one_thread_and_two() {
         let dir = tempfile::tempdir().unwrap();
         let suite = load(&write_suite(

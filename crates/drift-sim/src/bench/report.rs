@@ -200,18 +200,18 @@ pub fn format_failures(report: &Report) -> String {
                 if failing.is_empty() {
                     return None;
                 }
-                let why = match worst.status {
-                    Status::Missing => format!(" ({})", worst.note),
-                    _ => String::new(),
+                let worst_text = match worst.status {
+                    Status::Fail | Status::Pass => {
+                        format!("{} vs {}", l.value_text(worst), l.bound_text())
+                    }
+                    Status::NoValue => format!("none (needs {})", l.bound_text()),
+                    Status::Missing => {
+                        format!("missing: {} (needs {})", worst.note, l.bound_text())
+                    }
                 };
                 Some(format!(
-                    "{} {} {}{why} on {}/{} seeds",
+                    "{} {worst_text} on {}/{} seeds",
                     l.name,
-                    l.value_text(worst),
-                    match worst.status {
-                        Status::Fail | Status::Pass => format!("vs {}", l.bound_text()),
-                        Status::NoValue | Status::Missing => format!("(needs {})", l.bound_text()),
-                    },
                     failing.len(),
                     case.runs.len()
                 ))
@@ -343,7 +343,7 @@ fn write_overview(report: &Report, path: &Path) -> Result<()> {
     let lines: i32 = report
         .groups
         .iter()
-        .map(|g| 2 + i32::try_from(g.cases.len()).unwrap_or(i32::MAX / 2))
+        .map(|g| 3 + i32::try_from(g.cases.len()).unwrap_or(i32::MAX / 2))
         .sum();
     let columns = report
         .groups
@@ -379,19 +379,26 @@ fn text(area: &Area<'_>, s: &str, at: (i32, i32), size: u32) -> std::result::Res
         .map_err(|e| e.to_string())
 }
 
+/// A box `w` wide at (`x`, `y`) [px], one row per line of text.
 fn cell_box(
     area: &Area<'_>,
     (x, y): (i32, i32),
     w: i32,
     fill: RGBColor,
-    s: &str,
+    lines: &[&str],
 ) -> std::result::Result<(), String> {
+    let rows = i32::try_from(lines.len()).unwrap_or(1).max(1);
     area.draw(&Rectangle::new(
-        [(x, y), (x + w - 2, y + ROW - 2)],
+        [(x, y), (x + w - 2, y + rows * ROW - 2)],
         fill.filled(),
     ))
     .map_err(|e| e.to_string())?;
-    text(area, s, (x + 4, y + 3), 12)
+    let mut y = y;
+    for line in lines {
+        text(area, line, (x + 4, y + 3), 12)?;
+        y += ROW;
+    }
+    Ok(())
 }
 
 fn draw_group(area: &Area<'_>, g: &GroupReport, y: &mut i32) -> std::result::Result<(), String> {
@@ -399,26 +406,17 @@ fn draw_group(area: &Area<'_>, g: &GroupReport, y: &mut i32) -> std::result::Res
     text(area, &title, (MARGIN, *y + 2), 14)?;
     *y += ROW;
     let x_limits = MARGIN + LABEL_WIDTH + PASSED_WIDTH;
-    cell_box(area, (MARGIN, *y), LABEL_WIDTH, HEADER, &g.axes.join(", "))?;
-    cell_box(
-        area,
-        (MARGIN + LABEL_WIDTH, *y),
-        PASSED_WIDTH,
-        HEADER,
-        "passed",
-    )?;
+    let axes = g.axes.join(", ");
+    cell_box(area, (MARGIN, *y), LABEL_WIDTH, HEADER, &[&axes, ""])?;
+    let passed = (MARGIN + LABEL_WIDTH, *y);
+    cell_box(area, passed, PASSED_WIDTH, HEADER, &["passed", "seeds"])?;
     let mut x = x_limits;
     for l in &g.limits {
-        cell_box(
-            area,
-            (x, *y),
-            LIMIT_WIDTH,
-            HEADER,
-            &format!("{} {}", l.name, l.bound_text()),
-        )?;
+        let bound = l.bound_text();
+        cell_box(area, (x, *y), LIMIT_WIDTH, HEADER, &[&l.name, &bound])?;
         x += LIMIT_WIDTH;
     }
-    *y += ROW;
+    *y += 2 * ROW;
     for case in &g.cases {
         draw_case(area, g, case, *y)?;
         *y += ROW;
@@ -433,14 +431,14 @@ fn draw_case(
     y: i32,
 ) -> std::result::Result<(), String> {
     let fill = |passed: bool| if passed { PASS } else { FAIL };
-    cell_box(area, (MARGIN, y), LABEL_WIDTH, HEADER, &case.label())?;
+    cell_box(area, (MARGIN, y), LABEL_WIDTH, HEADER, &[&case.label()])?;
     let passed = format!("{}/{}", case.passed_runs(), case.runs.len());
     cell_box(
         area,
         (MARGIN + LABEL_WIDTH, y),
         PASSED_WIDTH,
         fill(case.passed()),
-        &passed,
+        &[&passed],
     )?;
     let mut x = MARGIN + LABEL_WIDTH + PASSED_WIDTH;
     for (i, l) in g.limits.iter().enumerate() {
@@ -455,7 +453,7 @@ fn draw_case(
             ),
             None => (NONE, "–".to_owned()),
         };
-        cell_box(area, (x, y), LIMIT_WIDTH, colour, &value)?;
+        cell_box(area, (x, y), LIMIT_WIDTH, colour, &[&value])?;
         x += LIMIT_WIDTH;
     }
     Ok(())

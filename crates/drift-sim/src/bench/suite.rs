@@ -1,5 +1,6 @@
 //! The suite file as written, and its validation into a [`Suite`].
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
@@ -16,16 +17,15 @@ struct SuiteFile {
     name: Option<String>,
     #[serde(default)]
     description: String,
-    #[serde(default = "one")]
-    seeds: usize,
+    seeds: Option<usize>,
     #[serde(default)]
     limits: Vec<LimitFile>,
     #[serde(default)]
     group: Vec<GroupFile>,
-}
-
-fn one() -> usize {
-    1
+    /// Another suite this one reduces: its groups, with `seeds` and the values in `keep`.
+    reduces: Option<PathBuf>,
+    /// Per group, per axis name, the labels of the values a reduced suite keeps.
+    keep: Option<BTreeMap<String, BTreeMap<String, Vec<String>>>>,
 }
 
 /// A `[[group]]` as written.
@@ -80,6 +80,11 @@ struct LimitFile {
 /// to the suite's folder), its keys, axes and limits checked. The cases themselves are
 /// validated by [`super::prepare`].
 pub(super) fn load(path: &Path) -> Result<Suite, BenchError> {
+    load_at(path, true)
+}
+
+/// [`load`], where `may_reduce` tells whether the suite may reduce another (only one level).
+fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         BenchError::Suite(ScenarioError {
             path: path.to_owned(),
@@ -92,14 +97,36 @@ pub(super) fn load(path: &Path) -> Result<Suite, BenchError> {
     let at = |key: &str, message: String| {
         BenchError::Suite(ScenarioError::at_key(path, &text, key, message))
     };
-    if file.seeds == 0 {
+    if file.seeds == Some(0) {
         return Err(at("seeds", "`seeds` = 0: must be >= 1".into()));
+    }
+    let dir = path.parent().unwrap_or(Path::new(""));
+    if let Some(reduced) = &file.reduces {
+        if !(file.group.is_empty() && file.limits.is_empty()) {
+            return Err(at(
+                "reduces",
+                "a suite that `reduces` another has no `group` or `limits` of its own".into(),
+            ));
+        }
+        if !may_reduce {
+            return Err(at(
+                "reduces",
+                "a suite that another one reduces cannot reduce a third".into(),
+            ));
+        }
+        let base = load_at(&dir.join(reduced), false)?;
+        return reduce(path, &text, file, base);
+    }
+    if file.keep.is_some() {
+        return Err(at(
+            "keep",
+            "`keep` needs `reduces` (the suite it reduces)".into(),
+        ));
     }
     if file.group.is_empty() {
         return Err(at("group", "the suite has no `[[group]]`".into()));
     }
     let suite_limits = limits(&file.limits, "limits", &at)?;
-    let dir = path.parent().unwrap_or(Path::new(""));
     let mut groups: Vec<Group> = Vec::with_capacity(file.group.len());
     for g in file.group {
         let name = g.name.trim().to_owned();
@@ -121,7 +148,7 @@ pub(super) fn load(path: &Path) -> Result<Suite, BenchError> {
                 message: format!("group `{name}`: {message}"),
             })
         };
-        let seeds = g.seeds.unwrap_or(file.seeds);
+        let seeds = g.seeds.or(file.seeds).unwrap_or(1);
         if seeds == 0 {
             return Err(fail("`seeds` = 0: must be >= 1".into()));
         }
@@ -177,14 +204,92 @@ pub(super) fn load(path: &Path) -> Result<Suite, BenchError> {
         });
     }
     Ok(Suite {
-        name: file.name.unwrap_or_else(|| {
-            path.file_stem()
-                .map_or_else(|| "suite".into(), |s| s.to_string_lossy().into_owned())
-        }),
+        name: file.name.unwrap_or_else(|| stem(path)),
         path: path.to_owned(),
         description: file.description,
         groups,
     })
+}
+
+/// The suite `base` reduced by `file`, at `path` with contents `text`: its name and
+/// description, its `seeds` for every group, and in each group named in its `keep` only the
+/// values of the named axes whose labels it lists.
+fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<Suite, BenchError> {
+    let at = |key: &str, message: String| {
+        BenchError::Suite(ScenarioError::at_key(path, text, key, message))
+    };
+    for (group_name, axes) in file.keep.unwrap_or_default() {
+        let names: Vec<&str> = base.groups.iter().map(|g| g.name.as_str()).collect();
+        let all = names.join(", ");
+        let group = base
+            .groups
+            .iter_mut()
+            .find(|g| g.name == group_name)
+            .ok_or_else(|| {
+                at(
+                    &group_name,
+                    format!(
+                        "`keep`: no group `{group_name}` in the reduced suite (its groups: {all})"
+                    ),
+                )
+            })?;
+        for (axis_name, labels) in axes {
+            let axis_names: Vec<String> = group
+                .axes
+                .iter()
+                .map(|a| format!("\"{}\"", a.name))
+                .collect();
+            let axis = group
+                .axes
+                .iter_mut()
+                .find(|a| a.name == axis_name)
+                .ok_or_else(|| {
+                    at(
+                        &group_name,
+                        format!(
+                            "`keep.{group_name}`: no axis \"{axis_name}\" (its axes: {})",
+                            axis_names.join(", ")
+                        ),
+                    )
+                })?;
+            if let Some(label) = labels
+                .iter()
+                .find(|l| !axis.levels.iter().any(|v| &v.label == *l))
+            {
+                let known: Vec<&str> = axis.levels.iter().map(|v| v.label.as_str()).collect();
+                return Err(at(
+                    &group_name,
+                    format!(
+                        "`keep.{group_name}`: axis \"{axis_name}\" has no value labelled \"{label}\" \
+                         (its labels: {})",
+                        known.join(", ")
+                    ),
+                ));
+            }
+            if labels.is_empty() {
+                return Err(at(
+                    &group_name,
+                    format!("`keep.{group_name}`: axis \"{axis_name}\" keeps nothing"),
+                ));
+            }
+            axis.levels.retain(|v| labels.contains(&v.label));
+        }
+    }
+    if let Some(n) = file.seeds {
+        for g in &mut base.groups {
+            g.seeds = n;
+        }
+    }
+    base.name = file.name.unwrap_or_else(|| stem(path));
+    base.description = file.description;
+    base.path = path.to_owned();
+    Ok(base)
+}
+
+/// The file's stem, the default suite name.
+fn stem(path: &Path) -> String {
+    path.file_stem()
+        .map_or_else(|| "suite".into(), |s| s.to_string_lossy().into_owned())
 }
 
 /// What an inline scenario is called in errors: the suite file and the group.
