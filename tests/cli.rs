@@ -289,16 +289,170 @@ fn sweep_rejects_bad_keys_with_the_loaders_message() {
     assert_eq!(o.status.code(), Some(2));
 }
 
+/// A one-group suite of 2 s runs on the fixed circle (2 radii × 2 seeds) with `limit`.
+fn tiny_suite(dir: &Path, limit: &str) -> PathBuf {
+    let path = dir.join("tiny.toml");
+    let text = format!(
+        r#"
+name = "tiny"
+seeds = 2
+[[group]]
+name = "circle"
+scenario = "{}"
+set = {{ duration = 2.0 }}
+axes = [{{ name = "R", keys = ["task.radius", "initial.y"], values = [[10.0, -11.0], [12.0, -13.0]] }}]
+limits = [{limit}]
+"#,
+        fixed_circle()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn bench_exits_0_when_every_run_passes_and_1_listing_the_failures() {
+    let dir = tempfile::tempdir().unwrap();
+    let pass = tiny_suite(
+        dir.path(),
+        r#"{ metric = "sideslip_abs_max", max = 2.0, unit = "rad" }"#,
+    );
+    let out = dir.path().join("pass");
+    let o = drift(&["bench", s(&pass), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("tiny: 2 cases, 4 runs; passed 4/4 runs"),
+        "{text}"
+    );
+    assert!(!text.contains("FAILED"), "{text}");
+    for f in ["cases.csv", "runs.csv", "summary.json", "overview.svg"] {
+        assert!(std::fs::metadata(out.join(f)).unwrap().len() > 0, "{f}");
+    }
+
+    let fail = tiny_suite(
+        dir.path(),
+        r#"{ name = "radius", metric = "radius_error.max", max = 1e-9, unit = "%" },
+           { metric = "steady.no_such_metric", max = 1.0 }"#,
+    );
+    let out = dir.path().join("fail");
+    let o = drift(&["bench", s(&fail), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("FAILED: 2 of 2 cases (4 of 4 runs)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("circle [12.0, -13.0] seeds 1 2: radius "),
+        "{text}"
+    );
+    assert!(
+        text.contains("missing: no `no_such_metric` in `steady`"),
+        "{text}"
+    );
+    assert!(
+        out.join("summary.json").exists(),
+        "the summary is written on failure too"
+    );
+    let o = drift(&["bench", s(&fail), "--out", s(&out), "--no-fail"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("FAILED") && stdout(&o).contains("--no-fail"));
+}
+
+#[test]
+fn bench_writes_the_same_files_on_one_thread_and_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let suite = tiny_suite(dir.path(), r#"{ metric = "radius_error.max", max = 0.2 }"#);
+    let files = |threads: &str| {
+        let out = dir.path().join(threads);
+        let o = drift(&["bench", s(&suite), "--threads", threads, "--out", s(&out)]);
+        assert!(o.status.code().is_some_and(|c| c <= 1), "{}", stderr(&o));
+        ["cases.csv", "runs.csv", "summary.json", "overview.svg"]
+            .map(|f| std::fs::read(out.join(f)).unwrap())
+    };
+    assert_eq!(files("1"), files("2"));
+}
+
+#[test]
+fn bench_rejects_bad_suites_with_exit_2_naming_the_file_line_and_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = r#"{ metric = "sideslip_abs_max", max = 2.0 }"#;
+    let out = dir.path().join("out");
+    for (from, to, needle) in [
+        (
+            "seeds = 2",
+            "seeds = 2\nseedz = 1",
+            "tiny.toml:4: unknown field `seedz`",
+        ),
+        ("\"task.radius\"", "\"task.radiuss\"", "radiuss"),
+        (
+            "sideslip_abs_max",
+            "sideslip_abs_max[",
+            "`sideslip_abs_max[`",
+        ),
+    ] {
+        let path = tiny_suite(dir.path(), good);
+        let text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replacen(from, to, 1);
+        std::fs::write(&path, text).unwrap();
+        let o = drift(&["bench", s(&path), "--out", s(&out)]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{to}: {err}");
+        assert!(
+            err.contains(needle) && err.contains("tiny.toml"),
+            "{to}: {err}"
+        );
+        assert!(!out.exists());
+    }
+    let path = tiny_suite(dir.path(), good);
+    let o = drift(&["bench", s(&path), "--group", "nope", "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no group `nope`") && stderr(&o).contains("circle"));
+    let o = drift(&["bench", s(&dir.path().join("missing.toml"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("missing.toml"));
+}
+
+/// The first example of `drift bench --help` runs as written, from the repository root.
+#[test]
+fn bench_help_teaches_with_an_example_that_runs() {
+    let o = drift(&["bench", "--help"]);
+    assert!(o.status.success());
+    let help = stdout(&o);
+    for needle in ["suites/README.md", "Exit code", "--no-fail", "metrics.json"] {
+        assert!(help.contains(needle), "{needle} in\n{help}");
+    }
+    let example = help
+        .lines()
+        .map(str::trim)
+        .find(|l| l.starts_with("drift bench "))
+        .unwrap();
+    assert_eq!(example, "drift bench suites/ci.toml --no-fail");
+    let args: Vec<&str> = example.split_whitespace().skip(1).collect();
+    let o = Command::new(env!("CARGO_BIN_EXE_drift"))
+        .args(&args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("wrote runs/ci-bench"), "{}", stdout(&o));
+    let summary = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/ci-bench/summary.json");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
+    assert_eq!(json["suite"], "ci");
+}
+
 #[test]
 fn every_subcommand_has_help_with_an_example() {
-    for cmd in ["run", "check", "equilibria", "sweep"] {
+    for cmd in ["run", "check", "equilibria", "sweep", "bench"] {
         let o = drift(&[cmd, "--help"]);
         assert!(o.status.success(), "{cmd}: {}", stderr(&o));
         assert!(stdout(&o).contains("Example"), "{cmd}:\n{}", stdout(&o));
     }
     let o = drift(&["--help"]);
     assert!(o.status.success());
-    for cmd in ["run", "check", "equilibria", "sweep"] {
+    for cmd in ["run", "check", "equilibria", "sweep", "bench"] {
         assert!(stdout(&o).contains(cmd));
     }
 }

@@ -18,4 +18,5 @@ mod model_integration;
 mod model_properties;
 mod reference;
 mod scenarios;
+mod suites;
 mod util;

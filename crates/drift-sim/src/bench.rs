@@ -59,12 +59,14 @@ pub enum BenchError {
     #[error("{0}")]
     Suite(ScenarioError),
     /// A group's base scenario or one of its cases does not load.
-    #[error("group `{group}`: {source}")]
+    #[error("{}: group `{group}`: {source}", suite.display())]
     Group {
+        /// The suite file.
+        suite: PathBuf,
         /// The group.
         group: String,
         /// The loader's error, with the case's assignments.
-        source: SweepError,
+        source: Box<SweepError>,
     },
     /// `--group` names no group of the suite.
     #[error("no group `{name}` in {path}; its groups: {groups}")]
@@ -220,12 +222,13 @@ pub fn prepare(suite: &Suite, pool: &rayon::ThreadPool) -> Result<Plan, BenchErr
     let mut scenarios = Vec::new();
     for (gi, group) in suite.groups.iter().enumerate() {
         let group_error = |source: SweepError| BenchError::Group {
+            suite: suite.path.clone(),
             group: group.name.clone(),
-            source: if group.inline {
+            source: Box::new(if group.inline {
                 without_line(source)
             } else {
                 source
-            },
+            }),
         };
         let first_seed = sweep::base_seed(&group.base.document).map_err(group_error)?;
         let seeds = sweep::noise_seeds(first_seed, group.seeds);

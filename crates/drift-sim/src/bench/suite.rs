@@ -157,8 +157,9 @@ fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
                 let scenario_path = dir.join(file);
                 let base =
                     Base::load(&scenario_path, None).map_err(|source| BenchError::Group {
+                        suite: path.to_owned(),
                         group: name.clone(),
-                        source,
+                        source: Box::new(source),
                     })?;
                 (file.clone(), false, base)
             }
@@ -166,8 +167,9 @@ fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
                 let text = toml::to_string(table).map_err(|e| fail(e.to_string()))?;
                 let label = inline_label(path, &name);
                 let base = Base::parse(text, &label, None).map_err(|source| BenchError::Group {
+                    suite: path.to_owned(),
                     group: name.clone(),
-                    source: super::without_line(source),
+                    source: Box::new(super::without_line(source)),
                 })?;
                 ("inline".to_owned(), true, base)
             }
