@@ -47,4 +47,13 @@ for f in trace.csv metrics.json log.mcap panels.svg; do test -s "$out/fixed_circ
 rm -rf "$out"
 cargo run --release --locked --example equilibrium >/dev/null
 
+# REPORT ONLY for now: today's controller fails cases of the robustness benchmark (issue 12),
+# so this step prints the reduced suite's table and failures but does not fail CI (--no-fail).
+# Once the controller passes, drop --no-fail so that a failed case fails CI.
+step "the reduced robustness benchmark (suites/ci.toml), report only"
+out="$(mktemp -d)"
+cargo run --release --locked -- bench suites/ci.toml --no-fail --out "$out/ci-bench"
+for f in cases.csv runs.csv summary.json overview.svg; do test -s "$out/ci-bench/$f"; done
+rm -rf "$out"
+
 printf '\nall checks passed\n'
