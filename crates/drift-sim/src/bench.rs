@@ -7,7 +7,7 @@
 //! product gives its *cases* (an axis is one dotted key with its values, several keys that
 //! change together, or named variants that set several keys), a number of noise seeds, and
 //! limits on metrics of `metrics.json` ([`score`]). Keys are edited into the scenario's TOML
-//! document before validation, with [`sweep`](crate::sweep)'s machinery, so any key of the
+//! document before validation, with [`sweep`]'s machinery, so any key of the
 //! scenario schema, present or future, can be set or varied, and a misspelt one fails as it
 //! would in the scenario file.
 //!

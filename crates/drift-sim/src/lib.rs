@@ -1,5 +1,5 @@
 //! The deterministic drift simulator's front end: the closed-loop runner with its sensors,
-//! metrics, plots, CSV traces, sweeps, and the command line. Scenario files, the trace row and
+//! metrics, plots, CSV traces, sweeps and benchmark suites. Scenario files, the trace row and
 //! the MCAP log are [`drift_io`]'s, shared with the car.
 //!
 //! Units and frames are those of [`drift_model`]: SI, world frame x/y/z-up.
