@@ -482,7 +482,7 @@ mod tests {
         let limits = vec![
             limit("settled", "beta_settling_time", 15.0, "s"),
             limit("radius", "radius_error_from[from=30].max", 0.01, "%"),
-            limit("steer rate", "steady.steering_rate_rms", 0.2, "rad/s"),
+            limit("not yet", "steady.no_such_metric", 0.2, "rad/s"),
         ];
         let metrics = |settle: Option<f64>, radius: f64| {
             serde_json::json!({
@@ -593,7 +593,7 @@ mod tests {
             "{failures}"
         );
         assert!(
-            failures.contains("no `steering_rate_rms` in `steady`"),
+            failures.contains("no `no_such_metric` in `steady`"),
             "{failures}"
         );
     }

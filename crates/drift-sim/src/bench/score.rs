@@ -420,10 +420,10 @@ mod tests {
         let r = score(&limit("radius_error_from[from=15].max", None, Some(1.0)));
         assert_eq!(r.status, Status::NoValue);
         // Not computed at all: missing, saying where the path broke off.
-        let r = score(&limit("steady.steering_rate_rms", None, Some(0.2)));
+        let r = score(&limit("steady.no_such_metric", None, Some(0.2)));
         assert_eq!(r.status, Status::Missing);
         assert!(
-            r.note.contains("`steering_rate_rms`") && r.note.contains("`steady`"),
+            r.note.contains("`no_such_metric`") && r.note.contains("`steady`"),
             "{}",
             r.note
         );
