@@ -622,13 +622,10 @@ fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             Err(anyhow::Error::new(e))
         }
     };
-    let mut suite = match bench::load(&args.suite) {
+    let suite = match bench::load(&args.suite, &args.group) {
         Ok(s) => s,
         Err(e) => return input(e),
     };
-    if let Err(e) = suite.retain_groups(&args.group) {
-        return input(e);
-    }
     let pool = sweep::pool(args.threads)?;
     let plan = match bench::prepare(&suite, &pool) {
         Ok(p) => p,

@@ -10,7 +10,7 @@ fn every_shipped_suite_validates_every_run() {
     let pool = sweep::pool(None).unwrap();
     let mut runs = Vec::new();
     for name in ["robustness", "ci"] {
-        let suite = bench::load(&dir.join(format!("{name}.toml"))).unwrap();
+        let suite = bench::load(&dir.join(format!("{name}.toml")), &[]).unwrap();
         let plan = bench::prepare(&suite, &pool).unwrap();
         assert!(plan.scenarios.iter().all(|s| s.duration > 0.0));
         runs.push(plan.scenarios.len());

@@ -30,7 +30,7 @@
 //! axes = [{ key = "task.radius", values = [9.0, 10.0] }]
 //! limits = [{ metric = "sideslip_abs_max", max = 2.0, unit = "rad" }]
 //! "#)?;
-//! let suite = drift_sim::bench::load(&suite)?;
+//! let suite = drift_sim::bench::load(&suite, &[])?;
 //! let pool = drift_sim::sweep::pool(Some(1))?;
 //! let plan = drift_sim::bench::prepare(&suite, &pool)?;
 //! assert_eq!(plan.scenarios.len(), 4); // 2 cases × 2 seeds
@@ -108,8 +108,10 @@ pub struct Suite {
     pub name: String,
     /// What it measures.
     pub description: String,
-    /// Its groups, in file order.
+    /// Its groups, in file order (those asked for, see [`load`]).
     pub groups: Vec<Group>,
+    /// The names of the file's groups that were not asked for, and not loaded.
+    pub other_groups: Vec<String>,
 }
 
 /// A group of cases on one base scenario.
@@ -153,38 +155,16 @@ pub struct Level {
     pub assignments: Assignments,
 }
 
-impl Suite {
-    /// Keeps only the groups named in `names` (all when empty), in the suite's order.
-    ///
-    /// # Errors
-    /// [`BenchError::UnknownGroup`] for a name that is not a group of the suite.
-    pub fn retain_groups(&mut self, names: &[String]) -> Result<(), BenchError> {
-        if let Some(name) = names
-            .iter()
-            .find(|n| !self.groups.iter().any(|g| &g.name == *n))
-        {
-            let all: Vec<&str> = self.groups.iter().map(|g| g.name.as_str()).collect();
-            return Err(BenchError::UnknownGroup {
-                name: name.clone(),
-                path: self.path.clone(),
-                groups: all.join(", "),
-            });
-        }
-        if !names.is_empty() {
-            self.groups.retain(|g| names.contains(&g.name));
-        }
-        Ok(())
-    }
-}
-
-/// Loads and validates the suite file at `path`; the groups' scenario paths are relative to
-/// its folder.
+/// Loads and validates the suite file at `path`, only the groups named in `only` (every group
+/// when it is empty, in the file's order); the groups' scenario paths are relative to its
+/// folder. A group left out is not loaded, so its scenario may be broken.
 ///
 /// # Errors
 /// [`BenchError::Suite`] naming the file, line, key and value; [`BenchError::Group`] when a
-/// group's scenario does not load.
-pub fn load(path: &Path) -> Result<Suite, BenchError> {
-    suite::load(path)
+/// group's scenario does not load; [`BenchError::UnknownGroup`] for a name in `only` that is
+/// not a group of the suite.
+pub fn load(path: &Path, only: &[String]) -> Result<Suite, BenchError> {
+    suite::load(path, only)
 }
 
 /// A case: one combination of a group's axis values.
@@ -519,7 +499,7 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
     #[test]
     fn cases_are_the_product_of_the_axes_times_the_seeds() {
         let dir = tempfile::tempdir().unwrap();
-        let suite = load(&write_suite(dir.path(), "")).unwrap();
+        let suite = load(&write_suite(dir.path(), ""), &[]).unwrap();
         assert_eq!(suite.name, "tiny");
         assert_eq!(suite.groups[0].limits[0].name, "spin");
         assert_eq!(suite.groups[1].limits.len(), 1);
@@ -549,7 +529,7 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
         write(
             "reduces = \"suite.toml\"\nseeds = 1\n[keep]\nfile = { \"task.radius\" = [\"11.0\"] }\n",
         );
-        let suite = load(&path).unwrap();
+        let suite = load(&path, &[]).unwrap();
         assert_eq!(
             (suite.name.as_str(), suite.path.as_path()),
             ("ci", path.as_path())
@@ -559,9 +539,12 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
         assert_eq!(suite.groups[0].axes[0].levels.len(), 1);
         assert_eq!(suite.groups[0].axes[0].levels[0].label, "11.0");
         assert_eq!(suite.groups[0].axes[1].levels.len(), 2);
+        // `keep` of a group left out by `only` is not an error.
+        let only = load(&path, &["inline".into()]).unwrap();
+        assert_eq!((only.groups.len(), only.other_groups.len()), (1, 1));
         assert_eq!(
             suite.groups[0].limits,
-            load(&dir.path().join("suite.toml")).unwrap().groups[0].limits
+            load(&dir.path().join("suite.toml"), &[]).unwrap().groups[0].limits
         );
         for (text, needle) in [
             (
@@ -584,7 +567,7 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
             ),
         ] {
             write(text);
-            let err = load(&path).unwrap_err();
+            let err = load(&path, &[]).unwrap_err();
             assert!(
                 err.is_invalid_input() && err.to_string().contains(needle),
                 "{text}: {err}"
@@ -596,10 +579,10 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
     #[test]
     fn a_report_is_the_same_bits_on_one_thread_and_two() {
         let dir = tempfile::tempdir().unwrap();
-        let suite = load(&write_suite(
-            dir.path(),
-            r#"{ metric = "radius_error.max", max = 1e-9 }"#,
-        ))
+        let suite = load(
+            &write_suite(dir.path(), r#"{ metric = "radius_error.max", max = 1e-9 }"#),
+            &[],
+        )
         .unwrap();
         let report = |threads| {
             let pool = sweep::pool(Some(threads)).unwrap();
@@ -629,8 +612,8 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
         let broken = |from: &str, to: &str| {
             assert!(text.contains(from), "{from}");
             std::fs::write(&path, text.replacen(from, to, 1)).unwrap();
-            let err =
-                load(&path).and_then(|s| prepare(&s, &sweep::pool(Some(1)).unwrap()).map(|_| s));
+            let err = load(&path, &[])
+                .and_then(|s| prepare(&s, &sweep::pool(Some(1)).unwrap()).map(|_| s));
             err.unwrap_err()
         };
         // An unknown key of the suite: its line.
@@ -680,14 +663,17 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
             msg.contains("group `file`: axis 1") && msg.contains("suite.toml:7"),
             "{msg}"
         );
-        // No group of that name.
-        let mut suite = load(&write_suite(dir.path(), "")).unwrap();
-        let err = suite.retain_groups(&["nope".into()]).unwrap_err();
+        // No group of that name; a group left out is not loaded, so it may be broken.
+        let path = write_suite(dir.path(), "");
+        let err = load(&path, &["nope".into()]).unwrap_err();
         assert!(
             err.is_invalid_input() && err.to_string().contains("file, inline"),
             "{err}"
         );
-        suite.retain_groups(&["inline".into()]).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, text.replacen("base.toml", "nope.toml", 1)).unwrap();
+        let suite = load(&path, &["inline".into()]).unwrap();
+        assert_eq!(suite.other_groups, ["file"]);
         assert_eq!(suite.groups.len(), 1);
     }
 }

@@ -79,12 +79,12 @@ struct LimitFile {
 /// Loads and validates the suite at `path`: its groups' base scenarios are loaded (relative
 /// to the suite's folder), its keys, axes and limits checked. The cases themselves are
 /// validated by [`super::prepare`].
-pub(super) fn load(path: &Path) -> Result<Suite, BenchError> {
-    load_at(path, true)
+pub(super) fn load(path: &Path, only: &[String]) -> Result<Suite, BenchError> {
+    load_at(path, only, true)
 }
 
 /// [`load`], where `may_reduce` tells whether the suite may reduce another (only one level).
-fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
+fn load_at(path: &Path, only: &[String], may_reduce: bool) -> Result<Suite, BenchError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         BenchError::Suite(ScenarioError {
             path: path.to_owned(),
@@ -114,7 +114,7 @@ fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
                 "a suite that another one reduces cannot reduce a third".into(),
             ));
         }
-        let base = load_at(&dir.join(reduced), false)?;
+        let base = load_at(&dir.join(reduced), only, false)?;
         return reduce(path, &text, file, base);
     }
     if file.keep.is_some() {
@@ -127,14 +127,31 @@ fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
         return Err(at("group", "the suite has no `[[group]]`".into()));
     }
     let suite_limits = limits(&file.limits, "limits", &at)?;
+    let names: Vec<String> = file
+        .group
+        .iter()
+        .map(|g| g.name.trim().to_owned())
+        .collect();
+    if let Some(name) = only.iter().find(|n| !names.contains(n)) {
+        return Err(BenchError::UnknownGroup {
+            name: name.clone(),
+            path: path.to_owned(),
+            groups: names.join(", "),
+        });
+    }
+    let mut other_groups = Vec::new();
     let mut groups: Vec<Group> = Vec::with_capacity(file.group.len());
-    for g in file.group {
+    for (i, g) in file.group.into_iter().enumerate() {
         let name = g.name.trim().to_owned();
-        if name.is_empty() || groups.iter().any(|other| other.name == name) {
+        if name.is_empty() || names.get(..i).is_some_and(|before| before.contains(&name)) {
             return Err(at(
                 "name",
                 format!("group `name` = \"{name}\": must be non-empty and unique"),
             ));
+        }
+        if !only.is_empty() && !only.contains(&name) {
+            other_groups.push(name);
+            continue;
         }
         // Errors inside a group name it; the line is the group's `name`.
         let line = text
@@ -207,6 +224,7 @@ fn load_at(path: &Path, may_reduce: bool) -> Result<Suite, BenchError> {
     }
     Ok(Suite {
         name: file.name.unwrap_or_else(|| stem(path)),
+        other_groups,
         path: path.to_owned(),
         description: file.description,
         groups,
@@ -221,6 +239,9 @@ fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<S
         BenchError::Suite(ScenarioError::at_key(path, text, key, message))
     };
     for (group_name, axes) in file.keep.unwrap_or_default() {
+        if base.other_groups.contains(&group_name) {
+            continue;
+        }
         let names: Vec<&str> = base.groups.iter().map(|g| g.name.as_str()).collect();
         let all = names.join(", ");
         let group = base
