@@ -106,6 +106,8 @@ enum VehicleArg {
     Fullsize,
     /// The 1/10 car.
     Rc10,
+    /// The 1/5-scale car (its drifts of R 2.5 m and more are open-loop unstable).
+    Rc5,
 }
 
 /// The tire presets.
@@ -117,6 +119,8 @@ enum TireArg {
     Ice,
     /// B 6, C 2, D 0.4 (the rc10 car's floor).
     RcFloor,
+    /// B 10, C 1.9, D 0.8 (rubber on dry asphalt, the rc5 car's).
+    Asphalt,
 }
 
 /// What the table's grip axis means.
@@ -133,16 +137,16 @@ struct EquilibriaArgs {
     /// The vehicle.
     #[arg(long, value_enum, default_value = "fullsize")]
     vehicle: VehicleArg,
-    /// The tire [default: snow for fullsize, rc-floor for rc10].
+    /// The tire [default: snow for fullsize, rc-floor for rc10, asphalt for rc5].
     #[arg(long, value_enum, conflicts_with = "mu")]
     tire: Option<TireArg>,
     /// A constant friction coefficient μ [-] instead of a magic-formula tire.
     #[arg(long)]
     mu: Option<f64>,
-    /// Circle radius [m] [default: 10 for fullsize, 1 for rc10].
+    /// Circle radius [m] [default: 10 for fullsize, 1 for rc10, 2.5 for rc5].
     #[arg(long, allow_hyphen_values = true)]
     radius: Option<f64>,
-    /// Sideslip β [rad], negative [default: −3π/8 for fullsize, −1.2 for rc10].
+    /// Sideslip β [rad], negative [default: −3π/8 for fullsize, −1.2 for rc10, −1.1 for rc5].
     #[arg(long, allow_hyphen_values = true)]
     beta: Option<f64>,
     /// Print JSON instead of a table.
@@ -375,12 +379,14 @@ fn equilibria(args: &EquilibriaArgs) -> anyhow::Result<ExitCode> {
             -3.0 * std::f64::consts::PI / 8.0,
         ),
         VehicleArg::Rc10 => (VehicleParams::rc10(), "rc10", TireArg::RcFloor, 1.0, -1.2),
+        VehicleArg::Rc5 => (VehicleParams::rc5(), "rc5", TireArg::Asphalt, 2.5, -1.1),
     };
     let vehicle = Vehicle::new(params).context("building the vehicle")?;
     let tire_params = |t: TireArg| match t {
         TireArg::Snow => TireParams::SNOW,
         TireArg::Ice => TireParams::ICE,
         TireArg::RcFloor => TireParams::RC_FLOOR,
+        TireArg::Asphalt => TireParams::ASPHALT,
     };
     let tire_arg = args.tire.unwrap_or(default_tire);
     let tire: TireModel = match args.mu {

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 /// A tire–ground pairing: a named preset or explicit coefficients.
 ///
-/// In TOML: `{ kind = "snow" }`, `{ kind = "ice" }`, `{ kind = "rc_floor" }`,
+/// In TOML: `{ kind = "snow" }`, `{ kind = "ice" }`, `{ kind = "rc_floor" }`, `{ kind = "asphalt" }`,
 /// `{ kind = "pacejka", b = 5.0, c = 2.0, d = 0.3 }` or `{ kind = "constant", mu = 0.12 }`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -30,6 +30,8 @@ pub enum GroundTire {
     Ice,
     /// The rc10 car's floor tire, B 6, C 2, D 0.4.
     RcFloor,
+    /// Rubber on dry asphalt (the rc5 car's), B 10, C 1.9, D 0.8.
+    Asphalt,
     /// Magic-formula coefficients.
     Pacejka(TireParams),
     /// A constant friction coefficient.
@@ -47,6 +49,7 @@ impl GroundTire {
             Self::Snow => TireParams::SNOW.into(),
             Self::Ice => TireParams::ICE.into(),
             Self::RcFloor => TireParams::RC_FLOOR.into(),
+            Self::Asphalt => TireParams::ASPHALT.into(),
             Self::Pacejka(p) => p.into(),
             Self::Constant { mu } => TireModel::Constant { mu },
         }
@@ -122,7 +125,7 @@ pub type Task = Circle;
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct VehicleChoice {
-    /// `"fullsize"` or `"rc10"`.
+    /// `"fullsize"`, `"rc10"` or `"rc5"`.
     pub preset: Option<VehiclePreset>,
     /// Explicit parameters.
     pub params: Option<VehicleParams>,
@@ -137,6 +140,7 @@ impl VehicleChoice {
         match (self.preset, self.params) {
             (Some(VehiclePreset::Fullsize), None) => Ok(VehicleParams::fullsize()),
             (Some(VehiclePreset::Rc10), None) => Ok(VehicleParams::rc10()),
+            (Some(VehiclePreset::Rc5), None) => Ok(VehicleParams::rc5()),
             (None, Some(p)) => Ok(p),
             _ => Err("`vehicle` needs exactly one of `preset` or `params`".into()),
         }
@@ -151,6 +155,8 @@ pub enum VehiclePreset {
     Fullsize,
     /// [`VehicleParams::rc10`].
     Rc10,
+    /// [`VehicleParams::rc5`].
+    Rc5,
 }
 
 /// The controller presets.
@@ -338,6 +344,7 @@ impl ActuatorChoice {
         let wheel_speed = self.wheel_speed.unwrap_or_default();
         let defaults = match preset {
             Some(VehiclePreset::Rc10) => Some(ActuatorParams::rc10()),
+            Some(VehiclePreset::Rc5) => Some(ActuatorParams::rc5()),
             Some(VehiclePreset::Fullsize) => Some(ActuatorParams::fullsize()),
             None => None,
         };

@@ -141,6 +141,26 @@ impl ActuatorParams {
         }
     }
 
+    /// The 1/5-scale car ([`VehicleParams::rc5`](crate::VehicleParams::rc5)): no sourced
+    /// figures exist for this class in `docs/actuators.md`, so these are the 1/10 car's
+    /// ([`ActuatorParams::rc10`]) with a range of ±0.45 rad (large-scale servos turn the same
+    /// angles at similar rates, with more torque) and half the wheel acceleration (heavier
+    /// wheels and drive train): estimates, to be measured.
+    #[must_use]
+    pub fn rc5() -> Self {
+        let rc10 = Self::rc10();
+        Self {
+            steering: SteeringParams {
+                range: 0.45,
+                ..rc10.steering
+            },
+            wheel_speed: WheelSpeedParams {
+                acceleration_limit: 50.0,
+                ..rc10.wheel_speed
+            },
+        }
+    }
+
     /// The full-size rear-drive car ([`VehicleParams::fullsize`](crate::VehicleParams::fullsize))
     /// with electric power steering and an electric drive.
     ///

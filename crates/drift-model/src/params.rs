@@ -91,6 +91,31 @@ impl VehicleParams {
         }
     }
 
+    /// A 1/5-scale rear-biased car, for a class no controller default was tuned on: m 9.5 kg,
+    /// I_z 0.57 kg·m², l_f 0.29 m, l_r 0.23 m (55 % of the weight on the rear axle), wheel
+    /// radius 0.085 m, h 0.09 m, g 9.81 m/s², slip-speed floor 0.03 m/s.
+    ///
+    /// Sources and estimates: 1/5 on-road and off-road cars (HPI Baja 5B, FG and similar) weigh
+    /// 9–11 kg on a 0.52–0.57 m wheelbase with 170 mm tyres; I_z is the uniform-box estimate
+    /// m (L² + W²)/12 for a 0.75 m × 0.40 m chassis; h is a measured-class guess. Paired with
+    /// [`TireParams::ASPHALT`](crate::TireParams::ASPHALT) its drifts of R 2.5 m and more have
+    /// an open-loop unstable mode (`drift equilibria --vehicle rc5`), as a rear-drive car's
+    /// drift commonly has.
+    #[must_use]
+    pub fn rc5() -> Self {
+        Self {
+            mass: 9.5,
+            yaw_inertia: 0.57,
+            lf: 0.29,
+            lr: 0.23,
+            wheel_radius_front: 0.085,
+            wheel_radius_rear: 0.085,
+            cg_height: 0.09,
+            gravity: 9.81,
+            slip_speed_floor: 0.03,
+        }
+    }
+
     /// Wheelbase l_f + l_r \[m\].
     #[must_use]
     pub fn wheelbase(&self) -> f64 {
@@ -150,6 +175,9 @@ mod tests {
         let rc = VehicleParams::rc10();
         rc.validate().unwrap();
         rc.check_tire(&TireParams::RC_FLOOR.into()).unwrap();
+        let rc5 = VehicleParams::rc5();
+        rc5.validate().unwrap();
+        rc5.check_tire(&TireParams::ASPHALT.into()).unwrap();
     }
 
     #[test]

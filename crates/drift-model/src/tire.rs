@@ -52,6 +52,15 @@ impl TireParams {
         d: 0.4,
     };
 
+    /// Rubber on dry asphalt, for the [`rc5`](crate::VehicleParams::rc5) car: B 10, C 1.9,
+    /// D 0.8, within the range of published lateral magic-formula fits of road tyres
+    /// (C 1.3–1.9, peak μ 0.8–1.1, B·C·D of 10–20 per unit slip), not picked for stability.
+    pub const ASPHALT: Self = Self {
+        b: 10.0,
+        c: 1.9,
+        d: 0.8,
+    };
+
     /// Checks that the coefficients are finite, positive and C ≤ 2.
     ///
     /// # Errors

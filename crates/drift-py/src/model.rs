@@ -70,6 +70,15 @@ impl VehicleParams {
         }
     }
 
+    /// A 1/5-scale rear-biased car (m 9.5 kg, r 0.085 m) whose larger drifts are open-loop
+    /// unstable on asphalt.
+    #[staticmethod]
+    fn rc5() -> Self {
+        Self {
+            inner: drift_model::VehicleParams::rc5(),
+        }
+    }
+
     /// Parameters from a dict with every field (`slip_speed_floor` optional); unknown keys
     /// are errors.
     #[staticmethod]
@@ -169,9 +178,12 @@ pub fn params_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<drift_model
         return match name.as_str() {
             "fullsize" => Ok(drift_model::VehicleParams::fullsize()),
             "rc10" => Ok(drift_model::VehicleParams::rc10()),
+            "rc5" => Ok(drift_model::VehicleParams::rc5()),
             _ => Err(errors::parameter(
                 py,
-                &format!("unknown vehicle preset `{name}`: expected \"fullsize\" or \"rc10\""),
+                &format!(
+                    "unknown vehicle preset `{name}`: expected \"fullsize\", \"rc10\" or \"rc5\""
+                ),
                 Some("vehicle"),
                 None,
             )),
@@ -215,6 +227,14 @@ impl Tire {
     fn rc_floor() -> Self {
         Self {
             inner: TireParams::RC_FLOOR.into(),
+        }
+    }
+
+    /// Rubber on dry asphalt (the rc5 car's): Pacejka B 10, C 1.9, D 0.8.
+    #[staticmethod]
+    fn asphalt() -> Self {
+        Self {
+            inner: TireParams::ASPHALT.into(),
         }
     }
 
@@ -279,9 +299,13 @@ fn tire_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<TireModel> {
         "snow" => Ok(TireParams::SNOW.into()),
         "ice" => Ok(TireParams::ICE.into()),
         "rc_floor" => Ok(TireParams::RC_FLOOR.into()),
+        "asphalt" => Ok(TireParams::ASPHALT.into()),
         other => Err(errors::parameter(
             py,
-            &format!("unknown tire `{other}`: expected \"snow\", \"ice\", \"rc_floor\" or a Tire"),
+            &format!(
+                "unknown tire `{other}`: expected \"snow\", \"ice\", \"rc_floor\", \"asphalt\" \
+                 or a Tire"
+            ),
             Some("tire"),
             None,
         )),
