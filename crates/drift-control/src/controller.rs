@@ -348,13 +348,12 @@ pub struct ControllerConfig {
 }
 
 impl Default for ControllerConfig {
-    /// Our tuned controller for the full-size car: the paper's hierarchy with the κ law
-    /// (γ 1.2), a Taubin circle fit on 100 samples (1 s: with 1 mm mocap noise a 10-sample fit
-    /// has a κ spread of 0.07 1/m, most of the 0.1 1/m being tracked; with a geometric fit 25
-    /// samples gave 6 % RMS radius error, 50 gave 0.3 %, 100 gave 0.02 %; on 100 samples Taubin
-    /// gives the same metrics to three digits at a quarter of the cost), δ_ff and ω_ff from the
+    /// Our controller for any car: the paper's hierarchy with the κ law (γ 1.2), a Taubin
+    /// circle fit on a window sized by its noise for the task's drift, δ_ff and ω_ff from the
     /// friction estimate at κ_ref, the loops of [`SideslipLoop::default`] and
-    /// [`CurvatureLoop::default`], L1 off.
+    /// [`CurvatureLoop::default`] with gains in the plant's units, the grip-drop recovery, L1
+    /// off, ideal actuators unless the scenario (or car) says otherwise. How each value was
+    /// chosen, with the numbers, is in `docs/tuning.md`.
     fn default() -> Self {
         Self {
             period: 0.01,

@@ -169,14 +169,8 @@ impl ProcessNoise {
 /// standard deviations). The process noise keeps their number, 0.05, but as the spectral
 /// density of [`ProcessNoise::Continuous`] rather than their per-prediction variance
 /// ([`ProcessNoise::Discrete`], which reproduces their filter exactly): the discrete model's
-/// smoothing changes with the observation rate, and it is worse here. Measured with 1 mm /
-/// 1 mrad pose noise at 125 Hz, 0.04 rad/s yaw-rate noise at 200 Hz and the estimate read at
-/// 100 Hz, over 11 s of drift with sinusoidal and square-wave steering and wheel-speed
-/// perturbations (5 seeds): on the full-size car (snow, R 10 m) the RMS velocity / yaw-rate
-/// errors are 0.0064 m/s / 0.0054 rad/s with continuous q = 0.05, against 0.023 / 0.016 with
-/// the authors' discrete 0.05, and q = 0.01, 0.2, 1, 20 give 0.0067, 0.0080, 0.012, 0.025 m/s.
-/// On the rc10 car (R 1 m) q = 0.2 is best (0.011 m/s, 0.0088 rad/s) and 0.05 gives 0.014 m/s,
-/// 0.010 rad/s.
+/// smoothing changes with the observation rate. The measurements behind that choice, on both
+/// cars, are in `docs/tuning.md`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct KalmanParams {
