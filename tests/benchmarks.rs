@@ -2,7 +2,22 @@
 //! simulator issue (each with realistic sensors and with the ideal state), and what the
 //! reference approach achieved (spec.md §7) for comparison in the messages.
 
-use crate::util::{from, outcome};
+use drift::io::scenario::ScenarioFile;
+use drift::sim::metrics::{self, Metrics};
+use drift::sim::runner;
+
+use crate::util::{from, outcome, scenarios_dir};
+
+/// The metrics of `scenarios/<name>.toml` with `extra` TOML appended (a table it lacks).
+fn with(name: &str, extra: &str) -> Metrics {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    let text = format!("{}\n{extra}", std::fs::read_to_string(&path).unwrap());
+    let scenario = ScenarioFile::parse(&text, &path)
+        .and_then(|f| f.validate(&text, &path))
+        .unwrap();
+    let run = runner::run(&scenario).unwrap();
+    metrics::compute(&run.rows, &scenario.metrics, &run.events)
+}
 
 fn both(task: &str) -> [String; 2] {
     [task.to_owned(), format!("{task}_ideal")]
@@ -60,6 +75,35 @@ fn moving_center() {
         );
         assert!(w.max.unwrap() <= 0.05, "{name}: max {:?} from 100 s", w.max);
     }
+}
+
+/// The paper's fixed circle with the car's realistic actuators (dead time, rate-limited lag,
+/// range): the controller predicts over their delay and still meets the task's targets.
+#[test]
+fn fixed_circle_with_realistic_actuators() {
+    let m = with("fixed_circle", "[actuators]\nkind = \"realistic\"\n");
+    let settle = m.beta_settling_time.unwrap();
+    assert!(settle <= 10.0, "β settled at {settle} s");
+    let late = from(&m, 20.0).max.unwrap();
+    assert!(late <= 0.01, "radius error {late} from 20 s");
+}
+
+/// The 1/5-scale car no default was tuned on, on a 2.5 m circle whose drift is open-loop
+/// unstable: held with no override but its β_ref.
+#[test]
+fn rc5_holds_an_open_loop_unstable_drift() {
+    let car = drift::model::Vehicle::new(drift::model::VehicleParams::rc5()).unwrap();
+    let tire = drift::model::TireParams::ASPHALT.into();
+    let eq = car.drift_equilibria(2.5, -1.1, &tire).unwrap();
+    assert!(eq.iter().all(|e| !e.is_stable()), "{eq:?}");
+    let m = &outcome("rc5_fixed_circle").metrics;
+    assert!(
+        m.beta_settling_time.is_some_and(|t| t <= 15.0),
+        "{:?}",
+        m.beta_settling_time
+    );
+    let late = from(m, 30.0).max.unwrap();
+    assert!(late <= 0.01, "radius error {late} from 30 s");
 }
 
 /// The 1/10 car on a 1 m circle (no target in the issue beyond "about 1 m"): a sustained drift

@@ -208,18 +208,30 @@ impl WheelSpeedLimits {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the field.
     fn validate(&self) -> Result<()> {
-        let invalid = |name, value, reason| Err(Error::InvalidParameter { name, value, reason });
+        let invalid = |name, value, reason| {
+            Err(Error::InvalidParameter {
+                name,
+                value,
+                reason,
+            })
+        };
         match *self {
             Self::Relative { min, max, initial } => {
                 if !(min > 0.0 && min < 1.0) {
-                    return invalid("min", min, "a fraction of the drift's wheel speed in (0, 1)");
+                    return invalid(
+                        "min",
+                        min,
+                        "a fraction of the drift's wheel speed in (0, 1)",
+                    );
                 }
                 if !(max > 1.0 && max.is_finite()) {
                     return invalid("max", max, "a multiple of the drift's wheel speed, > 1");
                 }
                 positive("initial", initial)?;
             }
-            Self::Absolute { min, max, initial, .. } => {
+            Self::Absolute {
+                min, max, initial, ..
+            } => {
                 finite("min", min)?;
                 positive("max", max)?;
                 if min > max {
@@ -733,19 +745,17 @@ impl DriftController {
 
         let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
-        if let Some(point) = OperatingPoint::at(&self.table, &self.vehicle, mu, guidance.curvature())
+        if let Some(point) =
+            OperatingPoint::at(&self.table, &self.vehicle, mu, guidance.curvature())
         {
             self.point = point;
         }
         let point = self.point;
         let time_scale = point.time_scale;
         self.travel += time_scale * dt;
-        let grip = self.grip_drop.update(
-            self.travel,
-            time_scale * dt,
-            sign * state.sideslip(),
-            mu,
-        );
+        let grip = self
+            .grip_drop
+            .update(self.travel, time_scale * dt, sign * state.sideslip(), mu);
         let beta_ref = grip.beta_ref;
 
         // Outer loop.
@@ -841,8 +851,11 @@ impl DriftController {
                 }
             };
             if let Some(offset) = self.grip_drop.take_reseed() {
-                self.curvature_pid
-                    .reset_to(offset * point.feedforward.wheel_speed / unit, error, measurement);
+                self.curvature_pid.reset_to(
+                    offset * point.feedforward.wheel_speed / unit,
+                    error,
+                    measurement,
+                );
             }
             self.wheel_speed_pid = self
                 .curvature_pid
@@ -858,7 +871,15 @@ impl DriftController {
                 (None, WheelSpeedLimits::Relative { min, max, .. }) => {
                     (min * drift_wheel_speed, max * drift_wheel_speed, 1.0)
                 }
-                (None, WheelSpeedLimits::Absolute { min, max, scale_with_grip, .. }) => {
+                (
+                    None,
+                    WheelSpeedLimits::Absolute {
+                        min,
+                        max,
+                        scale_with_grip,
+                        ..
+                    },
+                ) => {
                     let scale = if scale_with_grip {
                         self.table.lookup(mu, self.kappa0).wheel_speed / self.nominal_wheel_speed
                     } else {
@@ -1032,8 +1053,7 @@ mod tests {
                 radius,
                 ..crate::reference::Circle::default()
             };
-            let controller =
-                DriftController::new(config, vehicle, circle.into()).expect("valid");
+            let controller = DriftController::new(config, vehicle, circle.into()).expect("valid");
             match controller.estimator().curvature.window {
                 FitWindow::Samples(n) => n,
                 FitWindow::Noise { .. } => panic!("resolved"),
@@ -1046,7 +1066,10 @@ mod tests {
         // The given count is kept.
         let mut fixed = ControllerConfig::default();
         fixed.curvature_estimator.window = FitWindow::Samples(17);
-        assert_eq!(built(fixed).estimator().curvature.window, FitWindow::Samples(17));
+        assert_eq!(
+            built(fixed).estimator().curvature.window,
+            FitWindow::Samples(17)
+        );
     }
 
     #[test]

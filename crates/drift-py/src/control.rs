@@ -58,7 +58,10 @@ impl Controller {
         let (estimator, inner) = py
             .detach(|| {
                 let controller = DriftController::new(config, vehicle, reference)?;
-                Ok((StateEstimator::new(controller.estimator(), vehicle)?, controller))
+                Ok((
+                    StateEstimator::new(controller.estimator(), vehicle)?,
+                    controller,
+                ))
             })
             .map_err(|e| errors::control(py, &e))?;
         Ok(Self {

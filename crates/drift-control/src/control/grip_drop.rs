@@ -452,7 +452,10 @@ mod tests {
         );
         // After the early cap, the recovery's own upper limit; the β_ref offset ramps out.
         let ramped = p.beta_ref_hold + 0.95 * p.beta_ref_ramp;
-        assert!(ramped > p.early_duration, "the test's instant is past the early cap");
+        assert!(
+            ramped > p.early_duration,
+            "the test's instant is past the early cap"
+        );
         let later = g.update(start + ramped, DT, BETA_REF, 0.1);
         let limits = later.recovery.expect("still recovering");
         assert!((limits.wheel_speed_max - p.wheel_speed_max).abs() < 1e-12);

@@ -30,9 +30,11 @@ impl AngleLowPass {
             return angle;
         }
         let a = dt / (time_constant + dt);
-        self.first = drift_model::wrap_angle(self.first + a * drift_model::wrap_angle(angle - self.first));
-        self.second =
-            drift_model::wrap_angle(self.second + a * drift_model::wrap_angle(self.first - self.second));
+        self.first =
+            drift_model::wrap_angle(self.first + a * drift_model::wrap_angle(angle - self.first));
+        self.second = drift_model::wrap_angle(
+            self.second + a * drift_model::wrap_angle(self.first - self.second),
+        );
         self.second
     }
 }
@@ -66,7 +68,10 @@ mod tests {
             f.update(-PI + 0.01, 0.1, 0.01);
         }
         let y = f.update(-PI + 0.01, 0.1, 0.01);
-        assert!((drift_model::wrap_angle(y - (-PI + 0.01))).abs() < 1e-6, "{y}");
+        assert!(
+            (drift_model::wrap_angle(y - (-PI + 0.01))).abs() < 1e-6,
+            "{y}"
+        );
     }
 
     #[test]

@@ -4,6 +4,6 @@
 pub mod grip_drop;
 pub mod l1;
 pub mod low_pass;
+pub mod operating_point;
 pub mod outer;
 pub mod pid;
-pub mod operating_point;

@@ -43,7 +43,12 @@ impl OperatingPoint {
     /// to the table's range as [`EquilibriumTable::lookup`] clamps). `None` when a scale is not
     /// positive and finite there (no such point on a valid table; callers keep the last one).
     #[must_use]
-    pub fn at(table: &EquilibriumTable, vehicle: &Vehicle, grip: f64, curvature: f64) -> Option<Self> {
+    pub fn at(
+        table: &EquilibriumTable,
+        vehicle: &Vehicle,
+        grip: f64,
+        curvature: f64,
+    ) -> Option<Self> {
         let curvatures = table.curvatures();
         let (low, high) = (curvatures[0], curvatures[curvatures.len() - 1]);
         let kappa = curvature.abs().clamp(low, high);
@@ -99,9 +104,17 @@ mod tests {
     use super::*;
 
     fn table(vehicle: &Vehicle, beta: f64, kappa0: f64) -> EquilibriumTable {
-        let curvatures = (0..9).map(|i| kappa0 * 2f64.powf(f64::from(i) / 4.0 - 1.0)).collect();
-        EquilibriumTable::generate(vehicle, beta, TableGrip::ConstantMu, vec![0.08, 0.12, 0.16], curvatures)
-            .expect("table")
+        let curvatures = (0..9)
+            .map(|i| kappa0 * 2f64.powf(f64::from(i) / 4.0 - 1.0))
+            .collect();
+        EquilibriumTable::generate(
+            vehicle,
+            beta,
+            TableGrip::ConstantMu,
+            vec![0.08, 0.12, 0.16],
+            curvatures,
+        )
+        .expect("table")
     }
 
     #[test]

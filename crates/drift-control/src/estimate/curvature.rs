@@ -213,7 +213,8 @@ impl FitWindow {
             Self::Samples(n) => n,
             Self::Noise { relative_noise } => {
                 let step = time_scale * period;
-                let n = (8.0 * position_noise / (radius * relative_noise) / (step * step)).powf(0.4);
+                let n =
+                    (8.0 * position_noise / (radius * relative_noise) / (step * step)).powf(0.4);
                 #[expect(
                     clippy::cast_possible_truncation,
                     clippy::cast_sign_loss,
@@ -243,7 +244,9 @@ impl CurvatureParams {
                     reason: "must be between 3 and 100000 samples (a circle needs three points)",
                 });
             }
-            FitWindow::Noise { relative_noise } if !(relative_noise > 0.0 && relative_noise < 1.0) => {
+            FitWindow::Noise { relative_noise }
+                if !(relative_noise > 0.0 && relative_noise < 1.0) =>
+            {
                 return Err(Error::InvalidParameter {
                     name: "relative_noise",
                     value: relative_noise,
