@@ -174,8 +174,9 @@ fn controller(c: &mut Criterion) {
     let states = fixed_circle_states();
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
     let fresh = || {
-        let controller = DriftController::new(ControllerConfig::default(), car, Reference::default())
-            .expect("valid");
+        let controller =
+            DriftController::new(ControllerConfig::default(), car, Reference::default())
+                .expect("valid");
         (
             StateEstimator::new(controller.estimator(), car).expect("valid"),
             controller,
