@@ -557,7 +557,7 @@ pub struct DriftController {
 }
 
 impl DriftController {
-    /// Validates `config` (the estimator's part too, see [`ControllerConfig::estimator`]) and
+    /// Validates `config` (the estimator's part too, see [`DriftController::estimator`]) and
     /// `reference` (the task), and builds every loop, the feedforward table included (a few
     /// milliseconds of equilibrium solves, around the reference's nominal curvature). The
     /// task's clock starts at t = 0 (see [`start_task`](Self::start_task)).

@@ -52,8 +52,8 @@ impl GripSource {
     }
 }
 
-/// The estimator's configuration (see [`crate::ControllerConfig::estimator`], which takes it
-/// from the controller's configuration).
+/// The estimator's configuration (see [`crate::DriftController::estimator`], which takes it
+/// from the controller's configuration, its curvature window resolved for the task's drift).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorParams {
     /// Time between estimates, the control period T \[s\] (the Δt of the friction window's
