@@ -4,11 +4,25 @@
 //! μ̂ = argmin_μ Σ_i ℓ2(f(X_i, U_i; μ), X_{i+1}). We discretise f by the midpoint rule: the
 //! velocity increment of sample i is predicted as dt_i · a(X̄_i, U_i; μ), with X̄_i the midpoint of
 //! X_i and X_{i+1}. The position increments do not depend on μ under this rule and drop out of
-//! the minimisation, which leaves
+//! the minimisation. Of the velocity increments we fit the translational ones only:
 //!
 //! ```text
-//! μ̂ = argmin_μ Σ_i ‖Δv_i − dt_i a_i(μ)‖²,    Δv_i = (ẋ, ẏ, ψ̇)_{i+1} − (ẋ, ẏ, ψ̇)_i
+//! μ̂ = argmin_μ Σ_i ‖Δv_i − dt_i a_i(μ)‖²,    Δv_i = (ẋ, ẏ)_{i+1} − (ẋ, ẏ)_i   [m/s]
 //! ```
+//!
+//! The yaw-rate increment is left out. Its constant-μ response, μ·m g l_f l_r (b_f − q_r)/(L I_z),
+//! is a difference of the two axles' lateral friction directions, which in a drift nearly cancel:
+//! it depends on the state far more than on μ, and it is where the constant-μ model and a real
+//! tire differ most (the two axles' friction differs by a few per cent). On the 1/10 car, whose
+//! yaw inertia is small, it outweighed the translation. On the Kalman estimate of its R 1 m
+//! drift (closed loop on a fixed μ, realistic sensors; the sideslip loop swings the steering by
+//! 0.11 rad RMS at about 2.5 Hz, faster than the filter's yaw acceleration follows) the yaw
+//! component alone fitted μ 0.04 (0.127 on the true state), the translation 0.1385 (0.1364 on
+//! the true state), for a drift whose constant-μ equilibrium has μ 0.1363; the three together
+//! gave 0.118 ± 0.012. On the full-size car the yaw component carries about 1 % of the loss and
+//! leaving it out moves μ̂ by 3e-4. The translation measures the friction force itself, μ m g in
+//! the direction the model gives it, which is what the feedforward table's constant μ stands
+//! for.
 //!
 //! Each a_i(μ) is exactly μ (c0 + c1 μ)/(L + k μ) ([`ConstantMuResponse`]): nearly affine, since
 //! μ enters the denominator only through load transfer. The coefficients are computed once,
@@ -100,14 +114,15 @@ pub struct FrictionEstimate {
     pub excited: bool,
     /// RMS sensitivity |∂a/∂μ| over the window [m/s²].
     pub sensitivity: f64,
-    /// RMS residual of the fit per sample [m/s, m/s, rad/s].
+    /// RMS norm of the fit's residual velocity increment per sample [m/s].
     pub residual: f64,
 }
 
 /// What one sample contributes: its observed increment and the model's response.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sample {
-    increment: [f64; 3],
+    /// Increment of the world-frame velocity (ẋ, ẏ) [m/s].
+    increment: [f64; 2],
     dt: f64,
     response: ConstantMuResponse,
 }
@@ -163,7 +178,7 @@ impl FrictionEstimator {
         }
         let midpoint = VehicleState::from_array(std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
         self.samples[self.head] = Sample {
-            increment: [b[3] - a[3], b[4] - a[4], b[5] - a[5]],
+            increment: [b[3] - a[3], b[4] - a[4]],
             dt,
             response: self.vehicle.constant_mu_response(&midpoint, input),
         };
@@ -190,7 +205,7 @@ impl FrictionEstimator {
             for s in window {
                 let a = s.response.acceleration(mu);
                 let j = s.response.sensitivity(mu);
-                for c in 0..3 {
+                for c in 0..2 {
                     let r = s.increment[c] - s.dt * a[c];
                     num += r * s.dt * j[c];
                     den += (s.dt * j[c]).powi(2);
@@ -243,7 +258,7 @@ fn rms_sensitivity(window: &[Sample], mu: f64) -> f64 {
     (sum / n).sqrt()
 }
 
-/// RMS norm of the per-sample residual increment at `mu`; 0 for an empty window.
+/// RMS norm of the per-sample residual velocity increment at `mu` [m/s]; 0 for an empty window.
 fn rms_residual(window: &[Sample], mu: f64) -> f64 {
     if window.is_empty() {
         return 0.0;
@@ -252,7 +267,7 @@ fn rms_residual(window: &[Sample], mu: f64) -> f64 {
         .iter()
         .map(|s| {
             let a = s.response.acceleration(mu);
-            (0..3)
+            (0..2)
                 .map(|c| (s.increment[c] - s.dt * a[c]).powi(2))
                 .sum::<f64>()
         })
@@ -292,6 +307,33 @@ mod tests {
         assert!((snow.mu - 0.1216).abs() < 5e-4, "{snow:?}");
         let ice = drift_on(TireParams::ICE, 60);
         assert!((ice.mu - 0.0743).abs() < 5e-4, "{ice:?}");
+    }
+
+    fn rc10() -> Vehicle {
+        Vehicle::new(VehicleParams::rc10()).unwrap()
+    }
+
+    #[test]
+    fn recovers_the_floor_tire_drift_friction_of_the_small_car() {
+        // The rc10 car on its floor tire, β −1.2 rad: both axles slide at a combined slip of
+        // about 0.95, as the full-size car's do, so the constant-μ model fits the translation.
+        let car = rc10();
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        for radius in [0.8, 1.0, 1.5, 2.0] {
+            let want = crate::testing::matching_mu(&car, tire, radius, -1.2);
+            let (states, u) = crate::testing::drift_of(&car, tire, radius, -1.2, 60);
+            let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+            for pair in states.windows(2) {
+                est.push(&pair[0], &u, &pair[1], 0.01);
+            }
+            let e = est.estimate();
+            assert!(e.excited, "{e:?}");
+            assert!(
+                (e.mu / want - 1.0).abs() < 2e-3,
+                "R {radius}: {} vs {want}",
+                e.mu
+            );
+        }
     }
 
     #[test]

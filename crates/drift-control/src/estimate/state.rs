@@ -414,6 +414,93 @@ mod tests {
         assert_eq!(e.filter().telemetry(), before);
     }
 
+    /// The small car's friction estimates of its R 1 m drift (β −1.2 rad, floor tire), run open
+    /// loop for `seconds` with the steering of the equilibrium plus `wobble` \[rad\] at 2 Hz
+    /// (the closed loop's sideslip corrections), observed at 100 Hz through the filter: poses
+    /// with 1 mm and 0.2° noise, the yaw rate with 0.01 rad/s. Returns the constant μ of the
+    /// drift's equilibrium and the estimates of the last `seconds − 2` s.
+    fn small_car_filtered(seconds: f64, wobble: f64) -> (f64, Vec<FrictionEstimate>) {
+        use drift_model::{Rk4, TireModel};
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let car = Vehicle::new(VehicleParams::rc10()).expect("valid");
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        let circle = crate::reference::Circle {
+            radius: 1.0,
+            ..crate::reference::Circle::default()
+        };
+        let config = ControllerConfig {
+            sideslip: crate::SideslipLoop {
+                beta_ref: -1.2,
+                ..crate::SideslipLoop::default()
+            },
+            ..ControllerConfig::default()
+        };
+        let controller = crate::DriftController::new(config, car, circle.into()).expect("valid");
+        let mut e = StateEstimator::new(controller.estimator(), car).expect("valid");
+        let (start, u) = crate::testing::drift_of(&car, tire, 1.0, -1.2, 0);
+        let rk4 = Rk4::new(0.01, 1).expect("valid");
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut noise = |sigma: f64| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            sigma * z
+        };
+        let mut state = start[0];
+        let mut out = Vec::new();
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "a few thousand steps"
+        )]
+        for k in 0..(seconds / 0.01).round() as usize {
+            #[expect(clippy::cast_precision_loss, reason = "a few thousand steps")]
+            let t = k as f64 * 0.01;
+            e.observe(&Observation::Pose(PoseObservation {
+                t,
+                x: state.x + noise(0.001),
+                y: state.y + noise(0.001),
+                yaw: state.yaw + noise(0.0035),
+            }));
+            e.observe(&Observation::YawRate(YawRateObservation {
+                t,
+                yaw_rate: state.yaw_rate + noise(0.01),
+            }));
+            let estimate = e.estimate(t).expect("after a pose");
+            if t >= 2.0 {
+                out.push(estimate.friction);
+            }
+            let input = Actuation {
+                steering: u.steering + wobble * (2.0 * std::f64::consts::PI * 2.5 * t).sin(),
+                ..u
+            };
+            e.apply(&input);
+            state = car.step(&state, &input, &tire, &rk4);
+        }
+        (crate::testing::matching_mu(&car, tire, 1.0, -1.2), out)
+    }
+
+    #[test]
+    fn the_small_cars_filtered_drift_gives_the_friction_of_its_equilibrium() {
+        // Held, and with a 0.1 rad steering wobble at 2.5 Hz (the closed loop's sideslip loop
+        // swings the steering by 0.11 rad RMS at about that rate): the estimate stays within
+        // 3.5 % of the drift's constant μ (+1.5 % and +2.7 %: the filter's velocities on the
+        // 1 m circle are 1.6 % fast). With the yaw-rate increments in the fit the wobble pulled
+        // μ̂ 6 % low.
+        for wobble in [0.0, 0.1] {
+            let (want, fits) = small_car_filtered(12.0, wobble);
+            assert!(fits.iter().all(|f| f.excited));
+            #[expect(clippy::cast_precision_loss, reason = "a thousand estimates")]
+            let n = fits.len() as f64;
+            let mean = fits.iter().map(|f| f.mu).sum::<f64>() / n;
+            let sd = (fits.iter().map(|f| (f.mu - mean).powi(2)).sum::<f64>() / n).sqrt();
+            assert!(
+                (mean / want - 1.0).abs() < 0.035,
+                "wobble {wobble}: {mean} vs {want}"
+            );
+            assert!(sd / want < 0.03, "wobble {wobble}: spread {sd}");
+        }
+    }
+
     #[test]
     fn a_fixed_grip_runs_no_friction_estimator() {
         let config = ControllerConfig {
