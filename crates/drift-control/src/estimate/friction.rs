@@ -30,13 +30,22 @@
 //! the previous estimate and projected onto [μ_min, μ_max]. Its fixed point is the exact
 //! stationary point of the loss, reached to 1e-12 in two to four iterations, each O(window).
 //!
-//! With no excitation (pure rolling, standstill: the loss barely depends on μ) the estimator
-//! keeps its previous value and says so.
+//! Only samples in which both axles slide enter the fit (combined slip ≥ `min_slip`): the
+//! constant μ stands for the friction of tires sliding as they do in the drift. In the drifts of
+//! both preset cars both axles slide at a combined slip of 0.94–0.96 (every radius; snow, ice and
+//! the floor), because the wheels spin about three times faster than the car moves; in the grip
+//! phase of a start they run at 0.1–0.7, on the flanks of the magic formula, where the friction
+//! is up to twice the drift's (0.19–0.38 against 0.136 on the rc10's floor). Fitted, those
+//! samples sent μ̂ to 0.2–0.3 during the small car's start and, on a 0.8 m circle, held it at
+//! 0.32 in a grip turn the controller never left.
+//!
+//! With too few sliding samples, or no excitation (pure rolling, standstill: the loss barely
+//! depends on μ), the estimator keeps its previous value and says so.
 
-use drift_model::{Actuation, ConstantMuResponse, Vehicle, VehicleState};
+use drift_model::{Actuation, ConstantMuResponse, TireModel, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, positive};
+use crate::error::{Error, Result, non_negative, positive};
 
 /// Friction-estimator configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,6 +64,10 @@ pub struct FrictionParams {
     /// estimate to be trusted [m/s²]. At a drift it is about g; at pure rolling it is 0.
     /// Default 1.0.
     pub min_sensitivity: f64,
+    /// Smallest combined slip s = |(s_x, s_y)| of each axle for a sample to enter the fit [-]
+    /// (the module docs say why). An estimate needs at least half the window sliding. Default
+    /// 0.7: below the drift's 0.94–0.96, above the start's grip phase.
+    pub min_slip: f64,
 }
 
 impl Default for FrictionParams {
@@ -65,6 +78,7 @@ impl Default for FrictionParams {
             mu_max: 1.5,
             initial_mu: 0.12,
             min_sensitivity: 1.0,
+            min_slip: 0.7,
         }
     }
 }
@@ -100,6 +114,7 @@ impl FrictionParams {
             });
         }
         positive("min_sensitivity", self.min_sensitivity)?;
+        non_negative("min_slip", self.min_slip)?;
         Ok(())
     }
 }
@@ -109,18 +124,22 @@ impl FrictionParams {
 pub struct FrictionEstimate {
     /// Estimated friction coefficient μ̂ [-].
     pub mu: f64,
-    /// Whether the window was full and excited enough for μ̂ to be fitted to it (otherwise μ̂
-    /// is the previous value).
+    /// Whether the window was full, at least half of it sliding and excited enough for μ̂ to
+    /// be fitted to it (otherwise μ̂ is the previous value).
     pub excited: bool,
-    /// RMS sensitivity |∂a/∂μ| over the window [m/s²].
+    /// Samples of the window in which both axles slid, the ones the fit uses \[count\].
+    pub sliding: usize,
+    /// RMS sensitivity |∂a/∂μ| over the sliding samples [m/s²].
     pub sensitivity: f64,
-    /// RMS norm of the fit's residual velocity increment per sample [m/s].
+    /// RMS norm of the fit's residual velocity increment per sliding sample [m/s].
     pub residual: f64,
 }
 
 /// What one sample contributes: its observed increment and the model's response.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sample {
+    /// Whether both axles slid at a combined slip of at least `min_slip`.
+    sliding: bool,
     /// Increment of the world-frame velocity (ẋ, ẏ) [m/s].
     increment: [f64; 2],
     dt: f64,
@@ -160,8 +179,9 @@ impl FrictionEstimator {
         })
     }
 
-    /// Adds the transition from `previous` to `current` under `input`, `dt` \[s\] apart.
-    /// Transitions with a non-finite value or dt ≤ 0 are ignored.
+    /// Adds the transition from `previous` to `current` under `input`, `dt` \[s\] apart; its
+    /// slips are those of the midpoint state. Transitions with a non-finite value or dt ≤ 0 are
+    /// ignored.
     pub fn push(
         &mut self,
         previous: &VehicleState,
@@ -177,7 +197,14 @@ impl FrictionEstimator {
             return;
         }
         let midpoint = VehicleState::from_array(std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
+        // The slips do not depend on the friction model; any constant μ gives them.
+        let (_, kinetics) = self.vehicle.derivative_with_kinetics(
+            &midpoint,
+            input,
+            &TireModel::Constant { mu: 1.0 },
+        );
         self.samples[self.head] = Sample {
+            sliding: kinetics.front.slip.min(kinetics.rear.slip) >= self.params.min_slip,
             increment: [b[3] - a[3], b[4] - a[4]],
             dt,
             response: self.vehicle.constant_mu_response(&midpoint, input),
@@ -186,14 +213,19 @@ impl FrictionEstimator {
         self.len = (self.len + 1).min(self.samples.len());
     }
 
-    /// Fits μ̂ to the current window (allocation-free).
+    /// Fits μ̂ to the sliding samples of the current window (allocation-free).
     pub fn estimate(&mut self) -> FrictionEstimate {
         let window = &self.samples[..self.len];
+        let sliding = window.iter().filter(|s| s.sliding).count();
         let sensitivity = rms_sensitivity(window, self.mu);
-        if self.len < self.samples.len() || sensitivity < self.params.min_sensitivity {
+        if self.len < self.samples.len()
+            || 2 * sliding < self.len
+            || sensitivity < self.params.min_sensitivity
+        {
             return FrictionEstimate {
                 mu: self.mu,
                 excited: false,
+                sliding,
                 sensitivity,
                 residual: rms_residual(window, self.mu),
             };
@@ -202,7 +234,7 @@ impl FrictionEstimator {
         let mut mu = self.mu;
         for _ in 0..MAX_ITERATIONS {
             let (mut num, mut den) = (0.0, 0.0);
-            for s in window {
+            for s in window.iter().filter(|s| s.sliding) {
                 let a = s.response.acceleration(mu);
                 let j = s.response.sensitivity(mu);
                 for c in 0..2 {
@@ -222,6 +254,7 @@ impl FrictionEstimator {
         FrictionEstimate {
             mu,
             excited: true,
+            sliding,
             sensitivity: rms_sensitivity(window, mu),
             residual: rms_residual(window, mu),
         }
@@ -241,40 +274,34 @@ impl FrictionEstimator {
     }
 }
 
-/// RMS over the window of |∂(ẍ, ÿ)/∂μ| at `mu` [m/s²]; 0 for an empty window.
+/// RMS over the window's sliding samples of |∂(ẍ, ÿ)/∂μ| at `mu` [m/s²]; 0 without any.
 fn rms_sensitivity(window: &[Sample], mu: f64) -> f64 {
-    if window.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = window
-        .iter()
-        .map(|s| {
-            let j = s.response.sensitivity(mu);
-            j[0] * j[0] + j[1] * j[1]
-        })
-        .sum();
-    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
-    let n = window.len() as f64;
-    (sum / n).sqrt()
+    rms(window, |s| {
+        let j = s.response.sensitivity(mu);
+        j[0] * j[0] + j[1] * j[1]
+    })
 }
 
-/// RMS norm of the per-sample residual velocity increment at `mu` [m/s]; 0 for an empty window.
+/// RMS norm over the window's sliding samples of the residual velocity increment at `mu`
+/// [m/s]; 0 without any.
 fn rms_residual(window: &[Sample], mu: f64) -> f64 {
-    if window.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = window
+    rms(window, |s| {
+        let a = s.response.acceleration(mu);
+        (0..2).map(|c| (s.increment[c] - s.dt * a[c]).powi(2)).sum()
+    })
+}
+
+/// √(mean of `square` over the window's sliding samples); 0 without any.
+fn rms(window: &[Sample], square: impl Fn(&Sample) -> f64) -> f64 {
+    let (sum, n) = window
         .iter()
-        .map(|s| {
-            let a = s.response.acceleration(mu);
-            (0..2)
-                .map(|c| (s.increment[c] - s.dt * a[c]).powi(2))
-                .sum::<f64>()
-        })
-        .sum();
-    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
-    let n = window.len() as f64;
-    (sum / n).sqrt()
+        .filter(|s| s.sliding)
+        .fold((0.0, 0_u32), |(sum, n), s| (sum + square(s), n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / f64::from(n)).sqrt()
+    }
 }
 
 #[cfg(test)]
@@ -337,6 +364,72 @@ mod tests {
     }
 
     #[test]
+    fn samples_of_a_grip_turn_do_not_enter_the_fit() {
+        // The small car's drift, then a turn on gripping tires (wheels rolling at the car's
+        // speed): their friction, the lateral acceleration over g, is not the drift's.
+        let car = rc10();
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        let (drift, u) = crate::testing::drift_of(&car, tire, 1.0, -1.2, 60);
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        for pair in drift.windows(2) {
+            est.push(&pair[0], &u, &pair[1], 0.01);
+        }
+        let held = est.estimate();
+        assert!(held.excited && held.sliding == 50, "{held:?}");
+        let rk4 = Rk4::new(0.01, 1).unwrap();
+        let grip = Actuation {
+            steering: 0.3,
+            wheel_speed: 1.5 / 0.05,
+        };
+        let mut state = VehicleState {
+            vx: 1.5,
+            yaw_rate: 1.0,
+            ..VehicleState::default()
+        };
+        let mut fits = Vec::new();
+        for _ in 0..40 {
+            let next = car.step(&state, &grip, &tire, &rk4);
+            est.push(&state, &grip, &next, 0.01);
+            state = next;
+            fits.push(est.estimate());
+        }
+        // 10 grip samples of 50: the fit uses the 40 sliding ones.
+        assert!(fits[9].excited && fits[9].sliding == 40, "{:?}", fits[9]);
+        assert!((fits[9].mu / held.mu - 1.0).abs() < 2e-3, "{:?}", fits[9]);
+        // Every fit uses the sliding samples only; with more than half the window gripping
+        // there is none, and μ̂ is held.
+        assert!(
+            fits[..25]
+                .iter()
+                .all(|f| (f.mu / held.mu - 1.0).abs() < 2e-3)
+        );
+        let last = fits[39];
+        assert!(!last.excited && last.sliding == 10, "{last:?}");
+        assert!((last.mu - fits[24].mu).abs() < 1e-15);
+        // The grip turn itself (a lateral acceleration of about 0.2 g) is far from the drift.
+        let mut all = FrictionEstimator::new(
+            FrictionParams {
+                min_slip: 0.0,
+                ..FrictionParams::default()
+            },
+            car,
+        )
+        .unwrap();
+        let mut state = VehicleState {
+            vx: 1.5,
+            yaw_rate: 1.0,
+            ..VehicleState::default()
+        };
+        for _ in 0..50 {
+            let next = car.step(&state, &grip, &tire, &rk4);
+            all.push(&state, &grip, &next, 0.01);
+            state = next;
+        }
+        let turn = all.estimate();
+        assert!(turn.mu > 1.3 * held.mu, "{turn:?}");
+    }
+
+    #[test]
     fn exact_on_constant_mu_data() {
         // Data from the constant-μ model itself: the fit is exact up to the discretisation.
         let car = car();
@@ -344,7 +437,7 @@ mod tests {
         let tire = TireModel::Constant { mu: 0.2 };
         let input = Actuation {
             steering: 0.2,
-            wheel_speed: 30.0,
+            wheel_speed: 60.0, // both axles sliding (combined slip about 0.85)
         };
         let mut state = VehicleState {
             vx: 3.0,
