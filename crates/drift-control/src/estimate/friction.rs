@@ -68,6 +68,13 @@ pub struct FrictionParams {
     /// (the module docs say why). An estimate needs at least half the window sliding. Default
     /// 0.7: below the drift's 0.94–0.96, above the start's grip phase.
     pub min_slip: f64,
+    /// Largest standard deviation of the state estimate's translational acceleration, over g,
+    /// for its transitions to enter the window [-] ([`FrictionEstimator::is_settled`]). σ_a/g
+    /// is the μ that one sample can resolve: a Kalman filter starts at σ_a ≈ 22 m/s² with its
+    /// velocity at 0, and its first tenth of a second of increments says nothing about μ (on
+    /// the small car they sent a window of its start to μ̂ 0.087, for a drift of 0.136).
+    /// Default 0.05 (the default filter settles at 0.009 within 0.3 s).
+    pub max_acceleration_std: f64,
 }
 
 impl Default for FrictionParams {
@@ -79,6 +86,7 @@ impl Default for FrictionParams {
             initial_mu: 0.12,
             min_sensitivity: 1.0,
             min_slip: 0.7,
+            max_acceleration_std: 0.05,
         }
     }
 }
@@ -115,6 +123,7 @@ impl FrictionParams {
         }
         positive("min_sensitivity", self.min_sensitivity)?;
         non_negative("min_slip", self.min_slip)?;
+        positive("max_acceleration_std", self.max_acceleration_std)?;
         Ok(())
     }
 }
@@ -211,6 +220,15 @@ impl FrictionEstimator {
         };
         self.head = (self.head + 1) % self.samples.len();
         self.len = (self.len + 1).min(self.samples.len());
+    }
+
+    /// Whether transitions of a state estimate whose translational acceleration has the
+    /// standard deviation `acceleration_std` [m/s²] may enter the window: σ_a ≤
+    /// `max_acceleration_std` · g. The caller that has the estimate's covariance asks, and
+    /// skips the transitions of an unsettled filter.
+    #[must_use]
+    pub fn is_settled(&self, acceleration_std: f64) -> bool {
+        acceleration_std <= self.params.max_acceleration_std * self.vehicle.params().gravity
     }
 
     /// Fits μ̂ to the sliding samples of the current window (allocation-free).

@@ -11,7 +11,8 @@
 //!    ([`StateEstimator::estimate_with_state`]); either way the same estimators follow;
 //! 3. the curvature window takes (x, y, ẋ, ẏ, ψ̇) and is refitted every `fit_every` steps;
 //! 4. the friction window takes the transition (X̂_prev, U_prev) → X̂, with U_prev the command
-//!    applied since the previous estimate ([`StateEstimator::apply`]), and is refitted every
+//!    applied since the previous estimate ([`StateEstimator::apply`]), once the filter's
+//!    acceleration has settled ([`FrictionEstimator::is_settled`]), and is refitted every
 //!    `friction_every` steps, half a period after the circle so that the two never share a step;
 //! 5. the [`Estimate`] carries the state, the filter's covariance and the latest fits.
 //!
@@ -253,7 +254,18 @@ impl StateEstimator {
         }
         let transition = self.previous.zip(self.input.take());
         if let (Some(friction), Some((previous, input))) = (self.friction.as_mut(), transition) {
-            friction.push(&previous, &input, &state, self.params.period);
+            // The filter's start-up: its velocity jumps from 0 to the car's, and such
+            // increments would be fitted as friction.
+            let settled = covariance.is_none_or(|p| {
+                friction.is_settled(
+                    p[(ACCELERATION_X, ACCELERATION_X)]
+                        .max(p[(ACCELERATION_Y, ACCELERATION_Y)])
+                        .sqrt(),
+                )
+            });
+            if settled {
+                friction.push(&previous, &input, &state, self.params.period);
+            }
             // Offset by half a period from the curvature fit, so that the two never share a step.
             let period = u64::from(self.params.friction_every);
             if (self.steps + period / 2).is_multiple_of(period) {
@@ -271,6 +283,11 @@ impl StateEstimator {
         }
     }
 }
+
+/// Indices of ẍ and ÿ in the filter's [`StateVector`](crate::estimate::kalman::StateVector).
+const ACCELERATION_X: usize = 6;
+/// See [`ACCELERATION_X`].
+const ACCELERATION_Y: usize = 7;
 
 /// The friction estimate before the first fit: μ at `grip`'s initial value, not excited.
 fn initial_friction(grip: &GripSource) -> FrictionEstimate {
@@ -417,9 +434,13 @@ mod tests {
     /// The small car's friction estimates of its R 1 m drift (β −1.2 rad, floor tire), run open
     /// loop for `seconds` with the steering of the equilibrium plus `wobble` \[rad\] at 2 Hz
     /// (the closed loop's sideslip corrections), observed at 100 Hz through the filter: poses
-    /// with 1 mm and 0.2° noise, the yaw rate with 0.01 rad/s. Returns the constant μ of the
-    /// drift's equilibrium and the estimates of the last `seconds − 2` s.
-    fn small_car_filtered(seconds: f64, wobble: f64) -> (f64, Vec<FrictionEstimate>) {
+    /// with 1 mm and 0.2° noise, the yaw rate with 0.01 rad/s, from the filter's first pose on.
+    /// Returns the constant μ of the drift's equilibrium and the friction estimate of every step.
+    fn small_car_filtered(
+        seconds: f64,
+        wobble: f64,
+        grip: FrictionParams,
+    ) -> (f64, Vec<FrictionEstimate>) {
         use drift_model::{Rk4, TireModel};
         use rand::SeedableRng;
         use rand_distr::{Distribution, StandardNormal};
@@ -434,6 +455,7 @@ mod tests {
                 beta_ref: -1.2,
                 ..crate::SideslipLoop::default()
             },
+            grip: GripSource::Estimated(grip),
             ..ControllerConfig::default()
         };
         let controller = crate::DriftController::new(config, car, circle.into()).expect("valid");
@@ -465,10 +487,7 @@ mod tests {
                 t,
                 yaw_rate: state.yaw_rate + noise(0.01),
             }));
-            let estimate = e.estimate(t).expect("after a pose");
-            if t >= 2.0 {
-                out.push(estimate.friction);
-            }
+            out.push(e.estimate(t).expect("after a pose").friction);
             let input = Actuation {
                 steering: u.steering + wobble * (2.0 * std::f64::consts::PI * 2.5 * t).sin(),
                 ..u
@@ -487,7 +506,8 @@ mod tests {
         // 1 m circle are 1.6 % fast). With the yaw-rate increments in the fit the wobble pulled
         // μ̂ 6 % low.
         for wobble in [0.0, 0.1] {
-            let (want, fits) = small_car_filtered(12.0, wobble);
+            let (want, fits) = small_car_filtered(12.0, wobble, FrictionParams::default());
+            let fits = &fits[200..];
             assert!(fits.iter().all(|f| f.excited));
             #[expect(clippy::cast_precision_loss, reason = "a thousand estimates")]
             let n = fits.len() as f64;
@@ -499,6 +519,24 @@ mod tests {
             );
             assert!(sd / want < 0.03, "wobble {wobble}: spread {sd}");
         }
+    }
+
+    #[test]
+    fn the_filters_start_up_stays_out_of_the_friction_window() {
+        // The small car's drift from the filter's first pose: the first fit is within 3 % of
+        // the drift's μ (+1 %). With the start-up's increments in the window it was 14 % low.
+        let first = |grip| {
+            let (want, fits) = small_car_filtered(1.0, 0.0, grip);
+            let first = fits.iter().find(|f| f.excited).expect("a fit within 1 s");
+            first.mu / want - 1.0
+        };
+        let settled = first(FrictionParams::default());
+        let unsettled = first(FrictionParams {
+            max_acceleration_std: 1e9,
+            ..FrictionParams::default()
+        });
+        assert!(settled.abs() < 0.03, "{settled}");
+        assert!(unsettled < -0.1, "{unsettled}");
     }
 
     #[test]
