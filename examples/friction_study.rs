@@ -105,6 +105,13 @@ fn equilibria() -> Result<(), Box<dyn std::error::Error>> {
             2.0,
             -1.2,
         ),
+        (
+            "rc5 asphalt R 2.5",
+            VehicleParams::rc5(),
+            TireParams::ASPHALT,
+            2.5,
+            -1.1,
+        ),
     ];
     println!("drift                slip f  slip r  |μ| f   |μ| r   μ(V)    fit: xy  yaw     all");
     for (name, params, tire, radius, beta) in cases {
