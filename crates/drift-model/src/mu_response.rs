@@ -30,6 +30,9 @@ pub struct ConstantMuResponse {
     pub k: f64,
     /// Wheelbase L \[m\].
     pub wheelbase: f64,
+    /// Combined slip s = |(s_x, s_y)| of the front and the rear axle [-] (kinematics only: the
+    /// same under any friction model).
+    pub slip: [f64; 2],
 }
 
 impl ConstantMuResponse {
@@ -93,6 +96,7 @@ impl Vehicle {
             c1: world(body_c1),
             k: h * (a_f - pr),
             wheelbase: p.wheelbase(),
+            slip: [front.slip, rear.slip],
         }
     }
 }
@@ -116,6 +120,9 @@ mod tests {
                 wheel_speed,
             };
             let response = car.constant_mu_response(state, &input);
+            let (_, kinetics) =
+                car.derivative_with_kinetics(state, &input, &TireModel::Constant { mu: 0.3 });
+            assert_eq!(response.slip, [kinetics.front.slip, kinetics.rear.slip]);
             for mu in [0.02, 0.0743, 0.1216, 0.5, 1.0] {
                 let d = car.derivative(state, &input, &TireModel::Constant { mu });
                 let a = response.acceleration(mu);

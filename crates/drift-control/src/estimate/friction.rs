@@ -42,7 +42,7 @@
 //! With too few sliding samples, or no excitation (pure rolling, standstill: the loss barely
 //! depends on μ), the estimator keeps its previous value and says so.
 
-use drift_model::{Actuation, ConstantMuResponse, TireModel, Vehicle, VehicleState};
+use drift_model::{Actuation, ConstantMuResponse, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, non_negative, positive};
@@ -206,17 +206,12 @@ impl FrictionEstimator {
             return;
         }
         let midpoint = VehicleState::from_array(std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
-        // The slips do not depend on the friction model; any constant μ gives them.
-        let (_, kinetics) = self.vehicle.derivative_with_kinetics(
-            &midpoint,
-            input,
-            &TireModel::Constant { mu: 1.0 },
-        );
+        let response = self.vehicle.constant_mu_response(&midpoint, input);
         self.samples[self.head] = Sample {
-            sliding: kinetics.front.slip.min(kinetics.rear.slip) >= self.params.min_slip,
+            sliding: response.slip[0].min(response.slip[1]) >= self.params.min_slip,
             increment: [b[3] - a[3], b[4] - a[4]],
             dt,
-            response: self.vehicle.constant_mu_response(&midpoint, input),
+            response,
         };
         self.head = (self.head + 1) % self.samples.len();
         self.len = (self.len + 1).min(self.samples.len());
