@@ -22,7 +22,9 @@
 //! gave 0.118 ± 0.012. On the full-size car the yaw component carries about 1 % of the loss and
 //! leaving it out moves μ̂ by 3e-4. The translation measures the friction force itself, μ m g in
 //! the direction the model gives it, which is what the feedforward table's constant μ stands
-//! for.
+//! for. What bias remains is the state estimate's: a Kalman filter's velocities run fast on a
+//! tight circle (by 0.15 % on the full-size car's 10 m circle, 0.9–2.0 % on the rc10's 2–0.8 m,
+//! 1.4 % on the rc5's 2.5 m), and μ̂ with them.
 //!
 //! Each a_i(μ) is exactly μ (c0 + c1 μ)/(L + k μ) ([`ConstantMuResponse`]): nearly affine, since
 //! μ enters the denominator only through load transfer. The coefficients are computed once,
@@ -32,12 +34,13 @@
 //!
 //! Only samples in which both axles slide enter the fit (combined slip ≥ `min_slip`): the
 //! constant μ stands for the friction of tires sliding as they do in the drift. In the drifts of
-//! both preset cars both axles slide at a combined slip of 0.94–0.96 (every radius; snow, ice and
-//! the floor), because the wheels spin about three times faster than the car moves; in the grip
-//! phase of a start they run at 0.1–0.7, on the flanks of the magic formula, where the friction
-//! is up to twice the drift's (0.19–0.38 against 0.136 on the rc10's floor). Fitted, those
-//! samples sent μ̂ to 0.2–0.3 during the small car's start and, on a 0.8 m circle, held it at
-//! 0.32 in a grip turn the controller never left.
+//! the preset cars both axles slide at a combined slip of 0.91–0.96 (the full-size car on snow
+//! and ice, the rc10 on its floor at R 0.8–2 m, the rc5 on asphalt), because the wheels' surface
+//! runs 2.6–3.2 times faster than the car; in the grip phase of a start they run at 0.1–0.7, on
+//! the flanks of the magic formula, where the friction is up to twice the drift's (0.19–0.38
+//! against 0.136 on the rc10's floor). Fitted, those samples sent μ̂ to 0.2–0.3 during the small
+//! car's start and, on a 0.8 m circle, held it at 0.32 in a grip turn the controller never left;
+//! on the rc5 they sent it to 0.35–0.49 for a drift of 0.284.
 //!
 //! With too few sliding samples, or no excitation (pure rolling, standstill: the loss barely
 //! depends on μ), the estimator keeps its previous value and says so.
@@ -52,7 +55,10 @@ use crate::error::{Error, Result, non_negative, positive};
 #[serde(default, deny_unknown_fields)]
 pub struct FrictionParams {
     /// Samples in the sliding window (one per control step). Default 50 (0.5 s at 100 Hz), as
-    /// the reference recovers a friction drop within 0.5 s.
+    /// the reference recovers a friction drop within 0.5 s. With the realistic sensors (1 mm
+    /// mocap) the fits of a held drift then spread by 1.3 % of μ̂ on the full-size car, 1.2 % on
+    /// the rc10 and 0.6 % on the rc5: the velocity increments' noise is about the same on every
+    /// car, and so is the signal, μ g.
     pub window: usize,
     /// Lower bound of μ̂ [-]. Default 0.01.
     pub mu_min: f64,
@@ -66,7 +72,7 @@ pub struct FrictionParams {
     pub min_sensitivity: f64,
     /// Smallest combined slip s = |(s_x, s_y)| of each axle for a sample to enter the fit [-]
     /// (the module docs say why). An estimate needs at least half the window sliding. Default
-    /// 0.7: below the drift's 0.94–0.96, above the start's grip phase.
+    /// 0.7: below the drifts' 0.91–0.96, above the start's grip phase.
     pub min_slip: f64,
     /// Largest standard deviation of the state estimate's translational acceleration, over g,
     /// for its transitions to enter the window [-] ([`FrictionEstimator::is_settled`]). σ_a/g
