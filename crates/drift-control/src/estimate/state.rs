@@ -53,7 +53,7 @@ impl GripSource {
     }
 }
 
-/// The estimator's configuration (see [`crate::ControllerConfig::estimator`], which takes it
+/// The estimator's configuration (see [`crate::DriftController::estimator`], which takes it
 /// from the controller's configuration).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EstimatorParams {
