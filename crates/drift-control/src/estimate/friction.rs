@@ -4,11 +4,27 @@
 //! μ̂ = argmin_μ Σ_i ℓ2(f(X_i, U_i; μ), X_{i+1}). We discretise f by the midpoint rule: the
 //! velocity increment of sample i is predicted as dt_i · a(X̄_i, U_i; μ), with X̄_i the midpoint of
 //! X_i and X_{i+1}. The position increments do not depend on μ under this rule and drop out of
-//! the minimisation, which leaves
+//! the minimisation. Of the velocity increments we fit the translational ones only:
 //!
 //! ```text
-//! μ̂ = argmin_μ Σ_i ‖Δv_i − dt_i a_i(μ)‖²,    Δv_i = (ẋ, ẏ, ψ̇)_{i+1} − (ẋ, ẏ, ψ̇)_i
+//! μ̂ = argmin_μ Σ_i ‖Δv_i − dt_i a_i(μ)‖²,    Δv_i = (ẋ, ẏ)_{i+1} − (ẋ, ẏ)_i   [m/s]
 //! ```
+//!
+//! The yaw-rate increment is left out. Its constant-μ response, μ·m g l_f l_r (b_f − q_r)/(L I_z),
+//! is a difference of the two axles' lateral friction directions, which in a drift nearly cancel:
+//! it depends on the state far more than on μ, and it is where the constant-μ model and a real
+//! tire differ most (the two axles' friction differs by a few per cent). On the 1/10 car, whose
+//! yaw inertia is small, it outweighed the translation. On the Kalman estimate of its R 1 m
+//! drift (closed loop on a fixed μ, realistic sensors; the sideslip loop swings the steering by
+//! 0.11 rad RMS at about 2.5 Hz, faster than the filter's yaw acceleration follows) the yaw
+//! component alone fitted μ 0.04 (0.127 on the true state), the translation 0.1385 (0.1364 on
+//! the true state), for a drift whose constant-μ equilibrium has μ 0.1363; the three together
+//! gave 0.118 ± 0.012. On the full-size car the yaw component carries about 1 % of the loss and
+//! leaving it out moves μ̂ by 3e-4. The translation measures the friction force itself, μ m g in
+//! the direction the model gives it, which is what the feedforward table's constant μ stands
+//! for. What bias remains is the state estimate's: a Kalman filter's velocities run fast on a
+//! tight circle (by 0.15 % on the full-size car's 10 m circle, 0.9–2.0 % on the rc10's 2–0.8 m,
+//! 1.4 % on the rc5's 2.5 m), and μ̂ with them.
 //!
 //! Each a_i(μ) is exactly μ (c0 + c1 μ)/(L + k μ) ([`ConstantMuResponse`]): nearly affine, since
 //! μ enters the denominator only through load transfer. The coefficients are computed once,
@@ -16,20 +32,33 @@
 //! the previous estimate and projected onto [μ_min, μ_max]. Its fixed point is the exact
 //! stationary point of the loss, reached to 1e-12 in two to four iterations, each O(window).
 //!
-//! With no excitation (pure rolling, standstill: the loss barely depends on μ) the estimator
-//! keeps its previous value and says so.
+//! Only samples in which both axles slide enter the fit (combined slip ≥ `min_slip`): the
+//! constant μ stands for the friction of tires sliding as they do in the drift. In the drifts of
+//! the preset cars both axles slide at a combined slip of 0.91–0.96 (the full-size car on snow
+//! and ice, the rc10 on its floor at R 0.8–2 m, the rc5 on asphalt), because the wheels' surface
+//! runs 2.6–3.2 times faster than the car; in the grip phase of a start they run at 0.1–0.7, on
+//! the flanks of the magic formula, where the friction is up to twice the drift's (0.19–0.38
+//! against 0.136 on the rc10's floor). Fitted, those samples sent μ̂ to 0.2–0.3 during the small
+//! car's start and, on a 0.8 m circle, held it at 0.32 in a grip turn the controller never left;
+//! on the rc5 they sent it to 0.35–0.49 for a drift of 0.284.
+//!
+//! With too few sliding samples, or no excitation (pure rolling, standstill: the loss barely
+//! depends on μ), the estimator keeps its previous value and says so.
 
 use drift_model::{Actuation, ConstantMuResponse, Vehicle, VehicleState};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, positive};
+use crate::error::{Error, Result, non_negative, positive};
 
 /// Friction-estimator configuration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FrictionParams {
     /// Samples in the sliding window (one per control step). Default 50 (0.5 s at 100 Hz), as
-    /// the reference recovers a friction drop within 0.5 s.
+    /// the reference recovers a friction drop within 0.5 s. With the realistic sensors (1 mm
+    /// mocap) the fits of a held drift then spread by 1.3 % of μ̂ on the full-size car, 1.2 % on
+    /// the rc10 and 0.6 % on the rc5: the velocity increments' noise is about the same on every
+    /// car, and so is the signal, μ g.
     pub window: usize,
     /// Lower bound of μ̂ [-]. Default 0.01.
     pub mu_min: f64,
@@ -41,6 +70,17 @@ pub struct FrictionParams {
     /// estimate to be trusted [m/s²]. At a drift it is about g; at pure rolling it is 0.
     /// Default 1.0.
     pub min_sensitivity: f64,
+    /// Smallest combined slip s = |(s_x, s_y)| of each axle for a sample to enter the fit [-]
+    /// (the module docs say why). An estimate needs at least half the window sliding. Default
+    /// 0.7: below the drifts' 0.91–0.96, above the start's grip phase.
+    pub min_slip: f64,
+    /// Largest standard deviation of the state estimate's translational acceleration, over g,
+    /// for its transitions to enter the window [-] ([`FrictionEstimator::is_settled`]). σ_a/g
+    /// is the μ that one sample can resolve: a Kalman filter starts at σ_a ≈ 22 m/s² with its
+    /// velocity at 0, and its first tenth of a second of increments says nothing about μ (on
+    /// the small car they sent a window of its start to μ̂ 0.087, for a drift of 0.136).
+    /// Default 0.05 (the default filter settles at 0.009 within 0.3 s).
+    pub max_acceleration_std: f64,
 }
 
 impl Default for FrictionParams {
@@ -51,6 +91,8 @@ impl Default for FrictionParams {
             mu_max: 1.5,
             initial_mu: 0.12,
             min_sensitivity: 1.0,
+            min_slip: 0.7,
+            max_acceleration_std: 0.05,
         }
     }
 }
@@ -86,6 +128,8 @@ impl FrictionParams {
             });
         }
         positive("min_sensitivity", self.min_sensitivity)?;
+        non_negative("min_slip", self.min_slip)?;
+        positive("max_acceleration_std", self.max_acceleration_std)?;
         Ok(())
     }
 }
@@ -95,19 +139,24 @@ impl FrictionParams {
 pub struct FrictionEstimate {
     /// Estimated friction coefficient μ̂ [-].
     pub mu: f64,
-    /// Whether the window was full and excited enough for μ̂ to be fitted to it (otherwise μ̂
-    /// is the previous value).
+    /// Whether the window was full, at least half of it sliding and excited enough for μ̂ to
+    /// be fitted to it (otherwise μ̂ is the previous value).
     pub excited: bool,
-    /// RMS sensitivity |∂a/∂μ| over the window [m/s²].
+    /// Samples of the window in which both axles slid, the ones the fit uses \[count\].
+    pub sliding: usize,
+    /// RMS sensitivity |∂a/∂μ| over the sliding samples [m/s²].
     pub sensitivity: f64,
-    /// RMS residual of the fit per sample [m/s, m/s, rad/s].
+    /// RMS norm of the fit's residual velocity increment per sliding sample [m/s].
     pub residual: f64,
 }
 
 /// What one sample contributes: its observed increment and the model's response.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sample {
-    increment: [f64; 3],
+    /// Whether both axles slid at a combined slip of at least `min_slip`.
+    sliding: bool,
+    /// Increment of the world-frame velocity (ẋ, ẏ) [m/s].
+    increment: [f64; 2],
     dt: f64,
     response: ConstantMuResponse,
 }
@@ -145,8 +194,9 @@ impl FrictionEstimator {
         })
     }
 
-    /// Adds the transition from `previous` to `current` under `input`, `dt` \[s\] apart.
-    /// Transitions with a non-finite value or dt ≤ 0 are ignored.
+    /// Adds the transition from `previous` to `current` under `input`, `dt` \[s\] apart; its
+    /// slips are those of the midpoint state. Transitions with a non-finite value or dt ≤ 0 are
+    /// ignored.
     pub fn push(
         &mut self,
         previous: &VehicleState,
@@ -162,23 +212,39 @@ impl FrictionEstimator {
             return;
         }
         let midpoint = VehicleState::from_array(std::array::from_fn(|i| 0.5 * (a[i] + b[i])));
+        let response = self.vehicle.constant_mu_response(&midpoint, input);
         self.samples[self.head] = Sample {
-            increment: [b[3] - a[3], b[4] - a[4], b[5] - a[5]],
+            sliding: response.slip[0].min(response.slip[1]) >= self.params.min_slip,
+            increment: [b[3] - a[3], b[4] - a[4]],
             dt,
-            response: self.vehicle.constant_mu_response(&midpoint, input),
+            response,
         };
         self.head = (self.head + 1) % self.samples.len();
         self.len = (self.len + 1).min(self.samples.len());
     }
 
-    /// Fits μ̂ to the current window (allocation-free).
+    /// Whether transitions of a state estimate whose translational acceleration has the
+    /// standard deviation `acceleration_std` [m/s²] may enter the window: σ_a ≤
+    /// `max_acceleration_std` · g. The caller that has the estimate's covariance asks, and
+    /// skips the transitions of an unsettled filter.
+    #[must_use]
+    pub fn is_settled(&self, acceleration_std: f64) -> bool {
+        acceleration_std <= self.params.max_acceleration_std * self.vehicle.params().gravity
+    }
+
+    /// Fits μ̂ to the sliding samples of the current window (allocation-free).
     pub fn estimate(&mut self) -> FrictionEstimate {
         let window = &self.samples[..self.len];
+        let sliding = window.iter().filter(|s| s.sliding).count();
         let sensitivity = rms_sensitivity(window, self.mu);
-        if self.len < self.samples.len() || sensitivity < self.params.min_sensitivity {
+        if self.len < self.samples.len()
+            || 2 * sliding < self.len
+            || sensitivity < self.params.min_sensitivity
+        {
             return FrictionEstimate {
                 mu: self.mu,
                 excited: false,
+                sliding,
                 sensitivity,
                 residual: rms_residual(window, self.mu),
             };
@@ -187,10 +253,10 @@ impl FrictionEstimator {
         let mut mu = self.mu;
         for _ in 0..MAX_ITERATIONS {
             let (mut num, mut den) = (0.0, 0.0);
-            for s in window {
+            for s in window.iter().filter(|s| s.sliding) {
                 let a = s.response.acceleration(mu);
                 let j = s.response.sensitivity(mu);
-                for c in 0..3 {
+                for c in 0..2 {
                     let r = s.increment[c] - s.dt * a[c];
                     num += r * s.dt * j[c];
                     den += (s.dt * j[c]).powi(2);
@@ -207,6 +273,7 @@ impl FrictionEstimator {
         FrictionEstimate {
             mu,
             excited: true,
+            sliding,
             sensitivity: rms_sensitivity(window, mu),
             residual: rms_residual(window, mu),
         }
@@ -226,40 +293,34 @@ impl FrictionEstimator {
     }
 }
 
-/// RMS over the window of |∂(ẍ, ÿ)/∂μ| at `mu` [m/s²]; 0 for an empty window.
+/// RMS over the window's sliding samples of |∂(ẍ, ÿ)/∂μ| at `mu` [m/s²]; 0 without any.
 fn rms_sensitivity(window: &[Sample], mu: f64) -> f64 {
-    if window.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = window
-        .iter()
-        .map(|s| {
-            let j = s.response.sensitivity(mu);
-            j[0] * j[0] + j[1] * j[1]
-        })
-        .sum();
-    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
-    let n = window.len() as f64;
-    (sum / n).sqrt()
+    rms(window, |s| {
+        let j = s.response.sensitivity(mu);
+        j[0] * j[0] + j[1] * j[1]
+    })
 }
 
-/// RMS norm of the per-sample residual increment at `mu`; 0 for an empty window.
+/// RMS norm over the window's sliding samples of the residual velocity increment at `mu`
+/// [m/s]; 0 without any.
 fn rms_residual(window: &[Sample], mu: f64) -> f64 {
-    if window.is_empty() {
-        return 0.0;
-    }
-    let sum: f64 = window
+    rms(window, |s| {
+        let a = s.response.acceleration(mu);
+        (0..2).map(|c| (s.increment[c] - s.dt * a[c]).powi(2)).sum()
+    })
+}
+
+/// √(mean of `square` over the window's sliding samples); 0 without any.
+fn rms(window: &[Sample], square: impl Fn(&Sample) -> f64) -> f64 {
+    let (sum, n) = window
         .iter()
-        .map(|s| {
-            let a = s.response.acceleration(mu);
-            (0..3)
-                .map(|c| (s.increment[c] - s.dt * a[c]).powi(2))
-                .sum::<f64>()
-        })
-        .sum();
-    #[expect(clippy::cast_precision_loss, reason = "windows are small")]
-    let n = window.len() as f64;
-    (sum / n).sqrt()
+        .filter(|s| s.sliding)
+        .fold((0.0, 0_u32), |(sum, n), s| (sum + square(s), n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        (sum / f64::from(n)).sqrt()
+    }
 }
 
 #[cfg(test)]
@@ -294,6 +355,99 @@ mod tests {
         assert!((ice.mu - 0.0743).abs() < 5e-4, "{ice:?}");
     }
 
+    fn rc10() -> Vehicle {
+        Vehicle::new(VehicleParams::rc10()).unwrap()
+    }
+
+    #[test]
+    fn recovers_the_floor_tire_drift_friction_of_the_small_car() {
+        // The rc10 car on its floor tire, β −1.2 rad: both axles slide at a combined slip of
+        // about 0.95, as the full-size car's do, so the constant-μ model fits the translation.
+        let car = rc10();
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        for radius in [0.8, 1.0, 1.5, 2.0] {
+            let want = crate::testing::matching_mu(&car, tire, radius, -1.2);
+            let (states, u) = crate::testing::drift_of(&car, tire, radius, -1.2, 60);
+            let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+            for pair in states.windows(2) {
+                est.push(&pair[0], &u, &pair[1], 0.01);
+            }
+            let e = est.estimate();
+            assert!(e.excited, "{e:?}");
+            assert!(
+                (e.mu / want - 1.0).abs() < 2e-3,
+                "R {radius}: {} vs {want}",
+                e.mu
+            );
+        }
+    }
+
+    #[test]
+    fn samples_of_a_grip_turn_do_not_enter_the_fit() {
+        // The small car's drift, then a turn on gripping tires (wheels rolling at the car's
+        // speed): their friction, the lateral acceleration over g, is not the drift's.
+        let car = rc10();
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        let (drift, u) = crate::testing::drift_of(&car, tire, 1.0, -1.2, 60);
+        let mut est = FrictionEstimator::new(FrictionParams::default(), car).unwrap();
+        for pair in drift.windows(2) {
+            est.push(&pair[0], &u, &pair[1], 0.01);
+        }
+        let held = est.estimate();
+        assert!(held.excited && held.sliding == 50, "{held:?}");
+        let rk4 = Rk4::new(0.01, 1).unwrap();
+        let grip = Actuation {
+            steering: 0.3,
+            wheel_speed: 1.5 / 0.05,
+        };
+        let mut state = VehicleState {
+            vx: 1.5,
+            yaw_rate: 1.0,
+            ..VehicleState::default()
+        };
+        let mut fits = Vec::new();
+        for _ in 0..40 {
+            let next = car.step(&state, &grip, &tire, &rk4);
+            est.push(&state, &grip, &next, 0.01);
+            state = next;
+            fits.push(est.estimate());
+        }
+        // 10 grip samples of 50: the fit uses the 40 sliding ones.
+        assert!(fits[9].excited && fits[9].sliding == 40, "{:?}", fits[9]);
+        assert!((fits[9].mu / held.mu - 1.0).abs() < 2e-3, "{:?}", fits[9]);
+        // Every fit uses the sliding samples only; with more than half the window gripping
+        // there is none, and μ̂ is held.
+        assert!(
+            fits[..25]
+                .iter()
+                .all(|f| (f.mu / held.mu - 1.0).abs() < 2e-3)
+        );
+        let last = fits[39];
+        assert!(!last.excited && last.sliding == 10, "{last:?}");
+        assert!((last.mu - fits[24].mu).abs() < 1e-15);
+        // The grip turn itself (a lateral acceleration of about 0.2 g) is far from the drift.
+        let mut all = FrictionEstimator::new(
+            FrictionParams {
+                min_slip: 0.0,
+                ..FrictionParams::default()
+            },
+            car,
+        )
+        .unwrap();
+        let mut state = VehicleState {
+            vx: 1.5,
+            yaw_rate: 1.0,
+            ..VehicleState::default()
+        };
+        for _ in 0..50 {
+            let next = car.step(&state, &grip, &tire, &rk4);
+            all.push(&state, &grip, &next, 0.01);
+            state = next;
+        }
+        let turn = all.estimate();
+        assert!(turn.mu > 1.3 * held.mu, "{turn:?}");
+    }
+
     #[test]
     fn exact_on_constant_mu_data() {
         // Data from the constant-μ model itself: the fit is exact up to the discretisation.
@@ -302,7 +456,7 @@ mod tests {
         let tire = TireModel::Constant { mu: 0.2 };
         let input = Actuation {
             steering: 0.2,
-            wheel_speed: 30.0,
+            wheel_speed: 60.0, // both axles sliding (combined slip about 0.85)
         };
         let mut state = VehicleState {
             vx: 3.0,

@@ -11,7 +11,8 @@
 //!    ([`StateEstimator::estimate_with_state`]); either way the same estimators follow;
 //! 3. the curvature window takes (x, y, ẋ, ẏ, ψ̇) and is refitted every `fit_every` steps;
 //! 4. the friction window takes the transition (X̂_prev, U_prev) → X̂, with U_prev the command
-//!    applied since the previous estimate ([`StateEstimator::apply`]), and is refitted every
+//!    applied since the previous estimate ([`StateEstimator::apply`]), once the filter's
+//!    acceleration has settled ([`FrictionEstimator::is_settled`]), and is refitted every
 //!    `friction_every` steps, half a period after the circle so that the two never share a step;
 //! 5. the [`Estimate`] carries the state, the filter's covariance and the latest fits.
 //!
@@ -253,7 +254,18 @@ impl StateEstimator {
         }
         let transition = self.previous.zip(self.input.take());
         if let (Some(friction), Some((previous, input))) = (self.friction.as_mut(), transition) {
-            friction.push(&previous, &input, &state, self.params.period);
+            // The filter's start-up: its velocity jumps from 0 to the car's, and such
+            // increments would be fitted as friction.
+            let settled = covariance.is_none_or(|p| {
+                friction.is_settled(
+                    p[(ACCELERATION_X, ACCELERATION_X)]
+                        .max(p[(ACCELERATION_Y, ACCELERATION_Y)])
+                        .sqrt(),
+                )
+            });
+            if settled {
+                friction.push(&previous, &input, &state, self.params.period);
+            }
             // Offset by half a period from the curvature fit, so that the two never share a step.
             let period = u64::from(self.params.friction_every);
             if (self.steps + period / 2).is_multiple_of(period) {
@@ -271,6 +283,11 @@ impl StateEstimator {
         }
     }
 }
+
+/// Indices of ẍ and ÿ in the filter's [`StateVector`](crate::estimate::kalman::StateVector).
+const ACCELERATION_X: usize = 6;
+/// See [`ACCELERATION_X`].
+const ACCELERATION_Y: usize = 7;
 
 /// The friction estimate before the first fit: μ at `grip`'s initial value, not excited.
 fn initial_friction(grip: &GripSource) -> FrictionEstimate {
@@ -412,6 +429,114 @@ mod tests {
         assert!(out.curvature.is_none());
         assert!((out.friction.mu - 0.12).abs() < 1e-15 && !out.friction.excited);
         assert_eq!(e.filter().telemetry(), before);
+    }
+
+    /// The small car's friction estimates of its R 1 m drift (β −1.2 rad, floor tire), run open
+    /// loop for `seconds` with the steering of the equilibrium plus `wobble` \[rad\] at 2 Hz
+    /// (the closed loop's sideslip corrections), observed at 100 Hz through the filter: poses
+    /// with 1 mm and 0.2° noise, the yaw rate with 0.01 rad/s, from the filter's first pose on.
+    /// Returns the constant μ of the drift's equilibrium and the friction estimate of every step.
+    fn small_car_filtered(
+        seconds: f64,
+        wobble: f64,
+        grip: FrictionParams,
+    ) -> (f64, Vec<FrictionEstimate>) {
+        use drift_model::{Rk4, TireModel};
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let car = Vehicle::new(VehicleParams::rc10()).expect("valid");
+        let tire = TireModel::from(TireParams::RC_FLOOR);
+        let circle = crate::reference::Circle {
+            radius: 1.0,
+            ..crate::reference::Circle::default()
+        };
+        let config = ControllerConfig {
+            sideslip: crate::SideslipLoop {
+                beta_ref: -1.2,
+                ..crate::SideslipLoop::default()
+            },
+            grip: GripSource::Estimated(grip),
+            ..ControllerConfig::default()
+        };
+        let controller = crate::DriftController::new(config, car, circle.into()).expect("valid");
+        let mut e = StateEstimator::new(controller.estimator(), car).expect("valid");
+        let (start, u) = crate::testing::drift_of(&car, tire, 1.0, -1.2, 0);
+        let rk4 = Rk4::new(0.01, 1).expect("valid");
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+        let mut noise = |sigma: f64| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            sigma * z
+        };
+        let mut state = start[0];
+        let mut out = Vec::new();
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "a few thousand steps"
+        )]
+        for k in 0..(seconds / 0.01).round() as usize {
+            #[expect(clippy::cast_precision_loss, reason = "a few thousand steps")]
+            let t = k as f64 * 0.01;
+            e.observe(&Observation::Pose(PoseObservation {
+                t,
+                x: state.x + noise(0.001),
+                y: state.y + noise(0.001),
+                yaw: state.yaw + noise(0.0035),
+            }));
+            e.observe(&Observation::YawRate(YawRateObservation {
+                t,
+                yaw_rate: state.yaw_rate + noise(0.01),
+            }));
+            out.push(e.estimate(t).expect("after a pose").friction);
+            let input = Actuation {
+                steering: u.steering + wobble * (2.0 * std::f64::consts::PI * 2.5 * t).sin(),
+                ..u
+            };
+            e.apply(&input);
+            state = car.step(&state, &input, &tire, &rk4);
+        }
+        (crate::testing::matching_mu(&car, tire, 1.0, -1.2), out)
+    }
+
+    #[test]
+    fn the_small_cars_filtered_drift_gives_the_friction_of_its_equilibrium() {
+        // Held, and with a 0.1 rad steering wobble at 2.5 Hz (the closed loop's sideslip loop
+        // swings the steering by 0.11 rad RMS at about that rate): the estimate stays within
+        // 3.5 % of the drift's constant μ (+1.5 % and +2.7 %: the filter's velocities on the
+        // 1 m circle are 1.6 % fast). With the yaw-rate increments in the fit the wobble pulled
+        // μ̂ 6 % low.
+        for wobble in [0.0, 0.1] {
+            let (want, fits) = small_car_filtered(12.0, wobble, FrictionParams::default());
+            let fits = &fits[200..];
+            assert!(fits.iter().all(|f| f.excited));
+            #[expect(clippy::cast_precision_loss, reason = "a thousand estimates")]
+            let n = fits.len() as f64;
+            let mean = fits.iter().map(|f| f.mu).sum::<f64>() / n;
+            let sd = (fits.iter().map(|f| (f.mu - mean).powi(2)).sum::<f64>() / n).sqrt();
+            assert!(
+                (mean / want - 1.0).abs() < 0.035,
+                "wobble {wobble}: {mean} vs {want}"
+            );
+            assert!(sd / want < 0.03, "wobble {wobble}: spread {sd}");
+        }
+    }
+
+    #[test]
+    fn the_filters_start_up_stays_out_of_the_friction_window() {
+        // The small car's drift from the filter's first pose: the first fit is within 3 % of
+        // the drift's μ (+1 %). With the start-up's increments in the window it was 14 % low.
+        let first = |grip| {
+            let (want, fits) = small_car_filtered(1.0, 0.0, grip);
+            let first = fits.iter().find(|f| f.excited).expect("a fit within 1 s");
+            first.mu / want - 1.0
+        };
+        let settled = first(FrictionParams::default());
+        let unsettled = first(FrictionParams {
+            max_acceleration_std: 1e9,
+            ..FrictionParams::default()
+        });
+        assert!(settled.abs() < 0.03, "{settled}");
+        assert!(unsettled < -0.1, "{unsettled}");
     }
 
     #[test]
