@@ -446,7 +446,8 @@ pub struct Telemetry {
     pub yaw_rate: f64,
     /// Estimated speed [m/s].
     pub speed: f64,
-    /// Estimated sideslip β̂ \[rad\].
+    /// The sideslip the sideslip loop acts on \[rad\]: the estimate's, predicted over the
+    /// actuators' delay (with realistic ones) and low-passed (`measurement_filter`).
     pub beta: f64,
     /// Sideslip reference β_ref \[rad\] (signed for the task's direction).
     pub beta_ref: f64,
@@ -1044,7 +1045,7 @@ mod tests {
     }
 
     #[test]
-    fn a_window_set_by_its_noise_grows_with_the_pose_noise_and_shrinks_with_the_radius() {
+    fn the_controller_sizes_the_window_from_its_filters_pose_noise() {
         let window = |noise: f64, radius: f64| {
             let mut config = ControllerConfig::default();
             config.kalman.pose_position_variance = noise * noise;
@@ -1062,7 +1063,6 @@ mod tests {
         let base = window(0.001, 10.0);
         assert!((40..90).contains(&base), "{base}");
         assert!(window(0.004, 10.0) > base);
-        assert!(window(0.001, 20.0) < window(0.001, 10.0) + 20);
         // The given count is kept.
         let mut fixed = ControllerConfig::default();
         fixed.curvature_estimator.window = FitWindow::Samples(17);

@@ -1061,6 +1061,39 @@ mod tests {
     }
 
     #[test]
+    fn a_window_set_by_its_noise_is_the_shortest_that_meets_its_bound() {
+        // The predicted relative noise 8σ/(R θ² √N) of N samples over θ = N·Ω·T.
+        let noise = |n: usize, radius: f64, step: f64, sigma: f64| {
+            #[expect(clippy::cast_precision_loss, reason = "small counts")]
+            let n = n as f64;
+            8.0 * sigma / (radius * (n * step).powi(2) * n.sqrt())
+        };
+        let bound = 0.0025;
+        let window = FitWindow::Noise {
+            relative_noise: bound,
+        };
+        // The full-size car at R 10 m and 20 m, the rc10 at R 1 m; 1 mm and 4 mm of noise.
+        for (radius, omega, sigma) in [
+            (10.0, 0.345, 0.001),
+            (20.0, 0.245, 0.001),
+            (1.0, 1.156, 0.001),
+            (10.0, 0.345, 0.004),
+        ] {
+            let n = window.resolve(radius, omega, 0.01, sigma);
+            let step = omega * 0.01;
+            assert!(
+                noise(n, radius, step, sigma) <= bound * (1.0 + 1e-9),
+                "{radius} {n}"
+            );
+            assert!(
+                noise(n - 1, radius, step, sigma) > bound,
+                "{radius} {n}: not the shortest"
+            );
+        }
+        assert_eq!(FitWindow::Samples(17).resolve(10.0, 0.345, 0.01, 0.001), 17);
+    }
+
+    #[test]
     fn no_estimate_until_the_window_is_full() {
         let samples = arc([0.0, 0.0], 10.0, 3.45, 0.01, 10, true, 0.0);
         for method in ALL {
