@@ -23,11 +23,19 @@ fn both(task: &str) -> [String; 2] {
     [task.to_owned(), format!("{task}_ideal")]
 }
 
+/// The RMS rate of the applied steering from `metrics.smoothness_from` (30 s) on [rad/s].
+fn steering_rate(m: &Metrics) -> f64 {
+    m.smoothness.steering.applied.rate_rms.unwrap()
+}
+
 #[test]
 fn fixed_circle() {
     // Reference: settled at 14.4 s, 3.6 % from 20 s.
     for name in &both("fixed_circle") {
         let m = &outcome(name).metrics;
+        // Issue 12: the full-size car's steering in steady drift at most 0.2 rad/s.
+        let rate = steering_rate(m);
+        assert!(rate <= 0.2, "{name}: steering rate {rate} rad/s");
         let settle = m.beta_settling_time.unwrap();
         assert!(settle <= 10.0, "{name}: β settled at {settle} s");
         let late = from(m, 20.0).max.unwrap();
@@ -86,6 +94,8 @@ fn fixed_circle_with_realistic_actuators() {
     assert!(settle <= 10.0, "β settled at {settle} s");
     let late = from(&m, 20.0).max.unwrap();
     assert!(late <= 0.01, "radius error {late} from 20 s");
+    let rate = steering_rate(&m);
+    assert!(rate <= 0.2, "steering rate {rate} rad/s");
 }
 
 /// The 1/5-scale car no default was tuned on, on a 2.5 m circle whose drift is open-loop
@@ -104,20 +114,24 @@ fn rc5_holds_an_open_loop_unstable_drift() {
     );
     let late = from(m, 30.0).max.unwrap();
     assert!(late <= 0.01, "radius error {late} from 30 s");
+    let rate = steering_rate(m);
+    assert!(rate <= 2.0, "steering rate {rate} rad/s");
 }
 
-/// The 1/10 car on a 1 m circle (no target in the issue beyond "about 1 m"): a sustained drift
-/// within 1 % of the radius from 30 s on.
+/// The 1/10 car on a 1 m circle: issue 12's rc10 targets, β settled within 8 s, within 1 %
+/// of the radius from 30 s on, the steering at most 2 rad/s in steady drift.
 #[test]
 fn rc10_fixed_circle() {
     let m = &outcome("rc10_fixed_circle").metrics;
     assert!(
-        m.beta_settling_time.is_some_and(|t| t <= 20.0),
+        m.beta_settling_time.is_some_and(|t| t <= 8.0),
         "{:?}",
         m.beta_settling_time
     );
     let late = from(m, 30.0).max.unwrap();
     assert!(late <= 0.01, "radius error {late} from 30 s");
+    let rate = steering_rate(m);
+    assert!(rate <= 2.0, "steering rate {rate} rad/s");
 }
 
 #[test]

@@ -40,6 +40,7 @@ use crate::control::low_pass::AngleLowPass;
 use crate::control::operating_point::OperatingPoint;
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
+use crate::control::sideslip_rate::SideslipRate;
 use crate::error::{Error, Result, finite, non_negative, positive};
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::friction::FrictionParams;
@@ -127,8 +128,15 @@ pub struct SideslipLoop {
     pub pid: PidParams,
     /// Time constant of each of two cascaded first-order low-passes on β̂ before the PID, in
     /// the loop's time (see `units`: radians of travel, or seconds), ≥ 0; 0 disables them.
-    /// They keep the estimate's noise out of the steering rate.
+    /// They keep the estimate's noise out of the steering rate. The damping's sideslip
+    /// (`yaw_rate_crossover`) passes through the same filter.
     pub measurement_filter: f64,
+    /// Time constant T_c of the complementary filter whose sideslip the PID's derivative acts
+    /// on, in the loop's time (see `units`), ≥ 0: β̂ below 1/T_c, the integral of V̂κ̂ − r̂
+    /// (the course's rate on the fitted circle less the estimated yaw rate) above it
+    /// (`control/sideslip_rate.rs` says why). 0 differentiates β̂ itself. It needs
+    /// `pid.derivative_on_measurement`.
+    pub yaw_rate_crossover: f64,
     /// Time constant of the first-order reference model through which the loop's sideslip
     /// command approaches β_ref from the sideslip of the first step, in the loop's time (see
     /// `units`), ≥ 0; 0 tracks β_ref at once. It keeps the start of a drift (β from 0 to
@@ -153,6 +161,7 @@ impl Default for SideslipLoop {
                 ..PidParams::continuous(25.0, 0.0, 6.0)
             },
             measurement_filter: 0.03,
+            yaw_rate_crossover: 0.3,
             reference_time: 0.5,
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
@@ -516,6 +525,12 @@ pub struct DriftController {
     sideslip_pid: Pid,
     /// The low-pass on β̂ before the sideslip PID.
     sideslip_filter: AngleLowPass,
+    /// The complementary filter of β̂ and the yaw rate for the sideslip PID's derivative.
+    damping_blend: SideslipRate,
+    /// The low-pass on `damping_blend`'s output.
+    damping_filter: AngleLowPass,
+    /// The estimated course of the last step \[rad\] (counter-clockwise frame).
+    course: Option<f64>,
     /// The sideslip loop's command, shaped from β_ref by its reference model \[rad\]
     /// (counter-clockwise frame); `None` before the first step.
     beta_command: Option<f64>,
@@ -597,6 +612,15 @@ impl DriftController {
         }
         let s = &config.sideslip;
         non_negative("measurement_filter", s.measurement_filter)?;
+        non_negative("yaw_rate_crossover", s.yaw_rate_crossover)?;
+        if s.yaw_rate_crossover > 0.0 && !s.pid.derivative_on_measurement {
+            return Err(Error::InvalidParameter {
+                name: "yaw_rate_crossover",
+                value: s.yaw_rate_crossover,
+                reason: "needs sideslip.pid.derivative_on_measurement = true (the blend feeds \
+                         the derivative's measurement)",
+            });
+        }
         non_negative("reference_time", s.reference_time)?;
         finite("steering_min", s.steering_min)?;
         finite("steering_max", s.steering_max)?;
@@ -663,6 +687,9 @@ impl DriftController {
             table,
             sideslip_pid: Pid::new(config.sideslip.pid)?,
             sideslip_filter: AngleLowPass::default(),
+            damping_blend: SideslipRate::default(),
+            damping_filter: AngleLowPass::default(),
+            course: None,
             beta_command: None,
             curvature_pid: Pid::new(config.curvature.pid)?,
             l1,
@@ -800,11 +827,36 @@ impl DriftController {
                 time_scale * time_scale / point.steering_authority,
             ),
         };
-        let beta = self.sideslip_filter.update(
-            sign * state.sideslip(),
-            cfg.sideslip.measurement_filter,
-            steering_time,
+        let estimated_beta = sign * state.sideslip();
+        let filter = cfg.sideslip.measurement_filter;
+        let beta = self
+            .sideslip_filter
+            .update(estimated_beta, filter, steering_time);
+        // The course turns at V̂κ̂ on the fitted circle; before the first fit, at the
+        // estimate's own course increments.
+        let course = sign * state.vy.atan2(state.vx);
+        let course_rate = kappa_est.map_or_else(
+            || {
+                self.course
+                    .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
+            },
+            |k| state.speed() * k,
         );
+        self.course = Some(course);
+        let crossover = cfg.sideslip.yaw_rate_crossover;
+        let damped_beta = if crossover > 0.0 {
+            let blended = self.damping_blend.update(
+                estimated_beta,
+                sign * state.yaw_rate,
+                course_rate,
+                dt,
+                crossover,
+                steering_time,
+            );
+            self.damping_filter.update(blended, filter, steering_time)
+        } else {
+            beta
+        };
         let tau = cfg.sideslip.reference_time;
         let beta_command = match self.beta_command {
             Some(previous) if tau > 0.0 => {
@@ -818,10 +870,11 @@ impl DriftController {
         };
         self.beta_command = Some(beta_command);
         let beta_error = wrap_angle(beta - beta_command);
-        // e = β − β_ref is measurement − setpoint: the PID's measurement is −β.
+        // e = β − β_ref is measurement − setpoint: the PID's measurement (which only its
+        // derivative reads) is −β.
         let steering_pid = self
             .sideslip_pid
-            .update(beta_error, -beta, steering_time)
+            .update(beta_error, -damped_beta, steering_time)
             .scaled(steering_unit);
         let steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);

@@ -45,6 +45,7 @@ impl ControllerConfig {
                 units: GainUnits::Si,
                 pid: PidParams::per_sample(4.0, 0.001, 60.0),
                 measurement_filter: 0.0,
+                yaw_rate_crossover: 0.0,
                 reference_time: 0.0,
                 steering_min: -PI / 8.0,
                 steering_max: PI / 8.0,
@@ -113,6 +114,7 @@ impl ControllerConfig {
                     ..PidParams::continuous(3.12, 0.0, 1.265)
                 },
                 measurement_filter: 0.0,
+                yaw_rate_crossover: 0.0,
                 reference_time: 0.0,
                 ..SideslipLoop::default()
             },

@@ -433,6 +433,10 @@ const ACTUATOR_KEYS: [&str; 7] = [
     "actuators.wheel_speed.acceleration_limit",
 ];
 
+/// The smallest standard deviation a filter is told its sensor has, in the sensor's unit (m,
+/// rad, rad/s): a noiseless simulated sensor still needs a positive variance.
+const MIN_SENSOR_DEVIATION: f64 = 1e-6;
+
 /// The motion-capture system.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -441,9 +445,11 @@ pub struct Mocap {
     pub rate: f64,
     /// Delay from capture to arrival \[s\]. Default 0.01.
     pub latency: f64,
-    /// Standard deviation of x and y \[m\]. Default 0.001.
+    /// Standard deviation of x and y \[m\]. Default 0.001. The controller's Kalman filter is
+    /// told it (`pose_position_variance`) unless `controller.overrides.kalman` sets that.
     pub position_noise: f64,
-    /// Standard deviation of yaw \[rad\]. Default 0.2° = 0.00349.
+    /// Standard deviation of yaw \[rad\]. Default 0.2° = 0.00349. The filter is told it
+    /// (`pose_yaw_variance`) unless the overrides set that.
     pub yaw_noise: f64,
 }
 
@@ -466,7 +472,8 @@ pub struct Imu {
     pub rate: f64,
     /// Delay from sample to arrival \[s\]. Default 0.
     pub latency: f64,
-    /// Standard deviation of the yaw rate [rad/s]. Default 0.01.
+    /// Standard deviation of the yaw rate [rad/s]. Default 0.01. The filter is told it
+    /// (`yaw_rate_variance`) unless the overrides set that.
     pub noise: f64,
     /// Constant bias of the yaw rate [rad/s]. Default 0.
     pub bias: f64,
@@ -830,6 +837,33 @@ impl ScenarioFile {
         if !self.controller.overrides.contains_key("actuators") {
             controller.actuators = actuators;
         }
+        // Its filter is told the sensors' noise, each variance unless the overrides set it.
+        if let Sensors::Realistic { mocap, imu } = self.sensors {
+            let kalman_overrides = self
+                .controller
+                .overrides
+                .get("kalman")
+                .and_then(toml::Value::as_table);
+            let overridden = |key: &str| kalman_overrides.is_some_and(|t| t.contains_key(key));
+            let k = &mut controller.kalman;
+            for (key, variance, deviation) in [
+                (
+                    "pose_position_variance",
+                    &mut k.pose_position_variance,
+                    mocap.position_noise,
+                ),
+                (
+                    "pose_yaw_variance",
+                    &mut k.pose_yaw_variance,
+                    mocap.yaw_noise,
+                ),
+                ("yaw_rate_variance", &mut k.yaw_rate_variance, imu.noise),
+            ] {
+                if !overridden(key) {
+                    *variance = deviation.max(MIN_SENSOR_DEVIATION).powi(2);
+                }
+            }
+        }
         Ok(Scenario {
             name,
             description: self.description,
@@ -1061,6 +1095,37 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         text.lines()
             .position(|l| l.starts_with(start))
             .map(|i| i + 1)
+    }
+
+    #[test]
+    fn the_filter_is_told_the_sensors_noise_unless_overridden() {
+        let sensors = "[sensors]\nkind = \"realistic\"\nmocap = { position_noise = 0.002, \
+                       yaw_noise = 0.01 }\nimu = { noise = 0.03 }\n";
+        let k = load_str(&format!("{FIXED}{sensors}"))
+            .unwrap()
+            .controller
+            .kalman;
+        assert!((k.pose_position_variance - 4e-6).abs() < 1e-15, "{k:?}");
+        assert!((k.pose_yaw_variance - 1e-4).abs() < 1e-15, "{k:?}");
+        assert!((k.yaw_rate_variance - 9e-4).abs() < 1e-15, "{k:?}");
+        // An override of one variance keeps it and leaves the others to the sensors.
+        let text =
+            format!("{FIXED}{sensors}[controller.overrides.kalman]\npose_yaw_variance = 0.5\n");
+        let k = load_str(&text).unwrap().controller.kalman;
+        assert_eq!(k.pose_yaw_variance, 0.5);
+        assert!((k.yaw_rate_variance - 9e-4).abs() < 1e-15, "{k:?}");
+        // Noiseless sensors still give a positive variance; ideal ones leave the preset's.
+        let silent = "[sensors]\nkind = \"realistic\"\nmocap = { position_noise = 0.0 }\n";
+        let k = load_str(&format!("{FIXED}{silent}"))
+            .unwrap()
+            .controller
+            .kalman;
+        assert!(k.pose_position_variance > 0.0);
+        let ideal = load_str(&format!("{FIXED}[sensors]\nkind = \"ideal\"\n")).unwrap();
+        assert_eq!(
+            ideal.controller.kalman,
+            drift_control::estimate::kalman::KalmanParams::default()
+        );
     }
 
     #[test]

@@ -7,3 +7,4 @@ pub mod low_pass;
 pub mod operating_point;
 pub mod outer;
 pub mod pid;
+pub mod sideslip_rate;
