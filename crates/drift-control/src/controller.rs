@@ -40,6 +40,7 @@ use crate::control::low_pass::AngleLowPass;
 use crate::control::operating_point::OperatingPoint;
 use crate::control::outer::{OuterLoop, OuterOutput, OuterParams};
 use crate::control::pid::{Pid, PidOutput, PidParams};
+use crate::control::radius_trim::{RadiusTrim, RadiusTrimParams};
 use crate::control::sideslip_rate::SideslipRate;
 use crate::error::{Error, Result, finite, non_negative, positive};
 use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
@@ -362,6 +363,8 @@ pub struct ControllerConfig {
     pub friction_every: u32,
     /// The curvature loop's response to a detected loss of grip.
     pub grip_drop: GripDropRecovery,
+    /// The slow integral on the radius error that trims κ_ref (`control/radius_trim.rs`).
+    pub radius_trim: RadiusTrimParams,
     /// The car's actuators as the controller models them (a scenario's `[actuators]` table
     /// unless overridden). With realistic ones the loops act on the state predicted over the
     /// steering's dead time and lag (see [`DriftController`]). Default ideal: no prediction.
@@ -395,6 +398,7 @@ impl Default for ControllerConfig {
             l1_hold_while_saturated: true,
             friction_every: 10,
             grip_drop: GripDropRecovery::default(),
+            radius_trim: RadiusTrimParams::default(),
             actuators: ActuatorModel::Ideal,
         }
     }
@@ -558,6 +562,8 @@ pub struct DriftController {
     wheel_speed_saturated: bool,
     /// The grip-drop detector and recovery schedule.
     grip_drop: GripDrop,
+    /// The integral on the radius error.
+    radius_trim: RadiusTrim,
     /// The parameters of the estimator whose estimates the loops expect.
     estimator: EstimatorParams,
     /// The model of the car's actuators, fed every command: what they apply now.
@@ -634,6 +640,7 @@ impl DriftController {
 
         let initial_mu = config.grip.initial_mu();
         let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
+        config.radius_trim.validate()?;
         reference.validate()?;
         let kappa0 = reference.nominal_curvature();
         let outer = OuterLoop::new(config.outer)?;
@@ -680,6 +687,7 @@ impl DriftController {
             last_command: resting,
             estimator,
             grip_drop,
+            radius_trim: RadiusTrim::default(),
             nominal_wheel_speed,
             point,
             travel: 0.0,
@@ -790,7 +798,20 @@ impl DriftController {
         let outer: OuterOutput =
             self.outer
                 .update([state.x, state.y], [state.vx, state.vy], &guidance);
-        let kappa_ref = sign * outer.kappa_ref; // counter-clockwise frame from here on
+        let radius = 1.0 / guidance.curvature().abs();
+        // A detected loss of grip starts the trim afresh: its bias was the old surface's.
+        if grip.recovery.is_some() {
+            self.radius_trim.reset();
+        }
+        let settled = grip.recovery.is_none()
+            && (sign * state.sideslip() - beta_ref).abs() < self.config.radius_trim.band;
+        let trim = self.radius_trim.update(
+            &self.config.radius_trim,
+            (outer.distance - radius) / radius,
+            time_scale * dt,
+            settled,
+        );
+        let kappa_ref = sign * outer.kappa_ref * trim; // counter-clockwise frame from here on
         let kappa_est = fit.map(|f| sign * f.kappa);
 
         // L1.

@@ -6,6 +6,7 @@ use crate::control::grip_drop::GripDropRecovery;
 use crate::control::l1::L1Params;
 use crate::control::outer::{OuterLaw, OuterParams};
 use crate::control::pid::PidParams;
+use crate::control::radius_trim::RadiusTrimParams;
 use crate::controller::{
     ControllerConfig, CurvatureForm, CurvatureLoop, FeedforwardConfig, FeedforwardCurvature,
     GainUnits, L1Setting, SideslipLoop, SpeedGuard, WheelSpeedLimits,
@@ -72,6 +73,7 @@ impl ControllerConfig {
                 ..OuterParams::default()
             },
             grip_drop: GripDropRecovery::disabled(),
+            radius_trim: RadiusTrimParams::disabled(),
             ..Self::default()
         }
     }
@@ -145,6 +147,7 @@ impl ControllerConfig {
                 ..OuterParams::default()
             },
             grip_drop: GripDropRecovery::disabled(),
+            radius_trim: RadiusTrimParams::disabled(),
             ..Self::default()
         }
     }

@@ -7,4 +7,5 @@ pub mod low_pass;
 pub mod operating_point;
 pub mod outer;
 pub mod pid;
+pub mod radius_trim;
 pub mod sideslip_rate;
