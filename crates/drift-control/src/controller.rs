@@ -34,6 +34,7 @@ use drift_model::{
 };
 use serde::{Deserialize, Serialize};
 
+use crate::control::curvature_lead::CurvatureLead;
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::low_pass::AngleLowPass;
@@ -73,6 +74,12 @@ pub struct FeedforwardConfig {
     pub curvature_span: f64,
     /// Curvature points of the table \[count\], ≥ 2. Default 25.
     pub curvature_points: usize,
+    /// With `curvature = "reference"`, the table is read this far ahead along the rate of the
+    /// reference circle's own curvature, in radians of yaw travel, ≥ 0
+    /// (`control/curvature_lead.rs`; 0 about a fixed centre whatever its value). Default 2.
+    pub lead: f64,
+    /// Time constant of the low-pass on that rate, in radians of yaw travel, ≥ 0. Default 0.3.
+    pub lead_filter: f64,
 }
 
 impl Default for FeedforwardConfig {
@@ -83,6 +90,8 @@ impl Default for FeedforwardConfig {
             grips: (3..=40).map(|k| f64::from(k) * 0.01).collect(),
             curvature_span: 4.0,
             curvature_points: 25,
+            lead: 2.0,
+            lead_filter: 0.3,
         }
     }
 }
@@ -564,6 +573,8 @@ pub struct DriftController {
     grip_drop: GripDrop,
     /// The integral on the radius error.
     radius_trim: RadiusTrim,
+    /// The rate of the reference's curvature, for the feedforward's lead.
+    curvature_lead: CurvatureLead,
     /// The parameters of the estimator whose estimates the loops expect.
     estimator: EstimatorParams,
     /// The model of the car's actuators, fed every command: what they apply now.
@@ -688,6 +699,7 @@ impl DriftController {
             estimator,
             grip_drop,
             radius_trim: RadiusTrim::default(),
+            curvature_lead: CurvatureLead::default(),
             nominal_wheel_speed,
             point,
             travel: 0.0,
@@ -830,7 +842,16 @@ impl DriftController {
         // Feedforward.
         let ff_curvature = match self.config.feedforward.curvature {
             FeedforwardCurvature::Nominal => self.kappa0,
-            FeedforwardCurvature::Reference => kappa_ref,
+            FeedforwardCurvature::Reference => {
+                let f = &self.config.feedforward;
+                kappa_ref
+                    + self.curvature_lead.update(
+                        sign * outer.kappa_nominal,
+                        time_scale * dt,
+                        f.lead,
+                        f.lead_filter,
+                    )
+            }
         };
         let ff: Feedforward = self.table.lookup(mu, ff_curvature);
         let steering_ff = if self.config.feedforward.steering {
@@ -1064,6 +1085,8 @@ fn build_table(
             reason: "must be finite and > 1",
         });
     }
+    non_negative("lead", ff.lead)?;
+    non_negative("lead_filter", ff.lead_filter)?;
     if ff.curvature_points < 2 {
         #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
         return Err(Error::InvalidParameter {

@@ -39,6 +39,7 @@ impl ControllerConfig {
             feedforward: FeedforwardConfig {
                 steering: false,
                 curvature: FeedforwardCurvature::Nominal,
+                lead: 0.0,
                 ..FeedforwardConfig::default()
             },
             sideslip: SideslipLoop {
@@ -148,6 +149,10 @@ impl ControllerConfig {
             },
             grip_drop: GripDropRecovery::disabled(),
             radius_trim: RadiusTrimParams::disabled(),
+            feedforward: FeedforwardConfig {
+                lead: 0.0,
+                ..FeedforwardConfig::default()
+            },
             ..Self::default()
         }
     }

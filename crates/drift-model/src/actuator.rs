@@ -144,8 +144,11 @@ impl ActuatorParams {
     /// The 1/5-scale car ([`VehicleParams::rc5`](crate::VehicleParams::rc5)): no sourced
     /// figures exist for this class in `docs/actuators.md`, so these are the 1/10 car's
     /// ([`ActuatorParams::rc10`]) with a range of ±0.45 rad (large-scale servos turn the same
-    /// angles at similar rates, with more torque) and half the wheel acceleration (heavier
-    /// wheels and drive train): estimates, to be measured.
+    /// angles at similar rates, with more torque): estimates, to be measured. The wheel
+    /// acceleration is the same VESC set-point ramp (25000 ERPM/s) through a typical 1/5
+    /// drive, a 4-pole motor geared about 13:1 (2 × 13 × 60/2π ≈ 248 ERPM per wheel rad/s):
+    /// 100 rad/s². (A power-over drift entry needs the wheels to out-accelerate the car,
+    /// r α > μ g × the rear axle's share, 0.085 α > 0.8 · 9.81 · 0.55: α > 51 rad/s².)
     #[must_use]
     pub fn rc5() -> Self {
         let rc10 = Self::rc10();
@@ -154,10 +157,7 @@ impl ActuatorParams {
                 range: 0.45,
                 ..rc10.steering
             },
-            wheel_speed: WheelSpeedParams {
-                acceleration_limit: 50.0,
-                ..rc10.wheel_speed
-            },
+            wheel_speed: rc10.wheel_speed,
         }
     }
 

@@ -1,6 +1,7 @@
 //! Controllers: the inner loop's PIDs and L1 adaptive block, the grip-drop recovery and the
 //! outer (centre) loop.
 
+pub mod curvature_lead;
 pub mod grip_drop;
 pub mod l1;
 pub mod low_pass;

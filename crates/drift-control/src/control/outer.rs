@@ -208,6 +208,11 @@ pub struct OuterOutput {
     pub distance: f64,
     /// Which branch produced the output.
     pub status: OuterStatus,
+    /// The world-frame curvature of a car on the task circle with the car's velocity, signed
+    /// [1/m]: ±κ0 about a fixed centre, κ0 times the centre frame's conversion factor about a
+    /// moving one. It varies only with the reference (not with the car's distance or
+    /// bearing), so its rate is what a feedforward can anticipate.
+    pub kappa_nominal: f64,
 }
 
 /// Smallest distance to the centre, relative to R0, at which the bearing is defined [-].
@@ -321,6 +326,7 @@ impl OuterLoop {
             phi,
             distance,
             status,
+            kappa_nominal: sign * kappa0,
         };
 
         if !(distance.is_finite() && speed.is_finite()) {
@@ -339,11 +345,12 @@ impl OuterLoop {
                 && vc[1].is_finite()
                 && (vc[0] != 0.0 || vc[1] != 0.0)
         });
-        let (kappa, phi, status) = match moving_center {
+        let (kappa, phi, status, factor) = match moving_center {
             None => (
                 self.params.law.curvature(kappa0, phi, distance),
                 phi,
                 OuterStatus::Absolute,
+                1.0,
             ),
             Some(vc) => {
                 let w = [velocity[0] - vc[0], velocity[1] - vc[1]];
@@ -353,13 +360,19 @@ impl OuterLoop {
                         self.params.law.curvature(kappa0, phi, distance),
                         phi,
                         OuterStatus::CenterTooFast,
+                        1.0,
                     )
                 } else {
                     let phi_rel = bearing(w);
                     let kappa_rel = self.params.law.curvature(kappa0, phi_rel, distance);
                     let w_norm = w[0].hypot(w[1]);
                     let factor = w_norm * w_norm * w_norm / (speed * w_dot_v);
-                    (kappa_rel * factor, phi_rel, OuterStatus::CenterFrame)
+                    (
+                        kappa_rel * factor,
+                        phi_rel,
+                        OuterStatus::CenterFrame,
+                        factor,
+                    )
                 }
             }
         };
@@ -373,6 +386,7 @@ impl OuterLoop {
             phi,
             distance,
             status,
+            kappa_nominal: sign * kappa0 * factor,
         }
     }
 }
