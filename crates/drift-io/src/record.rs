@@ -635,7 +635,7 @@ fn trace_schema(row: serde_json::Value) -> serde_json::Value {
         obj.insert("title".to_owned(), "drift.TraceRow".into());
         obj.insert(
             "description".to_owned(),
-            "One control step of a drift-sim run".into(),
+            "One control step of the drift controller (`drift run` or `drift-onboard`)".into(),
         );
     }
     schema

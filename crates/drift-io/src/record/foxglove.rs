@@ -329,7 +329,7 @@ fn unused(title: &str) -> Value {
     json!({
         "type": "array",
         "items": {"title": title, "type": "object"},
-        "description": "Not emitted by drift-sim (always empty)"
+        "description": "Not emitted by drift (always empty)"
     })
 }
 
