@@ -76,7 +76,9 @@ enum Command {
     #[command(after_help = "Examples:\n  \
         drift sweep scenarios/fixed_circle.toml --grid initial.vx=0.5,1,2 --seeds 4\n  \
         drift sweep scenarios/fixed_circle.toml --random 32 --vary task.radius=8..12 \\\n      \
-        --vary controller.overrides.curvature.pid.kp=0.5..2 --seed 7 --threads 2")]
+        --vary controller.overrides.curvature.pid.kp=2.5..10 --seed 7 --threads 2\n      \
+        the curvature loop's kp from half to twice the default's 5 (the gains are in the\n      \
+        drift's own units, docs/tuning.md)")]
     Sweep(SweepArgs),
     /// Run a benchmark suite: every case over its noise seeds, in parallel, scored against the
     /// suite's limits; print a table and the failed cases, write the summary.

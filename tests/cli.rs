@@ -414,33 +414,16 @@ fn bench_rejects_bad_suites_with_exit_2_naming_the_file_line_and_key() {
     assert!(stderr(&o).contains("missing.toml"));
 }
 
-/// The first example of `drift bench --help` runs as written, from the repository root.
+/// `drift bench --help` points to the suite format and says what the exit codes are; its
+/// examples run in `examples`.
 #[test]
-fn bench_help_teaches_with_an_example_that_runs() {
+fn bench_help_names_the_format_and_the_exit_codes() {
     let o = drift(&["bench", "--help"]);
     assert!(o.status.success());
     let help = stdout(&o);
     for needle in ["suites/README.md", "Exit code", "--no-fail", "metrics.json"] {
         assert!(help.contains(needle), "{needle} in\n{help}");
     }
-    let example = help
-        .lines()
-        .map(str::trim)
-        .find(|l| l.starts_with("drift bench "))
-        .unwrap();
-    assert_eq!(example, "drift bench suites/ci.toml --no-fail");
-    let args: Vec<&str> = example.split_whitespace().skip(1).collect();
-    let o = Command::new(env!("CARGO_BIN_EXE_drift"))
-        .args(&args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    assert!(stdout(&o).contains("wrote runs/ci-bench"), "{}", stdout(&o));
-    let summary = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/ci-bench/summary.json");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
-    assert_eq!(json["suite"], "ci");
 }
 
 #[test]

@@ -14,6 +14,7 @@ mod benchmarks;
 mod cli;
 mod control_alloc;
 mod determinism;
+mod examples;
 mod model_integration;
 mod model_properties;
 mod reference;
