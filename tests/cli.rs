@@ -89,7 +89,25 @@ fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
             "radius = 10.0           # [m]",
             "radius = 0.0",
             "radius = 0.0",
-            "`radius` = 0",
+            "`task.radius` = 0",
+        ),
+        (
+            "vx = 1.0",
+            "vx = nan",
+            "vx = nan",
+            "`initial.vx` = NaN: must be finite",
+        ),
+        (
+            "radius = 10.0           # [m]",
+            "radius = \"ten\"",
+            "radius = \"ten\"",
+            "`task.radius`: invalid type: string \"ten\", expected f64",
+        ),
+        (
+            "imu = { rate = 200.0,",
+            "imu = { rate = -5.0,",
+            "imu = { rate = -5.0,",
+            "`sensors.imu.rate` = -5: must be finite and > 0",
         ),
     ];
     for (from, to, line_text, key) in cases {
@@ -264,7 +282,7 @@ fn sweep_rejects_bad_keys_with_the_loaders_message() {
     let out = dir.path().join("sweep");
     for (grid, needle) in [
         ("initial.vxx=1.0", "vxx"),
-        ("task.radius=-1", "`radius` = -1"),
+        ("task.radius=-1", "`task.radius` = -1"),
         ("controller.overrides.sideslip.beta_reff=1", "beta_reff"),
     ] {
         let o = drift(&[

@@ -208,9 +208,9 @@ impl WheelSpeedLimits {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the field.
     fn validate(&self) -> Result<()> {
-        let invalid = |name, value, reason| {
+        let invalid = |name: &str, value, reason| {
             Err(Error::InvalidParameter {
-                name,
+                name: name.into(),
                 value,
                 reason,
             })
@@ -568,10 +568,10 @@ impl DriftController {
     /// cannot be built (no drift equilibrium at some grid point).
     pub fn new(config: ControllerConfig, vehicle: Vehicle, reference: Reference) -> Result<Self> {
         positive("period", config.period)?;
-        finite("beta_ref", config.sideslip.beta_ref)?;
+        finite("sideslip.beta_ref", config.sideslip.beta_ref)?;
         if !(config.sideslip.beta_ref < 0.0 && config.sideslip.beta_ref > -PI / 2.0) {
             return Err(Error::InvalidParameter {
-                name: "beta_ref",
+                name: "sideslip.beta_ref".into(),
                 value: config.sideslip.beta_ref,
                 reason: "must lie in (-pi/2, 0): the counter-clockwise drift's sideslip",
             });
@@ -579,48 +579,51 @@ impl DriftController {
         let c = &config.curvature;
         if c.every == 0 {
             return Err(Error::InvalidParameter {
-                name: "every",
+                name: "curvature.every".into(),
                 value: 0.0,
                 reason: "must be >= 1",
             });
         }
-        c.limits.validate()?;
-        non_negative("speed_guard.band", c.speed_guard.band)?;
-        finite("speed_guard.gain", c.speed_guard.gain)?;
+        c.limits.validate().map_err(|e| e.within("curvature.limits"))?;
+        non_negative("curvature.speed_guard.band", c.speed_guard.band)?;
+        finite("curvature.speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
-                name: "units",
+                name: "curvature.units".into(),
                 value: f64::NAN,
                 reason: "the plant's units need the curvature form (form = \"curvature\"); \
                          write the radius form's gains in SI units (units = \"si\")",
             });
         }
         let s = &config.sideslip;
-        non_negative("measurement_filter", s.measurement_filter)?;
-        non_negative("reference_time", s.reference_time)?;
-        finite("steering_min", s.steering_min)?;
-        finite("steering_max", s.steering_max)?;
+        non_negative("sideslip.measurement_filter", s.measurement_filter)?;
+        non_negative("sideslip.reference_time", s.reference_time)?;
+        finite("sideslip.steering_min", s.steering_min)?;
+        finite("sideslip.steering_max", s.steering_max)?;
         if s.steering_min > s.steering_max {
             return Err(Error::InvalidParameter {
-                name: "steering_min",
+                name: "sideslip.steering_min".into(),
                 value: s.steering_min,
                 reason: "must not exceed steering_max",
             });
         }
 
         let initial_mu = config.grip.initial_mu();
-        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
+        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)
+            .map_err(|e| e.within("grip_drop"))?;
         reference.validate()?;
         let kappa0 = reference.nominal_curvature();
-        let outer = OuterLoop::new(config.outer)?;
+        let outer = OuterLoop::new(config.outer).map_err(|e| e.within("outer"))?;
         let table = build_table(&config, &vehicle, kappa0)?;
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
-            L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
+            L1Setting::Enabled(params) => {
+                Some(L1Adaptive::new(params, config.period).map_err(|e| e.within("l1"))?)
+            }
         };
         let point = OperatingPoint::at(&table, &vehicle, initial_mu, kappa0).ok_or(
             Error::InvalidParameter {
-                name: "grip",
+                name: "grip".into(),
                 value: initial_mu,
                 reason: "the drift at the initial grip and the task's curvature has no usable \
                          time scale, wheel-speed sensitivity or steering authority",
@@ -642,7 +645,7 @@ impl DriftController {
             }
         };
         let estimator = config.estimator_at(&point, 1.0 / kappa0);
-        estimator.validate()?;
+        estimator.validate().map_err(config_key)?;
         let nominal_wheel_speed = point.feedforward.wheel_speed;
         let wheel_speed = match config.curvature.limits {
             WheelSpeedLimits::Relative { initial, .. } => initial * nominal_wheel_speed,
@@ -661,10 +664,11 @@ impl DriftController {
             travel: 0.0,
             vehicle,
             table,
-            sideslip_pid: Pid::new(config.sideslip.pid)?,
+            sideslip_pid: Pid::new(config.sideslip.pid).map_err(|e| e.within("sideslip.pid"))?,
             sideslip_filter: AngleLowPass::default(),
             beta_command: None,
-            curvature_pid: Pid::new(config.curvature.pid)?,
+            curvature_pid: Pid::new(config.curvature.pid)
+                .map_err(|e| e.within("curvature.pid"))?,
             l1,
             outer,
             reference,
@@ -977,6 +981,33 @@ impl DriftController {
 /// Curvature below which the radius form treats the path as straight [1/m].
 const MIN_CURVATURE: f64 = 1e-3;
 
+/// An error of the [`EstimatorParams`] that [`ControllerConfig::estimator_at`] builds, named by
+/// the configuration's key it comes from (`curvature.window` is `curvature_estimator.window`,
+/// `fit_every` the curvature loop's `every`).
+fn config_key(e: Error) -> Error {
+    match e {
+        Error::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => {
+            let name = if let Some(rest) = name.strip_prefix("curvature.") {
+                format!("curvature_estimator.{rest}")
+            } else if name == "fit_every" {
+                "curvature.every".to_owned()
+            } else {
+                name
+            };
+            Error::InvalidParameter {
+                name,
+                value,
+                reason,
+            }
+        }
+        other @ Error::Model(_) => other,
+    }
+}
+
 fn build_table(
     config: &ControllerConfig,
     vehicle: &Vehicle,
@@ -985,7 +1016,7 @@ fn build_table(
     let ff = &config.feedforward;
     if !(ff.curvature_span.is_finite() && ff.curvature_span > 1.0) {
         return Err(Error::InvalidParameter {
-            name: "curvature_span",
+            name: "feedforward.curvature_span".into(),
             value: ff.curvature_span,
             reason: "must be finite and > 1",
         });
@@ -993,7 +1024,7 @@ fn build_table(
     if ff.curvature_points < 2 {
         #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
         return Err(Error::InvalidParameter {
-            name: "curvature_points",
+            name: "feedforward.curvature_points".into(),
             value: ff.curvature_points as f64,
             reason: "must be >= 2",
         });
@@ -1042,6 +1073,55 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    /// Tables that share key names (the two loops' PIDs, the estimator's and the loops'
+    /// `curvature`) are told apart: the error names the key's path in the configuration.
+    #[test]
+    fn errors_name_the_full_key_path() {
+        let error = |edit: &dyn Fn(&mut ControllerConfig)| {
+            let mut config = ControllerConfig::default();
+            edit(&mut config);
+            let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+            match DriftController::new(config, vehicle, Reference::default()) {
+                Err(Error::InvalidParameter { name, value, .. }) => (name, value),
+                other => panic!("expected an invalid parameter, got {:?}", other.err()),
+            }
+        };
+        let cases: [(&dyn Fn(&mut ControllerConfig), &str, f64); 7] = [
+            (
+                &|c| c.curvature.pid.derivative_filter = -1.0,
+                "curvature.pid.derivative_filter",
+                -1.0,
+            ),
+            (
+                &|c| c.sideslip.pid.derivative_filter = -2.0,
+                "sideslip.pid.derivative_filter",
+                -2.0,
+            ),
+            (&|c| c.sideslip.pid.kp = f64::NAN, "sideslip.pid.kp", f64::NAN),
+            (
+                &|c| c.curvature_estimator.kinematic_weight = 3.0,
+                "curvature_estimator.kinematic_weight",
+                3.0,
+            ),
+            (&|c| c.kalman.history = 0, "kalman.history", 0.0),
+            (
+                &|c| c.grip_drop.drop_ratio = -0.5,
+                "grip_drop.drop_ratio",
+                -0.5,
+            ),
+            (
+                &|c| c.feedforward.curvature_span = 0.5,
+                "feedforward.curvature_span",
+                0.5,
+            ),
+        ];
+        for (edit, key, value) in cases {
+            let (name, got) = error(edit);
+            assert_eq!(name, key);
+            assert!(got == value || (got.is_nan() && value.is_nan()), "{key}: {got}");
+        }
     }
 
     #[test]

@@ -7,8 +7,10 @@ pub enum Error {
     /// A configuration value is non-finite or outside its range.
     #[error("invalid parameter `{name}` = {value}: {reason}")]
     InvalidParameter {
-        /// The field's name as spelled in configuration files (for example `kp`).
-        name: &'static str,
+        /// The field's key as spelled in configuration files, its dotted path from the table
+        /// that was validated (`kp` from a [`PidParams`](crate::PidParams),
+        /// `curvature.pid.kp` from a [`ControllerConfig`](crate::ControllerConfig)).
+        name: String,
         /// The offending value.
         value: f64,
         /// What the value must satisfy.
@@ -17,6 +19,26 @@ pub enum Error {
     /// An error from the vehicle model (for example while building the feedforward table).
     #[error(transparent)]
     Model(#[from] drift_model::Error),
+}
+
+impl Error {
+    /// The same error seen from the table that holds the validated one under `key`: its key
+    /// path gains the prefix `key.`.
+    #[must_use]
+    pub fn within(self, key: &str) -> Self {
+        match self {
+            Self::InvalidParameter {
+                name,
+                value,
+                reason,
+            } => Self::InvalidParameter {
+                name: format!("{key}.{name}"),
+                value,
+                reason,
+            },
+            other @ Self::Model(_) => other,
+        }
+    }
 }
 
 /// `Result` with this crate's [`Error`].
@@ -28,7 +50,7 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
         Ok(value)
     } else {
         Err(Error::InvalidParameter {
-            name,
+            name: name.into(),
             value,
             reason: "must be finite and > 0",
         })
@@ -41,7 +63,7 @@ pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64> {
         Ok(value)
     } else {
         Err(Error::InvalidParameter {
-            name,
+            name: name.into(),
             value,
             reason: "must be finite and >= 0",
         })
@@ -54,7 +76,7 @@ pub(crate) fn finite(name: &'static str, value: f64) -> Result<f64> {
         Ok(value)
     } else {
         Err(Error::InvalidParameter {
-            name,
+            name: name.into(),
             value,
             reason: "must be finite",
         })

@@ -17,6 +17,9 @@ use drift_model::{
 };
 use serde::{Deserialize, Serialize};
 
+mod keys;
+use keys::{Keys, line_of};
+
 /// A tire–ground pairing: a named preset or explicit coefficients.
 ///
 /// In TOML: `{ kind = "snow" }`, `{ kind = "ice" }`, `{ kind = "rc_floor" }`, `{ kind = "asphalt" }`,
@@ -188,13 +191,17 @@ impl ControllerChoice {
     /// The preset with the overrides merged in.
     ///
     /// # Errors
-    /// A message naming the override that does not fit the configuration's schema, or that
-    /// sets the task (`outer.radius`, `outer.direction`: they belong in `[task]`).
-    pub fn config(&self) -> Result<ControllerConfig, String> {
+    /// The full key path (`controller.overrides.curvature.pid.kp`) and a message naming it:
+    /// an override that does not fit the configuration's schema, or that sets the task
+    /// (`outer.radius`, `outer.direction`: they belong in `[task]`).
+    pub fn config(&self) -> Result<ControllerConfig, (String, String)> {
         if let Some(key) = task_key(&self.overrides) {
-            return Err(format!(
-                "`controller.overrides.outer.{key}` cannot apply: the {key} is the task's, not \
-                 the controller's; set it in `[task]` (`task.{key}`)"
+            return Err((
+                format!("controller.overrides.outer.{key}"),
+                format!(
+                    "`controller.overrides.outer.{key}` cannot apply: the {key} is the task's, \
+                     not the controller's; set it in `[task]` (`task.{key}`)"
+                ),
             ));
         }
         let preset = match self.preset {
@@ -203,36 +210,105 @@ impl ControllerChoice {
             ControllerPreset::Paper => ControllerConfig::paper(),
         };
         if self.overrides.is_empty() {
-            Ok(preset)
-        } else {
-            let mut value = toml::Value::try_from(&preset).map_err(|e| e.to_string())?;
-            merge(&mut value, &toml::Value::Table(self.overrides.clone()));
-            value
-                .try_into::<ControllerConfig>()
-                .map_err(|e| format!("in `controller.overrides`: {}", e.message().trim()))
+            return Ok(preset);
         }
+        let whole = |message: String| ("controller.overrides".to_owned(), message);
+        let mut value = toml::Value::try_from(&preset).map_err(|e| whole(e.to_string()))?;
+        merge(&mut value, &toml::Value::Table(self.overrides.clone()));
+        keys::from_value(&value).map_err(|(key, message)| match key {
+            Some(key) => {
+                let key = format!("controller.overrides.{key}");
+                let message = format!("`{key}`: {message}");
+                (key, message)
+            }
+            None => whole(format!("in `controller.overrides`: {message}")),
+        })
     }
-}
 
-impl ControllerChoice {
     /// [`config`](Self::config) of the file at `path` whose contents are `text`: the error
-    /// has the line of the override of the task, else of the `controller` table.
+    /// has the line of the offending override.
     ///
     /// # Errors
     /// A [`ScenarioError`] with the message of [`config`](Self::config).
     pub fn config_in(&self, text: &str, path: &Path) -> Result<ControllerConfig, ScenarioError> {
-        self.config().map_err(|message| {
-            let line = match task_key(&self.overrides) {
-                Some(key) => find_key_line(text, &format!("outer.{key}"))
-                    .or_else(|| find_key_line(text, "outer")),
-                None => find_key_line(text, "controller"),
-            };
-            ScenarioError {
-                path: path.to_owned(),
-                line,
-                message,
-            }
+        self.config()
+            .map_err(|(key, message)| ScenarioError::at_key(path, text, &key, message))
+    }
+}
+
+/// The `[vehicle]`, `[task]` and `[controller]` tables that a scenario and the car's
+/// configuration share, validated: the vehicle, the task as the controller's reference, and
+/// the controller built on them.
+#[derive(Debug)]
+pub struct SharedTables {
+    /// The vehicle.
+    pub vehicle: Vehicle,
+    /// The task.
+    pub reference: Reference,
+    /// The controller, built (its feedforward table included) on the vehicle and the task.
+    pub controller: DriftController,
+}
+
+impl SharedTables {
+    /// Validates the shared tables of the file at `path` whose contents are `text`, with the
+    /// same messages for a scenario and for the car's configuration.
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the full key path (`vehicle.params.mass`, `task.radius`,
+    /// `controller.overrides.curvature.pid.kp`), its value and line.
+    pub fn validate(
+        vehicle: &VehicleChoice,
+        task: &Task,
+        controller: &ControllerChoice,
+        text: &str,
+        path: &Path,
+    ) -> Result<Self, ScenarioError> {
+        let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
+        let params = vehicle.params().map_err(|m| fail("vehicle", m))?;
+        let vehicle = Vehicle::new(params).map_err(|e| model_error(path, text, "vehicle.params", e))?;
+        task.validate()
+            .map_err(|e| control_error(path, text, "task", e))?;
+        let config = controller.config_in(text, path)?;
+        let reference = Reference::from(*task);
+        let controller = DriftController::new(config, vehicle.clone(), reference.clone())
+            .map_err(|e| control_error(path, text, "controller.overrides", e))?;
+        Ok(Self {
+            vehicle,
+            reference,
+            controller,
         })
+    }
+}
+
+/// "`{table}.{name}` = {value}: {reason}" for an invalid value of the table at `table`.
+fn model_error(path: &Path, text: &str, table: &str, e: drift_model::Error) -> ScenarioError {
+    match e {
+        drift_model::Error::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => {
+            let key = format!("{table}.{name}");
+            let message = format!("`{key}` = {value}: {reason}");
+            ScenarioError::at_key(path, text, &key, message)
+        }
+        other => ScenarioError::at_key(path, text, table, format!("`{table}`: {other}")),
+    }
+}
+
+/// [`model_error`] for the controller's errors.
+fn control_error(path: &Path, text: &str, table: &str, e: drift_control::Error) -> ScenarioError {
+    match e {
+        drift_control::Error::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => {
+            let key = format!("{table}.{name}");
+            let message = format!("`{key}` = {value}: {reason}");
+            ScenarioError::at_key(path, text, &key, message)
+        }
+        drift_control::Error::Model(m) => model_error(path, text, table, m),
     }
 }
 
@@ -651,24 +727,36 @@ pub struct ScenarioError {
 }
 
 impl ScenarioError {
-    /// An error about `key` of the file at `path` whose contents are `text`: the line is
-    /// where `text` first assigns `key` or opens it as a table.
+    /// An error about `key`, a full dotted key path (`sensors.imu.rate`,
+    /// `ground.changes.0.at`), of the file at `path` whose contents are `text`: the line is
+    /// where `text` writes the key, in any of TOML's forms of a table; for a key it does not
+    /// write, that of the innermost table around it that it does.
     #[must_use]
     pub fn at_key(path: &Path, text: &str, key: &str, message: String) -> Self {
         Self {
             path: path.to_owned(),
-            line: find_key_line(text, key),
+            line: Keys::new(text).line(key),
             message,
         }
     }
 
-    /// A TOML syntax or schema error of the file at `path` whose contents are `text`.
+    /// A TOML syntax or schema error of the file at `path` whose contents are `text`; a
+    /// schema error (an unknown key, a value of the wrong type) names the key's full path.
     #[must_use]
     pub fn from_toml(path: &Path, text: &str, error: &toml::de::Error) -> Self {
+        let message = error.message().trim();
+        let key = error
+            .span()
+            .and_then(|span| Keys::new(text).path_at(span.start));
         Self {
             path: path.to_owned(),
             line: error.span().map(|s| line_of(text, s.start)),
-            message: error.message().trim().to_owned(),
+            message: match key {
+                Some(key) if !message.contains(&format!("`{key}`")) => {
+                    format!("`{key}`: {message}")
+                }
+                _ => message.to_owned(),
+            },
         }
     }
 }
@@ -682,6 +770,27 @@ impl ScenarioFile {
         toml::from_str(text).map_err(|e| ScenarioError::from_toml(path, text, &e))
     }
 
+    /// Deserialises an edited scenario document (a sweep's variant of the file at `path`
+    /// whose contents are `text`).
+    ///
+    /// # Errors
+    /// A [`ScenarioError`] naming the key's full path, with its line in `text` (or that of
+    /// its innermost table there).
+    pub fn from_document(
+        document: &toml::Value,
+        text: &str,
+        path: &Path,
+    ) -> Result<Self, ScenarioError> {
+        keys::from_value(document).map_err(|(key, message)| match key {
+            Some(key) => ScenarioError::at_key(path, text, &key, format!("`{key}`: {message}")),
+            None => ScenarioError {
+                path: path.to_owned(),
+                line: None,
+                message,
+            },
+        })
+    }
+
     /// Resolves presets and checks every value.
     ///
     /// # Errors
@@ -689,14 +798,14 @@ impl ScenarioFile {
     /// contents) shows the key.
     pub fn validate(self, text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
+        let invalid = |key: &str, value: f64, reason: &str| {
+            fail(key, format!("`{key}` = {value}: {reason}"))
+        };
         let positive = |key: &str, value: f64| {
             if value.is_finite() && value > 0.0 {
                 Ok(value)
             } else {
-                Err(fail(
-                    key,
-                    format!("`{key}` = {value}: must be finite and > 0"),
-                ))
+                Err(invalid(key, value, "must be finite and > 0"))
             }
         };
         positive("duration", self.duration)?;
@@ -707,112 +816,112 @@ impl ScenarioFile {
                 "`physics_substeps` = 0: must be >= 1".into(),
             ));
         }
-        let params = self.vehicle.params().map_err(|m| fail("vehicle", m))?;
-        let model_error = |e: drift_model::Error| match e {
-            drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            other => fail("vehicle", other.to_string()),
-        };
-        let vehicle = Vehicle::new(params).map_err(model_error)?;
-        if !self.initial.is_finite() {
+        let shared =
+            SharedTables::validate(&self.vehicle, &self.task, &self.controller, text, path)?;
+        let vehicle = shared.vehicle;
+        let initial = &self.initial;
+        for (name, value) in [
+            ("x", initial.x),
+            ("y", initial.y),
+            ("yaw", initial.yaw),
+            ("vx", initial.vx),
+            ("vy", initial.vy),
+            ("yaw_rate", initial.yaw_rate),
+        ] {
+            if !value.is_finite() {
+                return Err(invalid(&format!("initial.{name}"), value, "must be finite"));
+            }
+        }
+        let tires = std::iter::once(("ground.tire".to_owned(), self.ground.tire))
+            .chain(
+                (self.ground.changes.iter().enumerate())
+                    .map(|(i, c)| (format!("ground.changes.{i}.tire"), c.tire)),
+            )
+            .chain(
+                (self.ground.regions.iter().enumerate())
+                    .map(|(i, r)| (format!("ground.regions.{i}.tire"), r.tire)),
+            );
+        for (key, tire) in tires {
+            vehicle
+                .check_tire(&tire.model())
+                .map_err(|e| fail(&key, format!("`{key}`: {e}")))?;
+        }
+        for (i, change) in self.ground.changes.iter().enumerate() {
+            if !change.at.is_finite() {
+                let key = format!("ground.changes.{i}.at");
+                return Err(invalid(&key, change.at, "must be finite"));
+            }
+        }
+        if let Some(i) = (self.ground.changes.windows(2)).position(|w| w[0].at > w[1].at) {
+            let key = format!("ground.changes.{}.at", i + 1);
             return Err(fail(
-                "initial",
-                format!("`initial` = {:?}: must be finite", self.initial),
+                &key,
+                format!("`{key}`: `ground.changes` must be in time order"),
             ));
         }
-        let tires = std::iter::once(self.ground.tire)
-            .chain(self.ground.changes.iter().map(|c| c.tire))
-            .chain(self.ground.regions.iter().map(|r| r.tire));
-        for tire in tires {
-            vehicle.check_tire(&tire.model()).map_err(model_error)?;
-        }
-        if let Some(c) = self.ground.changes.iter().find(|c| !c.at.is_finite()) {
-            return Err(fail("at", format!("`at` = {}: must be finite", c.at)));
-        }
-        if self.ground.changes.windows(2).any(|w| w[0].at > w[1].at) {
-            return Err(fail(
-                "changes",
-                "`ground.changes` must be in time order".into(),
-            ));
-        }
-        for r in &self.ground.regions {
+        for (i, r) in self.ground.regions.iter().enumerate() {
             let ok = [r.x_min, r.x_max, r.y_min, r.y_max]
                 .iter()
                 .all(|v| v.is_finite())
                 && r.x_min < r.x_max
                 && r.y_min < r.y_max;
             if !ok {
+                let key = format!("ground.regions.{i}");
                 return Err(fail(
-                    "regions",
-                    format!("region {r:?}: bounds must be finite with min < max"),
+                    &key,
+                    format!(
+                        "`{key}` (x {} to {}, y {} to {}): bounds must be finite with min < max",
+                        r.x_min, r.x_max, r.y_min, r.y_max
+                    ),
                 ));
             }
         }
-        let control_error = |e: drift_control::Error| match e {
-            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            other => fail("controller", other.to_string()),
-        };
-        self.task.validate().map_err(control_error)?;
-        let controller = self.controller.config_in(text, path)?;
+        let reference = shared.reference;
+        let controller = shared.controller.config().clone();
         let ratio = controller.period / self.physics_step;
         let steps_per_control = ratio.round();
         if !(steps_per_control >= 1.0 && (ratio - steps_per_control).abs() < 1e-9 * ratio) {
             return Err(fail(
-                "period",
+                "controller.overrides.period",
                 format!(
-                    "controller `period` = {} must be a whole multiple of `physics_step` = {}",
+                    "`controller.overrides.period` = {} must be a whole multiple of \
+                     `physics_step` = {}",
                     controller.period, self.physics_step
                 ),
             ));
         }
-        let reference = Reference::from(self.task);
-        DriftController::new(controller.clone(), vehicle, reference.clone())
-            .map_err(control_error)?;
         if let Sensors::Realistic { mocap, imu } = self.sensors {
-            positive("rate", mocap.rate)?;
-            positive("rate", imu.rate)?;
+            positive("sensors.mocap.rate", mocap.rate)?;
+            positive("sensors.imu.rate", imu.rate)?;
             for (key, value) in [
-                ("latency", mocap.latency),
-                ("position_noise", mocap.position_noise),
-                ("yaw_noise", mocap.yaw_noise),
-                ("latency", imu.latency),
-                ("noise", imu.noise),
+                ("sensors.mocap.latency", mocap.latency),
+                ("sensors.mocap.position_noise", mocap.position_noise),
+                ("sensors.mocap.yaw_noise", mocap.yaw_noise),
+                ("sensors.imu.latency", imu.latency),
+                ("sensors.imu.noise", imu.noise),
             ] {
                 if !(value.is_finite() && value >= 0.0) {
-                    return Err(fail(
-                        key,
-                        format!("`{key}` = {value}: must be finite and >= 0"),
-                    ));
+                    return Err(invalid(key, value, "must be finite and >= 0"));
                 }
             }
             if !imu.bias.is_finite() {
-                return Err(fail(
-                    "bias",
-                    format!("`bias` = {}: must be finite", imu.bias),
-                ));
+                return Err(invalid("sensors.imu.bias", imu.bias, "must be finite"));
             }
         }
         let actuators = self
             .actuators
             .model(self.vehicle.preset)
-            .map_err(|(key, message)| ScenarioError {
-                path: path.to_owned(),
-                line: find_dotted_key_line(text, key),
-                message,
-            })?;
+            .map_err(|(key, message)| fail(key, message))?;
         if !self.metrics.smoothness_from.is_finite() {
-            return Err(fail(
-                "smoothness_from",
-                format!(
-                    "`smoothness_from` = {}: must be finite",
-                    self.metrics.smoothness_from
-                ),
+            return Err(invalid(
+                "metrics.smoothness_from",
+                self.metrics.smoothness_from,
+                "must be finite",
             ));
         }
-        if let Some(t) = self.metrics.from_times.iter().find(|t| !t.is_finite()) {
-            return Err(fail(
-                "from_times",
-                format!("`from_times` holds {t}: must be finite"),
-            ));
+        if let Some(i) = self.metrics.from_times.iter().position(|t| !t.is_finite()) {
+            let key = format!("metrics.from_times.{i}");
+            return Err(invalid(&key, self.metrics.from_times[i], "must be finite"));
         }
         let name = self.name.clone().unwrap_or_else(|| {
             path.file_stem()
@@ -888,73 +997,6 @@ pub fn merge(base: &mut toml::Value, update: &toml::Value) {
     }
 }
 
-/// The 1-based line of byte offset `offset` in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text[..offset.min(text.len())]
-        .bytes()
-        .filter(|b| *b == b'\n')
-        .count()
-        + 1
-}
-
-/// The 1-based line where `key` is first assigned (`key =`) or opened as a table.
-fn find_key_line(text: &str, key: &str) -> Option<usize> {
-    text.lines()
-        .position(|line| {
-            let l = line.trim_start();
-            let assigned = l
-                .strip_prefix(key)
-                .is_some_and(|rest| rest.trim_start().starts_with('='));
-            let inline = l.contains(&format!(" {key} =")) || l.contains(&format!("{{{key} ="));
-            let table = l.starts_with('[') && l.trim_end_matches(']').ends_with(key);
-            assigned || inline || table
-        })
-        .map(|i| i + 1)
-}
-
-/// The 1-based line of the dotted key `key` (`a.b.c`): assigned under its table (`[a.b]`,
-/// then `c =`), as a dotted key (`[a]`, then `b.c =`) or in an inline table (`[a]`, then
-/// `b = { c = … }`); else the line that opens it or the innermost of its tables.
-fn find_dotted_key_line(text: &str, key: &str) -> Option<usize> {
-    let mut table = "";
-    for (i, line) in text.lines().enumerate() {
-        let l = line.trim();
-        if let Some(header) = l.strip_prefix('[') {
-            table = header
-                .trim_start_matches('[')
-                .split(']')
-                .next()
-                .unwrap_or_default()
-                .trim();
-            continue;
-        }
-        let rest = if table.is_empty() {
-            Some(key)
-        } else {
-            key.strip_prefix(table).and_then(|r| r.strip_prefix('.'))
-        };
-        let Some(rest) = rest else { continue };
-        let assigns = |name: &str| {
-            l.strip_prefix(name)
-                .is_some_and(|r| r.trim_start().starts_with('='))
-        };
-        let inline = rest.split_once('.').is_some_and(|(first, leaf)| {
-            assigns(first)
-                && (l.contains(&format!(" {leaf} =")) || l.contains(&format!("{{{leaf} =")))
-        });
-        if assigns(rest) || inline {
-            return Some(i + 1);
-        }
-    }
-    let mut table = key;
-    loop {
-        if let Some(line) = find_key_line(text, table) {
-            return Some(line);
-        }
-        table = table.rsplit_once('.')?.0;
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1006,8 +1048,125 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         );
         let text = FIXED.replace("preset = \"fullsize\"", "params = { mass = -1.0, yaw_inertia = 1.0, lf = 1.0, lr = 1.0, wheel_radius_front = 0.3, wheel_radius_rear = 0.3, cg_height = 0.5, gravity = 9.8 }");
         let err = load_str(&text).unwrap_err();
-        assert!(err.message.contains("`mass` = -1"), "{err}");
+        assert!(err.message.contains("`vehicle.params.mass` = -1"), "{err}");
         assert_eq!(err.line, Some(4));
+    }
+
+    /// The issue's cases: a non-finite initial state, a value of the wrong type.
+    #[test]
+    fn errors_name_the_full_key_path_and_its_line() {
+        let nan = FIXED.replace("vx = 1.0", "vx = nan");
+        assert_eq!(
+            load_str(&nan).unwrap_err().to_string(),
+            "test.toml:8: `initial.vx` = NaN: must be finite"
+        );
+        let ten = FIXED.replace("radius = 10.0", "radius = \"ten\"");
+        let err = load_str(&ten).unwrap_err();
+        assert_eq!(err.line, Some(12), "{err}");
+        assert!(
+            err.message
+                .starts_with("`task.radius`: invalid type: string \"ten\""),
+            "{err}"
+        );
+        let unknown = FIXED.replace("vx = 1.0", "vx = 1.0\nspeed = 2.0");
+        let err = load_str(&unknown).unwrap_err();
+        assert_eq!(err.line, Some(9), "{err}");
+        assert!(err.message.starts_with("`initial.speed`: unknown field"), "{err}");
+        let orbit = FIXED.replace(
+            "{ kind = \"fixed\", x = 0.0, y = 0.0 }",
+            "{ kind = \"orbit\", x = 0.0, y = 0.0, radius = -2.0, speed = 0.1, start_angle = 0.0 }",
+        );
+        let err = load_str(&orbit).unwrap_err();
+        assert_eq!(err.line, Some(13), "{err}");
+        assert!(err.message.starts_with("`task.center.radius` = -2"), "{err}");
+        let type_in_override = format!("{FIXED}[controller.overrides.curvature.pid]\nkd = \"x\"\n");
+        let err = load_str(&type_in_override).unwrap_err();
+        assert_eq!(err.line, Some(15), "{err}");
+        assert!(
+            err.message
+                .starts_with("`controller.overrides.curvature.pid.kd`: invalid type"),
+            "{err}"
+        );
+    }
+
+    /// Tables that share key names: an error in one points at its own line and names its
+    /// full path, whichever of the two comes first and in every form of a table.
+    #[test]
+    fn tables_sharing_key_names_are_told_apart() {
+        let sensors = |mocap: &str, imu: &str| {
+            format!("{FIXED}[sensors]\nkind = \"realistic\"\n{mocap}\n{imu}\n")
+        };
+        let overrides = |body: &str| format!("{FIXED}[controller.overrides]\n{body}\n");
+        let cases = [
+            (
+                sensors("mocap = { rate = 120.0 }", "imu = { rate = -5.0 }"),
+                "rate = -5.0",
+                "`sensors.imu.rate` = -5",
+            ),
+            (
+                sensors("imu = { rate = 200.0 }", "mocap = { rate = -5.0 }"),
+                "rate = -5.0",
+                "`sensors.mocap.rate` = -5",
+            ),
+            (
+                format!(
+                    "{FIXED}[sensors]\nkind = \"realistic\"\n[sensors.mocap]\nrate = 120.0\n\
+                     [sensors.imu]\nrate = -5.0\n"
+                ),
+                "rate = -5.0",
+                "`sensors.imu.rate` = -5",
+            ),
+            (
+                sensors("mocap = { latency = 0.01 }", "imu = { latency = -0.5 }"),
+                "latency = -0.5",
+                "`sensors.imu.latency` = -0.5",
+            ),
+            (
+                overrides(
+                    "sideslip.pid.derivative_filter = 0.1\n\
+                     curvature.pid.derivative_filter = -1.0",
+                ),
+                "curvature.pid.derivative_filter",
+                "`controller.overrides.curvature.pid.derivative_filter` = -1",
+            ),
+            (
+                format!(
+                    "{FIXED}[controller.overrides.curvature.pid]\nderivative_filter = 0.1\n\
+                     [controller.overrides.sideslip.pid]\nderivative_filter = -1.0\n"
+                ),
+                "derivative_filter = -1.0",
+                "`controller.overrides.sideslip.pid.derivative_filter` = -1",
+            ),
+            (
+                overrides(
+                    "curvature = { pid = { kp = 5.0 } }\nsideslip = { pid = { kp = nan } }",
+                ),
+                "sideslip = ",
+                "`controller.overrides.sideslip.pid.kp` = NaN",
+            ),
+            (
+                format!(
+                    "{FIXED}[controller.overrides.grip_drop]\ndrop_ratio = 0.5\n\
+                     [controller.overrides.grip]\nmu_max = 0.001\n"
+                ),
+                "mu_max = 0.001",
+                "`controller.overrides.grip.mu_max` = 0.001",
+            ),
+            (
+                format!(
+                    "{FIXED}[controller.overrides.grip]\nmu_max = 1.5\n\
+                     [controller.overrides.grip_drop]\ndrop_ratio = 2.0\n"
+                ),
+                "drop_ratio = 2.0",
+                "`controller.overrides.grip_drop.drop_ratio` = 2",
+            ),
+        ];
+        for (text, line_text, needle) in cases {
+            let err = load_str(&text).unwrap_err();
+            let line = text.lines().position(|l| l.contains(line_text)).map(|i| i + 1);
+            assert_eq!(err.line, line, "{needle}: {err}");
+            assert!(err.message.starts_with(needle), "{needle}: {err}");
+        }
     }
 
     #[test]
@@ -1041,8 +1200,8 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
                     && err.message.contains("`[task]`"),
                 "{err}"
             );
-            // The line of the `outer` table, or of the dotted key.
-            assert_eq!(err.line, Some(15), "{err}");
+            // The line of the key, in the `outer` table or as a dotted key.
+            assert_eq!(err.line, Some(16), "{err}");
             let dotted = format!("{FIXED}[controller.overrides]\nouter.{key} = {value}\n");
             assert_eq!(load_str(&dotted).unwrap_err().line, Some(15));
         }

@@ -47,7 +47,7 @@ pub fn model(py: Python<'_>, e: &drift_model::Error) -> PyErr {
 pub fn control(py: Python<'_>, e: &drift_control::Error) -> PyErr {
     match e {
         drift_control::Error::InvalidParameter { name, value, .. } => {
-            parameter(py, &e.to_string(), Some(name), Some(*value))
+            parameter(py, &e.to_string(), Some(name.as_str()), Some(*value))
         }
         drift_control::Error::Model(m) => model(py, m),
     }

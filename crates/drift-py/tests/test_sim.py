@@ -182,3 +182,19 @@ def test_scenario_errors(tmp_path, repo_root):
     with pytest.raises(ScenarioError, match="physics_stepp") as info:
         simulate(typo)
     assert info.value.path == str(typo)
+
+
+def test_scenario_errors_name_the_full_key_path_and_line(repo_root):
+    """The loader's messages, as `drift check` prints them (tests/cli.rs checks the same)."""
+    text = (repo_root / "scenarios/fixed_circle.toml").read_text()
+    for old, new, message in (
+        ("vx = 1.0", "vx = nan", "`initial.vx` = NaN: must be finite"),
+        ("imu = { rate = 200.0,", "imu = { rate = -5.0,", "`sensors.imu.rate` = -5: must be finite and > 0"),
+        ('radius = 10.0', 'radius = "ten"', '`task.radius`: invalid type: string "ten", expected f64'),
+    ):
+        bad = text.replace(old, new, 1)
+        line = next(i for i, l in enumerate(bad.splitlines(), 1) if new in l)
+        with pytest.raises(ScenarioError) as info:
+            simulate(bad)
+        assert str(info.value) == f"<string>:{line}: {message}"
+        assert info.value.line == line

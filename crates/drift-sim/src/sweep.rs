@@ -535,13 +535,7 @@ fn from_document(doc: toml::Value, text: &str, path: &Path, context: &str) -> Re
         context: context.to_owned(),
         source,
     };
-    let file: ScenarioFile = doc.try_into().map_err(|e: toml::de::Error| {
-        scenario_error(ScenarioError {
-            path: path.to_owned(),
-            line: None,
-            message: e.message().trim().to_owned(),
-        })
-    })?;
+    let file = ScenarioFile::from_document(&doc, text, path).map_err(scenario_error)?;
     file.validate(text, path).map_err(scenario_error)
 }
 

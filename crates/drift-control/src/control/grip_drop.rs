@@ -113,7 +113,7 @@ impl GripDropRecovery {
     pub fn validate(&self) -> Result<()> {
         if !(self.drop_ratio > 0.0 && self.drop_ratio < 1.0) {
             return Err(Error::InvalidParameter {
-                name: "drop_ratio",
+                name: "drop_ratio".into(),
                 value: self.drop_ratio,
                 reason: "must lie in (0, 1)",
             });
@@ -122,7 +122,7 @@ impl GripDropRecovery {
         non_negative("duration", self.duration)?;
         if !(self.wheel_speed_min > 0.0 && self.wheel_speed_min <= 1.0) {
             return Err(Error::InvalidParameter {
-                name: "wheel_speed_min",
+                name: "wheel_speed_min".into(),
                 value: self.wheel_speed_min,
                 reason: "must lie in (0, 1]: a fraction of the drift's wheel speed",
             });
@@ -130,7 +130,7 @@ impl GripDropRecovery {
         positive("wheel_speed_max", self.wheel_speed_max)?;
         if self.wheel_speed_min > self.wheel_speed_max {
             return Err(Error::InvalidParameter {
-                name: "wheel_speed_min",
+                name: "wheel_speed_min".into(),
                 value: self.wheel_speed_min,
                 reason: "must not exceed wheel_speed_max",
             });
@@ -138,7 +138,7 @@ impl GripDropRecovery {
         finite("early_wheel_speed_max", self.early_wheel_speed_max)?;
         if !(self.wheel_speed_min..=self.wheel_speed_max).contains(&self.early_wheel_speed_max) {
             return Err(Error::InvalidParameter {
-                name: "early_wheel_speed_max",
+                name: "early_wheel_speed_max".into(),
                 value: self.early_wheel_speed_max,
                 reason: "must lie in [wheel_speed_min, wheel_speed_max]",
             });

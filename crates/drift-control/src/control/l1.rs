@@ -139,7 +139,7 @@ impl L1Adaptive {
         let input = exp.fixed_view::<3, 2>(0, 3).into_owned();
         if !(phi.iter().all(|v| v.is_finite()) && input.iter().all(|v| v.is_finite())) {
             return Err(Error::InvalidParameter {
-                name: "dt",
+                name: "dt".into(),
                 value: dt,
                 reason: "is too large: the discretisation overflows",
             });

@@ -91,7 +91,7 @@ impl OuterLaw {
                     Ok(())
                 } else {
                     Err(Error::InvalidParameter {
-                        name: "gain",
+                        name: "gain".into(),
                         value: gain,
                         reason: "must be in (0, 1) so that the reference radius stays positive",
                     })
@@ -155,7 +155,7 @@ impl OuterParams {
         let min = self.min_curvature_ratio;
         if !(min.is_finite() && min > 0.0 && min < 1.0) {
             return Err(Error::InvalidParameter {
-                name: "min_curvature_ratio",
+                name: "min_curvature_ratio".into(),
                 value: min,
                 reason: "must be in (0, 1)",
             });
@@ -163,7 +163,7 @@ impl OuterParams {
         let max = self.max_curvature_ratio;
         if !(max.is_finite() && max > 1.0) {
             return Err(Error::InvalidParameter {
-                name: "max_curvature_ratio",
+                name: "max_curvature_ratio".into(),
                 value: max,
                 reason: "must be finite and > 1",
             });

@@ -145,7 +145,7 @@ impl PidParams {
         ] {
             if value.is_nan() {
                 return Err(Error::InvalidParameter {
-                    name,
+                    name: name.into(),
                     value,
                     reason: "must not be NaN",
                 });
@@ -153,7 +153,7 @@ impl PidParams {
         }
         if self.output_min >= self.output_max {
             return Err(Error::InvalidParameter {
-                name: "output_max",
+                name: "output_max".into(),
                 value: self.output_max,
                 reason: "must be greater than output_min",
             });

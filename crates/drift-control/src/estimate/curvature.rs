@@ -239,7 +239,7 @@ impl CurvatureParams {
         match self.window {
             FitWindow::Samples(n) if !(3..=MAX_WINDOW).contains(&n) => {
                 return Err(Error::InvalidParameter {
-                    name: "window",
+                    name: "window".into(),
                     value: n as f64,
                     reason: "must be between 3 and 100000 samples (a circle needs three points)",
                 });
@@ -248,7 +248,7 @@ impl CurvatureParams {
                 if !(relative_noise > 0.0 && relative_noise < 1.0) =>
             {
                 return Err(Error::InvalidParameter {
-                    name: "relative_noise",
+                    name: "relative_noise".into(),
                     value: relative_noise,
                     reason: "must be in (0, 1)",
                 });
@@ -257,7 +257,7 @@ impl CurvatureParams {
         }
         if !(0.0..=1.0).contains(&self.kinematic_weight) {
             return Err(Error::InvalidParameter {
-                name: "kinematic_weight",
+                name: "kinematic_weight".into(),
                 value: self.kinematic_weight,
                 reason: "must be in [0, 1]",
             });
@@ -319,7 +319,7 @@ impl CurvatureEstimator {
         params.validate()?;
         let FitWindow::Samples(window) = params.window else {
             return Err(Error::InvalidParameter {
-                name: "window",
+                name: "window".into(),
                 value: f64::NAN,
                 reason: "a window set by its noise is resolved by the controller \
                          (DriftController::estimator); give the estimator a number of samples",

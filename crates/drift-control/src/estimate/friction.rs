@@ -106,7 +106,7 @@ impl FrictionParams {
         if !(2..=100_000).contains(&self.window) {
             #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
             return Err(Error::InvalidParameter {
-                name: "window",
+                name: "window".into(),
                 value: self.window as f64,
                 reason: "must be between 2 and 100000 samples",
             });
@@ -115,14 +115,14 @@ impl FrictionParams {
         positive("mu_max", self.mu_max)?;
         if self.mu_max <= self.mu_min {
             return Err(Error::InvalidParameter {
-                name: "mu_max",
+                name: "mu_max".into(),
                 value: self.mu_max,
                 reason: "must be greater than mu_min",
             });
         }
         if !(self.mu_min..=self.mu_max).contains(&self.initial_mu) {
             return Err(Error::InvalidParameter {
-                name: "initial_mu",
+                name: "initial_mu".into(),
                 value: self.initial_mu,
                 reason: "must lie in [mu_min, mu_max]",
             });
@@ -560,7 +560,7 @@ mod tests {
         };
         assert!(matches!(
             bad.validate(),
-            Err(Error::InvalidParameter { name: "mu_max", .. })
+            Err(Error::InvalidParameter { name, .. }) if name == "mu_max"
         ));
         let tiny = FrictionParams {
             window: 1,

@@ -218,7 +218,7 @@ impl KalmanParams {
         positive("initial_variance", self.initial_variance)?;
         if self.history == 0 {
             return Err(Error::InvalidParameter {
-                name: "history",
+                name: "history".into(),
                 value: 0.0,
                 reason: "must be >= 1",
             });

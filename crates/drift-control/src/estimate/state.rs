@@ -85,17 +85,17 @@ impl EstimatorParams {
         ] {
             if value == 0 {
                 return Err(Error::InvalidParameter {
-                    name,
+                    name: name.into(),
                     value: 0.0,
                     reason: "must be >= 1",
                 });
             }
         }
-        self.kalman.validate()?;
-        self.curvature.validate()?;
+        self.kalman.validate().map_err(|e| e.within("kalman"))?;
+        self.curvature.validate().map_err(|e| e.within("curvature"))?;
         match self.grip {
-            GripSource::Estimated(p) => p.validate(),
-            GripSource::Fixed { mu } => positive("mu", mu).map(|_| ()),
+            GripSource::Estimated(p) => p.validate().map_err(|e| e.within("grip")),
+            GripSource::Fixed { mu } => positive("grip.mu", mu).map(|_| ()),
         }
     }
 }

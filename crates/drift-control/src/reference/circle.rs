@@ -3,7 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::Direction;
-use crate::error::{Error, Result, positive};
+use crate::error::{Result, finite, positive};
 
 /// How the circle's centre moves.
 ///
@@ -95,18 +95,15 @@ impl CenterMotion {
     /// finite.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming `radius`, `period` or `center`.
+    /// [`crate::Error::InvalidParameter`] naming the first offending field.
     pub fn validate(&self) -> Result<()> {
-        let finite = |values: &[f64]| match values.iter().find(|v| !v.is_finite()) {
-            None => Ok(()),
-            Some(&value) => Err(Error::InvalidParameter {
-                name: "center",
-                value,
-                reason: "the centre's values must be finite",
-            }),
+        let all_finite = |values: &[(&'static str, f64)]| {
+            values
+                .iter()
+                .try_for_each(|&(name, value)| finite(name, value).map(|_| ()))
         };
         match *self {
-            Self::Fixed { x, y } => finite(&[x, y]),
+            Self::Fixed { x, y } => all_finite(&[("x", x), ("y", y)]),
             Self::Orbit {
                 x,
                 y,
@@ -115,7 +112,7 @@ impl CenterMotion {
                 start_angle,
             } => {
                 positive("radius", radius)?;
-                finite(&[x, y, speed, start_angle])
+                all_finite(&[("x", x), ("y", y), ("speed", speed), ("start_angle", start_angle)])
             }
             Self::OrbitJumps {
                 x,
@@ -127,7 +124,12 @@ impl CenterMotion {
             } => {
                 positive("radius", radius)?;
                 positive("period", period)?;
-                finite(&[x, y, step_angle, start_angle])
+                all_finite(&[
+                    ("x", x),
+                    ("y", y),
+                    ("step_angle", step_angle),
+                    ("start_angle", start_angle),
+                ])
             }
         }
     }
@@ -176,10 +178,11 @@ impl Circle {
     /// Checks the radius (finite and > 0) and the centre's motion.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming `radius`, `period` or `center`.
+    /// [`crate::Error::InvalidParameter`] naming `radius`, or the centre's field under `center`
+    /// (`center.period`).
     pub fn validate(&self) -> Result<()> {
         positive("radius", self.radius)?;
-        self.center.validate()
+        self.center.validate().map_err(|e| e.within("center"))
     }
 
     /// The guidance at the task's time `t` \[s\].
@@ -211,6 +214,7 @@ pub struct CircleGuidance {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Error;
     use std::f64::consts::PI;
 
     #[test]
@@ -293,7 +297,7 @@ mod tests {
                 x: f64::NAN,
                 y: 0.0
             })),
-            "center"
+            "center.x"
         );
         let jumps = CenterMotion::OrbitJumps {
             x: 0.0,
@@ -303,7 +307,7 @@ mod tests {
             period: 0.0,
             start_angle: 0.0,
         };
-        assert_eq!(name(with(jumps)), "period");
+        assert_eq!(name(with(jumps)), "center.period");
         let orbit = CenterMotion::Orbit {
             x: 0.0,
             y: 0.0,
@@ -311,7 +315,8 @@ mod tests {
             speed: 0.1,
             start_angle: 0.0,
         };
-        assert_eq!(name(with(orbit)), "radius");
+        // The orbit's radius, not the circle's.
+        assert_eq!(name(with(orbit)), "center.radius");
     }
 
     #[test]

@@ -15,8 +15,7 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
 use drift_control::DriftController;
-use drift_control::reference::Reference;
-use drift_io::scenario::{ControllerChoice, Task, VehicleChoice};
+use drift_io::scenario::{ControllerChoice, SharedTables, Task, VehicleChoice};
 use drift_model::Vehicle;
 use serde::{Deserialize, Serialize};
 
@@ -237,52 +236,53 @@ impl OnboardConfig {
         let file: OnboardFile =
             toml::from_str(text).map_err(|e| ConfigError::from_toml(path, text, &e))?;
         let fail = |key: &str, message: String| ConfigError::at_key(path, text, key, message);
-        let hw_error = |e: crate::Error| match &e {
-            crate::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            _ => fail("mocap", e.to_string()),
+        let hw_error = |table: &'static str| {
+            move |e: crate::Error| match e {
+                crate::Error::InvalidParameter {
+                    name,
+                    value,
+                    reason,
+                } => {
+                    let key = format!("{table}.{name}");
+                    fail(&key, format!("`{key}` = {value}: {reason}"))
+                }
+                other => fail(table, format!("`{table}`: {other}")),
+            }
         };
 
-        let params = file.vehicle.params().map_err(|m| fail("vehicle", m))?;
-        let vehicle = Vehicle::new(params).map_err(|e| match &e {
-            drift_model::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            _ => fail("vehicle", e.to_string()),
-        })?;
-        let control_error = |e: drift_control::Error| match &e {
-            drift_control::Error::InvalidParameter { name, .. } => fail(name, e.to_string()),
-            _ => fail("controller", e.to_string()),
-        };
-        file.task.validate().map_err(control_error)?;
-        let controller_config = file.controller.config_in(text, path)?;
-        let period = controller_config.period;
-        let controller =
-            DriftController::new(controller_config, vehicle, Reference::from(file.task))
-                .map_err(control_error)?;
-        file.car.validate().map_err(hw_error)?;
-        file.mocap.validate().map_err(hw_error)?;
-        file.failsafe.validate(period).map_err(hw_error)?;
+        // The scenario's tables, with the scenario's messages.
+        let SharedTables {
+            vehicle,
+            controller,
+            ..
+        } = SharedTables::validate(&file.vehicle, &file.task, &file.controller, text, path)?;
+        let period = controller.config().period;
+        file.car.validate().map_err(hw_error("car"))?;
+        file.mocap.validate().map_err(hw_error("mocap"))?;
+        file.failsafe.validate(period).map_err(hw_error("failsafe"))?;
 
         let v = &file.vesc;
         if !(v.brake_current.is_finite() && v.brake_current >= 0.0) {
             return Err(fail(
-                "brake_current",
+                "vesc.brake_current",
                 format!(
-                    "`brake_current` = {}: must be finite and >= 0",
+                    "`vesc.brake_current` = {}: must be finite and >= 0",
                     v.brake_current
                 ),
             ));
         }
         if v.baud == 0 {
-            return Err(fail("baud", "`baud` = 0: must be > 0".into()));
+            return Err(fail("vesc.baud", "`vesc.baud` = 0: must be > 0".into()));
         }
         if v.stop_frames == 0 {
             return Err(fail(
-                "stop_frames",
-                "`stop_frames` = 0: must be >= 1".into(),
+                "vesc.stop_frames",
+                "`vesc.stop_frames` = 0: must be >= 1".into(),
             ));
         }
         for (key, value) in [
-            ("mocap_latency", file.timing.mocap_latency),
-            ("imu_latency", file.timing.imu_latency),
+            ("timing.mocap_latency", file.timing.mocap_latency),
+            ("timing.imu_latency", file.timing.imu_latency),
         ] {
             if !(value.is_finite() && (0.0..1.0).contains(&value)) {
                 return Err(fail(key, format!("`{key}` = {value}: must be in [0, 1) s")));
@@ -291,27 +291,27 @@ impl OnboardConfig {
         let log = &file.log;
         if !(log.flush_period.is_finite() && log.flush_period > 0.0) {
             return Err(fail(
-                "flush_period",
+                "log.flush_period",
                 format!(
-                    "`flush_period` = {}: must be finite and > 0",
+                    "`log.flush_period` = {}: must be finite and > 0",
                     log.flush_period
                 ),
             ));
         }
         if file.realtime.priority > 99 {
             return Err(fail(
-                "priority",
+                "realtime.priority",
                 format!(
-                    "`priority` = {}: must be 0 (normal) or 1-99",
+                    "`realtime.priority` = {}: must be 0 (normal) or 1-99",
                     file.realtime.priority
                 ),
             ));
         }
         if log.chunk_size == 0 || log.queue == 0 {
             let (key, value) = if log.queue == 0 {
-                ("queue", 0)
+                ("log.queue", 0)
             } else {
-                ("chunk_size", 0)
+                ("log.chunk_size", 0)
             };
             return Err(fail(key, format!("`{key}` = {value}: must be > 0")));
         }
@@ -352,6 +352,32 @@ mod tests {
         }
     }
 
+    /// `drift-onboard check` and `drift check` say the same of the tables they share.
+    #[test]
+    fn the_shared_tables_give_the_scenarios_messages() {
+        let scenario = include_str!("../../../../scenarios/fixed_circle.toml");
+        let scenario_error = |text: &str| {
+            let path = Path::new("car.toml");
+            drift_io::scenario::ScenarioFile::parse(text, path)
+                .and_then(|f| f.validate(text, path))
+                .map(|_| ())
+                .unwrap_err()
+        };
+        let pid = "\n[controller.overrides.curvature.pid]\nderivative_filter = -1.0\n";
+        let edits: [&dyn Fn(&str) -> String; 4] = [
+            &|t| t.replacen("radius = 10.0", "radius = \"ten\"", 1),
+            &|t| t.replacen("radius = 10.0", "radius = -1.0", 1),
+            &|t| format!("{t}{pid}"),
+            &|t| format!("{t}\n[controller.overrides.sideslip.pid]\nkpp = 1.0\n"),
+        ];
+        for edit in edits {
+            let car = load(&edit(SITL)).map(|_| ()).unwrap_err();
+            let sim = scenario_error(&edit(scenario));
+            assert_eq!(car.message, sim.message);
+            assert!(car.line.is_some() && sim.line.is_some(), "{car} / {sim}");
+        }
+    }
+
     #[test]
     fn errors_name_the_file_line_key_and_value() {
         let cases = [
@@ -362,7 +388,7 @@ mod tests {
             ),
             (
                 SITL.replace("[vesc]\n", "[vesc]\nbrake_current = -1.0\n"),
-                "`brake_current` = -1",
+                "`vesc.brake_current` = -1",
                 Some("brake_current = -1.0"),
             ),
             (
@@ -377,7 +403,7 @@ mod tests {
             ),
             (
                 SITL.replace("radius = 10.0", "radius = -10.0"),
-                "`radius` = -10",
+                "`task.radius` = -10",
                 Some("radius = -10.0"),
             ),
             (
@@ -387,11 +413,11 @@ mod tests {
                     "[controller.overrides.outer]\nradius = 5.0\n[car]\n",
                 ),
                 "`controller.overrides.outer.radius` cannot apply",
-                Some("[controller.overrides.outer]"),
+                Some("radius = 5.0"),
             ),
             (
                 SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),
-                "`priority` = 120",
+                "`realtime.priority` = 120",
                 Some("priority = 120"),
             ),
         ];

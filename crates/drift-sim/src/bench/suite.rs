@@ -145,7 +145,7 @@ fn load_at(path: &Path, only: &[String], may_reduce: bool) -> Result<Suite, Benc
         let name = g.name.trim().to_owned();
         if name.is_empty() || names.get(..i).is_some_and(|before| before.contains(&name)) {
             return Err(at(
-                "name",
+                &format!("group.{i}.name"),
                 format!("group `name` = \"{name}\": must be non-empty and unique"),
             ));
         }
@@ -250,7 +250,7 @@ fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<S
             .find(|g| g.name == group_name)
             .ok_or_else(|| {
                 at(
-                    &group_name,
+                    &format!("keep.{group_name}"),
                     format!(
                         "`keep`: no group `{group_name}` in the reduced suite (its groups: {all})"
                     ),
@@ -268,7 +268,7 @@ fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<S
                 .find(|a| a.name == axis_name)
                 .ok_or_else(|| {
                     at(
-                        &group_name,
+                        &format!("keep.{group_name}"),
                         format!(
                             "`keep.{group_name}`: no axis \"{axis_name}\" (its axes: {})",
                             axis_names.join(", ")
@@ -281,7 +281,7 @@ fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<S
             {
                 let known: Vec<&str> = axis.levels.iter().map(|v| v.label.as_str()).collect();
                 return Err(at(
-                    &group_name,
+                    &format!("keep.{group_name}"),
                     format!(
                         "`keep.{group_name}`: axis \"{axis_name}\" has no value labelled \"{label}\" \
                          (its labels: {})",
@@ -291,7 +291,7 @@ fn reduce(path: &Path, text: &str, file: SuiteFile, mut base: Suite) -> Result<S
             }
             if labels.is_empty() {
                 return Err(at(
-                    &group_name,
+                    &format!("keep.{group_name}"),
                     format!("`keep.{group_name}`: axis \"{axis_name}\" keeps nothing"),
                 ));
             }
