@@ -270,7 +270,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("{}", metrics::print_table(&m));
             let messages: u64 = counts.values().sum();
             println!(
-                "wrote {}: trace.csv, metrics.json, log.mcap ({messages} messages), plots (*.svg)",
+                "wrote {}: trace.csv, trace.schema.json, metrics.json, log.mcap ({messages} messages), \
+                 plots (*.svg)",
                 dir.display()
             );
             Ok(ExitCode::SUCCESS)

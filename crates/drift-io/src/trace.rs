@@ -85,6 +85,18 @@ pub struct Column {
     pub value: fn(&TraceRow) -> f64,
 }
 
+impl Column {
+    /// The column's unit, the bracketed part of its description (`rad/s`; `-` for a pure
+    /// number).
+    #[must_use]
+    pub fn unit(&self) -> &'static str {
+        self.description
+            .split_once('[')
+            .and_then(|(_, rest)| rest.split_once(']'))
+            .map_or("", |(unit, _)| unit)
+    }
+}
+
 impl TraceRow {
     /// Every column, in the order of `trace.csv`: the one place where the published names meet
     /// the fields (a test checks them against the serde names).
@@ -221,6 +233,15 @@ mod tests {
 
     /// The serde names (trace.csv's header, the MCAP keys) are the columns' names, in order,
     /// and each column reads its own field.
+    #[test]
+    fn every_column_has_a_unit() {
+        for c in &TraceRow::COLUMNS {
+            assert!(!c.unit().is_empty(), "{}: {}", c.name, c.description);
+        }
+        assert_eq!(TraceRow::column("yaw_rate").map(Column::unit), Some("rad/s"));
+        assert_eq!(TraceRow::column("mu_est").map(Column::unit), Some("-"));
+    }
+
     #[test]
     fn columns_match_the_serde_names_and_fields() {
         let mut row = TraceRow::default();

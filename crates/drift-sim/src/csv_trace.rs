@@ -20,6 +20,43 @@ pub fn header() -> String {
     names.join(",")
 }
 
+/// The sidecar of `trace.csv` that documents its columns.
+pub const SCHEMA_FILE: &str = "trace.schema.json";
+
+/// The document of [`SCHEMA_FILE`]: `trace.csv`'s columns in order, each with its unit and
+/// what it holds.
+#[must_use]
+pub fn schema() -> serde_json::Value {
+    let columns: Vec<serde_json::Value> = TraceRow::COLUMNS
+        .iter()
+        .map(|c| {
+            serde_json::json!({
+                "name": c.name,
+                "unit": c.unit(),
+                "description": c.description,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "file": "trace.csv",
+        "description": "One row per control step, the columns in this order. A value that does \
+                        not exist (\"null\" in a description) is written NaN.",
+        "columns": columns,
+    })
+}
+
+/// Writes [`schema`] to `path`.
+///
+/// # Errors
+/// [`Error::Io`] naming `path`.
+pub fn write_schema(path: &Path) -> Result<()> {
+    let text = serde_json::to_string_pretty(&schema()).unwrap_or_default() + "\n";
+    std::fs::write(path, text).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
 /// Writes `rows` as CSV (with the [`header`] line) to any writer.
 ///
 /// # Errors
@@ -83,6 +120,18 @@ pub fn read_csv(path: &Path) -> Result<Vec<TraceRow>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_schema_lists_the_header_in_order_with_units() {
+        let schema = schema();
+        let columns = schema["columns"].as_array().unwrap();
+        let names: Vec<&str> = columns.iter().map(|c| c["name"].as_str().unwrap()).collect();
+        assert_eq!(names.join(","), header());
+        for c in columns {
+            assert!(!c["unit"].as_str().unwrap().is_empty(), "{c}");
+        }
+        assert_eq!(columns[0]["unit"], "s");
+    }
 
     fn sample_rows() -> Vec<TraceRow> {
         (0..50)

@@ -186,6 +186,67 @@ pub struct Metrics {
     pub smoothness: Smoothness,
 }
 
+/// The unit of each key of `metrics.json`, by top-level key, the keys inside it included:
+/// written into the file as its `units` map. Radius errors are fractions of the task's radius
+/// R (0.01 = 1 %, as [`print_table`] shows them).
+pub const UNITS: [(&str, &str); 15] = [
+    ("rows", "count"),
+    ("t_start", "s"),
+    ("t_end", "s"),
+    ("settle_band", "rad"),
+    ("beta_settling_time", "s"),
+    ("sideslip_abs_max", "rad"),
+    (
+        "radius_error",
+        "rms, max: |d - R|/R, a fraction of R [-] (0.01 = 1 %); max_at [s]; samples [count]",
+    ),
+    (
+        "radius_error_from",
+        "from [s]; rms, max: a fraction of R [-] (0.01 = 1 %); max_at [s]; samples [count]",
+    ),
+    (
+        "radius_error_second_half",
+        "from [s]; rms, max: a fraction of R [-] (0.01 = 1 %); max_at [s]; samples [count]",
+    ),
+    (
+        "curvature_error",
+        "rms, max: |kappa_est - kappa_ref| [1/m]; max_at [s]; samples [count]",
+    ),
+    (
+        "steady",
+        "from [s]; speed [m/s], wheel_speed [rad/s], steering [rad]: mean, std; samples [count]",
+    ),
+    ("center_moves", "true or false"),
+    (
+        "center_error_from",
+        "from [s]; rms, max: fitted to true centre [m]; max_at [s]; samples [count]",
+    ),
+    (
+        "events",
+        "t, until [s]; radius_error, radius_error_late: as radius_error; beta_settling_time, \
+         radius_recovery_time: after t [s]",
+    ),
+    (
+        "smoothness",
+        "from [s]; steering rate_rms, variation_per_second [rad/s]; wheel_speed rate_rms, \
+         variation_per_second [rad/s^2]; intervals [count]",
+    ),
+];
+
+/// The document of `metrics.json`: the metrics' keys and their [`UNITS`] as `units`.
+#[must_use]
+pub fn document(metrics: &Metrics) -> serde_json::Value {
+    let mut doc = serde_json::to_value(metrics).unwrap_or_default();
+    if let Some(map) = doc.as_object_mut() {
+        let units = UNITS
+            .iter()
+            .map(|(key, unit)| ((*key).to_owned(), serde_json::Value::from(*unit)))
+            .collect();
+        map.insert("units".to_owned(), serde_json::Value::Object(units));
+    }
+    doc
+}
+
 /// Accumulates RMS and max of a non-negative error.
 #[derive(Debug, Clone, Copy, Default)]
 struct Acc {
@@ -707,6 +768,22 @@ pub fn print_table(m: &Metrics) -> String {
 mod tests {
     use super::*;
     use approx::assert_relative_eq;
+
+    /// Every key of `metrics.json` has its unit, and every unit its key.
+    #[test]
+    fn metrics_json_has_a_unit_for_every_key() {
+        let metrics = compute(&circle_rows(500), &MetricsParams::default(), &[2.0]);
+        let doc = document(&metrics);
+        let keys: Vec<&String> = doc.as_object().unwrap().keys().collect();
+        let units = doc["units"].as_object().unwrap();
+        for key in keys.iter().filter(|k| k.as_str() != "units") {
+            assert!(units.get(key.as_str()).is_some_and(|u| u.as_str().is_some()), "{key}");
+        }
+        for key in units.keys() {
+            assert!(keys.contains(&key), "a unit for no key: {key}");
+        }
+        assert_eq!(units.len() + 1, keys.len());
+    }
 
     /// Rows at 100 Hz for `n` steps, on a 10 m circle about the origin with β on its reference.
     fn circle_rows(n: u32) -> Vec<TraceRow> {

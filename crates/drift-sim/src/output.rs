@@ -4,15 +4,16 @@ use std::path::Path;
 
 use std::collections::BTreeMap;
 
-use crate::csv_trace::write_csv;
+use crate::csv_trace::{self, write_csv};
 use crate::error::{Error, Result};
-use crate::metrics::Metrics;
+use crate::metrics::{self, Metrics};
 use crate::plot;
 use crate::runner::Run;
 use drift_io::record::{McapRecorder, RecorderOptions};
 use drift_io::scenario::Scenario;
 
-/// Writes a run's outputs into `dir`: `trace.csv` (one row per control step), `metrics.json`,
+/// Writes a run's outputs into `dir`: `trace.csv` (one row per control step) and its columns'
+/// units in `trace.schema.json`, `metrics.json` (with a `units` map),
 /// `log.mcap` (Foxglove-ready, see [`drift_io::record`]), the paper's four panels as SVG
 /// (`beta.svg`, `kappa.svg`, `trajectory.svg`, `radius_error.svg`, and `panels.svg` with all four)
 /// and the commanded and applied steering and wheel speed (`actuators.svg`).
@@ -68,10 +69,11 @@ fn write_into(
     dir: &Path,
 ) -> Result<BTreeMap<String, u64>> {
     write_csv(&run.rows, &dir.join("trace.csv"))?;
+    csv_trace::write_schema(&dir.join(csv_trace::SCHEMA_FILE))?;
     let counts = write_log(scenario, run, &dir.join("log.mcap"))?;
     plot::write_panels(&run.rows, dir, &scenario.name)?;
     let path = dir.join("metrics.json");
-    let json = serde_json::to_string_pretty(metrics).map_err(|e| Error::Io {
+    let json = serde_json::to_string_pretty(&metrics::document(metrics)).map_err(|e| Error::Io {
         path: path.clone(),
         source: e.into(),
     })?;
