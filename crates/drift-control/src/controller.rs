@@ -483,6 +483,46 @@ pub struct Telemetry {
     pub wheel_speed: f64,
 }
 
+impl Telemetry {
+    /// Every field as serialised, with what it holds and its unit: the descriptions of the
+    /// MCAP log's `drift.Telemetry` schema (a test checks them against the serde names).
+    pub const FIELDS: [(&'static str, &'static str); 26] = [
+        ("t", "time of the step [s]"),
+        ("state_valid", "whether the state estimate existed (false before the first pose) [-]"),
+        ("x", "estimated position x [m], world"),
+        ("y", "estimated position y [m], world"),
+        ("yaw", "estimated heading ψ [rad], unwrapped"),
+        ("vx", "estimated velocity ẋ [m/s], world"),
+        ("vy", "estimated velocity ẏ [m/s], world"),
+        ("yaw_rate", "estimated yaw rate [rad/s]"),
+        ("speed", "estimated speed [m/s]"),
+        (
+            "beta",
+            "sideslip the sideslip loop acts on [rad]: predicted over the actuators' delay and \
+             low-passed",
+        ),
+        ("beta_ref", "sideslip reference β_ref [rad], signed for the task's direction"),
+        ("kappa_est", "curvature estimate κ̂ [1/m]; null before the window is full"),
+        ("fit_center_x", "fitted circle's centre x [m]; null without an estimate"),
+        ("fit_center_y", "fitted circle's centre y [m]; null without an estimate"),
+        ("kappa_ref", "outer loop's target curvature κ_ref [1/m]"),
+        ("kappa_cmd", "curvature command after the L1 component κ_c [1/m]"),
+        ("phi", "outer loop's bearing φ [rad]"),
+        ("distance", "distance from the task centre [m]"),
+        ("mu_est", "friction estimate μ̂ [-] (the fixed μ without an estimator)"),
+        ("mu_excited", "whether the last friction window was excited enough to fit [-]"),
+        ("steering_ff", "steering feedforward δ_ff [rad]"),
+        ("wheel_speed_ff", "wheel-speed feedforward ω_ff [rad/s]"),
+        ("steering_pid", "sideslip PID terms p, i, d and their sum output [rad]"),
+        (
+            "wheel_speed_pid",
+            "curvature PID terms p, i, d and their sum output [rad/s], held between updates",
+        ),
+        ("steering", "steering command δ [rad]"),
+        ("wheel_speed", "wheel-speed command ω [rad/s]"),
+    ];
+}
+
 /// What one step returns.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Output {
@@ -1073,6 +1113,25 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    #[test]
+    fn telemetry_fields_match_the_serde_names() {
+        let value = toml::Value::try_from(Telemetry::default()).expect("serialises");
+        let mut keys: Vec<&str> = value
+            .as_table()
+            .map(|t| t.keys().map(String::as_str).collect())
+            .unwrap_or_default();
+        keys.sort_unstable();
+        let mut names: Vec<&str> = Telemetry::FIELDS.iter().map(|(name, _)| *name).collect();
+        names.sort_unstable();
+        assert_eq!(keys, names);
+        for (name, description) in Telemetry::FIELDS {
+            assert!(
+                description.contains('[') && description.contains(']'),
+                "{name}: a unit in brackets"
+            );
+        }
     }
 
     /// Tables that share key names (the two loops' PIDs, the estimator's and the loops'

@@ -223,7 +223,7 @@ impl McapRecorder {
             (
                 TRACE,
                 "drift.TraceRow",
-                trace_schema(serde_json::to_value(TraceRow::default()).unwrap_or_default()),
+                trace_schema(&serde_json::to_value(TraceRow::default()).unwrap_or_default()),
             ),
         ];
         for (index, name, schema) in fixed {
@@ -332,11 +332,8 @@ impl McapRecorder {
             self.telemetry_decided = true;
             let value = serde_json::to_value(telemetry).map_err(|e| self.json_error(e))?;
             if !value.is_null() {
-                let id = self.add_channel(
-                    TOPIC_TELEMETRY,
-                    "drift.Telemetry",
-                    &foxglove::schema_of(&value),
-                )?;
+                let id =
+                    self.add_channel(TOPIC_TELEMETRY, "drift.Telemetry", &telemetry_schema(&value))?;
                 self.channels[TELEMETRY] = Some(id);
             }
         }
@@ -616,29 +613,74 @@ fn unreachable_error(path: &Path) -> Error {
 }
 
 /// The `/trace` schema: every [`TraceRow`] field as a number, with its unit.
-fn trace_schema(row: serde_json::Value) -> serde_json::Value {
-    let mut schema = foxglove::schema_of(&row);
+fn trace_schema(row: &serde_json::Value) -> serde_json::Value {
+    let mut schema = foxglove::schema_of(row);
+    describe(
+        &mut schema,
+        TraceRow::COLUMNS.iter().map(|c| (c.name, c.description)),
+    );
+    title(
+        &mut schema,
+        "drift.TraceRow",
+        "One control step of the drift controller (`drift run` or `drift-onboard`)",
+    );
+    schema
+}
+
+/// The `/telemetry` schema: the first message's shape, titled, with the fields of the
+/// controller's [`Telemetry`](drift_control::Telemetry) described (with their units) wherever
+/// one appears in it: the whole message in simulation, its `controller` on the car.
+fn telemetry_schema(value: &serde_json::Value) -> serde_json::Value {
+    fn visit(schema: &mut serde_json::Value) {
+        let Some(props) = schema
+            .get_mut("properties")
+            .and_then(serde_json::Value::as_object_mut)
+        else {
+            return;
+        };
+        let fields = &drift_control::Telemetry::FIELDS;
+        let is_telemetry = props.len() == fields.len()
+            && fields.iter().all(|(name, _)| props.contains_key(*name));
+        for p in props.values_mut() {
+            visit(p);
+        }
+        if is_telemetry {
+            describe(schema, fields.iter().copied());
+        }
+    }
+    let mut schema = foxglove::schema_of(value);
+    visit(&mut schema);
+    title(
+        &mut schema,
+        "drift.Telemetry",
+        "The controller's signals of one control step",
+    );
+    schema
+}
+
+/// Gives `schema`'s properties named in `fields` their descriptions.
+fn describe<'a>(
+    schema: &mut serde_json::Value,
+    fields: impl Iterator<Item = (&'a str, &'a str)>,
+) {
     if let Some(props) = schema
         .get_mut("properties")
         .and_then(serde_json::Value::as_object_mut)
     {
-        for column in &TraceRow::COLUMNS {
-            if let Some(p) = props
-                .get_mut(column.name)
-                .and_then(serde_json::Value::as_object_mut)
-            {
-                p.insert("description".to_owned(), column.description.into());
+        for (name, description) in fields {
+            if let Some(p) = props.get_mut(name).and_then(serde_json::Value::as_object_mut) {
+                p.insert("description".to_owned(), description.into());
             }
         }
     }
+}
+
+/// Sets `schema`'s title and description.
+fn title(schema: &mut serde_json::Value, title: &str, description: &str) {
     if let Some(obj) = schema.as_object_mut() {
-        obj.insert("title".to_owned(), "drift.TraceRow".into());
-        obj.insert(
-            "description".to_owned(),
-            "One control step of the drift controller (`drift run` or `drift-onboard`)".into(),
-        );
+        obj.insert("title".to_owned(), title.into());
+        obj.insert("description".to_owned(), description.into());
     }
-    schema
 }
 
 #[cfg(test)]
@@ -699,6 +741,55 @@ mod tests {
             schemas.insert(topic, schema);
         }
         (counts, schemas, tf_times)
+    }
+
+    /// The controller's telemetry is described like the trace: a title, and every field's
+    /// description with its unit, in simulation (the whole message) and on the car (its
+    /// `controller`).
+    #[test]
+    fn the_telemetry_schema_describes_every_field_of_the_controllers_telemetry() {
+        #[derive(Serialize)]
+        struct Car {
+            loop_time: f64,
+            controller: drift_control::Telemetry,
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let sim = dir.path().join("sim.mcap");
+        let car = dir.path().join("car.mcap");
+        let telemetry = drift_control::Telemetry::default();
+        let mut rec = McapRecorder::create(&sim).unwrap();
+        rec.write_step(&rows(1)[0], &telemetry).unwrap();
+        rec.finish().unwrap();
+        let mut rec = McapRecorder::create(&car).unwrap();
+        let car_telemetry = Car {
+            loop_time: 0.0,
+            controller: telemetry,
+        };
+        rec.write_step(&rows(1)[0], &car_telemetry).unwrap();
+        rec.finish().unwrap();
+
+        let (_, sim_schemas, _) = read_back(&sim);
+        let (_, car_schemas, _) = read_back(&car);
+        for (schema, at) in [
+            (&sim_schemas[TOPIC_TELEMETRY], ""),
+            (&car_schemas[TOPIC_TELEMETRY], "controller"),
+        ] {
+            assert_eq!(schema["title"], "drift.Telemetry");
+            assert!(schema["description"].is_string());
+            let described = if at.is_empty() {
+                schema
+            } else {
+                &schema["properties"][at]
+            };
+            let props = described["properties"].as_object().unwrap();
+            assert_eq!(props.len(), drift_control::Telemetry::FIELDS.len());
+            for (name, p) in props {
+                let description = p["description"].as_str().unwrap_or_default();
+                assert!(description.contains('['), "{at}.{name}: {description}");
+            }
+        }
+        // Not a controller telemetry: no descriptions made up.
+        assert!(car_schemas[TOPIC_TELEMETRY]["properties"]["loop_time"]["description"].is_null());
     }
 
     /// A process killed after a flush (modelled by forgetting the recorder: no destructor, no
