@@ -53,6 +53,15 @@ const X_LABEL_AREA: u32 = 48;
 const Y_LABEL_AREA: u32 = 72;
 
 pub(crate) type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+/// The trajectory legend's font size \[px\].
+const LEGEND_FONT: u32 = 15;
+/// What plotters' series-label box adds to its widest text: the 30 px swatch and a 10 px
+/// margin on either side \[px\].
+const LEGEND_BOX: u32 = 30 + 2 * 10;
+/// Space between the data and the legend's strip \[px\].
+const LEGEND_GAP: u32 = 12;
+
 type Segments = Vec<Vec<(f64, f64)>>;
 type DrawResult<T> = std::result::Result<T, String>;
 
@@ -560,8 +569,9 @@ fn draw_line<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, line: &Series<'_>) -> DrawRe
     Ok(labelled)
 }
 
-/// The trajectory panel with equal x and y scales. Returns the pixels that one length spans on
-/// x and on y (equal up to rounding).
+/// The trajectory panel with equal x and y scales, its legend in a strip to the right of the
+/// data (so that it covers none of the car's path). Returns the pixels that one length spans
+/// on x and on y (equal up to rounding).
 fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
     let circle_points = |(cx, cy, r): (f64, f64, f64)| -> Vec<(f64, f64)> {
         (0..=256)
@@ -589,6 +599,25 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
     let (mut x0, mut x1) = padded(x, 0.05, (-1.0, 1.0));
     let (mut y0, mut y1) = padded(y, 0.05, (-1.0, 1.0));
 
+    let heading_label = format!("heading ψ, every {} s", data.heading_interval);
+    let labels = [
+        "car",
+        "reference circle (start)",
+        "reference circle (end)",
+        "centre path",
+        &heading_label,
+        "centre (start)",
+        "start",
+        "end",
+    ];
+    let font = TextStyle::from((FONT, LEGEND_FONT).into_font());
+    let text_width = labels
+        .iter()
+        .map(|l| area.estimate_text_size(l, &font).map_or(0, |(w, _)| w))
+        .max()
+        .unwrap_or(0);
+    let legend_width = f64::from(text_width + LEGEND_BOX + LEGEND_GAP);
+
     // Measure the plotting area (building a chart draws nothing), then widen the narrower
     // range so that a metre is as many pixels on x as on y.
     let (w, h) = ChartBuilder::on(area)
@@ -600,9 +629,12 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
         .plotting_area()
         .dim_in_pixel();
     let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
-    let scale = ((x1 - x0) / w).max((y1 - y0) / h); // metres per pixel
+    // The data keeps the width left of the legend's strip (at least half the panel).
+    let data_width = (w - legend_width).max(0.5 * w);
+    let scale = ((x1 - x0) / data_width).max((y1 - y0) / h); // metres per pixel
     let (xc, yc) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-    (x0, x1) = (xc - 0.5 * scale * w, xc + 0.5 * scale * w);
+    x0 = xc - 0.5 * scale * data_width;
+    x1 = x0 + scale * w;
     (y0, y1) = (yc - 0.5 * scale * h, yc + 0.5 * scale * h);
 
     let mut chart = ChartBuilder::on(area)
@@ -688,10 +720,15 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
             .label("end")
             .legend(|(x, y)| Circle::new((x + 11, y), 5, BLACK.filled()));
     }
+    #[expect(
+        clippy::cast_possible_truncation,
+        reason = "a pixel offset within the panel"
+    )]
+    let legend_x = (data_width + f64::from(LEGEND_GAP)).round() as i32;
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 15))
+        .position(SeriesLabelPosition::Coordinate(legend_x, 0))
+        .label_font((FONT, LEGEND_FONT))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .draw()
@@ -1021,6 +1058,87 @@ mod tests {
                 (sx - sy).abs() <= 1.0,
                 "{size:?}: {sx} px on x vs {sy} px on y"
             );
+        }
+    }
+
+    /// The rectangles of an SVG's series-label boxes (their translucent white background):
+    /// x, y, width, height \[px\].
+    fn legend_boxes(svg: &str) -> Vec<[i32; 4]> {
+        let attr = |tag: &str, name: &str| -> Option<i32> {
+            let start = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+            tag[start..].split('"').next()?.parse().ok()
+        };
+        svg.split("<rect")
+            .skip(1)
+            .filter(|t| t.contains("opacity=\"0.85\" fill=\"#FFFFFF\""))
+            .filter_map(|t| {
+                let t = t.split('>').next()?;
+                Some([attr(t, "x")?, attr(t, "y")?, attr(t, "width")?, attr(t, "height")?])
+            })
+            .collect()
+    }
+
+    /// The points of the car's path: the lines in its colour with more than the two points
+    /// of a legend swatch \[px\].
+    fn path_points(svg: &str) -> Vec<(i32, i32)> {
+        svg.split("<polyline")
+            .skip(1)
+            .filter(|t| t.contains("stroke=\"#1F77B4\""))
+            .filter_map(|t| t.split("points=\"").nth(1)?.split('"').next())
+            .map(|points| {
+                points
+                    .split_whitespace()
+                    .filter_map(|p| {
+                        let (x, y) = p.split_once(',')?;
+                        Some((x.parse().ok()?, y.parse().ok()?))
+                    })
+                    .collect::<Vec<(i32, i32)>>()
+            })
+            .filter(|line| line.len() > 2)
+            .flatten()
+            .collect()
+    }
+
+    /// The legend covers none of the car's path, even a path through every corner of the
+    /// panel (a square), at the size of `trajectory.svg` and of a panel of `panels.svg`.
+    #[test]
+    fn the_trajectory_legend_covers_no_data() {
+        let square: Vec<TraceRow> = (0..4000)
+            .map(|i| {
+                let t = f64::from(i) * 0.01;
+                let side = (t / 10.0).floor() % 4.0;
+                let u = 2.0 * (t % 10.0) / 10.0 - 1.0;
+                let (x, y) = match side {
+                    0.0 => (u, -1.0),
+                    1.0 => (1.0, u),
+                    2.0 => (-u, 1.0),
+                    _ => (-1.0, -u),
+                };
+                TraceRow {
+                    t,
+                    x: 10.0 * x,
+                    y: 10.0 * y,
+                    radius_ref: 10.0,
+                    ..TraceRow::default()
+                }
+            })
+            .collect();
+        let data = Data::new(&square);
+        for size in [(820, 820), (900, 680), (1200, 500)] {
+            let svg = render(size, Path::new("t.svg"), |root| {
+                Panel::Trajectory.draw(root, &data, "trajectory")
+            })
+            .unwrap();
+            let boxes = legend_boxes(&svg);
+            assert_eq!(boxes.len(), 1, "{size:?}");
+            let [x, y, w, h] = boxes[0];
+            let points = path_points(&svg);
+            assert!(points.len() > 100, "{size:?}: {} points", points.len());
+            let covered = points
+                .iter()
+                .filter(|&&(px, py)| px >= x && px <= x + w && py >= y && py <= y + h)
+                .count();
+            assert_eq!(covered, 0, "{size:?}: the legend {:?} covers the path", boxes[0]);
         }
     }
 
