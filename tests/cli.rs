@@ -162,12 +162,20 @@ fn run_writes_the_trace_and_metrics() {
     assert!(metrics["rows"].as_u64().unwrap() > 400);
     // Units: the metrics' in a `units` map, the trace's columns' in trace.schema.json.
     assert_eq!(metrics["units"]["beta_settling_time"], "s");
-    assert!(metrics["units"]["radius_error"].as_str().unwrap().contains("0.01 = 1 %"));
+    assert!(
+        metrics["units"]["radius_error"]
+            .as_str()
+            .unwrap()
+            .contains("0.01 = 1 %")
+    );
     let schema: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("trace.schema.json")).unwrap())
             .unwrap();
     let columns = schema["columns"].as_array().unwrap();
-    let names: Vec<&str> = columns.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> = columns
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
     assert_eq!(names.join(","), header);
     assert_eq!(columns[6]["name"], "yaw_rate");
     assert_eq!(columns[6]["unit"], "rad/s");

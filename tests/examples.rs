@@ -76,9 +76,15 @@ fn all_examples() -> Vec<(String, String)> {
         assert!(o.status.success(), "drift {cmd} --help");
         let help = String::from_utf8(o.stdout).unwrap();
         let examples = help_examples(&help);
-        assert!(!examples.is_empty(), "no example in drift {cmd} --help:\n{help}");
+        assert!(
+            !examples.is_empty(),
+            "no example in drift {cmd} --help:\n{help}"
+        );
         for e in examples {
-            assert!(e.starts_with(&format!("drift {cmd}")), "{e} in drift {cmd} --help");
+            assert!(
+                e.starts_with(&format!("drift {cmd}")),
+                "{e} in drift {cmd} --help"
+            );
             if seen.insert(e.clone()) {
                 out.push((format!("drift {cmd} --help"), e));
             }
@@ -133,20 +139,29 @@ fn check_sensible(dir: &Path, example: &str, o: &Output) {
             } else {
                 &[0, 1][..]
             };
-            assert!(o.status.code().is_some_and(|c| ok.contains(&c)), "{context}");
+            assert!(
+                o.status.code().is_some_and(|c| ok.contains(&c)),
+                "{context}"
+            );
             let wrote = out
                 .lines()
                 .find_map(|l| l.split_once("wrote ").map(|(_, r)| r))
                 .and_then(|r| r.split(':').next())
                 .unwrap_or_else(|| panic!("no `wrote` line: {context}"));
             for file in drift::sim::bench::report::FILES {
-                assert!(dir.join(wrote).join(file).is_file(), "{wrote}/{file}: {context}");
+                assert!(
+                    dir.join(wrote).join(file).is_file(),
+                    "{wrote}/{file}: {context}"
+                );
             }
         }
         _ => assert_eq!(o.status.code(), Some(0), "{context}"),
     }
     match command {
-        "run" => assert!(out.contains("β settling") && out.contains("wrote "), "{context}"),
+        "run" => assert!(
+            out.contains("β settling") && out.contains("wrote "),
+            "{context}"
+        ),
         "check" => assert!(out.lines().all(|l| l.ends_with(": ok")), "{context}"),
         "equilibria" if example.contains("--table") => {
             assert!(out.starts_with("wrote "), "{context}");
@@ -186,12 +201,16 @@ fn examples_are_found_in_help_and_markdown() {
                 --seeds 2\n  drift sweep b.toml\n      a description line\n";
     assert_eq!(
         help_examples(help),
-        ["drift sweep a.toml --grid x=1 --seeds 2", "drift sweep b.toml"]
+        [
+            "drift sweep a.toml --grid x=1 --seeds 2",
+            "drift sweep b.toml"
+        ]
     );
     assert_eq!(
         help_examples("Run it.\n\nExample: drift run x.toml\n\nUsage: drift run <X>\n"),
         ["drift run x.toml"]
     );
-    let md = "```sh\ndrift bench   # full\ncargo run\n```\ndrift run no.toml\n```text\ndrift x\n```\n";
+    let md =
+        "```sh\ndrift bench   # full\ncargo run\n```\ndrift run no.toml\n```text\ndrift x\n```\n";
     assert_eq!(readme_examples(md), ["drift bench   # full"]);
 }

@@ -488,7 +488,10 @@ impl Telemetry {
     /// MCAP log's `drift.Telemetry` schema (a test checks them against the serde names).
     pub const FIELDS: [(&'static str, &'static str); 26] = [
         ("t", "time of the step [s]"),
-        ("state_valid", "whether the state estimate existed (false before the first pose) [-]"),
+        (
+            "state_valid",
+            "whether the state estimate existed (false before the first pose) [-]",
+        ),
         ("x", "estimated position x [m], world"),
         ("y", "estimated position y [m], world"),
         ("yaw", "estimated heading ψ [rad], unwrapped"),
@@ -501,19 +504,43 @@ impl Telemetry {
             "sideslip the sideslip loop acts on [rad]: predicted over the actuators' delay and \
              low-passed",
         ),
-        ("beta_ref", "sideslip reference β_ref [rad], signed for the task's direction"),
-        ("kappa_est", "curvature estimate κ̂ [1/m]; null before the window is full"),
-        ("fit_center_x", "fitted circle's centre x [m]; null without an estimate"),
-        ("fit_center_y", "fitted circle's centre y [m]; null without an estimate"),
+        (
+            "beta_ref",
+            "sideslip reference β_ref [rad], signed for the task's direction",
+        ),
+        (
+            "kappa_est",
+            "curvature estimate κ̂ [1/m]; null before the window is full",
+        ),
+        (
+            "fit_center_x",
+            "fitted circle's centre x [m]; null without an estimate",
+        ),
+        (
+            "fit_center_y",
+            "fitted circle's centre y [m]; null without an estimate",
+        ),
         ("kappa_ref", "outer loop's target curvature κ_ref [1/m]"),
-        ("kappa_cmd", "curvature command after the L1 component κ_c [1/m]"),
+        (
+            "kappa_cmd",
+            "curvature command after the L1 component κ_c [1/m]",
+        ),
         ("phi", "outer loop's bearing φ [rad]"),
         ("distance", "distance from the task centre [m]"),
-        ("mu_est", "friction estimate μ̂ [-] (the fixed μ without an estimator)"),
-        ("mu_excited", "whether the last friction window was excited enough to fit [-]"),
+        (
+            "mu_est",
+            "friction estimate μ̂ [-] (the fixed μ without an estimator)",
+        ),
+        (
+            "mu_excited",
+            "whether the last friction window was excited enough to fit [-]",
+        ),
         ("steering_ff", "steering feedforward δ_ff [rad]"),
         ("wheel_speed_ff", "wheel-speed feedforward ω_ff [rad/s]"),
-        ("steering_pid", "sideslip PID terms p, i, d and their sum output [rad]"),
+        (
+            "steering_pid",
+            "sideslip PID terms p, i, d and their sum output [rad]",
+        ),
         (
             "wheel_speed_pid",
             "curvature PID terms p, i, d and their sum output [rad/s], held between updates",
@@ -624,7 +651,9 @@ impl DriftController {
                 reason: "must be >= 1",
             });
         }
-        c.limits.validate().map_err(|e| e.within("curvature.limits"))?;
+        c.limits
+            .validate()
+            .map_err(|e| e.within("curvature.limits"))?;
         non_negative("curvature.speed_guard.band", c.speed_guard.band)?;
         finite("curvature.speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
@@ -707,8 +736,7 @@ impl DriftController {
             sideslip_pid: Pid::new(config.sideslip.pid).map_err(|e| e.within("sideslip.pid"))?,
             sideslip_filter: AngleLowPass::default(),
             beta_command: None,
-            curvature_pid: Pid::new(config.curvature.pid)
-                .map_err(|e| e.within("curvature.pid"))?,
+            curvature_pid: Pid::new(config.curvature.pid).map_err(|e| e.within("curvature.pid"))?,
             l1,
             outer,
             reference,
@@ -1147,7 +1175,8 @@ mod tests {
                 other => panic!("expected an invalid parameter, got {:?}", other.err()),
             }
         };
-        let cases: [(&dyn Fn(&mut ControllerConfig), &str, f64); 7] = [
+        type Edit<'a> = &'a dyn Fn(&mut ControllerConfig);
+        let cases: [(Edit<'_>, &str, f64); 7] = [
             (
                 &|c| c.curvature.pid.derivative_filter = -1.0,
                 "curvature.pid.derivative_filter",
@@ -1158,7 +1187,11 @@ mod tests {
                 "sideslip.pid.derivative_filter",
                 -2.0,
             ),
-            (&|c| c.sideslip.pid.kp = f64::NAN, "sideslip.pid.kp", f64::NAN),
+            (
+                &|c| c.sideslip.pid.kp = f64::NAN,
+                "sideslip.pid.kp",
+                f64::NAN,
+            ),
             (
                 &|c| c.curvature_estimator.kinematic_weight = 3.0,
                 "curvature_estimator.kinematic_weight",
@@ -1179,7 +1212,10 @@ mod tests {
         for (edit, key, value) in cases {
             let (name, got) = error(edit);
             assert_eq!(name, key);
-            assert!(got == value || (got.is_nan() && value.is_nan()), "{key}: {got}");
+            assert!(
+                got == value || (got.is_nan() && value.is_nan()),
+                "{key}: {got}"
+            );
         }
     }
 

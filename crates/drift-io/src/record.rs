@@ -332,8 +332,11 @@ impl McapRecorder {
             self.telemetry_decided = true;
             let value = serde_json::to_value(telemetry).map_err(|e| self.json_error(e))?;
             if !value.is_null() {
-                let id =
-                    self.add_channel(TOPIC_TELEMETRY, "drift.Telemetry", &telemetry_schema(&value))?;
+                let id = self.add_channel(
+                    TOPIC_TELEMETRY,
+                    "drift.Telemetry",
+                    &telemetry_schema(&value),
+                )?;
                 self.channels[TELEMETRY] = Some(id);
             }
         }
@@ -639,8 +642,8 @@ fn telemetry_schema(value: &serde_json::Value) -> serde_json::Value {
             return;
         };
         let fields = &drift_control::Telemetry::FIELDS;
-        let is_telemetry = props.len() == fields.len()
-            && fields.iter().all(|(name, _)| props.contains_key(*name));
+        let is_telemetry =
+            props.len() == fields.len() && fields.iter().all(|(name, _)| props.contains_key(*name));
         for p in props.values_mut() {
             visit(p);
         }
@@ -659,16 +662,16 @@ fn telemetry_schema(value: &serde_json::Value) -> serde_json::Value {
 }
 
 /// Gives `schema`'s properties named in `fields` their descriptions.
-fn describe<'a>(
-    schema: &mut serde_json::Value,
-    fields: impl Iterator<Item = (&'a str, &'a str)>,
-) {
+fn describe<'a>(schema: &mut serde_json::Value, fields: impl Iterator<Item = (&'a str, &'a str)>) {
     if let Some(props) = schema
         .get_mut("properties")
         .and_then(serde_json::Value::as_object_mut)
     {
         for (name, description) in fields {
-            if let Some(p) = props.get_mut(name).and_then(serde_json::Value::as_object_mut) {
+            if let Some(p) = props
+                .get_mut(name)
+                .and_then(serde_json::Value::as_object_mut)
+            {
                 p.insert("description".to_owned(), description.into());
             }
         }

@@ -265,12 +265,13 @@ impl SharedTables {
     ) -> Result<Self, ScenarioError> {
         let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
         let params = vehicle.params().map_err(|m| fail("vehicle", m))?;
-        let vehicle = Vehicle::new(params).map_err(|e| model_error(path, text, "vehicle.params", e))?;
+        let vehicle =
+            Vehicle::new(params).map_err(|e| model_error(path, text, "vehicle.params", e))?;
         task.validate()
             .map_err(|e| control_error(path, text, "task", e))?;
         let config = controller.config_in(text, path)?;
         let reference = Reference::from(*task);
-        let controller = DriftController::new(config, vehicle.clone(), reference.clone())
+        let controller = DriftController::new(config, vehicle, reference.clone())
             .map_err(|e| control_error(path, text, "controller.overrides", e))?;
         Ok(Self {
             vehicle,
@@ -798,9 +799,8 @@ impl ScenarioFile {
     /// contents) shows the key.
     pub fn validate(self, text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
-        let invalid = |key: &str, value: f64, reason: &str| {
-            fail(key, format!("`{key}` = {value}: {reason}"))
-        };
+        let invalid =
+            |key: &str, value: f64, reason: &str| fail(key, format!("`{key}` = {value}: {reason}"));
         let positive = |key: &str, value: f64| {
             if value.is_finite() && value > 0.0 {
                 Ok(value)
@@ -1071,14 +1071,20 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         let unknown = FIXED.replace("vx = 1.0", "vx = 1.0\nspeed = 2.0");
         let err = load_str(&unknown).unwrap_err();
         assert_eq!(err.line, Some(9), "{err}");
-        assert!(err.message.starts_with("`initial.speed`: unknown field"), "{err}");
+        assert!(
+            err.message.starts_with("`initial.speed`: unknown field"),
+            "{err}"
+        );
         let orbit = FIXED.replace(
             "{ kind = \"fixed\", x = 0.0, y = 0.0 }",
             "{ kind = \"orbit\", x = 0.0, y = 0.0, radius = -2.0, speed = 0.1, start_angle = 0.0 }",
         );
         let err = load_str(&orbit).unwrap_err();
         assert_eq!(err.line, Some(13), "{err}");
-        assert!(err.message.starts_with("`task.center.radius` = -2"), "{err}");
+        assert!(
+            err.message.starts_with("`task.center.radius` = -2"),
+            "{err}"
+        );
         let type_in_override = format!("{FIXED}[controller.overrides.curvature.pid]\nkd = \"x\"\n");
         let err = load_str(&type_in_override).unwrap_err();
         assert_eq!(err.line, Some(15), "{err}");
@@ -1138,9 +1144,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
                 "`controller.overrides.sideslip.pid.derivative_filter` = -1",
             ),
             (
-                overrides(
-                    "curvature = { pid = { kp = 5.0 } }\nsideslip = { pid = { kp = nan } }",
-                ),
+                overrides("curvature = { pid = { kp = 5.0 } }\nsideslip = { pid = { kp = nan } }"),
                 "sideslip = ",
                 "`controller.overrides.sideslip.pid.kp` = NaN",
             ),
@@ -1163,7 +1167,10 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         ];
         for (text, line_text, needle) in cases {
             let err = load_str(&text).unwrap_err();
-            let line = text.lines().position(|l| l.contains(line_text)).map(|i| i + 1);
+            let line = text
+                .lines()
+                .position(|l| l.contains(line_text))
+                .map(|i| i + 1);
             assert_eq!(err.line, line, "{needle}: {err}");
             assert!(err.message.starts_with(needle), "{needle}: {err}");
         }

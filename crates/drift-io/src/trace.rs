@@ -238,7 +238,10 @@ mod tests {
         for c in &TraceRow::COLUMNS {
             assert!(!c.unit().is_empty(), "{}: {}", c.name, c.description);
         }
-        assert_eq!(TraceRow::column("yaw_rate").map(Column::unit), Some("rad/s"));
+        assert_eq!(
+            TraceRow::column("yaw_rate").map(Column::unit),
+            Some("rad/s")
+        );
         assert_eq!(TraceRow::column("mu_est").map(Column::unit), Some("-"));
     }
 

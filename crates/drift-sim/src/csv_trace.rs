@@ -125,7 +125,10 @@ mod tests {
     fn the_schema_lists_the_header_in_order_with_units() {
         let schema = schema();
         let columns = schema["columns"].as_array().unwrap();
-        let names: Vec<&str> = columns.iter().map(|c| c["name"].as_str().unwrap()).collect();
+        let names: Vec<&str> = columns
+            .iter()
+            .map(|c| c["name"].as_str().unwrap())
+            .collect();
         assert_eq!(names.join(","), header());
         for c in columns {
             assert!(!c["unit"].as_str().unwrap().is_empty(), "{c}");

@@ -777,7 +777,12 @@ mod tests {
         let keys: Vec<&String> = doc.as_object().unwrap().keys().collect();
         let units = doc["units"].as_object().unwrap();
         for key in keys.iter().filter(|k| k.as_str() != "units") {
-            assert!(units.get(key.as_str()).is_some_and(|u| u.as_str().is_some()), "{key}");
+            assert!(
+                units
+                    .get(key.as_str())
+                    .is_some_and(|u| u.as_str().is_some()),
+                "{key}"
+            );
         }
         for key in units.keys() {
             assert!(keys.contains(&key), "a unit for no key: {key}");

@@ -73,10 +73,11 @@ fn write_into(
     let counts = write_log(scenario, run, &dir.join("log.mcap"))?;
     plot::write_panels(&run.rows, dir, &scenario.name)?;
     let path = dir.join("metrics.json");
-    let json = serde_json::to_string_pretty(&metrics::document(metrics)).map_err(|e| Error::Io {
-        path: path.clone(),
-        source: e.into(),
-    })?;
+    let json =
+        serde_json::to_string_pretty(&metrics::document(metrics)).map_err(|e| Error::Io {
+            path: path.clone(),
+            source: e.into(),
+        })?;
     std::fs::write(&path, json + "\n").map_err(|source| Error::Io { path, source })?;
     Ok(counts)
 }

@@ -1073,7 +1073,12 @@ mod tests {
             .filter(|t| t.contains("opacity=\"0.85\" fill=\"#FFFFFF\""))
             .filter_map(|t| {
                 let t = t.split('>').next()?;
-                Some([attr(t, "x")?, attr(t, "y")?, attr(t, "width")?, attr(t, "height")?])
+                Some([
+                    attr(t, "x")?,
+                    attr(t, "y")?,
+                    attr(t, "width")?,
+                    attr(t, "height")?,
+                ])
             })
             .collect()
     }
@@ -1138,7 +1143,11 @@ mod tests {
                 .iter()
                 .filter(|&&(px, py)| px >= x && px <= x + w && py >= y && py <= y + h)
                 .count();
-            assert_eq!(covered, 0, "{size:?}: the legend {:?} covers the path", boxes[0]);
+            assert_eq!(
+                covered, 0,
+                "{size:?}: the legend {:?} covers the path",
+                boxes[0]
+            );
         }
     }
 

@@ -92,7 +92,9 @@ impl EstimatorParams {
             }
         }
         self.kalman.validate().map_err(|e| e.within("kalman"))?;
-        self.curvature.validate().map_err(|e| e.within("curvature"))?;
+        self.curvature
+            .validate()
+            .map_err(|e| e.within("curvature"))?;
         match self.grip {
             GripSource::Estimated(p) => p.validate().map_err(|e| e.within("grip")),
             GripSource::Fixed { mu } => positive("grip.mu", mu).map(|_| ()),

@@ -112,7 +112,12 @@ impl CenterMotion {
                 start_angle,
             } => {
                 positive("radius", radius)?;
-                all_finite(&[("x", x), ("y", y), ("speed", speed), ("start_angle", start_angle)])
+                all_finite(&[
+                    ("x", x),
+                    ("y", y),
+                    ("speed", speed),
+                    ("start_angle", start_angle),
+                ])
             }
             Self::OrbitJumps {
                 x,

@@ -259,7 +259,9 @@ impl OnboardConfig {
         let period = controller.config().period;
         file.car.validate().map_err(hw_error("car"))?;
         file.mocap.validate().map_err(hw_error("mocap"))?;
-        file.failsafe.validate(period).map_err(hw_error("failsafe"))?;
+        file.failsafe
+            .validate(period)
+            .map_err(hw_error("failsafe"))?;
 
         let v = &file.vesc;
         if !(v.brake_current.is_finite() && v.brake_current >= 0.0) {

@@ -108,7 +108,9 @@ pub(crate) fn from_value<T: serde::de::DeserializeOwned>(
 ) -> Result<T, (Option<String>, String)> {
     let text = toml::to_string(value).map_err(|e| (None, e.to_string()))?;
     toml::from_str(&text).map_err(|e: toml::de::Error| {
-        let key = e.span().and_then(|span| Keys::new(&text).path_at(span.start));
+        let key = e
+            .span()
+            .and_then(|span| Keys::new(&text).path_at(span.start));
         (key, e.message().trim().to_owned())
     })
 }
@@ -177,12 +179,22 @@ params.tire.d = 0.3
         for (needle, path) in [
             ("-5.0", "sensors.imu.rate"),
             ("120.0", "sensors.mocap.rate"),
-            ("2.0 }", "controller.overrides.curvature.pid.derivative_filter"),
-            ("0.1\n", "controller.overrides.sideslip.pid.derivative_filter"),
+            (
+                "2.0 }",
+                "controller.overrides.curvature.pid.derivative_filter",
+            ),
+            (
+                "0.1\n",
+                "controller.overrides.sideslip.pid.derivative_filter",
+            ),
             ("2.0\n[vehicle]", "ground.changes.1.at"),
             ("d = 0.3", "vehicle.params.tire.d"),
         ] {
-            assert_eq!(keys.path_at(offset_of(needle)).as_deref(), Some(path), "{needle}");
+            assert_eq!(
+                keys.path_at(offset_of(needle)).as_deref(),
+                Some(path),
+                "{needle}"
+            );
         }
     }
 }
