@@ -50,7 +50,13 @@ rust_tests="$(printf '%s\n' "$summary" | tail -n 1)"
 if [ "$has_py" = 1 ]; then
   step "the Python package, built and installed as a user would (pip install ./crates/drift-py), and its tests"
   .venv/bin/python -m pip install --quiet --disable-pip-version-check ./crates/drift-py
-  python_tests="$(.venv/bin/python -m pytest crates/drift-py/tests -q | tee /dev/stderr | tail -n 1)"
+  log="$(mktemp)"
+  status=0
+  .venv/bin/python -m pytest crates/drift-py/tests -q >"$log" 2>&1 || status=$?
+  cat "$log"
+  python_tests="$(tail -n 1 "$log")"
+  rm -f "$log"
+  [ "$status" = 0 ]
 fi
 
 step "docs (warnings denied)"

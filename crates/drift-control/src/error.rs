@@ -8,7 +8,7 @@ pub enum Error {
     #[error("invalid parameter `{name}` = {value}: {reason}")]
     InvalidParameter {
         /// The field's key as spelled in configuration files, its dotted path from the table
-        /// that was validated (`kp` from a [`PidParams`](crate::PidParams),
+        /// that was validated (`kp` from a [`PidParams`](crate::control::pid::PidParams),
         /// `curvature.pid.kp` from a [`ControllerConfig`](crate::ControllerConfig)).
         name: String,
         /// The offending value.

@@ -281,34 +281,41 @@ impl SharedTables {
     }
 }
 
-/// "`{table}.{name}` = {value}: {reason}" for an invalid value of the table at `table`.
+/// "`{table}.{name}` = {value}: {reason}", at the line of that key: an invalid value of the
+/// table at `table`.
+fn invalid_value(
+    path: &Path,
+    text: &str,
+    table: &str,
+    name: &str,
+    value: f64,
+    reason: &str,
+) -> ScenarioError {
+    let key = format!("{table}.{name}");
+    let message = format!("`{key}` = {value}: {reason}");
+    ScenarioError::at_key(path, text, &key, message)
+}
+
+/// A model error about the table at `table`.
 fn model_error(path: &Path, text: &str, table: &str, e: drift_model::Error) -> ScenarioError {
     match e {
         drift_model::Error::InvalidParameter {
             name,
             value,
             reason,
-        } => {
-            let key = format!("{table}.{name}");
-            let message = format!("`{key}` = {value}: {reason}");
-            ScenarioError::at_key(path, text, &key, message)
-        }
+        } => invalid_value(path, text, table, name, value, reason),
         other => ScenarioError::at_key(path, text, table, format!("`{table}`: {other}")),
     }
 }
 
-/// [`model_error`] for the controller's errors.
+/// A controller error about the table at `table`.
 fn control_error(path: &Path, text: &str, table: &str, e: drift_control::Error) -> ScenarioError {
     match e {
         drift_control::Error::InvalidParameter {
             name,
             value,
             reason,
-        } => {
-            let key = format!("{table}.{name}");
-            let message = format!("`{key}` = {value}: {reason}");
-            ScenarioError::at_key(path, text, &key, message)
-        }
+        } => invalid_value(path, text, table, &name, value, reason),
         drift_control::Error::Model(m) => model_error(path, text, table, m),
     }
 }
