@@ -89,7 +89,25 @@ fn invalid_scenarios_exit_2_naming_file_line_and_key_and_write_nothing() {
             "radius = 10.0           # [m]",
             "radius = 0.0",
             "radius = 0.0",
-            "`radius` = 0",
+            "`task.radius` = 0",
+        ),
+        (
+            "vx = 1.0",
+            "vx = nan",
+            "vx = nan",
+            "`initial.vx` = NaN: must be finite",
+        ),
+        (
+            "radius = 10.0           # [m]",
+            "radius = \"ten\"",
+            "radius = \"ten\"",
+            "`task.radius`: invalid type: string \"ten\", expected f64",
+        ),
+        (
+            "imu = { rate = 200.0,",
+            "imu = { rate = -5.0,",
+            "imu = { rate = -5.0,",
+            "`sensors.imu.rate` = -5: must be finite and > 0",
         ),
     ];
     for (from, to, line_text, key) in cases {
@@ -142,6 +160,25 @@ fn run_writes_the_trace_and_metrics() {
     let metrics: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
     assert!(metrics["rows"].as_u64().unwrap() > 400);
+    // Units: the metrics' in a `units` map, the trace's columns' in trace.schema.json.
+    assert_eq!(metrics["units"]["beta_settling_time"], "s");
+    assert!(
+        metrics["units"]["radius_error"]
+            .as_str()
+            .unwrap()
+            .contains("0.01 = 1 %")
+    );
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("trace.schema.json")).unwrap())
+            .unwrap();
+    let columns = schema["columns"].as_array().unwrap();
+    let names: Vec<&str> = columns
+        .iter()
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names.join(","), header);
+    assert_eq!(columns[6]["name"], "yaw_rate");
+    assert_eq!(columns[6]["unit"], "rad/s");
     // Whatever else the run writes (log.mcap, plots) is complete: nothing empty, no leftovers.
     for entry in std::fs::read_dir(&out).unwrap() {
         let path = entry.unwrap().path();
@@ -264,7 +301,7 @@ fn sweep_rejects_bad_keys_with_the_loaders_message() {
     let out = dir.path().join("sweep");
     for (grid, needle) in [
         ("initial.vxx=1.0", "vxx"),
-        ("task.radius=-1", "`radius` = -1"),
+        ("task.radius=-1", "`task.radius` = -1"),
         ("controller.overrides.sideslip.beta_reff=1", "beta_reff"),
     ] {
         let o = drift(&[
@@ -414,33 +451,16 @@ fn bench_rejects_bad_suites_with_exit_2_naming_the_file_line_and_key() {
     assert!(stderr(&o).contains("missing.toml"));
 }
 
-/// The first example of `drift bench --help` runs as written, from the repository root.
+/// `drift bench --help` points to the suite format and says what the exit codes are; its
+/// examples run in `examples`.
 #[test]
-fn bench_help_teaches_with_an_example_that_runs() {
+fn bench_help_names_the_format_and_the_exit_codes() {
     let o = drift(&["bench", "--help"]);
     assert!(o.status.success());
     let help = stdout(&o);
     for needle in ["suites/README.md", "Exit code", "--no-fail", "metrics.json"] {
         assert!(help.contains(needle), "{needle} in\n{help}");
     }
-    let example = help
-        .lines()
-        .map(str::trim)
-        .find(|l| l.starts_with("drift bench "))
-        .unwrap();
-    assert_eq!(example, "drift bench suites/ci.toml --no-fail");
-    let args: Vec<&str> = example.split_whitespace().skip(1).collect();
-    let o = Command::new(env!("CARGO_BIN_EXE_drift"))
-        .args(&args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
-    assert!(stdout(&o).contains("wrote runs/ci-bench"), "{}", stdout(&o));
-    let summary = Path::new(env!("CARGO_MANIFEST_DIR")).join("runs/ci-bench/summary.json");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(summary).unwrap()).unwrap();
-    assert_eq!(json["suite"], "ci");
 }
 
 #[test]

@@ -227,9 +227,9 @@ impl WheelSpeedLimits {
     /// # Errors
     /// [`Error::InvalidParameter`] naming the field.
     fn validate(&self) -> Result<()> {
-        let invalid = |name, value, reason| {
+        let invalid = |name: &str, value, reason| {
             Err(Error::InvalidParameter {
-                name,
+                name: name.into(),
                 value,
                 reason,
             })
@@ -505,6 +505,73 @@ pub struct Telemetry {
     pub wheel_speed: f64,
 }
 
+impl Telemetry {
+    /// Every field as serialised, with what it holds and its unit: the descriptions of the
+    /// MCAP log's `drift.Telemetry` schema (a test checks them against the serde names).
+    pub const FIELDS: [(&'static str, &'static str); 26] = [
+        ("t", "time of the step [s]"),
+        (
+            "state_valid",
+            "whether the state estimate existed (false before the first pose) [-]",
+        ),
+        ("x", "estimated position x [m], world"),
+        ("y", "estimated position y [m], world"),
+        ("yaw", "estimated heading ψ [rad], unwrapped"),
+        ("vx", "estimated velocity ẋ [m/s], world"),
+        ("vy", "estimated velocity ẏ [m/s], world"),
+        ("yaw_rate", "estimated yaw rate [rad/s]"),
+        ("speed", "estimated speed [m/s]"),
+        (
+            "beta",
+            "sideslip the sideslip loop acts on [rad]: predicted over the actuators' delay and \
+             low-passed",
+        ),
+        (
+            "beta_ref",
+            "sideslip reference β_ref [rad], signed for the task's direction",
+        ),
+        (
+            "kappa_est",
+            "curvature estimate κ̂ [1/m]; null before the window is full",
+        ),
+        (
+            "fit_center_x",
+            "fitted circle's centre x [m]; null without an estimate",
+        ),
+        (
+            "fit_center_y",
+            "fitted circle's centre y [m]; null without an estimate",
+        ),
+        ("kappa_ref", "outer loop's target curvature κ_ref [1/m]"),
+        (
+            "kappa_cmd",
+            "curvature command after the L1 component κ_c [1/m]",
+        ),
+        ("phi", "outer loop's bearing φ [rad]"),
+        ("distance", "distance from the task centre [m]"),
+        (
+            "mu_est",
+            "friction estimate μ̂ [-] (the fixed μ without an estimator)",
+        ),
+        (
+            "mu_excited",
+            "whether the last friction window was excited enough to fit [-]",
+        ),
+        ("steering_ff", "steering feedforward δ_ff [rad]"),
+        ("wheel_speed_ff", "wheel-speed feedforward ω_ff [rad/s]"),
+        (
+            "steering_pid",
+            "sideslip PID terms p, i, d and their sum output [rad]",
+        ),
+        (
+            "wheel_speed_pid",
+            "curvature PID terms p, i, d and their sum output [rad/s], held between updates",
+        ),
+        ("steering", "steering command δ [rad]"),
+        ("wheel_speed", "wheel-speed command ω [rad/s]"),
+    ];
+}
+
 /// What one step returns.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Output {
@@ -600,10 +667,10 @@ impl DriftController {
     /// cannot be built (no drift equilibrium at some grid point).
     pub fn new(config: ControllerConfig, vehicle: Vehicle, reference: Reference) -> Result<Self> {
         positive("period", config.period)?;
-        finite("beta_ref", config.sideslip.beta_ref)?;
+        finite("sideslip.beta_ref", config.sideslip.beta_ref)?;
         if !(config.sideslip.beta_ref < 0.0 && config.sideslip.beta_ref > -PI / 2.0) {
             return Err(Error::InvalidParameter {
-                name: "beta_ref",
+                name: "sideslip.beta_ref".into(),
                 value: config.sideslip.beta_ref,
                 reason: "must lie in (-pi/2, 0): the counter-clockwise drift's sideslip",
             });
@@ -611,58 +678,66 @@ impl DriftController {
         let c = &config.curvature;
         if c.every == 0 {
             return Err(Error::InvalidParameter {
-                name: "every",
+                name: "curvature.every".into(),
                 value: 0.0,
                 reason: "must be >= 1",
             });
         }
-        c.limits.validate()?;
-        non_negative("speed_guard.band", c.speed_guard.band)?;
-        finite("speed_guard.gain", c.speed_guard.gain)?;
+        c.limits
+            .validate()
+            .map_err(|e| e.within("curvature.limits"))?;
+        non_negative("curvature.speed_guard.band", c.speed_guard.band)?;
+        finite("curvature.speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
-                name: "units",
+                name: "curvature.units".into(),
                 value: f64::NAN,
                 reason: "the plant's units need the curvature form (form = \"curvature\"); \
                          write the radius form's gains in SI units (units = \"si\")",
             });
         }
         let s = &config.sideslip;
-        non_negative("measurement_filter", s.measurement_filter)?;
-        non_negative("yaw_rate_crossover", s.yaw_rate_crossover)?;
+        non_negative("sideslip.measurement_filter", s.measurement_filter)?;
+        non_negative("sideslip.yaw_rate_crossover", s.yaw_rate_crossover)?;
         if s.yaw_rate_crossover > 0.0 && !s.pid.derivative_on_measurement {
             return Err(Error::InvalidParameter {
-                name: "yaw_rate_crossover",
+                name: "sideslip.yaw_rate_crossover".into(),
                 value: s.yaw_rate_crossover,
                 reason: "needs sideslip.pid.derivative_on_measurement = true (the blend feeds \
                          the derivative's measurement)",
             });
         }
-        non_negative("reference_time", s.reference_time)?;
-        finite("steering_min", s.steering_min)?;
-        finite("steering_max", s.steering_max)?;
+        non_negative("sideslip.reference_time", s.reference_time)?;
+        finite("sideslip.steering_min", s.steering_min)?;
+        finite("sideslip.steering_max", s.steering_max)?;
         if s.steering_min > s.steering_max {
             return Err(Error::InvalidParameter {
-                name: "steering_min",
+                name: "sideslip.steering_min".into(),
                 value: s.steering_min,
                 reason: "must not exceed steering_max",
             });
         }
 
         let initial_mu = config.grip.initial_mu();
-        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)?;
-        config.radius_trim.validate()?;
+        let grip_drop = GripDrop::new(config.grip_drop, config.sideslip.beta_ref, initial_mu)
+            .map_err(|e| e.within("grip_drop"))?;
+        config
+            .radius_trim
+            .validate()
+            .map_err(|e| e.within("radius_trim"))?;
         reference.validate()?;
         let kappa0 = reference.nominal_curvature();
-        let outer = OuterLoop::new(config.outer)?;
+        let outer = OuterLoop::new(config.outer).map_err(|e| e.within("outer"))?;
         let table = build_table(&config, &vehicle, kappa0)?;
         let l1 = match config.l1 {
             L1Setting::Disabled => None,
-            L1Setting::Enabled(params) => Some(L1Adaptive::new(params, config.period)?),
+            L1Setting::Enabled(params) => {
+                Some(L1Adaptive::new(params, config.period).map_err(|e| e.within("l1"))?)
+            }
         };
         let point = OperatingPoint::at(&table, &vehicle, initial_mu, kappa0).ok_or(
             Error::InvalidParameter {
-                name: "grip",
+                name: "grip".into(),
                 value: initial_mu,
                 reason: "the drift at the initial grip and the task's curvature has no usable \
                          time scale, wheel-speed sensitivity or steering authority",
@@ -684,7 +759,7 @@ impl DriftController {
             }
         };
         let estimator = config.estimator_at(&point, 1.0 / kappa0);
-        estimator.validate()?;
+        estimator.validate().map_err(config_key)?;
         let nominal_wheel_speed = point.feedforward.wheel_speed;
         let wheel_speed = match config.curvature.limits {
             WheelSpeedLimits::Relative { initial, .. } => initial * nominal_wheel_speed,
@@ -705,13 +780,13 @@ impl DriftController {
             travel: 0.0,
             vehicle,
             table,
-            sideslip_pid: Pid::new(config.sideslip.pid)?,
+            sideslip_pid: Pid::new(config.sideslip.pid).map_err(|e| e.within("sideslip.pid"))?,
             sideslip_filter: AngleLowPass::default(),
             damping_blend: SideslipRate::default(),
             damping_filter: AngleLowPass::default(),
             course: None,
             beta_command: None,
-            curvature_pid: Pid::new(config.curvature.pid)?,
+            curvature_pid: Pid::new(config.curvature.pid).map_err(|e| e.within("curvature.pid"))?,
             l1,
             outer,
             reference,
@@ -1072,6 +1147,33 @@ impl DriftController {
 /// Curvature below which the radius form treats the path as straight [1/m].
 const MIN_CURVATURE: f64 = 1e-3;
 
+/// An error of the [`EstimatorParams`] that [`ControllerConfig::estimator_at`] builds, named by
+/// the configuration's key it comes from (`curvature.window` is `curvature_estimator.window`,
+/// `fit_every` the curvature loop's `every`).
+fn config_key(e: Error) -> Error {
+    match e {
+        Error::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => {
+            let name = if let Some(rest) = name.strip_prefix("curvature.") {
+                format!("curvature_estimator.{rest}")
+            } else if name == "fit_every" {
+                "curvature.every".to_owned()
+            } else {
+                name
+            };
+            Error::InvalidParameter {
+                name,
+                value,
+                reason,
+            }
+        }
+        other @ Error::Model(_) => other,
+    }
+}
+
 fn build_table(
     config: &ControllerConfig,
     vehicle: &Vehicle,
@@ -1080,17 +1182,17 @@ fn build_table(
     let ff = &config.feedforward;
     if !(ff.curvature_span.is_finite() && ff.curvature_span > 1.0) {
         return Err(Error::InvalidParameter {
-            name: "curvature_span",
+            name: "feedforward.curvature_span".into(),
             value: ff.curvature_span,
             reason: "must be finite and > 1",
         });
     }
-    non_negative("lead", ff.lead)?;
-    non_negative("lead_filter", ff.lead_filter)?;
+    non_negative("feedforward.lead", ff.lead)?;
+    non_negative("feedforward.lead_filter", ff.lead_filter)?;
     if ff.curvature_points < 2 {
         #[expect(clippy::cast_precision_loss, reason = "only reported in the error")]
         return Err(Error::InvalidParameter {
-            name: "curvature_points",
+            name: "feedforward.curvature_points".into(),
             value: ff.curvature_points as f64,
             reason: "must be >= 2",
         });
@@ -1139,6 +1241,82 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    #[test]
+    fn telemetry_fields_match_the_serde_names() {
+        let value = toml::Value::try_from(Telemetry::default()).expect("serialises");
+        let mut keys: Vec<&str> = value
+            .as_table()
+            .map(|t| t.keys().map(String::as_str).collect())
+            .unwrap_or_default();
+        keys.sort_unstable();
+        let mut names: Vec<&str> = Telemetry::FIELDS.iter().map(|(name, _)| *name).collect();
+        names.sort_unstable();
+        assert_eq!(keys, names);
+        for (name, description) in Telemetry::FIELDS {
+            assert!(
+                description.contains('[') && description.contains(']'),
+                "{name}: a unit in brackets"
+            );
+        }
+    }
+
+    /// Tables that share key names (the two loops' PIDs, the estimator's and the loops'
+    /// `curvature`) are told apart: the error names the key's path in the configuration.
+    #[test]
+    fn errors_name_the_full_key_path() {
+        let error = |edit: &dyn Fn(&mut ControllerConfig)| {
+            let mut config = ControllerConfig::default();
+            edit(&mut config);
+            let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+            match DriftController::new(config, vehicle, Reference::default()) {
+                Err(Error::InvalidParameter { name, value, .. }) => (name, value),
+                other => panic!("expected an invalid parameter, got {:?}", other.err()),
+            }
+        };
+        type Edit<'a> = &'a dyn Fn(&mut ControllerConfig);
+        let cases: [(Edit<'_>, &str, f64); 7] = [
+            (
+                &|c| c.curvature.pid.derivative_filter = -1.0,
+                "curvature.pid.derivative_filter",
+                -1.0,
+            ),
+            (
+                &|c| c.sideslip.pid.derivative_filter = -2.0,
+                "sideslip.pid.derivative_filter",
+                -2.0,
+            ),
+            (
+                &|c| c.sideslip.pid.kp = f64::NAN,
+                "sideslip.pid.kp",
+                f64::NAN,
+            ),
+            (
+                &|c| c.curvature_estimator.kinematic_weight = 3.0,
+                "curvature_estimator.kinematic_weight",
+                3.0,
+            ),
+            (&|c| c.kalman.history = 0, "kalman.history", 0.0),
+            (
+                &|c| c.grip_drop.drop_ratio = -0.5,
+                "grip_drop.drop_ratio",
+                -0.5,
+            ),
+            (
+                &|c| c.feedforward.curvature_span = 0.5,
+                "feedforward.curvature_span",
+                0.5,
+            ),
+        ];
+        for (edit, key, value) in cases {
+            let (name, got) = error(edit);
+            assert_eq!(name, key);
+            assert!(
+                got == value || (got.is_nan() && value.is_nan()),
+                "{key}: {got}"
+            );
+        }
     }
 
     #[test]

@@ -59,14 +59,14 @@ impl RadiusTrimParams {
     pub fn validate(&self) -> Result<()> {
         if !(self.gain.is_finite() && self.gain >= 0.0) {
             return Err(Error::InvalidParameter {
-                name: "radius_trim.gain",
+                name: "gain".into(),
                 value: self.gain,
                 reason: "must be finite and >= 0",
             });
         }
-        positive("radius_trim.band", self.band)?;
-        positive("radius_trim.window", self.window)?;
-        positive("radius_trim.limit", self.limit)?;
+        positive("band", self.band)?;
+        positive("window", self.window)?;
+        positive("limit", self.limit)?;
         Ok(())
     }
 }
@@ -156,12 +156,7 @@ mod tests {
             gain: -1.0,
             ..RadiusTrimParams::default()
         };
-        assert!(
-            bad.validate()
-                .unwrap_err()
-                .to_string()
-                .contains("radius_trim.gain")
-        );
+        assert!(bad.validate().unwrap_err().to_string().contains("`gain`"));
         let bad = RadiusTrimParams {
             limit: 0.0,
             ..RadiusTrimParams::default()
