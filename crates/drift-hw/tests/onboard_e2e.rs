@@ -126,6 +126,8 @@ struct Rig {
     sitl: Sitl,
     onboard: Child,
     operator: Option<Operator>,
+    /// Where the car listens for the deadman.
+    heartbeat: SocketAddr,
     /// When the onboard program said it is running.
     running_at: Instant,
 }
@@ -188,15 +190,13 @@ impl Rig {
             "drift-onboard to start",
         );
         let running_at = now();
-        let operator = Some(Operator::hold(SocketAddr::from((
-            [127, 0, 0, 1],
-            heartbeat_port,
-        ))));
+        let heartbeat = SocketAddr::from(([127, 0, 0, 1], heartbeat_port));
         Self {
             dir,
             sitl,
             onboard,
-            operator,
+            operator: Some(Operator::hold(heartbeat)),
+            heartbeat,
             running_at,
         }
     }
@@ -467,6 +467,53 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
     println!("killed {killed_after:.3} s after the start; log readable to {last:.3} s: {log}");
     assert!(last >= killed_after - 1.0, "{log}");
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 100, "{log}");
+}
+
+/// Sleeps until `at`.
+fn sleep_until(at: Instant) {
+    while now() < at {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The time \[s\] of the first event at or after `from` \[s\] that goes to mode `to` (and
+/// has `reason`, if given).
+fn event_time(log: &Value, from: f64, to: &str, reason: Option<&str>) -> Option<f64> {
+    log["events"].as_array()?.iter().find_map(|e| {
+        let t = e["t"].as_f64()?;
+        (t >= from && e["to"] == to && reason.is_none_or(|r| e["reason"] == r)).then_some(t)
+    })
+}
+
+/// Two operators in a row (issue 14 item 1): the first holds the deadman for 6 s (about 120
+/// heartbeats), ends, and the car stops; the second, started 0.5 s later with its count at 0,
+/// arms the car after the usual second of health, not after it has counted past the first.
+#[test]
+fn a_second_operator_re_arms_the_car_at_once() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup::drive(14.0));
+    sleep_until(rig.running_at + Duration::from_secs(6));
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(500));
+    rig.operator = Some(Operator::hold(rig.heartbeat));
+    sleep_until(now() + Duration::from_secs(3));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    let log = read_log("complete", &rig.path("car.mcap"));
+    let armed = event_time(&log, 0.0, "driving", None).expect("never armed");
+    let stopped = event_time(&log, armed, "stopped", Some("deadman"))
+        .unwrap_or_else(|| panic!("the first operator's end did not stop the car: {log}"));
+    let re_armed = event_time(&log, stopped, "driving", None)
+        .unwrap_or_else(|| panic!("the second operator never armed the car: {log}"));
+    println!(
+        "armed {armed:.3} s, deadman stop {stopped:.3} s, re-armed {re_armed:.3} s ({:.3} s \
+         after the stop)",
+        re_armed - stopped
+    );
+    // 0.5 s without an operator, then a second of health.
+    assert!(re_armed - stopped < 2.0, "{log}");
+    assert_eq!(reasons(&log).last().map(String::as_str), Some("shutdown"));
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use super::config::OnboardConfig;
 use super::failsafe::{Failsafe, Inputs, Mode, Motion, StopReason, Transition};
-use super::heartbeat::Arrival;
+use super::heartbeat::{Arrival, Sessions};
 use crate::CarConfig;
 use crate::error::Result;
 use crate::mocap::Pose2;
@@ -58,7 +58,8 @@ pub struct Rejections {
     pub invalid_poses: u64,
     /// Poses further than `max_pose_jump` from the previous one \[count\].
     pub jumped_poses: u64,
-    /// Heartbeats older than the last one (reordered) \[count\].
+    /// Heartbeats older than the last one of their session, or of an earlier operator session
+    /// (reordered or replayed) \[count\].
     pub stale_heartbeats: u64,
 }
 
@@ -184,7 +185,7 @@ pub struct Core {
     last_vesc: Option<f64>,
     vesc: VescReport,
     last_enable: Option<f64>,
-    last_sequence: Option<u32>,
+    sessions: Sessions,
     armed_at: f64,
     rejections: Rejections,
 }
@@ -222,7 +223,7 @@ impl Core {
             last_vesc: None,
             vesc: VescReport::default(),
             last_enable: None,
-            last_sequence: None,
+            sessions: Sessions::default(),
             armed_at: 0.0,
             rejections: Rejections::default(),
         })
@@ -285,19 +286,13 @@ impl Core {
             }));
     }
 
-    /// An operator heartbeat. Reordered heartbeats (an older sequence number within the same
-    /// operator session) are ignored.
+    /// An operator heartbeat. A new operator session counts at once; reordered or replayed
+    /// heartbeats ([`Sessions`]) are ignored and counted.
     pub fn on_heartbeat(&mut self, arrival: Arrival) {
-        let seq = arrival.heartbeat.sequence;
-        if let Some(last) = self.last_sequence {
-            // A much smaller number is a new operator process (it restarts at 0).
-            let reordered = seq <= last && last - seq < 1000;
-            if reordered {
-                self.rejections.stale_heartbeats += 1;
-                return;
-            }
+        if !self.sessions.admit(&arrival.heartbeat) {
+            self.rejections.stale_heartbeats += 1;
+            return;
         }
-        self.last_sequence = Some(seq);
         self.last_enable = arrival.heartbeat.enable.then_some(arrival.at);
     }
 
@@ -482,6 +477,7 @@ mod tests {
             at: t,
             heartbeat: Heartbeat {
                 enable: true,
+                session: 1,
                 sequence: seq,
             },
         });
@@ -528,6 +524,7 @@ mod tests {
                 at: t,
                 heartbeat: Heartbeat {
                     enable: true,
+                    session: 1,
                     sequence: k,
                 },
             });
@@ -598,20 +595,73 @@ mod tests {
     }
 
     #[test]
-    fn reordered_heartbeats_are_ignored_and_a_new_operator_restarts_the_count() {
+    fn a_second_operator_arms_at_once_whatever_the_first_one_counted_to() {
+        // Issue 14 item 1: the first operator ran 60 s (sequence 1200); the second starts at 0.
         let mut c = core();
-        let beat = |seq, enable| Arrival {
-            at: 0.0,
+        let mut k = 0;
+        while c.mode() != Mode::Driving {
+            feed(&mut c, f64::from(k) * PERIOD, true, 1200 + k);
+            k += 1;
+            assert!(k < 200);
+        }
+        // The first operator ends: the deadman stops the car.
+        let mut t = f64::from(k) * PERIOD;
+        while c.mode() == Mode::Driving {
+            c.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+            c.on_values(t, &values());
+            c.tick(t);
+            t += PERIOD;
+        }
+        assert_eq!(c.failsafe.reason(), Some(StopReason::Deadman));
+        let stopped_at = t;
+        for seq in 0..200 {
+            c.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+            c.on_values(t, &values());
+            c.on_heartbeat(Arrival {
+                at: t,
+                heartbeat: Heartbeat {
+                    enable: true,
+                    session: 2,
+                    sequence: seq,
+                },
+            });
+            c.tick(t);
+            if c.mode() == Mode::Driving {
+                break;
+            }
+            t += PERIOD;
+        }
+        assert_eq!(c.mode(), Mode::Driving, "the second operator never armed");
+        assert!(
+            t - stopped_at < 1.1,
+            "armed {} s after the stop",
+            t - stopped_at
+        );
+        assert_eq!(c.rejections.stale_heartbeats, 0);
+        // A replayed heartbeat of the first operator does not count.
+        c.on_heartbeat(Arrival {
+            at: t,
             heartbeat: Heartbeat {
-                enable,
-                sequence: seq,
+                enable: false,
+                session: 1,
+                sequence: 5000,
             },
-        };
-        c.on_heartbeat(beat(5000, true));
-        c.on_heartbeat(beat(4999, false));
+        });
         assert_eq!(c.rejections.stale_heartbeats, 1);
         assert!(c.last_enable.is_some());
-        c.on_heartbeat(beat(0, false)); // a restarted operator
-        assert!(c.last_enable.is_none());
     }
 }

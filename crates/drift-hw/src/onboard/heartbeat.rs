@@ -3,13 +3,19 @@
 //! `drift-onboard operator --to CAR:51500` sends one [`Heartbeat`] every 50 ms for as long as it
 //! runs, with `enable` set; Ctrl-C (or the terminal closing, or the Wi-Fi dropping) ends the
 //! stream and the car stops within the deadman timeout (0.2 s). Starting it again is the arm
-//! edge. A datagram is 12 bytes:
+//! edge. A datagram is 16 bytes:
 //!
 //! ```text
-//! 0..4  magic "DRFT"     4  version (1)     5  flags (bit 0: enable)     6..8  zero
-//! 8..12 sequence number, u32 little-endian (restarts at 0 with every operator process)
+//! 0..4   magic "DRFT"     4  version (2)     5  flags (bit 0: enable)     6..8  zero
+//! 8..12  session, u32 little-endian: drawn at random by every operator process
+//! 12..16 sequence number, u32 little-endian: 0, 1, 2, … within the session
 //! ```
+//!
+//! The session tells a restarted operator (a new session, accepted at once) from a reordered
+//! or replayed heartbeat of an earlier one (an old session, or an old number of this one:
+//! ignored); see `Core::on_heartbeat`.
 
+use std::collections::VecDeque;
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -23,9 +29,9 @@ use crate::error::{Error, Result};
 /// The datagram's first four bytes.
 pub const MAGIC: [u8; 4] = *b"DRFT";
 /// The wire format's version.
-pub const VERSION: u8 = 1;
+pub const VERSION: u8 = 2;
 /// A heartbeat's length \[bytes\].
-pub const LEN: usize = 12;
+pub const LEN: usize = 16;
 /// The operator's send period \[s\]: four heartbeats per deadman timeout.
 pub const PERIOD: f64 = 0.05;
 
@@ -34,7 +40,9 @@ pub const PERIOD: f64 = 0.05;
 pub struct Heartbeat {
     /// Whether the operator allows driving.
     pub enable: bool,
-    /// Sequence number.
+    /// The sending operator process's identity, random per process.
+    pub session: u32,
+    /// Sequence number within the session.
     pub sequence: u32,
 }
 
@@ -46,7 +54,8 @@ impl Heartbeat {
         out[..4].copy_from_slice(&MAGIC);
         out[4] = VERSION;
         out[5] = u8::from(self.enable);
-        out[8..].copy_from_slice(&self.sequence.to_le_bytes());
+        out[8..12].copy_from_slice(&self.session.to_le_bytes());
+        out[12..].copy_from_slice(&self.sequence.to_le_bytes());
         out
     }
 
@@ -72,12 +81,54 @@ impl Heartbeat {
                 format!("version {}, expected {VERSION}", bytes[4]),
             ));
         }
-        let mut sequence = [0; 4];
-        sequence.copy_from_slice(&bytes[8..]);
+        let word = |at: usize| {
+            let mut w = [0; 4];
+            w.copy_from_slice(&bytes[at..at + 4]);
+            u32::from_le_bytes(w)
+        };
         Ok(Self {
             enable: bytes[5] & 1 != 0,
-            sequence: u32::from_le_bytes(sequence),
+            session: word(8),
+            sequence: word(12),
         })
+    }
+}
+
+/// Which heartbeats count: those of the newest operator session, each with a higher number
+/// than the last. A heartbeat of an unknown session starts a new one at once (a restarted
+/// operator) and retires the old; heartbeats of a retired session (reordered or replayed)
+/// never count again.
+#[derive(Debug, Clone, Default)]
+pub struct Sessions {
+    /// The current session and its last sequence number.
+    current: Option<(u32, u32)>,
+    /// Earlier sessions, newest last, at most [`Self::RETIRED`].
+    retired: VecDeque<u32>,
+}
+
+impl Sessions {
+    /// How many earlier sessions are remembered (operator restarts in one run of the car).
+    pub const RETIRED: usize = 64;
+
+    /// Whether `heartbeat` counts; it becomes the latest if so.
+    pub fn admit(&mut self, heartbeat: &Heartbeat) -> bool {
+        let (session, sequence) = (heartbeat.session, heartbeat.sequence);
+        match self.current {
+            Some((current, last)) if current == session && sequence <= last => return false,
+            Some((current, _)) if current == session => {}
+            Some((current, _)) => {
+                if self.retired.contains(&session) {
+                    return false;
+                }
+                if self.retired.len() == Self::RETIRED {
+                    self.retired.pop_front();
+                }
+                self.retired.push_back(current);
+            }
+            None => {}
+        }
+        self.current = Some((session, sequence));
+        true
     }
 }
 
@@ -190,11 +241,23 @@ fn receive(
 pub struct HeartbeatSender {
     socket: UdpSocket,
     to: SocketAddr,
+    session: u32,
     sequence: u32,
 }
 
+/// A session identity drawn at random: the standard library's randomly keyed hasher (seeded
+/// from the OS's entropy per process and per call).
+fn random_session() -> u32 {
+    use std::hash::BuildHasher;
+    let bits = std::collections::hash_map::RandomState::new().hash_one(0_u8);
+    // Fold the 64 random bits into 32.
+    #[expect(clippy::cast_possible_truncation, reason = "the low half, on purpose")]
+    let folded = (bits ^ (bits >> 32)) as u32;
+    folded
+}
+
 impl HeartbeatSender {
-    /// A sender to `to` from an ephemeral local port.
+    /// A sender to `to` from an ephemeral local port, in a new random session.
     ///
     /// # Errors
     /// [`Error::Io`] if no socket can be bound.
@@ -208,8 +271,15 @@ impl HeartbeatSender {
         Ok(Self {
             socket,
             to,
+            session: random_session(),
             sequence: 0,
         })
+    }
+
+    /// This sender's session.
+    #[must_use]
+    pub fn session(&self) -> u32 {
+        self.session
     }
 
     /// Sends one heartbeat.
@@ -219,6 +289,7 @@ impl HeartbeatSender {
     pub fn send(&mut self, enable: bool) -> Result<()> {
         let heartbeat = Heartbeat {
             enable,
+            session: self.session,
             sequence: self.sequence,
         };
         self.sequence = self.sequence.wrapping_add(1);
@@ -237,23 +308,48 @@ mod tests {
     fn round_trip_and_rejections() {
         let hb = Heartbeat {
             enable: true,
+            session: 0x0102_0304,
             sequence: 0xDEAD_BEEF,
         };
         let bytes = hb.encode();
-        assert_eq!(&bytes[..6], b"DRFT\x01\x01");
+        assert_eq!(&bytes[..6], b"DRFT\x02\x01");
+        assert_eq!(&bytes[8..], [4, 3, 2, 1, 0xEF, 0xBE, 0xAD, 0xDE]);
         assert_eq!(Heartbeat::decode(&bytes).unwrap(), hb);
-        assert!(Heartbeat::decode(&bytes[..11]).is_err());
+        assert!(Heartbeat::decode(&bytes[..15]).is_err());
         let mut bad = bytes;
         bad[0] = b'X';
         assert!(Heartbeat::decode(&bad).is_err());
         bad = bytes;
-        bad[4] = 2;
+        bad[4] = 1;
         assert!(
             Heartbeat::decode(&bad)
                 .unwrap_err()
                 .to_string()
-                .contains("version 2")
+                .contains("version 1")
         );
+    }
+
+    #[test]
+    fn a_new_session_counts_at_once_and_old_ones_never_again() {
+        let beat = |session, sequence| Heartbeat {
+            enable: true,
+            session,
+            sequence,
+        };
+        let mut s = Sessions::default();
+        assert!(s.admit(&beat(7, 5000)));
+        assert!(!s.admit(&beat(7, 4999)), "reordered");
+        assert!(!s.admit(&beat(7, 5000)), "duplicated");
+        assert!(s.admit(&beat(7, 5001)));
+        assert!(s.admit(&beat(9, 0)), "a restarted operator counts at once");
+        assert!(!s.admit(&beat(7, 5002)), "the old session, replayed");
+        assert!(s.admit(&beat(9, 1)));
+        // The retired list is bounded: the oldest is forgotten first.
+        for session in 100..100 + u32::try_from(Sessions::RETIRED).unwrap() {
+            assert!(s.admit(&beat(session, 0)));
+        }
+        assert!(!s.admit(&beat(9, 2)));
+        assert!(s.admit(&beat(7, 6000)), "forgotten after RETIRED restarts");
     }
 
     #[test]
@@ -262,6 +358,14 @@ mod tests {
         let receiver =
             HeartbeatReceiver::spawn(SocketAddr::from(([127, 0, 0, 1], 0)), clock).unwrap();
         let mut sender = HeartbeatSender::new(receiver.local_addr()).unwrap();
+        let session = sender.session();
+        assert_ne!(
+            HeartbeatSender::new(receiver.local_addr())
+                .unwrap()
+                .session(),
+            session,
+            "two senders drew the same session (1 in 2^32)"
+        );
         sender.send(true).unwrap();
         sender.send(false).unwrap();
         let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -280,10 +384,12 @@ mod tests {
             [
                 Heartbeat {
                     enable: true,
+                    session,
                     sequence: 0
                 },
                 Heartbeat {
                     enable: false,
+                    session,
                     sequence: 1
                 }
             ]
