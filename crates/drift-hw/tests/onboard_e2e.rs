@@ -390,6 +390,22 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
     assert!(log["complete"].as_bool().unwrap());
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 4000, "{log}");
     assert_eq!(reasons(&log), ["shutdown"], "{log}");
+    assert_stop_line(&rig, "shutdown: SIGINT");
+}
+
+/// The program's stderr has the stop line (issue 14 item 6) with `what` (the reason and its
+/// words), the last pose and the VESC's last report.
+fn assert_stop_line(rig: &Rig, what: &str) {
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: stopped at ") && l.contains(what))
+        .unwrap_or_else(|| panic!("no stop line with {what:?}\n{}", rig.logs()));
+    println!("{line}");
+    assert!(
+        line.contains("; last pose (") && line.contains(" ERPM, "),
+        "{line}"
+    );
 }
 
 /// 150 ms of mocap silence: the neutral frame reaches the VESC within 100 ms of the last frame.
@@ -416,6 +432,7 @@ fn mocap_silence_stops_the_car_within_100_ms() {
     wait_child(&mut rig.onboard, 5.0, "drift-onboard");
     let log = read_log("complete", &rig.path("car.mcap"));
     assert_eq!(reasons(&log)[..1], ["mocap_lost".to_owned()], "{log}");
+    assert_stop_line(&rig, "mocap_lost: no valid pose for 0.0");
 }
 
 /// The serial line closes under the car: it stops, finishes its log and exits non-zero.
@@ -444,6 +461,7 @@ fn a_closed_serial_port_stops_with_a_non_zero_exit() {
         Some("serial_lost"),
         "{log}"
     );
+    assert_stop_line(&rig, "serial_lost: the serial link to the VESC failed");
 }
 
 /// SIGKILL at a random time: the log is readable up to at most 1 s before the kill.
@@ -513,6 +531,7 @@ fn a_second_operator_re_arms_the_car_at_once() {
     );
     // 0.5 s without an operator, then a second of health.
     assert!(re_armed - stopped < 2.0, "{log}");
+    assert_stop_line(&rig, "deadman: no enabling heartbeat for 0.1");
     assert_eq!(reasons(&log).last().map(String::as_str), Some("shutdown"));
 }
 

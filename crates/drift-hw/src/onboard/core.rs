@@ -24,6 +24,7 @@ use serde::Serialize;
 use super::config::OnboardConfig;
 use super::failsafe::{Failsafe, Inputs, Mode, Motion, StopReason, Transition};
 use super::heartbeat::{Arrival, Sessions};
+use super::notice::StopNotice;
 use crate::CarConfig;
 use crate::error::Result;
 use crate::mocap::Pose2;
@@ -186,6 +187,12 @@ pub struct Core {
     vesc: VescReport,
     last_enable: Option<f64>,
     sessions: Sessions,
+    /// The previous tick \[s\].
+    previous_tick: Option<f64>,
+    /// Time between the last two ticks \[s\].
+    loop_gap: Option<f64>,
+    /// The estimated motion at the last tick.
+    motion: Option<Motion>,
     armed_at: f64,
     rejections: Rejections,
 }
@@ -224,6 +231,9 @@ impl Core {
             vesc: VescReport::default(),
             last_enable: None,
             sessions: Sessions::default(),
+            previous_tick: None,
+            loop_gap: None,
+            motion: None,
             armed_at: 0.0,
             rejections: Rejections::default(),
         })
@@ -302,6 +312,22 @@ impl Core {
         self.failsafe.stop(reason)
     }
 
+    /// Why the car is stopped at `t` \[s\] and the last good values, while it is stopped.
+    #[must_use]
+    pub fn stop_notice(&self, t: f64) -> Option<StopNotice> {
+        let reason = self.failsafe.reason()?;
+        Some(StopNotice {
+            t,
+            reason,
+            limits: *self.failsafe.config(),
+            loop_gap: self.loop_gap,
+            pose: self.last_pose.map(|p| (p.pose, (t - p.at).max(0.0))),
+            deadman_age: age(t, self.last_enable),
+            motion: self.motion,
+            vesc: self.last_vesc.map(|at| (self.vesc, (t - at).max(0.0))),
+        })
+    }
+
     /// The Kalman filter's state at `t` \[s\], once it has a pose and while it is finite.
     fn estimate(&self, t: f64) -> Option<VehicleState> {
         let filter = self.estimator.filter();
@@ -336,6 +362,9 @@ impl Core {
                 yaw_rate: s.yaw_rate,
             }),
         };
+        self.motion = inputs.motion.or(self.motion);
+        self.loop_gap = self.previous_tick.map(|p| t - p);
+        self.previous_tick = Some(t);
         let mut transition = self.failsafe.update(&inputs);
         if self.failsafe.mode().drives() && self.controller.is_none() {
             self.start_controller(t);

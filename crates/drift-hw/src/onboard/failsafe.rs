@@ -213,6 +213,16 @@ pub enum StopReason {
     Shutdown,
 }
 
+impl std::fmt::Display for StopReason {
+    /// The name the log's `/events` use (`mocap_lost`, `deadman`, …).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(name)) => f.write_str(&name),
+            _ => write!(f, "{self:?}"),
+        }
+    }
+}
+
 /// What the car's estimator says about its motion, for the envelope and the geofence.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Motion {

@@ -8,6 +8,7 @@ pub mod error;
 pub mod failsafe;
 pub mod heartbeat;
 pub mod log;
+pub mod notice;
 pub mod realtime;
 pub mod run;
 pub mod watchdog;

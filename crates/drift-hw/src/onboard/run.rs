@@ -23,7 +23,7 @@ use drift_io::record::RecorderOptions;
 use super::config::OnboardConfig;
 use super::core::Core;
 use super::error::RunError;
-use super::failsafe::StopReason;
+use super::failsafe::{Mode, StopReason, Transition};
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
 use super::watchdog::Watchdog;
@@ -69,6 +69,15 @@ fn metadata(config: &OnboardConfig, firmware: &str) -> BTreeMap<String, String> 
             format!("drift-onboard {}", env!("CARGO_PKG_VERSION")),
         ),
     ])
+}
+
+/// Prints why the car stopped (one line on stderr) if `transition` at `t` \[s\] stopped it.
+fn announce_stop(core: &Core, transition: Option<Transition>, t: f64) {
+    if transition.is_some_and(|tr| tr.to == Mode::Stopped)
+        && let Some(notice) = core.stop_notice(t)
+    {
+        eprintln!("{notice}");
+    }
 }
 
 /// Sleeps until `t` \[s\] on `clock`.
@@ -228,6 +237,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         max_period = max_period.max(t - previous);
         tick.telemetry.loop_compute = asked - t;
         previous = t;
+        announce_stop(&core, tick.transition, t);
         let event = tick.transition.map(|transition| Event { t, transition });
         log.step(
             Step {
@@ -250,6 +260,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         StopReason::Shutdown
     };
     let transition = core.stop(reason);
+    announce_stop(&core, transition, t);
     let tick = core.tick(t);
     log.step(
         Step {
