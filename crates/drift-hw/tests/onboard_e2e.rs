@@ -109,6 +109,8 @@ struct Setup {
     duration: f64,
     outages: Vec<Outage>,
     close_serial_at: Option<f64>,
+    /// Start the car at rest instead of the scenario's 1 m/s.
+    at_rest: bool,
 }
 
 impl Setup {
@@ -155,7 +157,10 @@ impl Rig {
         std::fs::write(&config_path, config).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
-        let scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        if setup.at_rest {
+            scenario.initial.vx = 0.0;
+        }
         let car = OnboardConfig::load(&config_path).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let options = SitlOptions {
@@ -319,7 +324,12 @@ fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
         std::thread::sleep(Duration::from_millis(50));
     }
     rig.signal(&rig.onboard, "INT");
+    let interrupted = now();
     let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    println!(
+        "drift-onboard exited {:.3} s after SIGINT",
+        interrupted.elapsed().as_secs_f64()
+    );
     assert!(status.success(), "{status}\n{}", rig.logs());
     rig.wait_sitl(10.0);
     let log = read_log("complete", &rig.path("car.mcap"));
@@ -387,6 +397,17 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
         report["neutral_after_last_drive"].as_u64().unwrap() >= 20,
         "{report}"
     );
+    // Stopping waits for the wheels (issue 14 item 5): it asks for their speed while braking.
+    assert!(
+        report["get_values_after_last_drive"].as_u64().unwrap() >= 20,
+        "{report}"
+    );
+    let err = read(&rig.path("onboard.err"));
+    let wheels = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: the wheels"))
+        .unwrap_or_else(|| panic!("no word of the wheels\n{}", rig.logs()));
+    println!("{wheels}");
     assert!(log["complete"].as_bool().unwrap());
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 4000, "{log}");
     assert_eq!(reasons(&log), ["shutdown"], "{log}");
@@ -533,6 +554,28 @@ fn a_second_operator_re_arms_the_car_at_once() {
     assert!(re_armed - stopped < 2.0, "{log}");
     assert_stop_line(&rig, "deadman: no enabling heartbeat for 0.1");
     assert_eq!(reasons(&log).last().map(String::as_str), Some("shutdown"));
+}
+
+/// A car at rest that never drove (the operator lets go at once): SIGINT ends the stop sequence after
+/// its 20 neutral frames, as soon as the VESC reports the wheels still (issue 14 item 5).
+#[test]
+fn stopping_a_standing_car_ends_when_its_wheels_are_still() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        at_rest: true,
+        ..Setup::drive(5.0)
+    });
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(1500));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    let err = read(&rig.path("onboard.err"));
+    let wheels = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: the wheels are still (0.00 rad/s, 0 ERPM)"))
+        .unwrap_or_else(|| panic!("no word of the still wheels\n{}", rig.logs()));
+    println!("{wheels}");
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

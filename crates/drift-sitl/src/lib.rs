@@ -178,6 +178,8 @@ pub struct Report {
     pub get_values: u64,
     /// Neutral frames received after the last SET_RPM \[count\].
     pub neutral_after_last_drive: u64,
+    /// GET_VALUES requests received after the last SET_RPM \[count\].
+    pub get_values_after_last_drive: u64,
     /// When the last SET_RPM arrived (since the release) \[s\].
     pub last_drive: Option<f64>,
     /// The outages.
@@ -336,6 +338,11 @@ pub fn run(
                 released.get_or_insert(wall);
                 report.last_drive = Some(since(released));
                 report.neutral_after_last_drive = 0;
+                report.get_values_after_last_drive = 0;
+            }
+            let get_values = fake.count(CommandKind::GetValues);
+            if released.is_some() {
+                report.get_values_after_last_drive += get_values - report.get_values;
             }
             if brake > report.set_current_brake && released.is_some() {
                 report.neutral_after_last_drive += brake - report.set_current_brake;
@@ -353,7 +360,7 @@ pub fn run(
             report.set_rpm = rpm;
             report.set_current_brake = brake;
             report.set_servo_pos = fake.count(CommandKind::SetServoPos);
-            report.get_values = fake.count(CommandKind::GetValues);
+            report.get_values = get_values;
         }
         let sim = since(released);
         if let (Some(at), Some(_)) = (options.close_serial_at, released)

@@ -43,6 +43,13 @@ pub struct VescLink {
     /// \[count\]. Default 20.
     #[serde(default = "default_stop_frames")]
     pub stop_frames: u32,
+    /// After the neutral frames, how long the program keeps braking and asking for the wheel
+    /// speed while the wheels still turn (reliability.md §2.1) \[s\]. Default 0.5.
+    #[serde(default = "default_stop_wait")]
+    pub stop_wait: f64,
+    /// Wheel speed at or below which the wheels count as stopped \[rad/s\]. Default 1.
+    #[serde(default = "default_stopped_wheel_speed")]
+    pub stopped_wheel_speed: f64,
     /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Default true.
     #[serde(default = "yes")]
     pub imu: bool,
@@ -58,6 +65,14 @@ fn default_brake_current() -> f64 {
 
 fn default_stop_frames() -> u32 {
     20
+}
+
+fn default_stop_wait() -> f64 {
+    0.5
+}
+
+fn default_stopped_wheel_speed() -> f64 {
+    1.0
 }
 
 fn yes() -> bool {
@@ -270,6 +285,17 @@ impl OnboardConfig {
                     v.brake_current
                 ),
             ));
+        }
+        for (key, value) in [
+            ("stop_wait", v.stop_wait),
+            ("stopped_wheel_speed", v.stopped_wheel_speed),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(fail(
+                    key,
+                    format!("`{key}` = {value}: must be finite and >= 0"),
+                ));
+            }
         }
         if v.baud == 0 {
             return Err(fail("baud", "`baud` = 0: must be > 0".into()));

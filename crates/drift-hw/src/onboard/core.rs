@@ -281,6 +281,12 @@ impl Core {
         };
     }
 
+    /// What the VESC last reported.
+    #[must_use]
+    pub fn vesc_report(&self) -> VescReport {
+        self.vesc
+    }
+
     /// A GET_IMU_DATA reply to a request sent at `at` \[s\].
     pub fn on_imu(&mut self, at: f64, imu: &ImuData) {
         if !self.use_imu {

@@ -9,7 +9,8 @@
 //! the log, the OS), it sends the neutral command itself every period until the loop is back.
 //!
 //! Exit: SIGINT or SIGTERM (or `--duration`) stops the car, sends `stop_frames` neutral frames
-//! one period apart, finishes the log and returns success; a failed serial link stops the car,
+//! one period apart and brakes on until the wheels are still or `stop_wait` has passed
+//! ([`Stopping`]), finishes the log and returns success; a failed serial link stops the car,
 //! finishes the log and returns an error (a non-zero exit).
 
 use std::collections::BTreeMap;
@@ -69,6 +70,103 @@ fn metadata(config: &OnboardConfig, firmware: &str) -> BTreeMap<String, String> 
             format!("drift-onboard {}", env!("CARGO_PKG_VERSION")),
         ),
     ])
+}
+
+/// The stop sequence (reliability.md §2.1): `stop_frames` neutral frames one period apart,
+/// then braking on while the wheels turn faster than `stopped_wheel_speed`, for at most
+/// `stop_wait`. Every frame asks for GET_VALUES, whose replies feed the core.
+struct Stopping<'a> {
+    clock: MonotonicClock,
+    /// The loop's tick for the watchdog (the sequence keeps it fresh).
+    last_tick: &'a AtomicU64,
+    /// One frame per period \[s\].
+    period: f64,
+}
+
+/// How the stop sequence ended.
+struct StopEnd {
+    /// The sequence's length \[s\].
+    took: f64,
+    /// The last wheel speed the VESC reported during it [rad/s], if it reported any.
+    wheel_speed: Option<f64>,
+    /// Motor speed of that report \[ERPM\].
+    speed_erpm: i32,
+    /// Whether the wheels came to rest.
+    still: bool,
+}
+
+impl std::fmt::Display for StopEnd {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (self.wheel_speed, self.still) {
+            (Some(w), true) => write!(
+                f,
+                "drift-onboard: the wheels are still ({w:.2} rad/s, {} ERPM) {:.3} s after the \
+                 stop",
+                self.speed_erpm, self.took
+            ),
+            (Some(w), false) => write!(
+                f,
+                "drift-onboard: the wheels still turn at {w:.2} rad/s ({} ERPM) {:.3} s after \
+                 the stop ([vesc] stop_wait); the VESC's timeout brake (timeout_msec, \
+                 timeout_brake_current) holds them from here",
+                self.speed_erpm, self.took
+            ),
+            (None, _) => write!(
+                f,
+                "drift-onboard: no wheel speed from the VESC in the {:.3} s after the stop; the \
+                 VESC's timeout brake (timeout_msec, timeout_brake_current) holds the wheels \
+                 from here",
+                self.took
+            ),
+        }
+    }
+}
+
+impl Stopping<'_> {
+    fn run(
+        &self,
+        serial: &mut VescSerial,
+        core: &mut Core,
+        config: &OnboardConfig,
+    ) -> Result<StopEnd, crate::Error> {
+        let [brake, servo] = core.neutral().commands();
+        let frame = [brake, servo, Command::GetValues];
+        let start = self.clock.now();
+        let mut replies = Vec::with_capacity(4);
+        let mut reported: Option<(f64, i32)> = None;
+        let mut frames = 0;
+        let mut asked = start;
+        let mut next = start;
+        loop {
+            sleep_until(&self.clock, next);
+            let t = self.clock.now();
+            self.last_tick.store(t.to_bits(), Ordering::Relaxed);
+            replies.clear();
+            serial.poll_into(&mut replies)?;
+            for reply in &replies {
+                if let Reply::Values(values) = reply {
+                    core.on_values(asked, values);
+                    let report = core.vesc_report();
+                    reported = Some((report.wheel_speed, report.speed_erpm));
+                }
+            }
+            let still = reported.is_some_and(|(w, _)| w.abs() <= config.vesc.stopped_wheel_speed);
+            let waited = t - start
+                >= f64::from(config.vesc.stop_frames) * self.period + config.vesc.stop_wait;
+            if frames >= config.vesc.stop_frames && (still || waited) {
+                return Ok(StopEnd {
+                    took: t - start,
+                    wheel_speed: reported.map(|(w, _)| w),
+                    speed_erpm: reported.map_or(0, |(_, e)| e),
+                    still,
+                });
+            }
+            serial.send_all(&frame)?;
+            asked = self.clock.now();
+            frames += 1;
+            next += self.period;
+        }
+    }
 }
 
 /// Prints why the car stopped (one line on stderr) if `transition` at `t` \[s\] stopped it.
@@ -158,7 +256,6 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
 
     let mut core = Core::new(config).map_err(RunError::Config)?;
     let period = config.controller.config().period;
-    let neutral = core.neutral().commands();
     let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
     let watchdog = Watchdog::spawn(
         serial
@@ -167,7 +264,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
                 port: port.clone(),
                 source,
             })?,
-        neutral,
+        core.neutral().commands(),
         Arc::clone(&last_tick),
         clock,
         config.failsafe.watchdog,
@@ -270,17 +367,14 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         transition.map(|transition| Event { t, transition }),
     );
     if serial_error.is_none() {
-        // The stop sequence: neutral frames one period apart, still reading the replies.
-        let mut next = clock.now();
-        for _ in 0..config.vesc.stop_frames {
-            sleep_until(&clock, next);
-            last_tick.store(clock.now().to_bits(), Ordering::Relaxed);
-            let _ = serial.poll_into(&mut replies);
-            if let Err(e) = serial.send_all(&neutral) {
-                serial_error = Some(e);
-                break;
-            }
-            next += period;
+        let stopping = Stopping {
+            clock,
+            last_tick: &last_tick,
+            period,
+        };
+        match stopping.run(&mut serial, &mut core, config) {
+            Ok(end) => eprintln!("{end}"),
+            Err(e) => serial_error = Some(e),
         }
     }
     let watchdog_stops = watchdog.finish();
