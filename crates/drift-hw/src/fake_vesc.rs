@@ -144,6 +144,8 @@ pub struct FakeVescConfig {
     pub timeout_brake_current: f64,
     /// Controller (CAN) ID sent in GET_VALUES and GET_IMU_DATA.
     pub controller_id: u8,
+    /// Whether GET_IMU_DATA is answered (false: a board whose IMU is silent).
+    pub imu: bool,
 }
 
 impl Default for FakeVescConfig {
@@ -156,6 +158,7 @@ impl Default for FakeVescConfig {
             timeout: 1.0,
             timeout_brake_current: 0.0,
             controller_id: 0,
+            imu: true,
         }
     }
 }
@@ -329,7 +332,9 @@ impl FakeVesc {
                     .encode_payload_into(s.dialect.values_layout(), p)
             }),
             Command::GetImuData { mask } => {
-                self.reply(out, |s, p| s.imu(mask).encode_payload_into(p));
+                if self.config.imu {
+                    self.reply(out, |s, p| s.imu(mask).encode_payload_into(p));
+                }
             }
         }
     }

@@ -57,6 +57,8 @@ fn fresh(t: f64, motion: Motion) -> Inputs {
         last_pose: Some(t),
         last_vesc: Some(t),
         last_enable: Some(t),
+        imu_required: true,
+        last_imu: Some(t),
         motion: Some(motion),
     }
 }

@@ -111,6 +111,8 @@ struct Setup {
     close_serial_at: Option<f64>,
     /// Start the car at rest instead of the scenario's 1 m/s.
     at_rest: bool,
+    /// The VESC leaves GET_IMU_DATA unanswered.
+    silent_imu: bool,
 }
 
 impl Setup {
@@ -168,6 +170,7 @@ impl Rig {
             out: dir.path().join("sitl"),
             outages: setup.outages,
             close_serial_at: setup.close_serial_at,
+            silent_imu: setup.silent_imu,
             stop: Arc::clone(&stop),
         };
         let thread = std::thread::Builder::new()
@@ -576,6 +579,36 @@ fn stopping_a_standing_car_ends_when_its_wheels_are_still() {
         .find(|l| l.starts_with("drift-onboard: the wheels are still (0.00 rad/s, 0 ERPM)"))
         .unwrap_or_else(|| panic!("no word of the still wheels\n{}", rig.logs()));
     println!("{wheels}");
+}
+
+/// An IMU that is configured (`[vesc] imu = true`) but silent keeps the car from arming, and
+/// the program says so while the operator holds the deadman (issue 14 item 7).
+#[test]
+fn a_silent_imu_keeps_the_car_from_arming_and_says_so() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        silent_imu: true,
+        ..Setup::drive(5.0)
+    });
+    std::thread::sleep(Duration::from_secs(3));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    rig.sitl.stop.store(true, Ordering::Relaxed); // it never started: end it
+    let outcome = rig.wait_sitl(10.0);
+    assert_eq!(
+        outcome.report.released_after,
+        None,
+        "the car drove without its IMU\n{}",
+        rig.logs()
+    );
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: not arming at ") && l.contains("imu_lost"))
+        .unwrap_or_else(|| panic!("no word of the silent IMU\n{}", rig.logs()));
+    println!("{line}");
+    assert!(line.contains("set imu = false"), "{line}");
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

@@ -16,8 +16,8 @@
 //! ([`Scenario::resting_actuation`]). Each trace row holds the state at the end of a physics
 //! step, with that step's command and applied input.
 //!
-//! Faults for tests: mocap outages (frames not sent) and closing the serial line at a given
-//! time. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
+//! Faults for tests: mocap outages (frames not sent), closing the serial line at a given
+//! time, and a silent IMU (GET_IMU_DATA unanswered). At the end (the scenario's duration after release, [`SitlOptions::duration`], or
 //! [`SitlOptions::stop`]) it writes the true trajectory (`trace.csv`), its metrics
 //! (`metrics.json`) and a report of what reached the pty and the socket (`report.json`).
 //!
@@ -135,6 +135,8 @@ pub struct SitlOptions {
     pub outages: Vec<Outage>,
     /// Close the serial line this long after the release \[s\].
     pub close_serial_at: Option<f64>,
+    /// Leave GET_IMU_DATA unanswered (a VESC whose IMU is silent).
+    pub silent_imu: bool,
     /// Set to end the run early (the binary sets it on SIGINT and SIGTERM).
     pub stop: Arc<AtomicBool>,
 }
@@ -244,6 +246,7 @@ pub fn run(
     let fake = FakeVesc::new(FakeVescConfig {
         timeout: 0.2,
         timeout_brake_current: config.vesc.brake_current,
+        imu: !options.silent_imu,
         ..FakeVescConfig::default()
     })
     .map_err(vesc_error)?;

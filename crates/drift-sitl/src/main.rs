@@ -90,6 +90,7 @@ fn simulate(
         out: cli.out,
         outages: cli.outages,
         close_serial_at: cli.close_serial_at,
+        silent_imu: false,
         stop,
     };
     let outcome = drift_sitl::run(scenario, config, &options)?;

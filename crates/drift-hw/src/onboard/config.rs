@@ -50,7 +50,9 @@ pub struct VescLink {
     /// Wheel speed at or below which the wheels count as stopped \[rad/s\]. Default 1.
     #[serde(default = "default_stopped_wheel_speed")]
     pub stopped_wheel_speed: f64,
-    /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Default true.
+    /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Then the IMU is an input like
+    /// the VESC's telemetry: without a reply for `vesc_stop_after` the car does not arm, or
+    /// stops (`imu_lost`). Default true.
     #[serde(default = "yes")]
     pub imu: bool,
 }

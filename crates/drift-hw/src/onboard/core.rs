@@ -24,7 +24,7 @@ use serde::Serialize;
 use super::config::OnboardConfig;
 use super::failsafe::{Failsafe, Inputs, Mode, Motion, StopReason, Transition};
 use super::heartbeat::{Arrival, Sessions};
-use super::notice::StopNotice;
+use super::notice::{NoticeKind, StopNotice};
 use crate::CarConfig;
 use crate::error::Result;
 use crate::mocap::Pose2;
@@ -184,6 +184,7 @@ pub struct Core {
     use_imu: bool,
     last_pose: Option<PoseAt>,
     last_vesc: Option<f64>,
+    last_imu: Option<f64>,
     vesc: VescReport,
     last_enable: Option<f64>,
     sessions: Sessions,
@@ -228,6 +229,7 @@ impl Core {
             use_imu: config.vesc.imu,
             last_pose: None,
             last_vesc: None,
+            last_imu: None,
             vesc: VescReport::default(),
             last_enable: None,
             sessions: Sessions::default(),
@@ -295,6 +297,7 @@ impl Core {
         let Some(yaw_rate) = self.car.yaw_rate(imu).filter(|r| r.is_finite()) else {
             return;
         };
+        self.last_imu = Some(at);
         self.estimator
             .observe(&Observation::YawRate(YawRateObservation {
                 t: at - self.imu_latency,
@@ -321,8 +324,23 @@ impl Core {
     /// Why the car is stopped at `t` \[s\] and the last good values, while it is stopped.
     #[must_use]
     pub fn stop_notice(&self, t: f64) -> Option<StopNotice> {
-        let reason = self.failsafe.reason()?;
-        Some(StopNotice {
+        Some(self.notice(NoticeKind::Stopped, self.failsafe.reason()?, t))
+    }
+
+    /// What keeps the car from arming at `t` \[s\] while the operator holds the deadman, if
+    /// anything does.
+    #[must_use]
+    pub fn not_arming_notice(&self, t: f64) -> Option<StopNotice> {
+        let reason = self.failsafe.unhealthy()?;
+        let held = reason != StopReason::Deadman && self.last_enable.is_some();
+        let waiting =
+            !self.failsafe.mode().drives() && self.failsafe.reason() != Some(StopReason::Shutdown);
+        (held && waiting).then(|| self.notice(NoticeKind::NotArming, reason, t))
+    }
+
+    fn notice(&self, kind: NoticeKind, reason: StopReason, t: f64) -> StopNotice {
+        StopNotice {
+            kind,
             t,
             reason,
             limits: *self.failsafe.config(),
@@ -331,7 +349,8 @@ impl Core {
             deadman_age: age(t, self.last_enable),
             motion: self.motion,
             vesc: self.last_vesc.map(|at| (self.vesc, (t - at).max(0.0))),
-        })
+            imu_age: age(t, self.last_imu),
+        }
     }
 
     /// The Kalman filter's state at `t` \[s\], once it has a pose and while it is finite.
@@ -360,6 +379,8 @@ impl Core {
             last_pose: self.last_pose.map(|p| p.at),
             last_vesc: self.last_vesc,
             last_enable: self.last_enable,
+            imu_required: self.use_imu,
+            last_imu: self.last_imu,
             motion: estimate.map(|s| Motion {
                 x: s.x,
                 y: s.y,
@@ -482,15 +503,23 @@ mod tests {
         Core::new(&config).unwrap()
     }
 
-    /// A GET_VALUES reply as the fake VESC sends it.
-    fn values() -> Values {
+    /// The GET_VALUES and GET_IMU_DATA replies of the fake VESC, fed to `core` at `t`.
+    fn vesc(core: &mut Core, t: f64) {
         let mut fake = FakeVesc::new(FakeVescConfig::default()).unwrap();
         let d = Dialect::default();
-        let reply = fake.push(&Command::GetValues.encode_frame(&d).unwrap(), 0.0);
-        let payloads = Decoder::new().push(&reply);
-        match Reply::decode(&payloads[0], &d).unwrap() {
-            Reply::Values(v) => v,
-            other => panic!("{other:?}"),
+        for request in [
+            Command::GetValues,
+            Command::GetImuData {
+                mask: ImuData::GYRO,
+            },
+        ] {
+            let reply = fake.push(&request.encode_frame(&d).unwrap(), 0.0);
+            let payloads = Decoder::new().push(&reply);
+            match Reply::decode(&payloads[0], &d).unwrap() {
+                Reply::Values(v) => core.on_values(t, &v),
+                Reply::Imu(imu) => core.on_imu(t, &imu),
+                other => panic!("{other:?}"),
+            }
         }
     }
 
@@ -507,7 +536,7 @@ mod tests {
                 }),
             );
         }
-        core.on_values(t, &values());
+        vesc(core, t);
         core.on_heartbeat(Arrival {
             at: t,
             heartbeat: Heartbeat {
@@ -554,7 +583,7 @@ mod tests {
                 yaw: 0.0,
             };
             c.on_pose(t, Some(pose));
-            c.on_values(t, &values());
+            vesc(&mut c, t);
             c.on_heartbeat(Arrival {
                 at: t,
                 heartbeat: Heartbeat {
@@ -650,7 +679,7 @@ mod tests {
                     yaw: 0.0,
                 }),
             );
-            c.on_values(t, &values());
+            vesc(&mut c, t);
             c.tick(t);
             t += PERIOD;
         }
@@ -665,7 +694,7 @@ mod tests {
                     yaw: 0.0,
                 }),
             );
-            c.on_values(t, &values());
+            vesc(&mut c, t);
             c.on_heartbeat(Arrival {
                 at: t,
                 heartbeat: Heartbeat {

@@ -197,6 +197,8 @@ pub enum StopReason {
     MocapLost,
     /// No VESC telemetry for `vesc_stop_after`.
     VescLost,
+    /// No IMU reply for `vesc_stop_after` while `[vesc] imu` is on.
+    ImuLost,
     /// The serial port failed.
     SerialLost,
     /// The operator released the deadman, or its heartbeat stopped.
@@ -249,6 +251,11 @@ pub struct Inputs {
     pub last_vesc: Option<f64>,
     /// Arrival of the last enabling heartbeat \[s\], if any (a disabling one clears it).
     pub last_enable: Option<f64>,
+    /// Whether the IMU is an input (`[vesc] imu`): then its silence stops the car, and keeps
+    /// it from arming, as the VESC's would.
+    pub imu_required: bool,
+    /// Arrival of the last IMU reply \[s\], if any.
+    pub last_imu: Option<f64>,
     /// The estimated motion, if the estimator has one.
     pub motion: Option<Motion>,
 }
@@ -271,6 +278,8 @@ pub struct Failsafe {
     period: f64,
     mode: Mode,
     reason: Option<StopReason>,
+    /// What made the last tick unhealthy, if anything (outside the envelope: `SpinOut`).
+    unhealthy: Option<StopReason>,
     /// Start of the current run of healthy ticks \[s\].
     healthy_since: Option<f64>,
     /// Start of the current excursion outside the envelope \[s\].
@@ -302,6 +311,7 @@ impl Failsafe {
             period,
             mode: Mode::Disarmed,
             reason: None,
+            unhealthy: None,
             healthy_since: None,
             outside_since: None,
             was_enabled: false,
@@ -328,6 +338,13 @@ impl Failsafe {
         self.reason
     }
 
+    /// What keeps a disarmed or stopped car from arming at the last tick: the check that
+    /// failed (the envelope's as [`StopReason::SpinOut`]), or `None` if every check passed.
+    #[must_use]
+    pub fn unhealthy(&self) -> Option<StopReason> {
+        self.unhealthy
+    }
+
     /// Whether a stop of `timeout` \[s\] trips for an input of `age` \[s\] (see the module docs).
     fn late(&self, age: f64, timeout: f64) -> bool {
         age > timeout - 1.2 * self.period
@@ -350,6 +367,9 @@ impl Failsafe {
         }
         if self.late(Self::age(t, inputs.last_vesc), c.vesc_stop_after) {
             return Some(StopReason::VescLost);
+        }
+        if inputs.imu_required && self.late(Self::age(t, inputs.last_imu), c.vesc_stop_after) {
+            return Some(StopReason::ImuLost);
         }
         if let (Some(fence), Some(m)) = (c.geofence, inputs.motion) {
             let margin = m.speed * m.speed / (2.0 * c.braking_deceleration);
@@ -392,7 +412,8 @@ impl Failsafe {
             self.trip(inputs)
         };
         let outside = self.outside_envelope(inputs.motion);
-        let healthy = trip.is_none() && !outside;
+        self.unhealthy = trip.or(outside.then_some(StopReason::SpinOut));
+        let healthy = self.unhealthy.is_none();
         if healthy {
             self.healthy_since.get_or_insert(t);
         } else {
@@ -695,6 +716,24 @@ mod tests {
             b.run(3.0, fresh, Some(calm()));
             assert_eq!(b.fs.mode(), Mode::Disarmed);
         }
+    }
+
+    #[test]
+    fn a_required_imu_that_is_silent_keeps_the_car_from_arming_and_stops_it() {
+        let mut b = Bench::new(FailsafeConfig::default());
+        b.inputs.imu_required = true;
+        b.run(3.0, [true; 3], Some(calm()));
+        assert_eq!(b.fs.mode(), Mode::Disarmed);
+        assert_eq!(b.fs.unhealthy(), Some(StopReason::ImuLost));
+        // The IMU answers: the car arms; it falls silent: the car stops.
+        for _ in 0..110 {
+            b.inputs.last_imu = Some(b.t());
+            b.tick([true; 3], Some(calm()));
+        }
+        assert_eq!(b.fs.mode(), Mode::Driving);
+        b.run(0.1, [true; 3], Some(calm()));
+        assert_eq!(b.fs.mode(), Mode::Stopped);
+        assert_eq!(b.fs.reason(), Some(StopReason::ImuLost));
     }
 
     #[test]

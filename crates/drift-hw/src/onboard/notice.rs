@@ -1,5 +1,6 @@
 //! The one line on stderr that says why the car stopped: what tripped, when, against which
-//! limit, and the last good values (pose, estimate, VESC), beside the log's `/events` record.
+//! limit, and the last good values (pose, estimate, VESC), beside the log's `/events` record;
+//! and the same line for what keeps a car from arming while the operator holds the deadman.
 //!
 //! ```text
 //! drift-onboard: stopped at 6.174 s: deadman: no enabling heartbeat for 0.190 s (limit 0.200 s);
@@ -14,9 +15,20 @@ use super::core::VescReport;
 use super::failsafe::{FailsafeConfig, Motion, StopReason};
 use crate::mocap::Pose2;
 
+/// What a notice reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoticeKind {
+    /// The car stopped.
+    Stopped,
+    /// The operator holds the deadman but a check keeps the car from arming.
+    NotArming,
+}
+
 /// Everything the stop line says, captured at the stop.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StopNotice {
+    /// A stop, or a refused arm.
+    pub kind: NoticeKind,
     /// When \[s\] on the loop's clock.
     pub t: f64,
     /// What tripped.
@@ -33,6 +45,8 @@ pub struct StopNotice {
     pub motion: Option<Motion>,
     /// The VESC's last report and its age \[s\], if any.
     pub vesc: Option<(VescReport, f64)>,
+    /// Age of the last IMU yaw rate \[s\], if any.
+    pub imu_age: Option<f64>,
 }
 
 /// `age` as "0.123 s", or "ever" when nothing arrived.
@@ -62,6 +76,13 @@ impl StopNotice {
                 f,
                 "no VESC telemetry (GET_VALUES reply) for {} (limit {:.3} s)",
                 Age(self.vesc.map(|(_, age)| age)),
+                c.vesc_stop_after
+            ),
+            StopReason::ImuLost => write!(
+                f,
+                "no IMU reply (GET_IMU_DATA) for {} (limit {:.3} s) with [vesc] imu = true; \
+                 enable the IMU on the VESC, or set imu = false to drive on the mocap alone",
+                Age(self.imu_age),
                 c.vesc_stop_after
             ),
             StopReason::SerialLost => f.write_str("the serial link to the VESC failed"),
@@ -106,9 +127,13 @@ impl StopNotice {
 
 impl fmt::Display for StopNotice {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = match self.kind {
+            NoticeKind::Stopped => "stopped",
+            NoticeKind::NotArming => "not arming",
+        };
         write!(
             f,
-            "drift-onboard: stopped at {:.3} s: {}: ",
+            "drift-onboard: {kind} at {:.3} s: {}: ",
             self.t, self.reason
         )?;
         self.what(f)?;
@@ -138,6 +163,44 @@ impl fmt::Display for StopNotice {
     }
 }
 
+/// When to print a [`NoticeKind::NotArming`] notice: once its reason has held for
+/// [`Self::HOLD`] (a pose that is about to arrive is no news), then every [`Self::REPEAT`]
+/// while it lasts, and at once for a new reason once that has held.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NotArmingThrottle {
+    /// The reason and since when \[s\].
+    since: Option<(StopReason, f64)>,
+    /// When it was last printed \[s\].
+    printed: Option<f64>,
+}
+
+impl NotArmingThrottle {
+    /// How long a reason holds before it is printed \[s\].
+    pub const HOLD: f64 = 0.5;
+    /// How often a lasting reason is printed again \[s\].
+    pub const REPEAT: f64 = 5.0;
+
+    /// This tick's notice (`None`: nothing keeps the car from arming); returns it when it is
+    /// to be printed.
+    pub fn admit(&mut self, notice: Option<StopNotice>) -> Option<StopNotice> {
+        let Some(notice) = notice else {
+            *self = Self::default();
+            return None;
+        };
+        let t = notice.t;
+        if self.since.is_none_or(|(reason, _)| reason != notice.reason) {
+            self.since = Some((notice.reason, t));
+            self.printed = None;
+        }
+        let held = self.since.is_some_and(|(_, since)| t - since >= Self::HOLD);
+        let due = self.printed.is_none_or(|p| t - p >= Self::REPEAT);
+        (held && due).then(|| {
+            self.printed = Some(t);
+            notice
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,6 +208,7 @@ mod tests {
     #[test]
     fn names_the_reason_its_limit_and_the_last_values() {
         let notice = StopNotice {
+            kind: NoticeKind::Stopped,
             t: 6.1744,
             reason: StopReason::MocapLost,
             limits: FailsafeConfig::default(),
@@ -170,6 +234,7 @@ mod tests {
                 },
                 0.003,
             )),
+            imu_age: None,
         };
         assert_eq!(
             notice.to_string(),
@@ -178,6 +243,39 @@ mod tests {
              m/s, sideslip 0.000 rad, yaw rate 0.000 rad/s; VESC 8123 ERPM, 16.8 V, fault 0, \
              0.003 s old"
         );
+        let imu = StopNotice {
+            kind: NoticeKind::NotArming,
+            reason: StopReason::ImuLost,
+            ..notice
+        };
+        assert!(imu.to_string().starts_with(
+            "drift-onboard: not arming at 6.174 s: imu_lost: no IMU reply (GET_IMU_DATA) for \
+             ever (limit 0.100 s)"
+        ));
+        // Throttled: after half a second, then every 5 s; a new reason after its half second.
+        let mut throttle = NotArmingThrottle::default();
+        let printed: Vec<f64> = (0..1200)
+            .filter_map(|k| {
+                let t = f64::from(k) * 0.01;
+                let reason = if t < 11.0 {
+                    StopReason::ImuLost
+                } else {
+                    StopReason::MocapLost
+                };
+                throttle.admit(Some(StopNotice { t, reason, ..imu }))
+            })
+            .map(|n| n.t)
+            .collect();
+        let expected = [0.5, 5.5, 10.5, 11.5];
+        assert_eq!(printed.len(), expected.len(), "{printed:?}");
+        assert!(
+            printed
+                .iter()
+                .zip(expected)
+                .all(|(a, b)| (a - b).abs() < 1e-9),
+            "{printed:?}"
+        );
+        assert!(throttle.admit(None).is_none());
         let released = StopNotice {
             reason: StopReason::Deadman,
             deadman_age: None,

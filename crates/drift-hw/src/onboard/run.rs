@@ -27,6 +27,7 @@ use super::error::RunError;
 use super::failsafe::{Mode, StopReason, Transition};
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
+use super::notice::NotArmingThrottle;
 use super::watchdog::Watchdog;
 use crate::clock::MonotonicClock;
 use crate::mocap::udp::MocapReceiver;
@@ -287,6 +288,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     let mut asked = clock.now();
     let mut previous = asked;
     let mut max_period = 0.0_f64;
+    let mut not_arming = NotArmingThrottle::default();
     eprintln!(
         "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
         1.0 / period,
@@ -335,6 +337,9 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         tick.telemetry.loop_compute = asked - t;
         previous = t;
         announce_stop(&core, tick.transition, t);
+        if let Some(notice) = not_arming.admit(core.not_arming_notice(t)) {
+            eprintln!("{notice}");
+        }
         let event = tick.transition.map(|transition| Event { t, transition });
         log.step(
             Step {
