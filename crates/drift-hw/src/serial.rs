@@ -95,7 +95,7 @@ fn serial_error(op: &'static str, error: &serialport::Error) -> Error {
 }
 
 /// Counters of a [`VescSerial`], for telemetry. Monotonic since the port was opened.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct SerialStats {
     /// Bytes read from the device \[bytes\].
     pub bytes_read: u64,

@@ -475,6 +475,9 @@ fn natnet_order_tracking_and_garbage() {
         datagrams: 1 + 5 + 6 + 4,
         samples: 7,
         no_pose: 3,
+        untracked: 1,
+        body_missing: 1,
+        not_rotation: 1,
         duplicates: 1,
         out_of_order: 1,
         restarts: 1,
@@ -525,6 +528,7 @@ fn natnet_rejects_quaternions_that_are_not_rotations() {
         }
     }
     assert_eq!(receiver.counts().no_pose, 3);
+    assert_eq!(receiver.counts().not_rotation, 3);
 }
 
 /// A frame from a host that is not the server is ignored (unicast).

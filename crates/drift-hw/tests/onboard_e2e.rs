@@ -113,6 +113,9 @@ struct Setup {
     at_rest: bool,
     /// The VESC leaves GET_IMU_DATA unanswered.
     silent_imu: bool,
+    /// Replacements in the onboard program's configuration only (the simulated car keeps
+    /// the shipped one): a configuration that does not match the car.
+    onboard_edits: Vec<(&'static str, &'static str)>,
 }
 
 impl Setup {
@@ -156,7 +159,13 @@ impl Rig {
                 &format!("dir = {:?}", dir.path().join("logs")),
             );
         let config_path = dir.path().join("car.toml");
-        std::fs::write(&config_path, config).unwrap();
+        std::fs::write(&config_path, &config).unwrap();
+        let onboard_config = dir.path().join("onboard.toml");
+        let edited = setup.onboard_edits.iter().fold(config, |text, (from, to)| {
+            assert!(text.contains(from), "{from:?} is not in the configuration");
+            text.replace(from, to)
+        });
+        std::fs::write(&onboard_config, edited).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
         let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
@@ -184,7 +193,7 @@ impl Rig {
         wait_for(|| link.exists(), 10.0, "the simulated VESC's link");
         let onboard = Command::new(BIN)
             .arg("--config")
-            .arg(&config_path)
+            .arg(&onboard_config)
             .arg("--log")
             .arg(dir.path().join("car.mcap"))
             .stdout(log("onboard.out"))
@@ -609,6 +618,73 @@ fn a_silent_imu_keeps_the_car_from_arming_and_says_so() {
         .unwrap_or_else(|| panic!("no word of the silent IMU\n{}", rig.logs()));
     println!("{line}");
     assert!(line.contains("set imu = false"), "{line}");
+}
+
+/// A mocap configuration that matches nothing in the stream is said in words, and rejected
+/// input is counted in the telemetry and reported on stderr (issue 14 item 2): the onboard
+/// program is configured with another body ID, NatNet version or up axis than the simulated
+/// car streams, while junk arrives on the heartbeat port.
+#[test]
+fn a_mismatched_mocap_configuration_is_diagnosed_in_words() {
+    let _rig = crate::serial_pty::pty_lock();
+    let cases: [(&str, &str, &str); 3] = [
+        (
+            "rigid_body_id = 1",
+            "rigid_body_id = 2",
+            "but none carries rigid body 2; bodies seen: 1",
+        ),
+        (
+            "version = \"4.1\"",
+            "version = \"3.1\"",
+            "but none parses as NatNet version 3.1",
+        ),
+        (
+            "version = \"4.1\"",
+            "version = \"4.1\"\nup_axis = \"z_up\"",
+            "look like up_axis = \"y_up\", but [mocap] up_axis = \"z_up\"",
+        ),
+    ];
+    for (from, to, expected) in cases {
+        let mut rig = Rig::start(Setup {
+            onboard_edits: vec![(from, to)],
+            ..Setup::drive(5.0)
+        });
+        let junk = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let until = now() + Duration::from_millis(2500);
+        while now() < until {
+            junk.send_to(b"not a heartbeat", rig.heartbeat).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        rig.signal(&rig.onboard, "INT");
+        let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+        assert!(status.success(), "{status}\n{}", rig.logs());
+        rig.sitl.stop.store(true, Ordering::Relaxed);
+        rig.wait_sitl(10.0);
+        let err = read(&rig.path("onboard.err"));
+        let line = err
+            .lines()
+            .find(|l| l.contains(expected))
+            .unwrap_or_else(|| panic!("no diagnosis {expected:?}\n{}", rig.logs()));
+        println!("{line}");
+        let rejected = err
+            .lines()
+            .find(|l| {
+                l.starts_with("drift-onboard: rejected in the last")
+                    && l.contains("malformed heartbeats")
+            })
+            .unwrap_or_else(|| panic!("no word of the junk\n{}", rig.logs()));
+        println!("{rejected}");
+        let log = read_log("complete", &rig.path("car.mcap"));
+        let telemetry = &log["last_telemetry"];
+        assert!(
+            telemetry["heartbeats_malformed"].as_u64().unwrap() >= 50,
+            "{telemetry}"
+        );
+        assert!(
+            telemetry["mocap"]["datagrams"].as_u64().unwrap() > 100,
+            "{telemetry}"
+        );
+    }
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

@@ -9,7 +9,8 @@ JSON, the counts read equal to the summary's statistics; exits non-zero otherwis
 `prefix`: a log whose writer was killed: streamed from the start with CRC validation until the
 first record that cannot be read (the unfinished chunk); reports what came before it.
 
-Prints {"counts": {topic: n}, "events": [event, ...], "last_time": seconds, "complete": bool}.
+Prints {"counts": {topic: n}, "events": [event, ...], "last_time": seconds, "complete": bool,
+"last_telemetry": the last /telemetry message}.
 Requires `pip install mcap` (tested with mcap 1.6.0).
 """
 
@@ -27,6 +28,8 @@ def collect(messages, result):
         result["last_time"] = max(result["last_time"], message.log_time / 1e9)
         if topic == "/events":
             result["events"].append(data)
+        if topic == "/telemetry":
+            result["last_telemetry"] = data
 
 
 def main(argv):

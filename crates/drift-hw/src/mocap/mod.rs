@@ -23,6 +23,16 @@ pub enum UpAxis {
     ZUp,
 }
 
+impl std::fmt::Display for UpAxis {
+    /// The configuration's name (`y_up`, `z_up`).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(name)) => f.write_str(&name),
+            _ => write!(f, "{self:?}"),
+        }
+    }
+}
+
 /// A unit quaternion in the stream's axes (x, y, z, w) \[1\].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Quaternion {
@@ -119,6 +129,34 @@ impl UpAxis {
 }
 
 impl UpAxis {
+    /// The up axis a level body on the floor at `position` \[m\] with orientation `q` (stream
+    /// axes) suggests, if it tells: a yaw of more than 0.3 rad turns about the up axis, and
+    /// otherwise the body's height (under 0.5 m) is the one coordinate near zero while the
+    /// other candidate is more than 1 m away from it. `None` when neither test decides.
+    #[must_use]
+    pub fn suggested_by(position: [f64; 3], q: &Quaternion) -> Option<Self> {
+        let half_sin = (q.x * q.x + q.y * q.y + q.z * q.z).sqrt();
+        let angle = 2.0 * half_sin.atan2(q.w.abs());
+        if angle > 0.3 {
+            let (ay, az) = ((q.y / half_sin).abs(), (q.z / half_sin).abs());
+            if ay > 0.95 {
+                return Some(Self::YUp);
+            }
+            if az > 0.95 {
+                return Some(Self::ZUp);
+            }
+            return None;
+        }
+        let (y, z) = (position[1].abs(), position[2].abs());
+        if y < 0.5 && z > 1.0 {
+            Some(Self::YUp)
+        } else if z < 0.5 && y > 1.0 {
+            Some(Self::ZUp)
+        } else {
+            None
+        }
+    }
+
     /// The stream's position \[m\] and orientation of a level body at world-frame `pose` and
     /// `height` \[m\] above the ground: the inverse of [`pose`](Self::pose), for the simulated
     /// car's mocap stream.
@@ -190,6 +228,40 @@ mod tests {
                 assert!((back.x - 1.5).abs() < 1e-12 && (back.y + 2.5).abs() < 1e-12);
                 assert!((back.yaw - yaw).abs() < 1e-12, "{up:?} {yaw} {back:?}");
             }
+        }
+    }
+
+    #[test]
+    fn the_stream_suggests_its_up_axis() {
+        for up in [UpAxis::YUp, UpAxis::ZUp] {
+            // Turned: the rotation's axis tells, wherever the body is.
+            let pose = Pose2 {
+                x: 0.2,
+                y: 0.1,
+                yaw: 1.2,
+            };
+            let (p, q) = up.stream(pose, 0.1);
+            assert_eq!(UpAxis::suggested_by(p, &q), Some(up));
+            // Facing +x (no turn): its height tells, away from the origin.
+            let (p, q) = up.stream(
+                Pose2 {
+                    x: -1.0,
+                    y: -11.0,
+                    yaw: 0.0,
+                },
+                0.1,
+            );
+            assert_eq!(UpAxis::suggested_by(p, &q), Some(up));
+            // Facing +x near the origin: nothing tells.
+            let (p, q) = up.stream(
+                Pose2 {
+                    x: 0.2,
+                    y: 0.3,
+                    yaw: 0.0,
+                },
+                0.1,
+            );
+            assert_eq!(UpAxis::suggested_by(p, &q), None);
         }
     }
 

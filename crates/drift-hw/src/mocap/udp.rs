@@ -336,7 +336,7 @@ pub struct MocapSample {
 }
 
 /// What a receiver has seen and dropped since it started, for logging.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct MocapCounts {
     /// Datagrams received, of any kind.
     pub datagrams: u64,
@@ -344,8 +344,16 @@ pub struct MocapCounts {
     pub samples: u64,
     /// Samples dropped because the channel was full.
     pub queue_full: u64,
-    /// Samples delivered with `pose: None` (body missing, not tracked or not finite).
+    /// Samples delivered with `pose: None` (body missing, not tracked or not finite): the
+    /// sum of the next three.
     pub no_pose: u64,
+    /// Samples whose frame does not carry the configured rigid body (or Vicon object).
+    pub body_missing: u64,
+    /// Samples whose body is marked not tracked.
+    pub untracked: u64,
+    /// Samples whose body's orientation is no rotation (zero, scaled, NaN) or whose pose is
+    /// not finite.
+    pub not_rotation: u64,
     /// Frames dropped as duplicates of the last accepted one.
     pub duplicates: u64,
     /// Frames dropped as older than the last accepted one.
@@ -385,6 +393,9 @@ struct Counters {
     samples: AtomicU64,
     queue_full: AtomicU64,
     no_pose: AtomicU64,
+    body_missing: AtomicU64,
+    untracked: AtomicU64,
+    not_rotation: AtomicU64,
     duplicates: AtomicU64,
     out_of_order: AtomicU64,
     restarts: AtomicU64,
@@ -414,6 +425,9 @@ impl Counters {
             samples: get(&self.samples),
             queue_full: get(&self.queue_full),
             no_pose: get(&self.no_pose),
+            body_missing: get(&self.body_missing),
+            untracked: get(&self.untracked),
+            not_rotation: get(&self.not_rotation),
             duplicates: get(&self.duplicates),
             out_of_order: get(&self.out_of_order),
             restarts: get(&self.restarts),
@@ -442,11 +456,43 @@ impl Counters {
     }
 }
 
+/// What the last datagrams showed, to say in words why a configuration matches nothing.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sightings {
+    /// Where the last datagram came from.
+    pub source: Option<SocketAddr>,
+    /// The rigid-body IDs of the last NatNet frame that parsed.
+    pub bodies: Vec<i32>,
+    /// The up axis the configured body's last position and orientation suggest
+    /// ([`UpAxis::suggested_by`]), if they tell.
+    pub suggested_up: Option<UpAxis>,
+}
+
+/// Why a sample has no pose.
+enum NoPose {
+    Missing,
+    Untracked,
+    NotRotation,
+}
+
+impl Counters {
+    /// Counts a sample's missing pose by its cause.
+    fn no_pose(&self, why: NoPose) {
+        bump(&self.no_pose);
+        bump(match why {
+            NoPose::Missing => &self.body_missing,
+            NoPose::Untracked => &self.untracked,
+            NoPose::NotRotation => &self.not_rotation,
+        });
+    }
+}
+
 /// The state the receiver thread shares with its handle.
 #[derive(Debug, Default)]
 struct Shared {
     stop: AtomicBool,
     counters: Counters,
+    sightings: Mutex<Sightings>,
     server_info: Mutex<Option<ServerInfo>>,
     version: Mutex<Option<NatNetVersion>>,
 }
@@ -517,8 +563,9 @@ struct Delivery {
 }
 
 impl Delivery {
-    /// Sequences frame `number` (compared modulo 2³²) and delivers the sample built by `make`.
-    fn deliver(&mut self, number: u32, make: impl FnOnce() -> MocapSample) {
+    /// Sequences frame `number` (compared modulo 2³²) and delivers the sample built by `make`
+    /// (with the cause of its missing pose, if it has none).
+    fn deliver(&mut self, number: u32, make: impl FnOnce() -> (MocapSample, Option<NoPose>)) {
         let c = &self.shared.counters;
         match self.sequencer.check(number) {
             Order::Duplicate => return bump(&c.duplicates),
@@ -526,9 +573,9 @@ impl Delivery {
             Order::Restart => bump(&c.restarts),
             Order::New => {}
         }
-        let sample = make();
-        if sample.pose.is_none() {
-            bump(&c.no_pose);
+        let (sample, no_pose) = make();
+        if let Some(why) = no_pose {
+            c.no_pose(why);
         }
         match self.tx.try_send(sample) {
             Ok(()) => bump(&c.samples),
@@ -556,6 +603,12 @@ impl NatNetSession {
     fn handle(&mut self, datagram: &[u8], from: SocketAddr, received_at: f64) {
         let c = &self.delivery.shared.counters;
         bump(&c.datagrams);
+        self.delivery
+            .shared
+            .sightings
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .source = Some(from);
         if self.config.mode == NatNetMode::Unicast && from.ip() != self.server.ip() {
             return bump(&c.foreign);
         }
@@ -572,12 +625,37 @@ impl NatNetSession {
                     Ok(frame) => {
                         self.last_frame_at = Some(received_at);
                         let (id, up) = (self.config.rigid_body_id, self.config.up_axis);
+                        let body = frame.rigid_body(id);
+                        {
+                            let mut seen = self
+                                .delivery
+                                .shared
+                                .sightings
+                                .lock()
+                                .unwrap_or_else(PoisonError::into_inner);
+                            seen.bodies.clear();
+                            seen.bodies.extend(frame.rigid_bodies.iter().map(|b| b.id));
+                            seen.suggested_up = body
+                                .filter(|b| b.orientation.is_unit())
+                                .and_then(|b| UpAxis::suggested_by(b.position, &b.orientation));
+                        }
                         self.delivery
-                            .deliver(frame.frame_number.cast_unsigned(), || MocapSample {
-                                received_at,
-                                frame_number: i64::from(frame.frame_number),
-                                timestamp: finite(frame.timestamp),
-                                pose: frame.rigid_body(id).and_then(|b| b.pose(up)),
+                            .deliver(frame.frame_number.cast_unsigned(), || {
+                                let (pose, no_pose) = match body {
+                                    None => (None, Some(NoPose::Missing)),
+                                    Some(b) if !b.tracking_valid => (None, Some(NoPose::Untracked)),
+                                    Some(b) => match b.pose(up) {
+                                        Some(pose) => (Some(pose), None),
+                                        None => (None, Some(NoPose::NotRotation)),
+                                    },
+                                };
+                                let sample = MocapSample {
+                                    received_at,
+                                    frame_number: i64::from(frame.frame_number),
+                                    timestamp: finite(frame.timestamp),
+                                    pose,
+                                };
+                                (sample, no_pose)
                             });
                     }
                     Err(e) => c.parse_error(&e),
@@ -652,11 +730,21 @@ impl ViconSession {
         match vicon::parse(datagram) {
             Ok(packet) => {
                 let (name, up) = (&self.config.object, self.config.up_axis);
-                self.delivery.deliver(packet.frame_number, || MocapSample {
-                    received_at,
-                    frame_number: i64::from(packet.frame_number),
-                    timestamp: None,
-                    pose: packet.object(name).and_then(|o| o.pose(up)),
+                self.delivery.deliver(packet.frame_number, || {
+                    let (pose, no_pose) = match packet.object(name) {
+                        None => (None, Some(NoPose::Missing)),
+                        Some(o) => match o.pose(up) {
+                            Some(pose) => (Some(pose), None),
+                            None => (None, Some(NoPose::NotRotation)),
+                        },
+                    };
+                    let sample = MocapSample {
+                        received_at,
+                        frame_number: i64::from(packet.frame_number),
+                        timestamp: None,
+                        pose,
+                    };
+                    (sample, no_pose)
                 });
             }
             Err(e) => c.parse_error(&e),
@@ -870,6 +958,12 @@ impl MocapReceiver {
     #[must_use]
     pub fn counts(&self) -> MocapCounts {
         self.shared.counters.snapshot()
+    }
+
+    /// What the last datagrams showed (source, bodies, the suggested up axis).
+    #[must_use]
+    pub fn sightings(&self) -> Sightings {
+        locked(&self.shared.sightings)
     }
 
     /// The last NAT_SERVERINFO received (NatNet with commands only).

@@ -28,6 +28,8 @@ use super::notice::{NoticeKind, StopNotice};
 use crate::CarConfig;
 use crate::error::Result;
 use crate::mocap::Pose2;
+use crate::mocap::udp::MocapCounts;
+use crate::serial::SerialStats;
 use crate::vesc::{Command, ImuData, Values};
 
 /// The last valid pose and its arrival time.
@@ -146,6 +148,12 @@ pub struct CarTelemetry {
     pub vesc: VescReport,
     /// Rejected inputs so far.
     pub rejections: Rejections,
+    /// The mocap receiver's counters so far (set by the loop, which owns the receiver).
+    pub mocap: MocapCounts,
+    /// The serial link's counters so far (set by the loop).
+    pub serial: SerialStats,
+    /// Datagrams on the heartbeat port that were no heartbeat (set by the loop) \[count\].
+    pub heartbeats_malformed: u64,
     /// Log steps dropped so far (set by the loop, which owns the log) \[count\].
     pub log_dropped: u64,
     /// Time since the previous tick (set by the loop) \[s\].
@@ -442,6 +450,9 @@ impl Core {
                 actuators,
                 vesc: self.vesc,
                 rejections: self.rejections,
+                mocap: MocapCounts::default(),
+                serial: SerialStats::default(),
+                heartbeats_malformed: 0,
                 log_dropped: 0,
                 loop_period: 0.0,
                 loop_compute: 0.0,

@@ -10,5 +10,6 @@ pub mod heartbeat;
 pub mod log;
 pub mod notice;
 pub mod realtime;
+pub mod rejected;
 pub mod run;
 pub mod watchdog;

@@ -28,6 +28,7 @@ use super::failsafe::{Mode, StopReason, Transition};
 use super::heartbeat::HeartbeatReceiver;
 use super::log::{Event, LogSummary, LogThread, Step};
 use super::notice::NotArmingThrottle;
+use super::rejected::RejectionReport;
 use super::watchdog::Watchdog;
 use crate::clock::MonotonicClock;
 use crate::mocap::udp::MocapReceiver;
@@ -289,6 +290,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     let mut previous = asked;
     let mut max_period = 0.0_f64;
     let mut not_arming = NotArmingThrottle::default();
+    let mut rejected = RejectionReport::new(&config.mocap);
     eprintln!(
         "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
         1.0 / period,
@@ -332,6 +334,12 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         }
         asked = clock.now();
         tick.telemetry.log_dropped = log.dropped();
+        tick.telemetry.mocap = mocap.counts();
+        tick.telemetry.serial = serial.stats();
+        tick.telemetry.heartbeats_malformed = heartbeats.malformed();
+        for line in rejected.lines(t, &tick.telemetry, || mocap.sightings()) {
+            eprintln!("{line}");
+        }
         tick.telemetry.loop_period = t - previous;
         max_period = max_period.max(t - previous);
         tick.telemetry.loop_compute = asked - t;
@@ -363,7 +371,11 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     };
     let transition = core.stop(reason);
     announce_stop(&core, transition, t);
-    let tick = core.tick(t);
+    let mut tick = core.tick(t);
+    tick.telemetry.log_dropped = log.dropped();
+    tick.telemetry.mocap = mocap.counts();
+    tick.telemetry.serial = serial.stats();
+    tick.telemetry.heartbeats_malformed = heartbeats.malformed();
     log.step(
         Step {
             row: tick.row,

@@ -101,7 +101,7 @@ enum Head {
 }
 
 /// Counters of a [`Decoder`], for telemetry.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct DecoderStats {
     /// Valid frames decoded.
     pub frames: u64,
