@@ -687,6 +687,91 @@ fn a_mismatched_mocap_configuration_is_diagnosed_in_words() {
     }
 }
 
+/// The keys of `check --print`'s output for `text`, as `table.key` (issue 14 item 9).
+fn printed_keys(text: &str) -> Vec<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("car.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = Command::new(BIN)
+        .args(["check", "--print"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed = String::from_utf8(out.stdout).unwrap();
+    // What it prints is a configuration the program reads as it printed it.
+    std::fs::write(&file, &printed).unwrap();
+    let again = Command::new(BIN)
+        .args(["check", "--print"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8(again.stdout)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .collect::<Vec<_>>(),
+        printed.lines().skip(1).collect::<Vec<_>>()
+    );
+    let mut table = String::new();
+    let mut keys = Vec::new();
+    for line in printed.lines() {
+        if let Some(name) = line.strip_prefix('[') {
+            table = name.trim_end_matches(']').to_owned();
+        } else if let Some((key, _)) = line.split_once(" = ") {
+            keys.push(format!("{table}.{key}"));
+        }
+    }
+    keys
+}
+
+/// Every key the program reads, defaults filled in by `check --print`, appears in the shipped
+/// `config/car.toml` (the Vicon table's in its commented alternative).
+#[test]
+fn every_key_check_prints_is_in_the_shipped_car_toml() {
+    let shipped = std::fs::read_to_string(repo("config/car.toml")).unwrap();
+    let documented = |key: &str| {
+        shipped.lines().any(|l| {
+            let l = l.trim_start_matches("# ").trim_start();
+            l.starts_with(&format!("{key} ="))
+                || l.contains(&format!("{{ {key} ="))
+                || l.contains(&format!(", {key} ="))
+        })
+    };
+    // The shipped NatNet file, and its Vicon alternative uncommented in place of [mocap].
+    let start = shipped.find("\n[mocap]").unwrap() + 1;
+    let end = shipped.find("\n[operator]").unwrap() + 1;
+    let vicon: String = shipped
+        .lines()
+        .skip_while(|l| !l.starts_with("# [mocap]"))
+        .map(|l| format!("{}\n", l.trim_start_matches("# ")))
+        .collect();
+    let vicon_file = format!("{}{vicon}\n{}", &shipped[..start], &shipped[end..]);
+    let mut keys = printed_keys(&shipped);
+    keys.extend(printed_keys(&vicon_file));
+    for key in [
+        "mocap.data_port",
+        "mocap.command_port",
+        "mocap.multicast_group",
+        "mocap.keepalive_period",
+        "mocap.queue_capacity",
+        "mocap.object",
+        "realtime.priority",
+    ] {
+        assert!(keys.iter().any(|k| k == key), "{key} not printed: {keys:?}");
+    }
+    let missing: Vec<&String> = keys
+        .iter()
+        .filter(|k| !documented(k.rsplit('.').next().unwrap()))
+        .collect();
+    assert!(missing.is_empty(), "not in config/car.toml: {missing:?}");
+}
+
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an
 /// error naming the file, line, key and value.
 #[test]

@@ -59,7 +59,11 @@ enum Commands {
     /// Check configuration files (exit 2 naming the file, line, key and value if one is bad).
     ///
     /// Example: drift-onboard check config/car.toml config/sitl_car.toml
+    ///          drift-onboard check --print config/car.toml   # every key, defaults filled in
     Check {
+        /// Print each file as the program reads it, every default filled in (TOML on stdout).
+        #[arg(long)]
+        print: bool,
         /// The files.
         #[arg(required = true, value_name = "CAR.TOML")]
         files: Vec<PathBuf>,
@@ -121,10 +125,17 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Commands::Check { files }) => {
+        Some(Commands::Check { print, files }) => {
             let mut code = ExitCode::SUCCESS;
             for file in files {
                 match load(&file) {
+                    Ok(config) if print => match config.resolved_toml() {
+                        Ok(text) => println!("# {}, resolved\n{text}", file.display()),
+                        Err(e) => {
+                            eprintln!("error: {e}");
+                            code = ExitCode::FAILURE;
+                        }
+                    },
                     Ok(_) => println!("ok: {}", file.display()),
                     Err(c) => code = c,
                 }

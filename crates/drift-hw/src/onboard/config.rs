@@ -232,6 +232,22 @@ pub struct OnboardConfig {
 }
 
 impl OnboardConfig {
+    /// The file as the program reads it, every default filled in, as TOML (what
+    /// `drift-onboard check --print` prints). The `[vehicle]`, `[task]` and `[controller]`
+    /// tables are the scenario format's, printed as written with their own defaults.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] if the text no longer parses or cannot be written as TOML.
+    pub fn resolved_toml(&self) -> Result<String, ConfigError> {
+        let fail = |message: String| ConfigError {
+            path: self.path.clone(),
+            line: None,
+            message,
+        };
+        let file: OnboardFile = toml::from_str(&self.text).map_err(|e| fail(e.to_string()))?;
+        toml::to_string(&file).map_err(|e| fail(e.to_string()))
+    }
+
     /// Reads and validates the file at `path`.
     ///
     /// # Errors
