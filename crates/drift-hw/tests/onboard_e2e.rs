@@ -518,6 +518,28 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
     println!("killed {killed_after:.3} s after the start; log readable to {last:.3} s: {log}");
     assert!(last >= killed_after - 1.0, "{log}");
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 100, "{log}");
+    // `recover` makes it a complete log (issue 14 item 4) that a seeking and a streaming
+    // reader open, with every message the streamed prefix had.
+    let out = Command::new(BIN)
+        .arg("recover")
+        .arg(rig.path("car.mcap.partial"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{}", String::from_utf8_lossy(&out.stdout).trim());
+    let recovered = read_log("complete", &rig.path("car.mcap"));
+    assert_eq!(recovered["counts"], log["counts"], "{recovered}");
+    assert_eq!(recovered["last_time"], log["last_time"], "{recovered}");
+    let again = Command::new(BIN)
+        .arg("recover")
+        .arg(rig.path("car.mcap.partial"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success(), "recover overwrote its output");
 }
 
 /// Sleeps until `at`.
@@ -539,10 +561,20 @@ fn event_time(log: &Value, from: f64, to: &str, reason: Option<&str>) -> Option<
 /// Two operators in a row (issue 14 item 1): the first holds the deadman for 6 s (about 120
 /// heartbeats), ends, and the car stops; the second, started 0.5 s later with its count at 0,
 /// arms the car after the usual second of health, not after it has counted past the first.
+/// The braked car slides on the snow at 3-4 m/s with its sideslip past the envelope's 2 rad and
+/// towards the geofence, which would rightly keep it from arming: here the envelope and the
+/// fence are opened up, so that only the deadman decides.
 #[test]
 fn a_second_operator_re_arms_the_car_at_once() {
     let _rig = crate::serial_pty::pty_lock();
-    let mut rig = Rig::start(Setup::drive(14.0));
+    let mut rig = Rig::start(Setup {
+        onboard_edits: vec![(
+            "geofence = { x_min = -20.0, x_max = 20.0, y_min = -20.0, y_max = 20.0 }",
+            "geofence = { x_min = -100.0, x_max = 100.0, y_min = -100.0, y_max = 100.0 }\n\
+             spin_sideslip_max = 3.2",
+        )],
+        ..Setup::drive(14.0)
+    });
     sleep_until(rig.running_at + Duration::from_secs(6));
     rig.operator.take();
     std::thread::sleep(Duration::from_millis(500));
@@ -555,8 +587,12 @@ fn a_second_operator_re_arms_the_car_at_once() {
     let armed = event_time(&log, 0.0, "driving", None).expect("never armed");
     let stopped = event_time(&log, armed, "stopped", Some("deadman"))
         .unwrap_or_else(|| panic!("the first operator's end did not stop the car: {log}"));
-    let re_armed = event_time(&log, stopped, "driving", None)
-        .unwrap_or_else(|| panic!("the second operator never armed the car: {log}"));
+    let re_armed = event_time(&log, stopped, "driving", None).unwrap_or_else(|| {
+        panic!(
+            "the second operator never armed the car: {log}\n{}",
+            rig.logs()
+        )
+    });
     println!(
         "armed {armed:.3} s, deadman stop {stopped:.3} s, re-armed {re_armed:.3} s ({:.3} s \
          after the stop)",

@@ -5,7 +5,8 @@ Usage: read_car_log.py complete LOG.mcap
        read_car_log.py prefix LOG.mcap.partial
 
 `complete`: the file must be whole: opened with CRC validation and its summary, every message
-JSON, the counts read equal to the summary's statistics; exits non-zero otherwise.
+JSON, the counts read equal to the summary's statistics, and a streaming reader in log-time
+order reading the same; exits non-zero otherwise.
 `prefix`: a log whose writer was killed: streamed from the start with CRC validation until the
 first record that cannot be read (the unfinished chunk); reports what came before it.
 
@@ -53,6 +54,16 @@ def main(argv):
             }
             if expected != result["counts"]:
                 print(f"{path}: read {result['counts']}, summary {expected}", file=sys.stderr)
+                return 1
+            # A streaming reader in log-time order reads the same messages.
+            f.seek(0)
+            streamed = {"counts": {}, "events": [], "last_time": 0.0}
+            collect(
+                NonSeekingReader(f, validate_crcs=True).iter_messages(log_time_order=True),
+                streamed,
+            )
+            if streamed["counts"] != result["counts"]:
+                print(f"{path}: streamed {streamed['counts']}, summary {expected}", file=sys.stderr)
                 return 1
             result["complete"] = True
         else:

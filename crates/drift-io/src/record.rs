@@ -20,7 +20,8 @@
 //! The file is written as `<path>.partial` and renamed to `path` by [`McapRecorder::finish`];
 //! a recorder dropped without a successful `finish` (an error, a panic) deletes the partial
 //! file, so no half-written log is left behind (unless [`RecorderOptions::delete_unfinished`]
-//! is off, as on the car, where [`McapRecorder::flush`] bounds what a crash loses). Chunks are zstd-compressed (about 10× smaller
+//! is off, as on the car, where [`McapRecorder::flush`] bounds what a crash loses, and
+//! [`recover`] turns such a partial file into a complete one). Chunks are zstd-compressed (about 10× smaller
 //! than raw JSON) and at most [`RecorderOptions::chunk_size`] bytes before compression.
 //!
 //! NaN values are written as JSON `null` (serde_json's mapping).
@@ -38,6 +39,9 @@
 //! ```
 
 mod foxglove;
+mod recover;
+
+pub use self::recover::{Recovered, recover};
 
 use std::collections::BTreeMap;
 use std::fs::File;

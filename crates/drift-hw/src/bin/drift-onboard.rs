@@ -29,7 +29,8 @@ second of healthy inputs. Ctrl-C stops the car, sends the neutral frames and fin
     after_help = "Examples:\n  \
 drift-onboard --config config/car.toml                 # drive (needs `operator` running)\n  \
 drift-onboard operator --to 192.168.1.20:51500         # the deadman, from the operator's laptop\n  \
-drift-onboard check config/car.toml                    # validate a configuration\n\n\
+drift-onboard check config/car.toml                    # validate a configuration\n  \
+drift-onboard recover logs/drift-1765900000.mcap.partial  # the log of a run that died\n\n\
 Without a car, `drift-sitl` plays one (see its --help).",
     args_conflicts_with_subcommands = true,
     subcommand_negates_reqs = true
@@ -67,6 +68,18 @@ enum Commands {
         /// The files.
         #[arg(required = true, value_name = "CAR.TOML")]
         files: Vec<PathBuf>,
+    },
+    /// Recover the log of a run that died (SIGKILL, power): copy every message of
+    /// LOG.mcap.partial up to its last flush into a complete LOG.mcap that any MCAP reader opens.
+    ///
+    /// Example: drift-onboard recover logs/drift-1765900000.mcap.partial
+    Recover {
+        /// The unfinished log.
+        #[arg(value_name = "LOG.mcap.partial")]
+        partial: PathBuf,
+        /// Where to write [default: the name without `.partial`; it must not exist].
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
     },
     /// Hold the deadman: send enabling heartbeats to the car until Ctrl-C.
     ///
@@ -143,6 +156,43 @@ fn main() -> ExitCode {
             code
         }
         Some(Commands::Operator { to }) => operator(to),
+        Some(Commands::Recover { partial, out }) => recover(&partial, out),
+    }
+}
+
+/// `recover`: the partial log into a complete one beside it.
+fn recover(partial: &std::path::Path, out: Option<PathBuf>) -> ExitCode {
+    let out = out.unwrap_or_else(|| {
+        let name = partial.file_name().unwrap_or_default().to_string_lossy();
+        let stem = name
+            .strip_suffix(".partial")
+            .map_or_else(|| format!("{name}.recovered.mcap"), str::to_owned);
+        partial.with_file_name(stem)
+    });
+    if out.exists() {
+        eprintln!(
+            "error: {} exists; pass --out to write elsewhere",
+            out.display()
+        );
+        return ExitCode::FAILURE;
+    }
+    match drift_io::record::recover(partial, &out) {
+        Ok(r) => {
+            let messages: u64 = r.counts.values().sum();
+            println!(
+                "recovered {messages} messages up to log time {:.3} s into {}",
+                r.last_time,
+                out.display()
+            );
+            if let Some(why) = r.stopped_by {
+                println!("reading stopped at the unfinished end: {why}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 

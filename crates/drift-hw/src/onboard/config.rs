@@ -141,8 +141,9 @@ impl Default for Realtime {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LogConfig {
-    /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there. Default
-    /// `logs`.
+    /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there
+    /// (`….mcap.partial` until it finishes; `drift-onboard recover` completes one left by a
+    /// crash). Default `logs`.
     pub dir: PathBuf,
     /// Longest time between two flushes (each closes the MCAP chunk) \[s\]. Default 0.5, so
     /// that a killed process loses at most the last second even when it dies just before a
