@@ -12,10 +12,11 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use drift_hw::clock::MonotonicClock;
 use drift_hw::onboard::config::OnboardConfig;
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
 use drift_sitl::{Outage, Outcome, SitlError, SitlOptions};
@@ -49,26 +50,40 @@ fn now() -> Instant {
 /// The deadman, held by a thread until dropped.
 struct Operator {
     stop: Arc<AtomicBool>,
+    /// When the last heartbeat went out, on the rig's clock \[s\] (as `f64` bits).
+    last_sent: Arc<AtomicU64>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl Operator {
-    fn hold(to: SocketAddr) -> Self {
+    fn hold(to: SocketAddr, clock: MonotonicClock) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
+        let last_sent = Arc::new(AtomicU64::new(0));
         let thread = {
-            let stop = Arc::clone(&stop);
+            let (stop, last_sent) = (Arc::clone(&stop), Arc::clone(&last_sent));
             std::thread::spawn(move || {
                 let mut sender = HeartbeatSender::new(to).unwrap();
                 while !stop.load(Ordering::Relaxed) {
                     sender.send(true).unwrap();
+                    last_sent.store(clock.now().to_bits(), Ordering::Relaxed);
                     std::thread::sleep(Duration::from_secs_f64(PERIOD));
                 }
             })
         };
         Self {
             stop,
+            last_sent,
             thread: Some(thread),
         }
+    }
+
+    /// Stops sending (a killed operator) and returns when the last heartbeat went out \[s\].
+    fn end(mut self) -> f64 {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        f64::from_bits(self.last_sent.load(Ordering::Relaxed))
     }
 }
 
@@ -135,6 +150,8 @@ struct Rig {
     operator: Option<Operator>,
     /// Where the car listens for the deadman.
     heartbeat: SocketAddr,
+    /// The clock of the simulated car's report and of the operator's send times.
+    clock: MonotonicClock,
     /// When the onboard program said it is running.
     running_at: Instant,
 }
@@ -174,7 +191,9 @@ impl Rig {
         }
         let car = OnboardConfig::load(&config_path).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
+        let clock = MonotonicClock::start();
         let options = SitlOptions {
+            clock: Some(clock),
             duration: Some(setup.duration),
             out: dir.path().join("sitl"),
             outages: setup.outages,
@@ -212,8 +231,9 @@ impl Rig {
             dir,
             sitl,
             onboard,
-            operator: Some(Operator::hold(heartbeat)),
+            operator: Some(Operator::hold(heartbeat, clock)),
             heartbeat,
+            clock,
             running_at,
         }
     }
@@ -578,7 +598,7 @@ fn a_second_operator_re_arms_the_car_at_once() {
     sleep_until(rig.running_at + Duration::from_secs(6));
     rig.operator.take();
     std::thread::sleep(Duration::from_millis(500));
-    rig.operator = Some(Operator::hold(rig.heartbeat));
+    rig.operator = Some(Operator::hold(rig.heartbeat, rig.clock));
     sleep_until(now() + Duration::from_secs(3));
     rig.signal(&rig.onboard, "INT");
     let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
@@ -603,6 +623,49 @@ fn a_second_operator_re_arms_the_car_at_once() {
     assert_stop_line(&rig, "deadman: no enabling heartbeat for 0.1");
     assert_eq!(reasons(&log).last().map(String::as_str), Some("shutdown"));
 }
+
+/// A killed operator (its heartbeats end mid-drive) stops the car: the time from the last
+/// heartbeat sent to the first neutral frame at the VESC is within the deadman's 0.2 s, with
+/// room (issue 14 item 10; the README has the numbers under load). A drive stopped before the
+/// operator ended (a stall of this shared machine tripping the watchdog or a timeout) is
+/// reported and driven once more.
+#[test]
+fn a_killed_operator_stops_the_car_within_the_deadman_timeout() {
+    let _rig = crate::serial_pty::pty_lock();
+    for attempt in 1..=2 {
+        let mut rig = Rig::start(Setup::drive(6.0));
+        sleep_until(rig.running_at + Duration::from_secs(4));
+        let last_sent = rig.operator.take().unwrap().end();
+        let outcome = rig.wait_sitl(20.0);
+        let report = &outcome.report;
+        let released = report.released_after.expect("never released");
+        let neutral = report
+            .first_neutral_after_last_drive
+            .unwrap_or_else(|| panic!("no stop: {report:?}\n{}", rig.logs()));
+        let took = released + neutral - last_sent;
+        if took < 0.0 && attempt == 1 {
+            println!(
+                "drive 1 stopped {:.3} s before the operator ended:\n{}",
+                -took,
+                rig.logs()
+            );
+            continue;
+        }
+        println!(
+            "deadman: last heartbeat to the first neutral frame {:.1} ms",
+            1e3 * took
+        );
+        assert!(
+            took > 0.15 && took <= DEADMAN_BUDGET,
+            "{took} s\n{}",
+            rig.logs()
+        );
+        return;
+    }
+}
+
+/// The deadman's promise (0.2 s) less the room kept for a loaded machine (5 ms) \[s\].
+const DEADMAN_BUDGET: f64 = 0.195;
 
 /// A car at rest that never drove (the operator lets go at once): SIGINT ends the stop sequence after
 /// its 20 neutral frames, as soon as the VESC reports the wheels still (issue 14 item 5).

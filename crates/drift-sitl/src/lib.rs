@@ -137,6 +137,9 @@ pub struct SitlOptions {
     pub close_serial_at: Option<f64>,
     /// Leave GET_IMU_DATA unanswered (a VESC whose IMU is silent).
     pub silent_imu: bool,
+    /// The clock the run's wall times count on (default: one started with the run), so that
+    /// a test can time events of its own against the report.
+    pub clock: Option<MonotonicClock>,
     /// Set to end the run early (the binary sets it on SIGINT and SIGTERM).
     pub stop: Arc<AtomicBool>,
 }
@@ -164,7 +167,7 @@ pub struct OutageReport {
 /// What reached the simulated car.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Report {
-    /// Wall time from the start to the release (first SET_RPM), if it came \[s\].
+    /// Wall time from the clock's start to the release (first SET_RPM), if it came \[s\].
     pub released_after: Option<f64>,
     /// Simulated time after the release \[s\].
     pub simulated: f64,
@@ -184,6 +187,9 @@ pub struct Report {
     pub get_values_after_last_drive: u64,
     /// When the last SET_RPM arrived (since the release) \[s\].
     pub last_drive: Option<f64>,
+    /// When the first neutral (brake) frame after the last SET_RPM arrived (since the
+    /// release) \[s\].
+    pub first_neutral_after_last_drive: Option<f64>,
     /// The outages.
     pub outages: Vec<OutageReport>,
     /// When the serial line was closed (since the release) \[s\].
@@ -235,7 +241,7 @@ pub fn run(
     config: &OnboardConfig,
     options: &SitlOptions,
 ) -> Result<Outcome, SitlError> {
-    let clock = MonotonicClock::start();
+    let clock = options.clock.unwrap_or_else(MonotonicClock::start);
     let shutdown = &options.stop;
     drift_hw::onboard::realtime::try_set_fifo(config.realtime.priority, "the simulated car");
     let car = config.car;
@@ -342,6 +348,7 @@ pub fn run(
                 report.last_drive = Some(since(released));
                 report.neutral_after_last_drive = 0;
                 report.get_values_after_last_drive = 0;
+                report.first_neutral_after_last_drive = None;
             }
             let get_values = fake.count(CommandKind::GetValues);
             if released.is_some() {
@@ -350,6 +357,7 @@ pub fn run(
             if brake > report.set_current_brake && released.is_some() {
                 report.neutral_after_last_drive += brake - report.set_current_brake;
                 let t = since(released);
+                report.first_neutral_after_last_drive.get_or_insert(t);
                 for o in &mut outages {
                     if t >= o.outage.start && o.first_neutral.is_none() {
                         o.first_neutral = Some(t);

@@ -91,6 +91,7 @@ fn simulate(
         outages: cli.outages,
         close_serial_at: cli.close_serial_at,
         silent_imu: false,
+        clock: None,
         stop,
     };
     let outcome = drift_sitl::run(scenario, config, &options)?;

@@ -13,8 +13,11 @@
 //!
 //! Timeouts are deadlines for the stop command on the wire: a check trips at the first tick at
 //! which its input would be older than the timeout by the next tick, allowing that tick to be
-//! 20 % of a period late (age > timeout − 1.2 period), so the neutral frame goes out no later
-//! than the timeout after the last input.
+//! a whole period late (age > timeout − 2 periods), so the neutral frame goes out no later
+//! than the timeout after the last input even on a loaded machine. Measured on the simulated
+//! car with both cores busy (issue 14 item 10): the deadman stops 190–197 ms after the last
+//! heartbeat with the old allowance of 20 % of a period, 3 ms from the promise; see the README
+//! for the numbers with this one.
 //! A stop latches: only an explicit arm (a rising edge of the deadman's enable flag, seen while
 //! stopped or disarmed) after at least `rearm_healthy` seconds of continuous health drives
 //! again; [`StopReason::Shutdown`] is final.
@@ -347,7 +350,7 @@ impl Failsafe {
 
     /// Whether a stop of `timeout` \[s\] trips for an input of `age` \[s\] (see the module docs).
     fn late(&self, age: f64, timeout: f64) -> bool {
-        age > timeout - 1.2 * self.period
+        age > timeout - 2.0 * self.period
     }
 
     /// Age of an input that arrived at `at` \[s\], infinite if it never did.
@@ -581,7 +584,9 @@ mod tests {
         let degraded = degraded_at.unwrap() - last_frame;
         let stopped = stopped_at.unwrap() - last_frame;
         assert!(degraded > 0.02 && degraded <= 0.03 + 1e-9, "{degraded}");
-        assert!(stopped > 0.09 - 1e-9 && stopped <= 0.1 + 1e-9, "{stopped}");
+        // A whole period of room: the stop goes out a period before the deadline at the
+        // latest, so a tick a period late still meets it.
+        assert!(stopped > 0.08 - 1e-9 && stopped <= 0.09 + 1e-9, "{stopped}");
     }
 
     #[test]
@@ -613,7 +618,7 @@ mod tests {
             }
             let age = at.unwrap() - last;
             assert!(
-                age <= deadline + 1e-9 && age > deadline - PERIOD - 1e-9,
+                age <= deadline - PERIOD + 1e-9 && age > deadline - 2.0 * PERIOD - 1e-9,
                 "{reason:?} {age}"
             );
         }
