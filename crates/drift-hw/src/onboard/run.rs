@@ -10,7 +10,7 @@
 //!
 //! Exit: SIGINT or SIGTERM (or `--duration`) stops the car, sends `stop_frames` neutral frames
 //! one period apart and brakes on until the wheels are still or `stop_wait` has passed
-//! ([`Stopping`]), finishes the log and returns success; a failed serial link stops the car,
+//! (`Stopping`), finishes the log and returns success; a failed serial link stops the car,
 //! finishes the log and returns an error (a non-zero exit).
 
 use std::collections::BTreeMap;
