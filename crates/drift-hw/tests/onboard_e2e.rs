@@ -128,9 +128,13 @@ struct Setup {
     at_rest: bool,
     /// The VESC leaves GET_IMU_DATA unanswered.
     silent_imu: bool,
+    /// Probability of a corrupted VESC reply.
+    corrupt_replies: f64,
     /// Replacements in the onboard program's configuration only (the simulated car keeps
     /// the shipped one): a configuration that does not match the car.
     onboard_edits: Vec<(&'static str, &'static str)>,
+    /// Replacements in the simulated car's configuration only.
+    sitl_edits: Vec<(&'static str, &'static str)>,
 }
 
 impl Setup {
@@ -175,14 +179,16 @@ impl Rig {
                 "dir = \"runs/sitl\"",
                 &format!("dir = {:?}", dir.path().join("logs")),
             );
+        let edit = |edits: &[(&str, &str)]| {
+            edits.iter().fold(config.clone(), |text, (from, to)| {
+                assert!(text.contains(from), "{from:?} is not in the configuration");
+                text.replace(from, to)
+            })
+        };
         let config_path = dir.path().join("car.toml");
-        std::fs::write(&config_path, &config).unwrap();
+        std::fs::write(&config_path, edit(&setup.sitl_edits)).unwrap();
         let onboard_config = dir.path().join("onboard.toml");
-        let edited = setup.onboard_edits.iter().fold(config, |text, (from, to)| {
-            assert!(text.contains(from), "{from:?} is not in the configuration");
-            text.replace(from, to)
-        });
-        std::fs::write(&onboard_config, edited).unwrap();
+        std::fs::write(&onboard_config, edit(&setup.onboard_edits)).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
         let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
@@ -199,6 +205,7 @@ impl Rig {
             outages: setup.outages,
             close_serial_at: setup.close_serial_at,
             silent_imu: setup.silent_imu,
+            corrupt_replies: setup.corrupt_replies,
             stop: Arc::clone(&stop),
         };
         let thread = std::thread::Builder::new()
@@ -719,6 +726,9 @@ fn a_silent_imu_keeps_the_car_from_arming_and_says_so() {
     assert!(line.contains("set imu = false"), "{line}");
 }
 
+/// A replacement in a configuration's text: (from, to).
+type Edit = (&'static str, &'static str);
+
 /// A mocap configuration that matches nothing in the stream is said in words, and rejected
 /// input is counted in the telemetry and reported on stderr (issue 14 item 2): the onboard
 /// program is configured with another body ID, NatNet version or up axis than the simulated
@@ -726,26 +736,34 @@ fn a_silent_imu_keeps_the_car_from_arming_and_says_so() {
 #[test]
 fn a_mismatched_mocap_configuration_is_diagnosed_in_words() {
     let _rig = crate::serial_pty::pty_lock();
-    let cases: [(&str, &str, &str); 3] = [
+    // (what the car streams, what the onboard program expects, what it must say)
+    let v41 = ("version = \"4.1\"", "version = \"4.1\"");
+    let cases: [(Edit, Edit, &str); 4] = [
         (
-            "rigid_body_id = 1",
-            "rigid_body_id = 2",
+            v41,
+            ("rigid_body_id = 1", "rigid_body_id = 2"),
             "but none carries rigid body 2; bodies seen: 1",
         ),
         (
-            "version = \"4.1\"",
-            "version = \"3.1\"",
+            v41,
+            ("version = \"4.1\"", "version = \"3.1\""),
             "but none parses as NatNet version 3.1",
         ),
         (
-            "version = \"4.1\"",
-            "version = \"4.1\"\nup_axis = \"z_up\"",
+            ("version = \"4.1\"", "version = \"3.1\""),
+            v41,
+            "but none parses as NatNet version 4.1",
+        ),
+        (
+            v41,
+            ("version = \"4.1\"", "version = \"4.1\"\nup_axis = \"z_up\""),
             "look like up_axis = \"y_up\", but [mocap] up_axis = \"z_up\"",
         ),
     ];
-    for (from, to, expected) in cases {
+    for (sitl, onboard, expected) in cases {
         let mut rig = Rig::start(Setup {
-            onboard_edits: vec![(from, to)],
+            sitl_edits: vec![sitl],
+            onboard_edits: vec![onboard],
             ..Setup::drive(5.0)
         });
         let junk = UdpSocket::bind("127.0.0.1:0").unwrap();
@@ -869,6 +887,38 @@ fn every_key_check_prints_is_in_the_shipped_car_toml() {
         .filter(|k| !documented(k.rsplit('.').next().unwrap()))
         .collect();
     assert!(missing.is_empty(), "not in config/car.toml: {missing:?}");
+}
+
+/// Corrupted VESC replies (a byte flipped in one of ten) are counted in the telemetry and
+/// reported on stderr (issue 14 item 2).
+#[test]
+fn corrupted_vesc_replies_are_counted_and_reported() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        corrupt_replies: 0.1,
+        ..Setup::drive(5.0)
+    });
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(2500));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    rig.sitl.stop.store(true, Ordering::Relaxed);
+    rig.wait_sitl(10.0);
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| {
+            l.starts_with("drift-onboard: rejected in the last") && l.contains("VESC bytes skipped")
+        })
+        .unwrap_or_else(|| panic!("no word of the corrupted replies\n{}", rig.logs()));
+    println!("{line}");
+    let log = read_log("complete", &rig.path("car.mcap"));
+    let serial = &log["last_telemetry"]["serial"];
+    assert!(
+        serial["decoder"]["skipped_bytes"].as_u64().unwrap() > 0,
+        "{serial}"
+    );
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

@@ -17,7 +17,7 @@
 //! step, with that step's command and applied input.
 //!
 //! Faults for tests: mocap outages (frames not sent), closing the serial line at a given
-//! time, and a silent IMU (GET_IMU_DATA unanswered). At the end (the scenario's duration after release, [`SitlOptions::duration`], or
+//! time, a silent IMU (GET_IMU_DATA unanswered) and corrupted VESC replies. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
 //! [`SitlOptions::stop`]) it writes the true trajectory (`trace.csv`), its metrics
 //! (`metrics.json`) and a report of what reached the pty and the socket (`report.json`).
 //!
@@ -137,6 +137,8 @@ pub struct SitlOptions {
     pub close_serial_at: Option<f64>,
     /// Leave GET_IMU_DATA unanswered (a VESC whose IMU is silent).
     pub silent_imu: bool,
+    /// Probability that a reply of the VESC has a byte flipped on the line [-].
+    pub corrupt_replies: f64,
     /// The clock the run's wall times count on (default: one started with the run), so that
     /// a test can time events of its own against the report.
     pub clock: Option<MonotonicClock>,
@@ -256,7 +258,12 @@ pub fn run(
         ..FakeVescConfig::default()
     })
     .map_err(vesc_error)?;
-    let mut pty = Some(PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?);
+    let mut link = PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?;
+    if options.corrupt_replies > 0.0 {
+        link.corrupt_replies(options.corrupt_replies, scenario.seed)
+            .map_err(vesc_error)?;
+    }
+    let mut pty = Some(link);
     let (command_addr, version, body_id, up) = natnet_setup(&config.mocap)?;
     let mut server = NatNetServer::bind(
         NatNetServerConfig {

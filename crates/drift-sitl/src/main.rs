@@ -91,6 +91,7 @@ fn simulate(
         outages: cli.outages,
         close_serial_at: cli.close_serial_at,
         silent_imu: false,
+        corrupt_replies: 0.0,
         clock: None,
         stop,
     };

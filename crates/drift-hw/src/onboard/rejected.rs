@@ -146,7 +146,7 @@ impl RejectionReport {
         };
         if let Some(suggested) = seen.suggested_up.filter(|s| *s != up) {
             return Some(format!(
-                "the {what}'s position and orientation look like up_axis = \"{suggested}\", \
+                "{what}'s position and orientation look like up_axis = \"{suggested}\", \
                  but [mocap] up_axis = \"{up}\": its poses are wrong; set the stream's up axis"
             ));
         }
