@@ -107,10 +107,13 @@ impl RejectionReport {
                 t - at
             ));
         }
-        let poses = telemetry.mocap.samples - telemetry.mocap.no_pose;
-        let poses_before = before.mocap.samples - before.mocap.no_pose;
+        // Samples with a pose so far: delivered or dropped on a full queue, less those without.
+        let poses = |t: &CarTelemetry| {
+            (t.mocap.samples + t.mocap.queue_full).saturating_sub(t.mocap.no_pose)
+        };
         let sightings = sightings();
-        let diagnosis = self.diagnose(telemetry, &before, poses > poses_before, &sightings);
+        let posed = poses(telemetry) > poses(&before);
+        let diagnosis = self.diagnose(telemetry, &before, posed, &sightings);
         match diagnosis {
             Some(d) => {
                 let repeat = self
@@ -191,5 +194,51 @@ impl RejectionReport {
             ));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::onboard::config::OnboardConfig;
+    use crate::onboard::core::Core;
+
+    fn setup() -> (OnboardConfig, CarTelemetry) {
+        let text = include_str!("../../../../config/sitl_car.toml");
+        let config = OnboardConfig::from_toml_str(text, std::path::Path::new("sitl_car.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let telemetry = Core::new(&config).unwrap().tick(0.0).telemetry;
+        (config, telemetry)
+    }
+
+    #[test]
+    fn once_a_second_the_new_rejections_and_the_missing_body() {
+        let (config, mut t) = setup();
+        let mut report = RejectionReport::new(&config.mocap);
+        let seen = || Sightings {
+            bodies: vec![3, 4],
+            ..Sightings::default()
+        };
+        assert!(report.lines(0.0, &t, seen).is_empty());
+        // Frames without the body, some of them dropped on a full queue (no_pose counts
+        // those too, so it exceeds the delivered samples).
+        t.mocap.samples = 100;
+        t.mocap.queue_full = 20;
+        t.mocap.no_pose = 120;
+        t.mocap.body_missing = 120;
+        assert!(report.lines(0.5, &t, seen).is_empty(), "not a second yet");
+        let lines = report.lines(1.0, &t, seen);
+        assert_eq!(lines.len(), 2, "{lines:?}");
+        assert_eq!(
+            lines[0],
+            "drift-onboard: rejected in the last 1.0 s: 120 mocap frames without the car's body, \
+             20 mocap samples dropped on a full queue (totals in the log's /telemetry)"
+        );
+        assert!(
+            lines[1].contains("none carries rigid body 1; bodies seen: 3, 4"),
+            "{lines:?}"
+        );
+        // Nothing new in the next second: nothing to say.
+        assert!(report.lines(2.0, &t, seen).is_empty());
     }
 }
