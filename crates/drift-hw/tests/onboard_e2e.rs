@@ -12,10 +12,11 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use drift_hw::clock::MonotonicClock;
 use drift_hw::onboard::config::OnboardConfig;
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
 use drift_sitl::{Outage, Outcome, SitlError, SitlOptions};
@@ -49,26 +50,40 @@ fn now() -> Instant {
 /// The deadman, held by a thread until dropped.
 struct Operator {
     stop: Arc<AtomicBool>,
+    /// When the last heartbeat went out, on the rig's clock \[s\] (as `f64` bits).
+    last_sent: Arc<AtomicU64>,
     thread: Option<JoinHandle<()>>,
 }
 
 impl Operator {
-    fn hold(to: SocketAddr) -> Self {
+    fn hold(to: SocketAddr, clock: MonotonicClock) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
+        let last_sent = Arc::new(AtomicU64::new(0));
         let thread = {
-            let stop = Arc::clone(&stop);
+            let (stop, last_sent) = (Arc::clone(&stop), Arc::clone(&last_sent));
             std::thread::spawn(move || {
                 let mut sender = HeartbeatSender::new(to).unwrap();
                 while !stop.load(Ordering::Relaxed) {
                     sender.send(true).unwrap();
+                    last_sent.store(clock.now().to_bits(), Ordering::Relaxed);
                     std::thread::sleep(Duration::from_secs_f64(PERIOD));
                 }
             })
         };
         Self {
             stop,
+            last_sent,
             thread: Some(thread),
         }
+    }
+
+    /// Stops sending (a killed operator) and returns when the last heartbeat went out \[s\].
+    fn end(mut self) -> f64 {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        f64::from_bits(self.last_sent.load(Ordering::Relaxed))
     }
 }
 
@@ -109,6 +124,17 @@ struct Setup {
     duration: f64,
     outages: Vec<Outage>,
     close_serial_at: Option<f64>,
+    /// Start the car at rest instead of the scenario's 1 m/s.
+    at_rest: bool,
+    /// The VESC leaves GET_IMU_DATA unanswered.
+    silent_imu: bool,
+    /// Probability of a corrupted VESC reply.
+    corrupt_replies: f64,
+    /// Replacements in the onboard program's configuration only (the simulated car keeps
+    /// the shipped one): a configuration that does not match the car.
+    onboard_edits: Vec<(&'static str, &'static str)>,
+    /// Replacements in the simulated car's configuration only.
+    sitl_edits: Vec<(&'static str, &'static str)>,
 }
 
 impl Setup {
@@ -126,6 +152,10 @@ struct Rig {
     sitl: Sitl,
     onboard: Child,
     operator: Option<Operator>,
+    /// Where the car listens for the deadman.
+    heartbeat: SocketAddr,
+    /// The clock of the simulated car's report and of the operator's send times.
+    clock: MonotonicClock,
     /// When the onboard program said it is running.
     running_at: Instant,
 }
@@ -149,18 +179,33 @@ impl Rig {
                 "dir = \"runs/sitl\"",
                 &format!("dir = {:?}", dir.path().join("logs")),
             );
+        let edit = |edits: &[(&str, &str)]| {
+            edits.iter().fold(config.clone(), |text, (from, to)| {
+                assert!(text.contains(from), "{from:?} is not in the configuration");
+                text.replace(from, to)
+            })
+        };
         let config_path = dir.path().join("car.toml");
-        std::fs::write(&config_path, config).unwrap();
+        std::fs::write(&config_path, edit(&setup.sitl_edits)).unwrap();
+        let onboard_config = dir.path().join("onboard.toml");
+        std::fs::write(&onboard_config, edit(&setup.onboard_edits)).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
-        let scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        if setup.at_rest {
+            scenario.initial.vx = 0.0;
+        }
         let car = OnboardConfig::load(&config_path).unwrap();
         let stop = Arc::new(AtomicBool::new(false));
+        let clock = MonotonicClock::start();
         let options = SitlOptions {
+            clock: Some(clock),
             duration: Some(setup.duration),
             out: dir.path().join("sitl"),
             outages: setup.outages,
             close_serial_at: setup.close_serial_at,
+            silent_imu: setup.silent_imu,
+            corrupt_replies: setup.corrupt_replies,
             stop: Arc::clone(&stop),
         };
         let thread = std::thread::Builder::new()
@@ -174,7 +219,7 @@ impl Rig {
         wait_for(|| link.exists(), 10.0, "the simulated VESC's link");
         let onboard = Command::new(BIN)
             .arg("--config")
-            .arg(&config_path)
+            .arg(&onboard_config)
             .arg("--log")
             .arg(dir.path().join("car.mcap"))
             .stdout(log("onboard.out"))
@@ -188,15 +233,14 @@ impl Rig {
             "drift-onboard to start",
         );
         let running_at = now();
-        let operator = Some(Operator::hold(SocketAddr::from((
-            [127, 0, 0, 1],
-            heartbeat_port,
-        ))));
+        let heartbeat = SocketAddr::from(([127, 0, 0, 1], heartbeat_port));
         Self {
             dir,
             sitl,
             onboard,
-            operator,
+            operator: Some(Operator::hold(heartbeat, clock)),
+            heartbeat,
+            clock,
             running_at,
         }
     }
@@ -319,7 +363,12 @@ fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
         std::thread::sleep(Duration::from_millis(50));
     }
     rig.signal(&rig.onboard, "INT");
+    let interrupted = now();
     let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    println!(
+        "drift-onboard exited {:.3} s after SIGINT",
+        interrupted.elapsed().as_secs_f64()
+    );
     assert!(status.success(), "{status}\n{}", rig.logs());
     rig.wait_sitl(10.0);
     let log = read_log("complete", &rig.path("car.mcap"));
@@ -387,9 +436,36 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
         report["neutral_after_last_drive"].as_u64().unwrap() >= 20,
         "{report}"
     );
+    // Stopping waits for the wheels (issue 14 item 5): it asks for their speed while braking.
+    assert!(
+        report["get_values_after_last_drive"].as_u64().unwrap() >= 20,
+        "{report}"
+    );
+    let err = read(&rig.path("onboard.err"));
+    let wheels = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: the wheels"))
+        .unwrap_or_else(|| panic!("no word of the wheels\n{}", rig.logs()));
+    println!("{wheels}");
     assert!(log["complete"].as_bool().unwrap());
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 4000, "{log}");
     assert_eq!(reasons(&log), ["shutdown"], "{log}");
+    assert_stop_line(&rig, "shutdown: SIGINT");
+}
+
+/// The program's stderr has the stop line (issue 14 item 6) with `what` (the reason and its
+/// words), the last pose and the VESC's last report.
+fn assert_stop_line(rig: &Rig, what: &str) {
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: stopped at ") && l.contains(what))
+        .unwrap_or_else(|| panic!("no stop line with {what:?}\n{}", rig.logs()));
+    println!("{line}");
+    assert!(
+        line.contains("; last pose (") && line.contains(" ERPM, "),
+        "{line}"
+    );
 }
 
 /// 150 ms of mocap silence: the neutral frame reaches the VESC within 100 ms of the last frame.
@@ -416,6 +492,7 @@ fn mocap_silence_stops_the_car_within_100_ms() {
     wait_child(&mut rig.onboard, 5.0, "drift-onboard");
     let log = read_log("complete", &rig.path("car.mcap"));
     assert_eq!(reasons(&log)[..1], ["mocap_lost".to_owned()], "{log}");
+    assert_stop_line(&rig, "mocap_lost: no valid pose for 0.0");
 }
 
 /// The serial line closes under the car: it stops, finishes its log and exits non-zero.
@@ -444,6 +521,7 @@ fn a_closed_serial_port_stops_with_a_non_zero_exit() {
         Some("serial_lost"),
         "{log}"
     );
+    assert_stop_line(&rig, "serial_lost: the serial link to the VESC failed");
 }
 
 /// SIGKILL at a random time: the log is readable up to at most 1 s before the kill.
@@ -467,6 +545,380 @@ fn a_killed_process_leaves_its_log_readable_to_within_a_second() {
     println!("killed {killed_after:.3} s after the start; log readable to {last:.3} s: {log}");
     assert!(last >= killed_after - 1.0, "{log}");
     assert!(log["counts"]["/trace"].as_u64().unwrap() > 100, "{log}");
+    // `recover` makes it a complete log (issue 14 item 4) that a seeking and a streaming
+    // reader open, with every message the streamed prefix had.
+    let out = Command::new(BIN)
+        .arg("recover")
+        .arg(rig.path("car.mcap.partial"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{}", String::from_utf8_lossy(&out.stdout).trim());
+    let recovered = read_log("complete", &rig.path("car.mcap"));
+    assert_eq!(recovered["counts"], log["counts"], "{recovered}");
+    assert_eq!(recovered["last_time"], log["last_time"], "{recovered}");
+    let again = Command::new(BIN)
+        .arg("recover")
+        .arg(rig.path("car.mcap.partial"))
+        .output()
+        .unwrap();
+    assert!(!again.status.success(), "recover overwrote its output");
+}
+
+/// Sleeps until `at`.
+fn sleep_until(at: Instant) {
+    while now() < at {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The time \[s\] of the first event at or after `from` \[s\] that goes to mode `to` (and
+/// has `reason`, if given).
+fn event_time(log: &Value, from: f64, to: &str, reason: Option<&str>) -> Option<f64> {
+    log["events"].as_array()?.iter().find_map(|e| {
+        let t = e["t"].as_f64()?;
+        (t >= from && e["to"] == to && reason.is_none_or(|r| e["reason"] == r)).then_some(t)
+    })
+}
+
+/// Two operators in a row (issue 14 item 1): the first holds the deadman for 6 s (about 120
+/// heartbeats), ends, and the car stops; the second, started 0.5 s later with its count at 0,
+/// arms the car after the usual second of health, not after it has counted past the first.
+/// The braked car slides on the snow at 3-4 m/s with its sideslip past the envelope's 2 rad and
+/// towards the geofence, which would rightly keep it from arming: here the envelope and the
+/// fence are opened up, so that only the deadman decides.
+#[test]
+fn a_second_operator_re_arms_the_car_at_once() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        onboard_edits: vec![(
+            "geofence = { x_min = -20.0, x_max = 20.0, y_min = -20.0, y_max = 20.0 }",
+            "geofence = { x_min = -100.0, x_max = 100.0, y_min = -100.0, y_max = 100.0 }\n\
+             spin_sideslip_max = 3.2",
+        )],
+        ..Setup::drive(14.0)
+    });
+    sleep_until(rig.running_at + Duration::from_secs(6));
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(500));
+    rig.operator = Some(Operator::hold(rig.heartbeat, rig.clock));
+    sleep_until(now() + Duration::from_secs(3));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    let log = read_log("complete", &rig.path("car.mcap"));
+    let armed = event_time(&log, 0.0, "driving", None).expect("never armed");
+    let stopped = event_time(&log, armed, "stopped", Some("deadman"))
+        .unwrap_or_else(|| panic!("the first operator's end did not stop the car: {log}"));
+    let re_armed = event_time(&log, stopped, "driving", None).unwrap_or_else(|| {
+        panic!(
+            "the second operator never armed the car: {log}\n{}",
+            rig.logs()
+        )
+    });
+    println!(
+        "armed {armed:.3} s, deadman stop {stopped:.3} s, re-armed {re_armed:.3} s ({:.3} s \
+         after the stop)",
+        re_armed - stopped
+    );
+    // 0.5 s without an operator, then a second of health.
+    assert!(re_armed - stopped < 2.0, "{log}");
+    assert_stop_line(&rig, "deadman: no enabling heartbeat for 0.1");
+    assert_eq!(reasons(&log).last().map(String::as_str), Some("shutdown"));
+}
+
+/// A killed operator (its heartbeats end mid-drive) stops the car: the time from the last
+/// heartbeat sent to the first neutral frame at the VESC is within the deadman's 0.2 s, with
+/// room (issue 14 item 10; the README has the numbers under load). A drive stopped before the
+/// operator ended (a stall of this shared machine tripping the watchdog or a timeout) is
+/// reported and driven once more.
+#[test]
+fn a_killed_operator_stops_the_car_within_the_deadman_timeout() {
+    let _rig = crate::serial_pty::pty_lock();
+    for attempt in 1..=2 {
+        let mut rig = Rig::start(Setup::drive(6.0));
+        sleep_until(rig.running_at + Duration::from_secs(4));
+        let last_sent = rig.operator.take().unwrap().end();
+        let outcome = rig.wait_sitl(20.0);
+        let report = &outcome.report;
+        let released = report.released_after.expect("never released");
+        let neutral = report
+            .first_neutral_after_last_drive
+            .unwrap_or_else(|| panic!("no stop: {report:?}\n{}", rig.logs()));
+        let took = released + neutral - last_sent;
+        if took < 0.0 && attempt == 1 {
+            println!(
+                "drive 1 stopped {:.3} s before the operator ended:\n{}",
+                -took,
+                rig.logs()
+            );
+            continue;
+        }
+        println!(
+            "deadman: last heartbeat to the first neutral frame {:.1} ms",
+            1e3 * took
+        );
+        assert!(
+            took > 0.15 && took <= DEADMAN_BUDGET,
+            "{took} s\n{}",
+            rig.logs()
+        );
+        return;
+    }
+}
+
+/// The deadman's promise (0.2 s) less the room kept for a loaded machine (5 ms) \[s\].
+const DEADMAN_BUDGET: f64 = 0.195;
+
+/// A car at rest that never drove (the operator lets go at once): SIGINT ends the stop sequence after
+/// its 20 neutral frames, as soon as the VESC reports the wheels still (issue 14 item 5).
+#[test]
+fn stopping_a_standing_car_ends_when_its_wheels_are_still() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        at_rest: true,
+        ..Setup::drive(5.0)
+    });
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(1500));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    let err = read(&rig.path("onboard.err"));
+    let wheels = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: the wheels are still (0.00 rad/s, 0 ERPM)"))
+        .unwrap_or_else(|| panic!("no word of the still wheels\n{}", rig.logs()));
+    println!("{wheels}");
+}
+
+/// An IMU that is configured (`[vesc] imu = true`) but silent keeps the car from arming, and
+/// the program says so while the operator holds the deadman (issue 14 item 7).
+#[test]
+fn a_silent_imu_keeps_the_car_from_arming_and_says_so() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        silent_imu: true,
+        ..Setup::drive(5.0)
+    });
+    std::thread::sleep(Duration::from_secs(3));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    rig.sitl.stop.store(true, Ordering::Relaxed); // it never started: end it
+    let outcome = rig.wait_sitl(10.0);
+    assert_eq!(
+        outcome.report.released_after,
+        None,
+        "the car drove without its IMU\n{}",
+        rig.logs()
+    );
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| l.starts_with("drift-onboard: not arming at ") && l.contains("imu_lost"))
+        .unwrap_or_else(|| panic!("no word of the silent IMU\n{}", rig.logs()));
+    println!("{line}");
+    assert!(line.contains("set imu = false"), "{line}");
+}
+
+/// A replacement in a configuration's text: (from, to).
+type Edit = (&'static str, &'static str);
+
+/// A mocap configuration that matches nothing in the stream is said in words, and rejected
+/// input is counted in the telemetry and reported on stderr (issue 14 item 2): the onboard
+/// program is configured with another body ID, NatNet version or up axis than the simulated
+/// car streams, while junk arrives on the heartbeat port.
+#[test]
+fn a_mismatched_mocap_configuration_is_diagnosed_in_words() {
+    let _rig = crate::serial_pty::pty_lock();
+    // (what the car streams, what the onboard program expects, what it must say)
+    let v41 = ("version = \"4.1\"", "version = \"4.1\"");
+    let cases: [(Edit, Edit, &str); 4] = [
+        (
+            v41,
+            ("rigid_body_id = 1", "rigid_body_id = 2"),
+            "but none carries rigid body 2; bodies seen: 1",
+        ),
+        (
+            v41,
+            ("version = \"4.1\"", "version = \"3.1\""),
+            "but none parses as NatNet version 3.1",
+        ),
+        (
+            ("version = \"4.1\"", "version = \"3.1\""),
+            v41,
+            "but none parses as NatNet version 4.1",
+        ),
+        (
+            v41,
+            ("version = \"4.1\"", "version = \"4.1\"\nup_axis = \"z_up\""),
+            "look like up_axis = \"y_up\", but [mocap] up_axis = \"z_up\"",
+        ),
+    ];
+    for (sitl, onboard, expected) in cases {
+        let mut rig = Rig::start(Setup {
+            sitl_edits: vec![sitl],
+            onboard_edits: vec![onboard],
+            ..Setup::drive(5.0)
+        });
+        let junk = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let until = now() + Duration::from_millis(2500);
+        while now() < until {
+            junk.send_to(b"not a heartbeat", rig.heartbeat).unwrap();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        rig.signal(&rig.onboard, "INT");
+        let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+        assert!(status.success(), "{status}\n{}", rig.logs());
+        rig.sitl.stop.store(true, Ordering::Relaxed);
+        rig.wait_sitl(10.0);
+        let err = read(&rig.path("onboard.err"));
+        let line = err
+            .lines()
+            .find(|l| l.contains(expected))
+            .unwrap_or_else(|| panic!("no diagnosis {expected:?}\n{}", rig.logs()));
+        println!("{line}");
+        let rejected = err
+            .lines()
+            .find(|l| {
+                l.starts_with("drift-onboard: rejected in the last")
+                    && l.contains("malformed heartbeats")
+            })
+            .unwrap_or_else(|| panic!("no word of the junk\n{}", rig.logs()));
+        println!("{rejected}");
+        let log = read_log("complete", &rig.path("car.mcap"));
+        let telemetry = &log["last_telemetry"];
+        assert!(
+            telemetry["heartbeats_malformed"].as_u64().unwrap() >= 50,
+            "{telemetry}"
+        );
+        assert!(
+            telemetry["mocap"]["datagrams"].as_u64().unwrap() > 100,
+            "{telemetry}"
+        );
+    }
+}
+
+/// The keys of `check --print`'s output for `text`, as `table.key` (issue 14 item 9).
+fn printed_keys(text: &str) -> Vec<String> {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("car.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = Command::new(BIN)
+        .args(["check", "--print"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed = String::from_utf8(out.stdout).unwrap();
+    // What it prints is a configuration the program reads as it printed it.
+    std::fs::write(&file, &printed).unwrap();
+    let again = Command::new(BIN)
+        .args(["check", "--print"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(
+        String::from_utf8(again.stdout)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .collect::<Vec<_>>(),
+        printed.lines().skip(1).collect::<Vec<_>>()
+    );
+    let mut table = String::new();
+    let mut keys = Vec::new();
+    for line in printed.lines() {
+        if let Some(name) = line.strip_prefix('[') {
+            table = name.trim_end_matches(']').to_owned();
+        } else if let Some((key, _)) = line.split_once(" = ") {
+            keys.push(format!("{table}.{key}"));
+        }
+    }
+    keys
+}
+
+/// Every key the program reads, defaults filled in by `check --print`, appears in the shipped
+/// `config/car.toml` (the Vicon table's in its commented alternative).
+#[test]
+fn every_key_check_prints_is_in_the_shipped_car_toml() {
+    let shipped = std::fs::read_to_string(repo("config/car.toml")).unwrap();
+    let documented = |key: &str| {
+        shipped.lines().any(|l| {
+            let l = l.trim_start_matches("# ").trim_start();
+            l.starts_with(&format!("{key} ="))
+                || l.contains(&format!("{{ {key} ="))
+                || l.contains(&format!(", {key} ="))
+        })
+    };
+    // The shipped NatNet file, and its Vicon alternative uncommented in place of [mocap].
+    let start = shipped.find("\n[mocap]").unwrap() + 1;
+    let end = shipped.find("\n[operator]").unwrap() + 1;
+    let vicon: String = shipped
+        .lines()
+        .skip_while(|l| !l.starts_with("# [mocap]"))
+        .map(|l| format!("{}\n", l.trim_start_matches("# ")))
+        .collect();
+    let vicon_file = format!("{}{vicon}\n{}", &shipped[..start], &shipped[end..]);
+    let mut keys = printed_keys(&shipped);
+    keys.extend(printed_keys(&vicon_file));
+    for key in [
+        "mocap.data_port",
+        "mocap.command_port",
+        "mocap.multicast_group",
+        "mocap.keepalive_period",
+        "mocap.queue_capacity",
+        "mocap.object",
+        "realtime.priority",
+    ] {
+        assert!(keys.iter().any(|k| k == key), "{key} not printed: {keys:?}");
+    }
+    let missing: Vec<&String> = keys
+        .iter()
+        .filter(|k| !documented(k.rsplit('.').next().unwrap()))
+        .collect();
+    assert!(missing.is_empty(), "not in config/car.toml: {missing:?}");
+}
+
+/// Corrupted VESC replies (a byte flipped in one of ten) are counted in the telemetry and
+/// reported on stderr (issue 14 item 2).
+#[test]
+fn corrupted_vesc_replies_are_counted_and_reported() {
+    let _rig = crate::serial_pty::pty_lock();
+    let mut rig = Rig::start(Setup {
+        corrupt_replies: 0.1,
+        ..Setup::drive(5.0)
+    });
+    rig.operator.take();
+    std::thread::sleep(Duration::from_millis(2500));
+    rig.signal(&rig.onboard, "INT");
+    let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+    assert!(status.success(), "{status}\n{}", rig.logs());
+    rig.sitl.stop.store(true, Ordering::Relaxed);
+    rig.wait_sitl(10.0);
+    let err = read(&rig.path("onboard.err"));
+    let line = err
+        .lines()
+        .find(|l| {
+            l.starts_with("drift-onboard: rejected in the last") && l.contains("VESC bytes skipped")
+        })
+        .unwrap_or_else(|| panic!("no word of the corrupted replies\n{}", rig.logs()));
+    println!("{line}");
+    let log = read_log("complete", &rig.path("car.mcap"));
+    let serial = &log["last_telemetry"]["serial"];
+    assert!(
+        serial["decoder"]["skipped_bytes"].as_u64().unwrap() > 0,
+        "{serial}"
+    );
 }
 
 /// `check` accepts the shipped configurations and rejects a bad one with exit code 2 and an

@@ -16,8 +16,8 @@
 //! ([`Scenario::resting_actuation`]). Each trace row holds the state at the end of a physics
 //! step, with that step's command and applied input.
 //!
-//! Faults for tests: mocap outages (frames not sent) and closing the serial line at a given
-//! time. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
+//! Faults for tests: mocap outages (frames not sent), closing the serial line at a given
+//! time, a silent IMU (GET_IMU_DATA unanswered) and corrupted VESC replies. At the end (the scenario's duration after release, [`SitlOptions::duration`], or
 //! [`SitlOptions::stop`]) it writes the true trajectory (`trace.csv`), its metrics
 //! (`metrics.json`) and a report of what reached the pty and the socket (`report.json`).
 //!
@@ -135,6 +135,13 @@ pub struct SitlOptions {
     pub outages: Vec<Outage>,
     /// Close the serial line this long after the release \[s\].
     pub close_serial_at: Option<f64>,
+    /// Leave GET_IMU_DATA unanswered (a VESC whose IMU is silent).
+    pub silent_imu: bool,
+    /// Probability that a reply of the VESC has a byte flipped on the line [-].
+    pub corrupt_replies: f64,
+    /// The clock the run's wall times count on (default: one started with the run), so that
+    /// a test can time events of its own against the report.
+    pub clock: Option<MonotonicClock>,
     /// Set to end the run early (the binary sets it on SIGINT and SIGTERM).
     pub stop: Arc<AtomicBool>,
 }
@@ -162,7 +169,7 @@ pub struct OutageReport {
 /// What reached the simulated car.
 #[derive(Debug, Clone, PartialEq, Default, Serialize)]
 pub struct Report {
-    /// Wall time from the start to the release (first SET_RPM), if it came \[s\].
+    /// Wall time from the clock's start to the release (first SET_RPM), if it came \[s\].
     pub released_after: Option<f64>,
     /// Simulated time after the release \[s\].
     pub simulated: f64,
@@ -178,8 +185,13 @@ pub struct Report {
     pub get_values: u64,
     /// Neutral frames received after the last SET_RPM \[count\].
     pub neutral_after_last_drive: u64,
+    /// GET_VALUES requests received after the last SET_RPM \[count\].
+    pub get_values_after_last_drive: u64,
     /// When the last SET_RPM arrived (since the release) \[s\].
     pub last_drive: Option<f64>,
+    /// When the first neutral (brake) frame after the last SET_RPM arrived (since the
+    /// release) \[s\].
+    pub first_neutral_after_last_drive: Option<f64>,
     /// The outages.
     pub outages: Vec<OutageReport>,
     /// When the serial line was closed (since the release) \[s\].
@@ -231,7 +243,7 @@ pub fn run(
     config: &OnboardConfig,
     options: &SitlOptions,
 ) -> Result<Outcome, SitlError> {
-    let clock = MonotonicClock::start();
+    let clock = options.clock.unwrap_or_else(MonotonicClock::start);
     let shutdown = &options.stop;
     drift_hw::onboard::realtime::try_set_fifo(config.realtime.priority, "the simulated car");
     let car = config.car;
@@ -242,10 +254,16 @@ pub fn run(
     let fake = FakeVesc::new(FakeVescConfig {
         timeout: 0.2,
         timeout_brake_current: config.vesc.brake_current,
+        imu: !options.silent_imu,
         ..FakeVescConfig::default()
     })
     .map_err(vesc_error)?;
-    let mut pty = Some(PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?);
+    let mut link = PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?;
+    if options.corrupt_replies > 0.0 {
+        link.corrupt_replies(options.corrupt_replies, scenario.seed)
+            .map_err(vesc_error)?;
+    }
+    let mut pty = Some(link);
     let (command_addr, version, body_id, up) = natnet_setup(&config.mocap)?;
     let mut server = NatNetServer::bind(
         NatNetServerConfig {
@@ -336,10 +354,17 @@ pub fn run(
                 released.get_or_insert(wall);
                 report.last_drive = Some(since(released));
                 report.neutral_after_last_drive = 0;
+                report.get_values_after_last_drive = 0;
+                report.first_neutral_after_last_drive = None;
+            }
+            let get_values = fake.count(CommandKind::GetValues);
+            if released.is_some() {
+                report.get_values_after_last_drive += get_values - report.get_values;
             }
             if brake > report.set_current_brake && released.is_some() {
                 report.neutral_after_last_drive += brake - report.set_current_brake;
                 let t = since(released);
+                report.first_neutral_after_last_drive.get_or_insert(t);
                 for o in &mut outages {
                     if t >= o.outage.start && o.first_neutral.is_none() {
                         o.first_neutral = Some(t);
@@ -353,7 +378,7 @@ pub fn run(
             report.set_rpm = rpm;
             report.set_current_brake = brake;
             report.set_servo_pos = fake.count(CommandKind::SetServoPos);
-            report.get_values = fake.count(CommandKind::GetValues);
+            report.get_values = get_values;
         }
         let sim = since(released);
         if let (Some(at), Some(_)) = (options.close_serial_at, released)

@@ -90,6 +90,9 @@ fn simulate(
         out: cli.out,
         outages: cli.outages,
         close_serial_at: cli.close_serial_at,
+        silent_imu: false,
+        corrupt_replies: 0.0,
+        clock: None,
         stop,
     };
     let outcome = drift_sitl::run(scenario, config, &options)?;

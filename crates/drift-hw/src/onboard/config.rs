@@ -42,7 +42,16 @@ pub struct VescLink {
     /// \[count\]. Default 20.
     #[serde(default = "default_stop_frames")]
     pub stop_frames: u32,
-    /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Default true.
+    /// After the neutral frames, how long the program keeps braking and asking for the wheel
+    /// speed while the wheels still turn (reliability.md §2.1) \[s\]. Default 0.5.
+    #[serde(default = "default_stop_wait")]
+    pub stop_wait: f64,
+    /// Wheel speed at or below which the wheels count as stopped \[rad/s\]. Default 1.
+    #[serde(default = "default_stopped_wheel_speed")]
+    pub stopped_wheel_speed: f64,
+    /// Whether the VESC's IMU yaw rate feeds the Kalman filter. Then the IMU is an input like
+    /// the VESC's telemetry: without a reply for `vesc_stop_after` the car does not arm, or
+    /// stops (`imu_lost`). Default true.
     #[serde(default = "yes")]
     pub imu: bool,
 }
@@ -57,6 +66,14 @@ fn default_brake_current() -> f64 {
 
 fn default_stop_frames() -> u32 {
     20
+}
+
+fn default_stop_wait() -> f64 {
+    0.5
+}
+
+fn default_stopped_wheel_speed() -> f64 {
+    1.0
 }
 
 fn yes() -> bool {
@@ -123,8 +140,9 @@ impl Default for Realtime {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LogConfig {
-    /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there. Default
-    /// `logs`.
+    /// Directory of the logs; each run writes `drift-<unix seconds>.mcap` there
+    /// (`….mcap.partial` until it finishes; `drift-onboard recover` completes one left by a
+    /// crash). Default `logs`.
     pub dir: PathBuf,
     /// Longest time between two flushes (each closes the MCAP chunk) \[s\]. Default 0.5, so
     /// that a killed process loses at most the last second even when it dies just before a
@@ -214,6 +232,22 @@ pub struct OnboardConfig {
 }
 
 impl OnboardConfig {
+    /// The file as the program reads it, every default filled in, as TOML (what
+    /// `drift-onboard check --print` prints). The `[vehicle]`, `[task]` and `[controller]`
+    /// tables are the scenario format's, printed as written with their own defaults.
+    ///
+    /// # Errors
+    /// A [`ConfigError`] if the text no longer parses or cannot be written as TOML.
+    pub fn resolved_toml(&self) -> Result<String, ConfigError> {
+        let fail = |message: String| ConfigError {
+            path: self.path.clone(),
+            line: None,
+            message,
+        };
+        let file: OnboardFile = toml::from_str(&self.text).map_err(|e| fail(e.to_string()))?;
+        toml::to_string(&file).map_err(|e| fail(e.to_string()))
+    }
+
     /// Reads and validates the file at `path`.
     ///
     /// # Errors
@@ -272,6 +306,17 @@ impl OnboardConfig {
                     v.brake_current
                 ),
             ));
+        }
+        for (key, value) in [
+            ("stop_wait", v.stop_wait),
+            ("stopped_wheel_speed", v.stopped_wheel_speed),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(fail(
+                    key,
+                    format!("`{key}` = {value}: must be finite and >= 0"),
+                ));
+            }
         }
         if v.baud == 0 {
             return Err(fail("vesc.baud", "`vesc.baud` = 0: must be > 0".into()));

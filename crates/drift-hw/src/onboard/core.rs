@@ -23,10 +23,13 @@ use serde::Serialize;
 
 use super::config::OnboardConfig;
 use super::failsafe::{Failsafe, Inputs, Mode, Motion, StopReason, Transition};
-use super::heartbeat::Arrival;
+use super::heartbeat::{Arrival, Sessions};
+use super::notice::{NoticeKind, StopNotice};
 use crate::CarConfig;
 use crate::error::Result;
 use crate::mocap::Pose2;
+use crate::mocap::udp::MocapCounts;
+use crate::serial::SerialStats;
 use crate::vesc::{Command, ImuData, Values};
 
 /// The last valid pose and its arrival time.
@@ -58,7 +61,8 @@ pub struct Rejections {
     pub invalid_poses: u64,
     /// Poses further than `max_pose_jump` from the previous one \[count\].
     pub jumped_poses: u64,
-    /// Heartbeats older than the last one (reordered) \[count\].
+    /// Heartbeats older than the last one of their session, or of an earlier operator session
+    /// (reordered or replayed) \[count\].
     pub stale_heartbeats: u64,
 }
 
@@ -144,6 +148,12 @@ pub struct CarTelemetry {
     pub vesc: VescReport,
     /// Rejected inputs so far.
     pub rejections: Rejections,
+    /// The mocap receiver's counters so far (set by the loop, which owns the receiver).
+    pub mocap: MocapCounts,
+    /// The serial link's counters so far (set by the loop).
+    pub serial: SerialStats,
+    /// Datagrams on the heartbeat port that were no heartbeat (set by the loop) \[count\].
+    pub heartbeats_malformed: u64,
     /// Log steps dropped so far (set by the loop, which owns the log) \[count\].
     pub log_dropped: u64,
     /// Time since the previous tick (set by the loop) \[s\].
@@ -182,9 +192,16 @@ pub struct Core {
     use_imu: bool,
     last_pose: Option<PoseAt>,
     last_vesc: Option<f64>,
+    last_imu: Option<f64>,
     vesc: VescReport,
     last_enable: Option<f64>,
-    last_sequence: Option<u32>,
+    sessions: Sessions,
+    /// The previous tick \[s\].
+    previous_tick: Option<f64>,
+    /// Time between the last two ticks \[s\].
+    loop_gap: Option<f64>,
+    /// The estimated motion at the last tick.
+    motion: Option<Motion>,
     armed_at: f64,
     rejections: Rejections,
 }
@@ -220,9 +237,13 @@ impl Core {
             use_imu: config.vesc.imu,
             last_pose: None,
             last_vesc: None,
+            last_imu: None,
             vesc: VescReport::default(),
             last_enable: None,
-            last_sequence: None,
+            sessions: Sessions::default(),
+            previous_tick: None,
+            loop_gap: None,
+            motion: None,
             armed_at: 0.0,
             rejections: Rejections::default(),
         })
@@ -270,6 +291,12 @@ impl Core {
         };
     }
 
+    /// What the VESC last reported.
+    #[must_use]
+    pub fn vesc_report(&self) -> VescReport {
+        self.vesc
+    }
+
     /// A GET_IMU_DATA reply to a request sent at `at` \[s\].
     pub fn on_imu(&mut self, at: f64, imu: &ImuData) {
         if !self.use_imu {
@@ -278,6 +305,7 @@ impl Core {
         let Some(yaw_rate) = self.car.yaw_rate(imu).filter(|r| r.is_finite()) else {
             return;
         };
+        self.last_imu = Some(at);
         self.estimator
             .observe(&Observation::YawRate(YawRateObservation {
                 t: at - self.imu_latency,
@@ -285,19 +313,13 @@ impl Core {
             }));
     }
 
-    /// An operator heartbeat. Reordered heartbeats (an older sequence number within the same
-    /// operator session) are ignored.
+    /// An operator heartbeat. A new operator session counts at once; reordered or replayed
+    /// heartbeats ([`Sessions`]) are ignored and counted.
     pub fn on_heartbeat(&mut self, arrival: Arrival) {
-        let seq = arrival.heartbeat.sequence;
-        if let Some(last) = self.last_sequence {
-            // A much smaller number is a new operator process (it restarts at 0).
-            let reordered = seq <= last && last - seq < 1000;
-            if reordered {
-                self.rejections.stale_heartbeats += 1;
-                return;
-            }
+        if !self.sessions.admit(&arrival.heartbeat) {
+            self.rejections.stale_heartbeats += 1;
+            return;
         }
-        self.last_sequence = Some(seq);
         self.last_enable = arrival.heartbeat.enable.then_some(arrival.at);
     }
 
@@ -305,6 +327,38 @@ impl Core {
     pub fn stop(&mut self, reason: StopReason) -> Option<Transition> {
         self.controller = None;
         self.failsafe.stop(reason)
+    }
+
+    /// Why the car is stopped at `t` \[s\] and the last good values, while it is stopped.
+    #[must_use]
+    pub fn stop_notice(&self, t: f64) -> Option<StopNotice> {
+        Some(self.notice(NoticeKind::Stopped, self.failsafe.reason()?, t))
+    }
+
+    /// What keeps the car from arming at `t` \[s\] while the operator holds the deadman, if
+    /// anything does.
+    #[must_use]
+    pub fn not_arming_notice(&self, t: f64) -> Option<StopNotice> {
+        let reason = self.failsafe.unhealthy()?;
+        let held = reason != StopReason::Deadman && self.last_enable.is_some();
+        let waiting =
+            !self.failsafe.mode().drives() && self.failsafe.reason() != Some(StopReason::Shutdown);
+        (held && waiting).then(|| self.notice(NoticeKind::NotArming, reason, t))
+    }
+
+    fn notice(&self, kind: NoticeKind, reason: StopReason, t: f64) -> StopNotice {
+        StopNotice {
+            kind,
+            t,
+            reason,
+            limits: *self.failsafe.config(),
+            loop_gap: self.loop_gap,
+            pose: self.last_pose.map(|p| (p.pose, (t - p.at).max(0.0))),
+            deadman_age: age(t, self.last_enable),
+            motion: self.motion,
+            vesc: self.last_vesc.map(|at| (self.vesc, (t - at).max(0.0))),
+            imu_age: age(t, self.last_imu),
+        }
     }
 
     /// The Kalman filter's state at `t` \[s\], once it has a pose and while it is finite.
@@ -333,6 +387,8 @@ impl Core {
             last_pose: self.last_pose.map(|p| p.at),
             last_vesc: self.last_vesc,
             last_enable: self.last_enable,
+            imu_required: self.use_imu,
+            last_imu: self.last_imu,
             motion: estimate.map(|s| Motion {
                 x: s.x,
                 y: s.y,
@@ -341,6 +397,9 @@ impl Core {
                 yaw_rate: s.yaw_rate,
             }),
         };
+        self.motion = inputs.motion.or(self.motion);
+        self.loop_gap = self.previous_tick.map(|p| t - p);
+        self.previous_tick = Some(t);
         let mut transition = self.failsafe.update(&inputs);
         if self.failsafe.mode().drives() && self.controller.is_none() {
             self.start_controller(t);
@@ -391,6 +450,9 @@ impl Core {
                 actuators,
                 vesc: self.vesc,
                 rejections: self.rejections,
+                mocap: MocapCounts::default(),
+                serial: SerialStats::default(),
+                heartbeats_malformed: 0,
                 log_dropped: 0,
                 loop_period: 0.0,
                 loop_compute: 0.0,
@@ -452,15 +514,23 @@ mod tests {
         Core::new(&config).unwrap()
     }
 
-    /// A GET_VALUES reply as the fake VESC sends it.
-    fn values() -> Values {
+    /// The GET_VALUES and GET_IMU_DATA replies of the fake VESC, fed to `core` at `t`.
+    fn vesc(core: &mut Core, t: f64) {
         let mut fake = FakeVesc::new(FakeVescConfig::default()).unwrap();
         let d = Dialect::default();
-        let reply = fake.push(&Command::GetValues.encode_frame(&d).unwrap(), 0.0);
-        let payloads = Decoder::new().push(&reply);
-        match Reply::decode(&payloads[0], &d).unwrap() {
-            Reply::Values(v) => v,
-            other => panic!("{other:?}"),
+        for request in [
+            Command::GetValues,
+            Command::GetImuData {
+                mask: ImuData::GYRO,
+            },
+        ] {
+            let reply = fake.push(&request.encode_frame(&d).unwrap(), 0.0);
+            let payloads = Decoder::new().push(&reply);
+            match Reply::decode(&payloads[0], &d).unwrap() {
+                Reply::Values(v) => core.on_values(t, &v),
+                Reply::Imu(imu) => core.on_imu(t, &imu),
+                other => panic!("{other:?}"),
+            }
         }
     }
 
@@ -477,11 +547,12 @@ mod tests {
                 }),
             );
         }
-        core.on_values(t, &values());
+        vesc(core, t);
         core.on_heartbeat(Arrival {
             at: t,
             heartbeat: Heartbeat {
                 enable: true,
+                session: 1,
                 sequence: seq,
             },
         });
@@ -523,11 +594,12 @@ mod tests {
                 yaw: 0.0,
             };
             c.on_pose(t, Some(pose));
-            c.on_values(t, &values());
+            vesc(&mut c, t);
             c.on_heartbeat(Arrival {
                 at: t,
                 heartbeat: Heartbeat {
                     enable: true,
+                    session: 1,
                     sequence: k,
                 },
             });
@@ -598,20 +670,73 @@ mod tests {
     }
 
     #[test]
-    fn reordered_heartbeats_are_ignored_and_a_new_operator_restarts_the_count() {
+    fn a_second_operator_arms_at_once_whatever_the_first_one_counted_to() {
+        // Issue 14 item 1: the first operator ran 60 s (sequence 1200); the second starts at 0.
         let mut c = core();
-        let beat = |seq, enable| Arrival {
-            at: 0.0,
+        let mut k = 0;
+        while c.mode() != Mode::Driving {
+            feed(&mut c, f64::from(k) * PERIOD, true, 1200 + k);
+            k += 1;
+            assert!(k < 200);
+        }
+        // The first operator ends: the deadman stops the car.
+        let mut t = f64::from(k) * PERIOD;
+        while c.mode() == Mode::Driving {
+            c.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+            vesc(&mut c, t);
+            c.tick(t);
+            t += PERIOD;
+        }
+        assert_eq!(c.failsafe.reason(), Some(StopReason::Deadman));
+        let stopped_at = t;
+        for seq in 0..200 {
+            c.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+            vesc(&mut c, t);
+            c.on_heartbeat(Arrival {
+                at: t,
+                heartbeat: Heartbeat {
+                    enable: true,
+                    session: 2,
+                    sequence: seq,
+                },
+            });
+            c.tick(t);
+            if c.mode() == Mode::Driving {
+                break;
+            }
+            t += PERIOD;
+        }
+        assert_eq!(c.mode(), Mode::Driving, "the second operator never armed");
+        assert!(
+            t - stopped_at < 1.1,
+            "armed {} s after the stop",
+            t - stopped_at
+        );
+        assert_eq!(c.rejections.stale_heartbeats, 0);
+        // A replayed heartbeat of the first operator does not count.
+        c.on_heartbeat(Arrival {
+            at: t,
             heartbeat: Heartbeat {
-                enable,
-                sequence: seq,
+                enable: false,
+                session: 1,
+                sequence: 5000,
             },
-        };
-        c.on_heartbeat(beat(5000, true));
-        c.on_heartbeat(beat(4999, false));
+        });
         assert_eq!(c.rejections.stale_heartbeats, 1);
         assert!(c.last_enable.is_some());
-        c.on_heartbeat(beat(0, false)); // a restarted operator
-        assert!(c.last_enable.is_none());
     }
 }

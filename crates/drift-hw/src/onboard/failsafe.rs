@@ -13,8 +13,11 @@
 //!
 //! Timeouts are deadlines for the stop command on the wire: a check trips at the first tick at
 //! which its input would be older than the timeout by the next tick, allowing that tick to be
-//! 20 % of a period late (age > timeout − 1.2 period), so the neutral frame goes out no later
-//! than the timeout after the last input.
+//! a whole period late (age > timeout − 2 periods), so the neutral frame goes out no later
+//! than the timeout after the last input even on a loaded machine. Measured on the simulated
+//! car with both cores busy (issue 14 item 10): the deadman stops 190–197 ms after the last
+//! heartbeat with the old allowance of 20 % of a period, 3 ms from the promise; see the README
+//! for the numbers with this one.
 //! A stop latches: only an explicit arm (a rising edge of the deadman's enable flag, seen while
 //! stopped or disarmed) after at least `rearm_healthy` seconds of continuous health drives
 //! again; [`StopReason::Shutdown`] is final.
@@ -197,6 +200,8 @@ pub enum StopReason {
     MocapLost,
     /// No VESC telemetry for `vesc_stop_after`.
     VescLost,
+    /// No IMU reply for `vesc_stop_after` while `[vesc] imu` is on.
+    ImuLost,
     /// The serial port failed.
     SerialLost,
     /// The operator released the deadman, or its heartbeat stopped.
@@ -211,6 +216,16 @@ pub enum StopReason {
     NonFinite,
     /// SIGINT/SIGTERM or the end of the run: final.
     Shutdown,
+}
+
+impl std::fmt::Display for StopReason {
+    /// The name the log's `/events` use (`mocap_lost`, `deadman`, …).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match serde_json::to_value(self) {
+            Ok(serde_json::Value::String(name)) => f.write_str(&name),
+            _ => write!(f, "{self:?}"),
+        }
+    }
 }
 
 /// What the car's estimator says about its motion, for the envelope and the geofence.
@@ -239,6 +254,11 @@ pub struct Inputs {
     pub last_vesc: Option<f64>,
     /// Arrival of the last enabling heartbeat \[s\], if any (a disabling one clears it).
     pub last_enable: Option<f64>,
+    /// Whether the IMU is an input (`[vesc] imu`): then its silence stops the car, and keeps
+    /// it from arming, as the VESC's would.
+    pub imu_required: bool,
+    /// Arrival of the last IMU reply \[s\], if any.
+    pub last_imu: Option<f64>,
     /// The estimated motion, if the estimator has one.
     pub motion: Option<Motion>,
 }
@@ -261,6 +281,8 @@ pub struct Failsafe {
     period: f64,
     mode: Mode,
     reason: Option<StopReason>,
+    /// What made the last tick unhealthy, if anything (outside the envelope: `SpinOut`).
+    unhealthy: Option<StopReason>,
     /// Start of the current run of healthy ticks \[s\].
     healthy_since: Option<f64>,
     /// Start of the current excursion outside the envelope \[s\].
@@ -292,6 +314,7 @@ impl Failsafe {
             period,
             mode: Mode::Disarmed,
             reason: None,
+            unhealthy: None,
             healthy_since: None,
             outside_since: None,
             was_enabled: false,
@@ -318,9 +341,16 @@ impl Failsafe {
         self.reason
     }
 
+    /// What keeps a disarmed or stopped car from arming at the last tick: the check that
+    /// failed (the envelope's as [`StopReason::SpinOut`]), or `None` if every check passed.
+    #[must_use]
+    pub fn unhealthy(&self) -> Option<StopReason> {
+        self.unhealthy
+    }
+
     /// Whether a stop of `timeout` \[s\] trips for an input of `age` \[s\] (see the module docs).
     fn late(&self, age: f64, timeout: f64) -> bool {
-        age > timeout - 1.2 * self.period
+        age > timeout - 2.0 * self.period
     }
 
     /// Age of an input that arrived at `at` \[s\], infinite if it never did.
@@ -340,6 +370,9 @@ impl Failsafe {
         }
         if self.late(Self::age(t, inputs.last_vesc), c.vesc_stop_after) {
             return Some(StopReason::VescLost);
+        }
+        if inputs.imu_required && self.late(Self::age(t, inputs.last_imu), c.vesc_stop_after) {
+            return Some(StopReason::ImuLost);
         }
         if let (Some(fence), Some(m)) = (c.geofence, inputs.motion) {
             let margin = m.speed * m.speed / (2.0 * c.braking_deceleration);
@@ -382,7 +415,8 @@ impl Failsafe {
             self.trip(inputs)
         };
         let outside = self.outside_envelope(inputs.motion);
-        let healthy = trip.is_none() && !outside;
+        self.unhealthy = trip.or(outside.then_some(StopReason::SpinOut));
+        let healthy = self.unhealthy.is_none();
         if healthy {
             self.healthy_since.get_or_insert(t);
         } else {
@@ -550,7 +584,9 @@ mod tests {
         let degraded = degraded_at.unwrap() - last_frame;
         let stopped = stopped_at.unwrap() - last_frame;
         assert!(degraded > 0.02 && degraded <= 0.03 + 1e-9, "{degraded}");
-        assert!(stopped > 0.09 - 1e-9 && stopped <= 0.1 + 1e-9, "{stopped}");
+        // A whole period of room: the stop goes out a period before the deadline at the
+        // latest, so a tick a period late still meets it.
+        assert!(stopped > 0.08 - 1e-9 && stopped <= 0.09 + 1e-9, "{stopped}");
     }
 
     #[test]
@@ -582,7 +618,7 @@ mod tests {
             }
             let age = at.unwrap() - last;
             assert!(
-                age <= deadline + 1e-9 && age > deadline - PERIOD - 1e-9,
+                age <= deadline - PERIOD + 1e-9 && age > deadline - 2.0 * PERIOD - 1e-9,
                 "{reason:?} {age}"
             );
         }
@@ -685,6 +721,24 @@ mod tests {
             b.run(3.0, fresh, Some(calm()));
             assert_eq!(b.fs.mode(), Mode::Disarmed);
         }
+    }
+
+    #[test]
+    fn a_required_imu_that_is_silent_keeps_the_car_from_arming_and_stops_it() {
+        let mut b = Bench::new(FailsafeConfig::default());
+        b.inputs.imu_required = true;
+        b.run(3.0, [true; 3], Some(calm()));
+        assert_eq!(b.fs.mode(), Mode::Disarmed);
+        assert_eq!(b.fs.unhealthy(), Some(StopReason::ImuLost));
+        // The IMU answers: the car arms; it falls silent: the car stops.
+        for _ in 0..110 {
+            b.inputs.last_imu = Some(b.t());
+            b.tick([true; 3], Some(calm()));
+        }
+        assert_eq!(b.fs.mode(), Mode::Driving);
+        b.run(0.1, [true; 3], Some(calm()));
+        assert_eq!(b.fs.mode(), Mode::Stopped);
+        assert_eq!(b.fs.reason(), Some(StopReason::ImuLost));
     }
 
     #[test]

@@ -8,6 +8,8 @@ pub mod error;
 pub mod failsafe;
 pub mod heartbeat;
 pub mod log;
+pub mod notice;
 pub mod realtime;
+pub mod rejected;
 pub mod run;
 pub mod watchdog;
