@@ -20,7 +20,8 @@ use drift::control::{
 };
 use drift::io::scenario;
 use drift::model::{
-    Actuation, EquilibriumSearch, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
+    Actuation, ActuatorModel, ActuatorParams, EquilibriumSearch, Rk4, TireModel, TireParams,
+    Vehicle, VehicleParams, VehicleState,
 };
 use drift::sim::runner;
 
@@ -173,32 +174,44 @@ fn observe_and_step(
 fn controller(c: &mut Criterion) {
     let states = fixed_circle_states();
     let car = Vehicle::new(VehicleParams::fullsize()).expect("the preset is valid");
-    let fresh = || {
-        let controller =
-            DriftController::new(ControllerConfig::default(), car, Reference::default())
-                .expect("valid");
+    let built = |config: ControllerConfig| {
+        let controller = DriftController::new(config, car, Reference::default()).expect("valid");
         (
             StateEstimator::new(controller.estimator(), car).expect("valid"),
             controller,
         )
     };
+    let fresh = || built(ControllerConfig::default());
+    // With the car's actuators modelled, the controller predicts over the steering's delay:
+    // 22 more RK4 steps of the model per step on the full-size car.
+    let predicting = || {
+        built(ControllerConfig {
+            actuators: ActuatorModel::Realistic(ActuatorParams::fullsize()),
+            ..ControllerConfig::default()
+        })
+    };
     let mut group = c.benchmark_group("controller");
     // The median over the whole run, start-up included: each sample replays consecutive steps.
-    group.bench_function("step", |b| {
-        let mut ctrl = fresh();
-        let mut k = 0usize;
-        b.iter(|| {
-            if k == states.len() {
-                ctrl = fresh();
-                k = 0;
-            }
-            #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
-            let t = k as f64 * 0.01;
-            let u = observe_and_step(&mut ctrl, t, &states[k]);
-            k += 1;
-            u
+    for (name, make) in [
+        ("step", &fresh as &dyn Fn() -> _),
+        ("step_with_actuator_prediction", &predicting),
+    ] {
+        group.bench_function(name, |b| {
+            let mut ctrl = make();
+            let mut k = 0usize;
+            b.iter(|| {
+                if k == states.len() {
+                    ctrl = make();
+                    k = 0;
+                }
+                #[expect(clippy::cast_precision_loss, reason = "k < 15000")]
+                let t = k as f64 * 0.01;
+                let u = observe_and_step(&mut ctrl, t, &states[k]);
+                k += 1;
+                u
+            });
         });
-    });
+    }
     // The slowest step of a full 150 s run, reported as the time per iteration. Preemption by
     // the OS lands on random steps (30–90 µs spikes on this shared 2-core machine, on a
     // different step in every replay), so the run is replayed five times and each step counts
