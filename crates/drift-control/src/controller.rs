@@ -949,10 +949,11 @@ impl DriftController {
         let beta = self
             .sideslip_filter
             .update(estimated_beta, filter, steering_time);
-        // The course turns at V̂κ̂ on the fitted circle; before the first fit, at the
-        // estimate's own course increments.
+        // The course turns at V̂κ̂ on the fitted circle; before the first fit and while a loss
+        // of grip slides the car off the circle the fit describes, at the estimate's own
+        // course increments.
         let course = sign * state.vy.atan2(state.vx);
-        let course_rate = kappa_est.map_or_else(
+        let course_rate = kappa_est.filter(|_| grip.recovery.is_none()).map_or_else(
             || {
                 self.course
                     .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
