@@ -337,7 +337,7 @@ fn natnet_unicast_handshake_and_poses() {
     assert_eq!(server.clients().len(), 2);
     assert_eq!(z_up.natnet_version(), Some(V41));
     let info = z_up.server_info().unwrap();
-    assert_eq!(info.application, "drift-sim");
+    assert_eq!(info.application, "drift-sitl");
     assert_eq!(info.multicast, Some(false));
     assert_eq!(info.data_port, Some(server.local_addr().port()));
 
@@ -379,6 +379,8 @@ fn natnet_unicast_handshake_and_poses() {
         }
         assert!(zs.received_at <= clock.now());
     }
+    // The receiver counts a sample just after it hands it over: wait for the last count.
+    wait_for(clock, || z_up.counts().samples == 40);
     let counts = z_up.counts();
     assert_eq!((counts.samples, counts.server_infos), (40, 1));
     assert_eq!(counts.connects_sent, 1);
@@ -470,7 +472,6 @@ fn natnet_order_tracking_and_garbage() {
     assert_eq!(poses, [true, true, true, false, false, false, true]);
     let p = samples[6].pose.unwrap();
     assert!(close(p.x, 4.0) && close(p.y, 5.0) && close(p.yaw, 0.0));
-    let c = receiver.counts();
     let expected = MocapCounts {
         datagrams: 1 + 5 + 6 + 4,
         samples: 7,
@@ -488,6 +489,9 @@ fn natnet_order_tracking_and_garbage() {
         connects_sent: 1,
         ..MocapCounts::default()
     };
+    // The receiver counts a sample just after it hands it over: wait for the last count.
+    wait_for(clock, || receiver.counts() == expected);
+    let c = receiver.counts();
     assert_eq!(c, expected, "{c:#?}");
 }
 

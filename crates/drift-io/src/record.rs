@@ -983,12 +983,12 @@ mod tests {
         let path = dir.path().join("meta.mcap");
         let mut rec = McapRecorder::create(&path).unwrap();
         let entries = BTreeMap::from([("scenario".to_owned(), "fixed_circle".to_owned())]);
-        rec.write_metadata("drift-sim", entries).unwrap();
+        rec.write_metadata("scenario", entries).unwrap();
         rec.finish().unwrap();
         let bytes = std::fs::read(&path).unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         assert_eq!(summary.stats.unwrap().metadata_count, 1);
-        assert_eq!(summary.metadata_indexes[0].name, "drift-sim");
+        assert_eq!(summary.metadata_indexes[0].name, "scenario");
     }
 
     #[test]

@@ -1023,7 +1023,8 @@ pub struct NatNetServerConfig {
     /// The bitstream version frames are encoded with and NAT_SERVERINFO advertises.
     /// Default 4.1.
     pub version: NatNetVersion,
-    /// The application name NAT_SERVERINFO advertises. Default `drift-sim`.
+    /// The application name NAT_SERVERINFO advertises. Default `drift-sitl` (the simulated car
+    /// serves it).
     pub application: String,
     /// The application version NAT_SERVERINFO advertises. Default 0.1.0.0.
     pub application_version: [u8; 4],
@@ -1044,7 +1045,7 @@ impl Default for NatNetServerConfig {
         Self {
             command_addr: SocketAddrV4::new(Ipv4Addr::LOCALHOST, NATNET_COMMAND_PORT),
             version: NatNetVersion::new(4, 1),
-            application: "drift-sim".to_owned(),
+            application: "drift-sitl".to_owned(),
             application_version: [0, 1, 0, 0],
             multicast: None,
             interface: Ipv4Addr::LOCALHOST,
