@@ -106,32 +106,30 @@ fn rc5_holds_an_open_loop_unstable_drift() {
     let tire = drift::model::TireParams::ASPHALT.into();
     let eq = car.drift_equilibria(2.5, -1.1, &tire).unwrap();
     assert!(eq.iter().all(|e| !e.is_stable()), "{eq:?}");
-    let m = &outcome("rc5_fixed_circle").metrics;
-    assert!(
-        m.beta_settling_time.is_some_and(|t| t <= 15.0),
-        "{:?}",
-        m.beta_settling_time
-    );
-    let late = from(m, 30.0).max.unwrap();
-    assert!(late <= 0.01, "radius error {late} from 30 s");
-    let rate = steering_rate(m);
-    assert!(rate <= 2.0, "steering rate {rate} rad/s");
+    small_car_targets("rc5_fixed_circle", 15.0);
 }
 
 /// The 1/10 car on a 1 m circle: issue 12's rc10 targets, β settled within 8 s, within 1 %
 /// of the radius from 30 s on, the steering at most 2 rad/s in steady drift.
 #[test]
 fn rc10_fixed_circle() {
-    let m = &outcome("rc10_fixed_circle").metrics;
+    small_car_targets("rc10_fixed_circle", 8.0);
+}
+
+/// Issue 12's fixed-circle targets for a small car's scenario `name`: β settled within
+/// `settle` \[s\], within 1 % of the radius from 30 s on, the steering at most 2 rad/s in
+/// steady drift.
+fn small_car_targets(name: &str, settle: f64) {
+    let m = &outcome(name).metrics;
     assert!(
-        m.beta_settling_time.is_some_and(|t| t <= 8.0),
-        "{:?}",
+        m.beta_settling_time.is_some_and(|t| t <= settle),
+        "{name}: {:?}",
         m.beta_settling_time
     );
     let late = from(m, 30.0).max.unwrap();
-    assert!(late <= 0.01, "radius error {late} from 30 s");
+    assert!(late <= 0.01, "{name}: radius error {late} from 30 s");
     let rate = steering_rate(m);
-    assert!(rate <= 2.0, "steering rate {rate} rad/s");
+    assert!(rate <= 2.0, "{name}: steering rate {rate} rad/s");
 }
 
 #[test]

@@ -875,10 +875,14 @@ impl DriftController {
         }
         let point = self.point;
         let time_scale = point.time_scale;
-        self.travel += time_scale * dt;
+        // The step's yaw travel Ω dt [rad], and the estimated sideslip in the counter-clockwise
+        // frame [rad].
+        let travel_step = time_scale * dt;
+        let estimated_beta = sign * state.sideslip();
+        self.travel += travel_step;
         let grip = self
             .grip_drop
-            .update(self.travel, time_scale * dt, sign * state.sideslip(), mu);
+            .update(self.travel, travel_step, estimated_beta, mu);
         let beta_ref = grip.beta_ref;
 
         // Outer loop.
@@ -891,11 +895,11 @@ impl DriftController {
             self.radius_trim.reset();
         }
         let settled = grip.recovery.is_none()
-            && (sign * state.sideslip() - beta_ref).abs() < self.config.radius_trim.band;
+            && (estimated_beta - beta_ref).abs() < self.config.radius_trim.band;
         let trim = self.radius_trim.update(
             &self.config.radius_trim,
             (outer.distance - radius) / radius,
-            time_scale * dt,
+            travel_step,
             settled,
         );
         let kappa_ref = sign * outer.kappa_ref * trim; // counter-clockwise frame from here on
@@ -922,7 +926,7 @@ impl DriftController {
                 kappa_ref
                     + self.curvature_lead.update(
                         sign * outer.kappa_nominal,
-                        time_scale * dt,
+                        travel_step,
                         f.lead,
                         f.lead_filter,
                     )
@@ -940,11 +944,10 @@ impl DriftController {
         let (steering_time, steering_unit) = match cfg.sideslip.units {
             GainUnits::Si => (dt, 1.0),
             GainUnits::Plant => (
-                time_scale * dt,
+                travel_step,
                 time_scale * time_scale / point.steering_authority,
             ),
         };
-        let estimated_beta = sign * state.sideslip();
         let filter = cfg.sideslip.measurement_filter;
         let beta = self
             .sideslip_filter
@@ -1063,7 +1066,7 @@ impl DriftController {
             // The speed guard: over-rotated by `over` past β_ref, the command blends from the
             // curvature loop's to a proportional loop on the speed excess over the drift's.
             let guard = &c.speed_guard;
-            let over = (beta_ref - sign * state.sideslip()).max(0.0);
+            let over = (beta_ref - estimated_beta).max(0.0);
             let w = if guard.band > 0.0 {
                 (over / guard.band).min(1.0)
             } else {

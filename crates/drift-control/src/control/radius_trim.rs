@@ -15,7 +15,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result, positive};
+use crate::error::{Result, non_negative, positive};
 
 /// Parameters of the [`RadiusTrim`]. In TOML every key is optional; unknown keys are errors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -55,15 +55,9 @@ impl RadiusTrimParams {
     /// Checks every field.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] naming the first offending field.
+    /// [`Error::InvalidParameter`](crate::Error::InvalidParameter) naming the first offending field.
     pub fn validate(&self) -> Result<()> {
-        if !(self.gain.is_finite() && self.gain >= 0.0) {
-            return Err(Error::InvalidParameter {
-                name: "gain".into(),
-                value: self.gain,
-                reason: "must be finite and >= 0",
-            });
-        }
+        non_negative("gain", self.gain)?;
         positive("band", self.band)?;
         positive("window", self.window)?;
         positive("limit", self.limit)?;
