@@ -48,7 +48,7 @@ use crate::estimate::curvature::{CurvatureMethod, CurvatureParams, FitWindow};
 use crate::estimate::friction::FrictionParams;
 use crate::estimate::kalman::KalmanParams;
 use crate::estimate::state::{Estimate, EstimatorParams, GripSource, StateEstimator};
-use crate::reference::Reference;
+use crate::reference::{Guidance, Reference};
 
 /// At which curvature the feedforward table is read.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -611,6 +611,11 @@ pub struct DriftController {
     damping_filter: AngleLowPass,
     /// The estimated course of the last step \[rad\] (counter-clockwise frame).
     course: Option<f64>,
+    /// The drift direction of the last step (+1 counter-clockwise, −1 clockwise); `None`
+    /// before the first.
+    direction: Option<f64>,
+    /// The reference's sideslip scale of the last step [-]; `None` before the first.
+    sideslip_scale: Option<f64>,
     /// The sideslip loop's command, shaped from β_ref by its reference model \[rad\]
     /// (counter-clockwise frame); `None` before the first step.
     beta_command: Option<f64>,
@@ -726,6 +731,14 @@ impl DriftController {
             .validate()
             .map_err(|e| e.within("radius_trim"))?;
         reference.validate()?;
+        if matches!(reference, Reference::Path(_)) && config.outer.law.path_gain().is_none() {
+            return Err(Error::InvalidParameter {
+                name: "outer.law".into(),
+                value: f64::NAN,
+                reason: "the authors' radius law has no path form: use kind = \"paper_curvature\" \
+                         on a path",
+            });
+        }
         let kappa0 = reference.nominal_curvature();
         let outer = OuterLoop::new(config.outer).map_err(|e| e.within("outer"))?;
         let table = build_table(&config, &vehicle, kappa0)?;
@@ -785,6 +798,8 @@ impl DriftController {
             damping_blend: SideslipRate::default(),
             damping_filter: AngleLowPass::default(),
             course: None,
+            direction: None,
+            sideslip_scale: None,
             beta_command: None,
             curvature_pid: Pid::new(config.curvature.pid).map_err(|e| e.within("curvature.pid"))?,
             l1,
@@ -865,6 +880,15 @@ impl DriftController {
         let guidance = self.reference.at(t - self.task_start, state);
         let sign = guidance.direction().sign();
         let dt = self.config.period;
+        if self.direction.is_some_and(|last| last != sign) {
+            self.mirror();
+        }
+        self.direction = Some(sign);
+        // Below 1, a path's passage from one drift direction to the other (or a straight):
+        // β_ref and the steering's feedforward are scaled by it, and the curvature loop, the
+        // L1 component and the trim hold.
+        let scale = guidance.sideslip_scale();
+        let passage = scale < 1.0;
 
         let fit = estimate.curvature;
         let every = u64::from(self.config.curvature.every);
@@ -883,30 +907,39 @@ impl DriftController {
         let grip = self
             .grip_drop
             .update(self.travel, travel_step, estimated_beta, mu);
-        let beta_ref = grip.beta_ref;
+        let beta_ref = grip.beta_ref * scale;
 
         // Outer loop.
         let outer: OuterOutput =
             self.outer
                 .update([state.x, state.y], [state.vx, state.vy], &guidance);
-        let radius = 1.0 / guidance.curvature().abs();
         // A detected loss of grip starts the trim afresh: its bias was the old surface's.
         if grip.recovery.is_some() {
             self.radius_trim.reset();
         }
-        let settled = grip.recovery.is_none()
-            && (estimated_beta - beta_ref).abs() < self.config.radius_trim.band;
-        let trim = self.radius_trim.update(
-            &self.config.radius_trim,
-            (outer.distance - radius) / radius,
-            travel_step,
-            settled,
-        );
+        // The trim integrates a circle's radius error; a path's law has its own lateral term.
+        let trim = match guidance {
+            Guidance::Circle(circle) => {
+                let settled = grip.recovery.is_none()
+                    && (estimated_beta - beta_ref).abs() < self.config.radius_trim.band;
+                self.radius_trim.update(
+                    &self.config.radius_trim,
+                    (outer.distance - circle.radius) / circle.radius,
+                    travel_step,
+                    settled,
+                )
+            }
+            Guidance::Path(_) => 1.0,
+        };
         let kappa_ref = sign * outer.kappa_ref * trim; // counter-clockwise frame from here on
         let kappa_est = fit.map(|f| sign * f.kappa);
 
         // L1.
         let kappa_cmd = match (self.l1.as_mut(), kappa_est) {
+            (Some(_), Some(_)) if passage => {
+                self.l1_started = false;
+                kappa_ref
+            }
             (Some(l1), Some(k)) => {
                 let hold = self.config.l1_hold_while_saturated && self.wheel_speed_saturated;
                 if !self.l1_started || hold {
@@ -934,7 +967,7 @@ impl DriftController {
         };
         let ff: Feedforward = self.table.lookup(mu, ff_curvature);
         let steering_ff = if self.config.feedforward.steering {
-            ff.steering
+            ff.steering * scale
         } else {
             0.0
         };
@@ -956,13 +989,15 @@ impl DriftController {
         // of grip slides the car off the circle the fit describes, at the estimate's own
         // course increments.
         let course = sign * state.vy.atan2(state.vx);
-        let course_rate = kappa_est.filter(|_| grip.recovery.is_none()).map_or_else(
-            || {
-                self.course
-                    .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
-            },
-            |k| state.speed() * k,
-        );
+        let course_rate = kappa_est
+            .filter(|_| grip.recovery.is_none() && !passage)
+            .map_or_else(
+                || {
+                    self.course
+                        .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
+                },
+                |k| state.speed() * k,
+            );
         self.course = Some(course);
         let crossover = cfg.sideslip.yaw_rate_crossover;
         let damped_beta = if crossover > 0.0 {
@@ -979,9 +1014,16 @@ impl DriftController {
             beta
         };
         let tau = cfg.sideslip.reference_time;
+        // A path's sideslip profile is smooth already: its change this step passes the
+        // reference model without lag (the model smooths β_ref's steps, not the profile).
+        let profile_step = self
+            .sideslip_scale
+            .map_or(0.0, |last| grip.beta_ref * (scale - last));
+        self.sideslip_scale = Some(scale);
         let beta_command = match self.beta_command {
             Some(previous) if tau > 0.0 => {
-                previous + steering_time / (tau + steering_time) * (beta_ref - previous)
+                let moved = previous + profile_step;
+                moved + steering_time / (tau + steering_time) * (beta_ref - moved)
             }
             Some(_) => beta_ref,
             // A car that starts from (near) rest has no sideslip to start from: it drives straight.
@@ -1032,11 +1074,20 @@ impl DriftController {
                     measurement,
                 );
             }
-            self.wheel_speed_pid = self
-                .curvature_pid
-                .update(error, measurement, loop_time)
-                .scaled(unit);
-            let drift_wheel_speed = point.feedforward.wheel_speed;
+            // Through a passage the fitted circle lags the turn it left: the PID holds.
+            if !passage {
+                self.wheel_speed_pid = self
+                    .curvature_pid
+                    .update(error, measurement, loop_time)
+                    .scaled(unit);
+            }
+            // Through a passage the wheels blend from the drift's speed toward rolling with the
+            // car (V̂/r, no drive slip: the rear regains grip) as the sideslip scale falls, at
+            // no less than the drift's own speed.
+            let rolling = state.speed().max(point.feedforward.speed)
+                / self.vehicle.params().wheel_radius_rear;
+            let blend = |drift: f64| scale * drift + (1.0 - scale) * rolling;
+            let drift_wheel_speed = blend(point.feedforward.wheel_speed);
             let (low, high, gain) = match (grip.recovery, c.limits) {
                 (Some(r), _) => (
                     r.wheel_speed_min * drift_wheel_speed,
@@ -1074,8 +1125,9 @@ impl DriftController {
             };
             let speed_error = (point.feedforward.speed - state.speed()) / point.feedforward.speed;
             let guarded = guard.gain * ff.wheel_speed * speed_error;
-            let unclamped =
-                ff.wheel_speed + (1.0 - w) * gain * self.wheel_speed_pid.output + w * guarded;
+            let unclamped = blend(ff.wheel_speed)
+                + (1.0 - w) * gain * scale * self.wheel_speed_pid.output
+                + w * guarded;
             self.wheel_speed = unclamped.clamp(low, high);
             self.wheel_speed_saturated = self.wheel_speed != unclamped;
         }
@@ -1125,6 +1177,18 @@ impl DriftController {
 }
 
 impl DriftController {
+    /// Mirrors the signed state of the sideslip loop (filters, damping, reference model, PID)
+    /// for a drift that changes direction, so that its commands continue without a jump. The
+    /// curvature loop works on |κ| and keeps its state.
+    fn mirror(&mut self) {
+        self.sideslip_filter.mirror();
+        self.damping_blend.mirror();
+        self.damping_filter.mirror();
+        self.sideslip_pid.mirror();
+        self.course = self.course.map(|c| -c);
+        self.beta_command = self.beta_command.map(|b| -b);
+    }
+
     /// The state `horizon` control periods after `state`: the vehicle model at grip `mu` (the
     /// table's tire model) under what the modelled actuators apply while the last command holds.
     /// With ideal actuators, `state` itself. The loops act on it, so that the steering's dead

@@ -12,21 +12,22 @@
 //! ([`CenterMotion`]); its guidance is the centre, its velocity (when known), the radius and the
 //! direction ([`CircleGuidance`]), on which the outer loop runs its bearing law.
 //!
-//! **Paths** (arcs, straights and clothoids; a figure-eight) are meant to plug in as a second
-//! variant of [`Reference`] whose `at` projects the estimated position onto the path (keeping
-//! its own progress, which the controller's ownership allows) and answers with a second variant
-//! of [`Guidance`] in path coordinates: arc length s \[m\], cross-track error e \[m\], heading
-//! error \[rad\], the path's signed curvature at s [1/m] and the drift direction there. The
-//! direction is part of each step's answer, not of the reference, because it changes along a
-//! figure-eight; the controller mirrors its loops by the answer's direction at every step.
-//! Its [`Reference::nominal_curvature`] is the curvature its drifts are built around (for a
-//! figure-eight of two circles, 1/R of its lobes).
+//! The second kind is a [`PathTask`]: a [`Path`] of arcs, straights and clothoids (a
+//! figure-eight among them), whose `at` projects the estimated position onto the path (keeping
+//! its own progress in a [`PathTracker`], which the controller's ownership allows) and answers
+//! in path coordinates ([`PathGuidance`]): the foot, arc length, lateral and heading error, the
+//! path's signed curvature there, the drift direction and the sideslip scale. The direction is
+//! part of each step's answer, not of the reference, because it changes along a figure-eight;
+//! the controller mirrors its loops by the answer's direction at every step. A path's
+//! [`Reference::nominal_curvature`] is its largest |κ|.
 
 mod circle;
+mod path;
 
 pub use circle::{CenterMotion, Circle, CircleGuidance};
+pub use path::{DEFAULT_SIDESLIP_RAMP, Path, PathTracker, Pose, Projection, Segment};
 
-use drift_model::VehicleState;
+use drift_model::{VehicleState, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
@@ -60,7 +61,32 @@ impl Direction {
 pub enum Reference {
     /// A circle about a fixed or moving centre.
     Circle(Circle),
+    /// A path, and where the car is on it.
+    Path(PathTask),
 }
+
+/// A path as a task: the path and the tracker of the car's progress along it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathTask {
+    /// The path.
+    pub path: Path,
+    /// Where the car was last projected.
+    pub tracker: PathTracker,
+}
+
+impl From<Path> for Reference {
+    fn from(path: Path) -> Self {
+        Self::Path(PathTask {
+            path,
+            tracker: PathTracker::default(),
+        })
+    }
+}
+
+/// The loops are scheduled at no less than this fraction of a path's nominal curvature [-]:
+/// on a straight and through a clothoid's zero there is no drift to scale them by, and a
+/// quarter is the feedforward table's lower end at its default span.
+const SCHEDULE_FLOOR: f64 = 0.25;
 
 impl From<Circle> for Reference {
     fn from(circle: Circle) -> Self {
@@ -83,28 +109,44 @@ impl Reference {
     pub fn validate(&self) -> Result<()> {
         match self {
             Self::Circle(circle) => circle.validate(),
+            // A path is validated when it is built.
+            Self::Path(_) => Ok(()),
         }
     }
 
     /// The nominal curvature κ0 [1/m], unsigned and > 0 once validated: the curvature the
     /// drift is built around. The feedforward table spans κ0/span … κ0·span, and
     /// [`FeedforwardCurvature::Nominal`](crate::FeedforwardCurvature::Nominal) reads it at κ0.
-    /// For a circle 1/R0.
+    /// For a circle 1/R0, for a path its largest |κ|.
     #[must_use]
     pub fn nominal_curvature(&self) -> f64 {
         match self {
             Self::Circle(circle) => 1.0 / circle.radius,
+            Self::Path(task) => task.path.nominal_curvature(),
         }
     }
 
     /// What the outer loop steers by at the task's time `t` \[s\] (from the task's start) for a
     /// car in `state` (the estimate, world frame). Infallible and allocation-free. A circle's
-    /// guidance depends on `t` only; a path's will depend on the state.
+    /// guidance depends on `t` only; a path's on the state (projected from the last
+    /// projection on).
     #[must_use]
-    pub fn at(&self, t: f64, state: &VehicleState) -> Guidance {
-        let _ = state;
+    pub fn at(&mut self, t: f64, state: &VehicleState) -> Guidance {
         match self {
             Self::Circle(circle) => Guidance::Circle(circle.at(t)),
+            Self::Path(task) => {
+                let projection = task.tracker.project(&task.path, [state.x, state.y]);
+                let heading_error = if state.speed() > 0.0 {
+                    wrap_angle(state.vy.atan2(state.vx) - projection.heading)
+                } else {
+                    0.0
+                };
+                Guidance::Path(PathGuidance {
+                    projection,
+                    heading_error,
+                    nominal_curvature: task.path.nominal_curvature(),
+                })
+            }
         }
     }
 }
@@ -114,6 +156,20 @@ impl Reference {
 pub enum Guidance {
     /// Circle a centre: the bearing law on p − C (and the centre's velocity).
     Circle(CircleGuidance),
+    /// Follow a path: the law on the lateral and heading errors.
+    Path(PathGuidance),
+}
+
+/// A path's answer at one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PathGuidance {
+    /// The car's projection onto the path.
+    pub projection: Projection,
+    /// The course (the velocity's direction) less the path's heading \[rad\], wrapped; 0 at
+    /// rest.
+    pub heading_error: f64,
+    /// The path's nominal curvature [1/m].
+    pub nominal_curvature: f64,
 }
 
 impl Guidance {
@@ -122,15 +178,32 @@ impl Guidance {
     pub fn direction(&self) -> Direction {
         match self {
             Self::Circle(circle) => circle.direction,
+            Self::Path(path) => path.projection.direction,
+        }
+    }
+
+    /// The fraction of the drift's sideslip the loops are to hold here [-], in [0, 1]: 1 on a
+    /// circle, a path's sideslip profile on a path.
+    #[must_use]
+    pub fn sideslip_scale(&self) -> f64 {
+        match self {
+            Self::Circle(_) => 1.0,
+            Self::Path(path) => path.projection.sideslip_scale,
         }
     }
 
     /// The magnitude of the curvature the drift is to hold at this step [1/m], before the
-    /// outer loop's correction: the loops' gains are scheduled on it. For a circle 1/R.
+    /// outer loop's correction: the loops' gains are scheduled on it. For a circle 1/R; for
+    /// a path |κ| at the projection, at least a quarter of the path's nominal curvature.
     #[must_use]
     pub fn curvature(&self) -> f64 {
         match self {
             Self::Circle(circle) => 1.0 / circle.radius,
+            Self::Path(path) => path
+                .projection
+                .curvature
+                .abs()
+                .max(SCHEDULE_FLOOR * path.nominal_curvature),
         }
     }
 }
@@ -146,7 +219,7 @@ mod tests {
             direction: Direction::Clockwise,
             ..Circle::default()
         };
-        let reference = Reference::from(circle);
+        let mut reference = Reference::from(circle);
         assert_eq!(reference.nominal_curvature(), 0.25);
         let guidance = reference.at(2.0, &VehicleState::default());
         assert_eq!(guidance, Guidance::Circle(circle.at(2.0)));

@@ -9,7 +9,7 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use drift_control::reference::{Circle, Reference};
+use drift_control::reference::Reference;
 use drift_control::{ControllerConfig, DriftController};
 use drift_model::{
     Actuation, ActuatorModel, ActuatorParams, SteeringParams, TireModel, TireParams, Vehicle,
@@ -18,7 +18,9 @@ use drift_model::{
 use serde::{Deserialize, Serialize};
 
 mod keys;
+mod task;
 use keys::{Keys, line_of};
+pub use task::{Task, TaskError, TaskKind};
 
 /// A tire–ground pairing: a named preset or explicit coefficients.
 ///
@@ -118,11 +120,6 @@ impl Ground {
             .model()
     }
 }
-
-/// What the car must do: the `[task]` table, a circle about a fixed or moving centre (see
-/// [`Circle`] for the keys). It becomes the controller's [`Reference`]
-/// ([`Scenario::reference`]); a kind of task other than a circle adds its table here.
-pub type Task = Circle;
 
 /// A named vehicle or explicit parameters (exactly one).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -267,10 +264,13 @@ impl SharedTables {
         let params = vehicle.params().map_err(|m| fail("vehicle", m))?;
         let vehicle =
             Vehicle::new(params).map_err(|e| model_error(path, text, "vehicle.params", e))?;
-        task.validate()
-            .map_err(|e| control_error(path, text, "task", e))?;
+        let reference = task.reference().map_err(|e| match e {
+            TaskError::Invalid(e) => control_error(path, text, "task", e),
+            TaskError::Key(key, message) => {
+                ScenarioError::at_key(path, text, &format!("task.{key}"), message)
+            }
+        })?;
         let config = controller.config_in(text, path)?;
-        let reference = Reference::from(*task);
         let controller = DriftController::new(config, vehicle, reference.clone())
             .map_err(|e| control_error(path, text, "controller.overrides", e))?;
         Ok(Self {
@@ -658,6 +658,20 @@ pub struct MetricsParams {
     /// Start of the window of the steering and wheel-speed smoothness (rate RMS, total
     /// variation per second) \[s\]. Default 30.
     pub smoothness_from: f64,
+    /// On a path task, the path and the lateral error of a spin-out: set from `[task]` when
+    /// the scenario is validated, not a key of `[metrics]`.
+    #[serde(skip)]
+    pub path: Option<PathScoring>,
+}
+
+/// What a path task's metrics need: the path (its laps and its passages) and the lateral
+/// error past which a run is a spin-out.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathScoring {
+    /// The path.
+    pub path: drift_control::reference::Path,
+    /// The lateral error of a spin-out \[m\]; `None`: only the sideslip counts.
+    pub lateral_limit: Option<f64>,
 }
 
 impl Default for MetricsParams {
@@ -667,6 +681,7 @@ impl Default for MetricsParams {
             from_times: vec![15.0, 20.0, 30.0],
             steady_from: None,
             smoothness_from: 30.0,
+            path: None,
         }
     }
 }
@@ -891,6 +906,7 @@ impl ScenarioFile {
             }
         }
         let reference = shared.reference;
+        let scoring_reference = reference.clone();
         let controller = shared.controller.config().clone();
         let ratio = controller.period / self.physics_step;
         let steps_per_control = ratio.round();
@@ -994,7 +1010,16 @@ impl ScenarioFile {
             controller,
             sensors: self.sensors,
             actuators,
-            metrics: self.metrics,
+            metrics: MetricsParams {
+                path: match &scoring_reference {
+                    Reference::Path(task) => Some(PathScoring {
+                        path: task.path.clone(),
+                        lateral_limit: self.task.lateral_limit,
+                    }),
+                    Reference::Circle(_) => None,
+                },
+                ..self.metrics
+            },
             steps_per_control,
         })
     }
@@ -1068,7 +1093,10 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert_eq!(s.name, "test");
         assert_eq!(s.steps_per_control, 1);
         assert!(matches!(s.sensors, Sensors::Realistic { .. }));
-        assert_eq!(s.reference, Reference::Circle(Circle::default()));
+        assert_eq!(
+            s.reference,
+            Reference::Circle(drift_control::reference::Circle::default())
+        );
     }
 
     #[test]

@@ -47,11 +47,11 @@ pub struct TraceRow {
     pub kappa_est: f64,
     /// The outer loop's target curvature κ_ref [1/m].
     pub kappa_ref: f64,
-    /// The task circle's centre at t, x \[m\].
+    /// The task circle's centre at t, x \[m\]; NaN on a path.
     pub center_x: f64,
-    /// The task circle's centre at t, y \[m\].
+    /// The task circle's centre at t, y \[m\]; NaN on a path.
     pub center_y: f64,
-    /// The task circle's expected radius at t \[m\].
+    /// The task circle's expected radius at t \[m\]; NaN on a path.
     pub radius_ref: f64,
     /// The sideslip reference β_ref \[rad\].
     pub beta_ref: f64,
@@ -67,6 +67,12 @@ pub struct TraceRow {
     /// Applied wheel speed ω [rad/s]: the actuators' output over the step (NaN where unknown).
     #[serde(default = "unknown")]
     pub applied_wheel_speed: f64,
+    /// On a path, the lateral error e \[m\] (> 0 left of it); NaN on a circle.
+    #[serde(default = "unknown")]
+    pub lateral_error: f64,
+    /// On a path, the arc length travelled along it \[m\], laps included; NaN on a circle.
+    #[serde(default = "unknown")]
+    pub path_progress: f64,
 }
 
 /// The value of a column a row does not know: NaN.
@@ -100,7 +106,7 @@ impl Column {
 impl TraceRow {
     /// Every column, in the order of `trace.csv`: the one place where the published names meet
     /// the fields (a test checks them against the serde names).
-    pub const COLUMNS: [Column; 21] = [
+    pub const COLUMNS: [Column; 23] = [
         column("t", "time [s]", |r| r.t),
         column("x", "position x [m], world", |r| r.x),
         column("y", "position y [m], world", |r| r.y),
@@ -148,6 +154,16 @@ impl TraceRow {
             "applied wheel speed ω [rad/s], the actuators' output; null where unknown",
             |r| r.applied_wheel_speed,
         ),
+        column(
+            "lateral_error",
+            "lateral error e from the path [m], > 0 left of it; null on a circle",
+            |r| r.lateral_error,
+        ),
+        column(
+            "path_progress",
+            "arc length travelled along the path [m], laps included; null on a circle",
+            |r| r.path_progress,
+        ),
     ];
 
     /// The column called `name`, if there is one.
@@ -169,7 +185,15 @@ impl TraceRow {
         telemetry: Option<&Telemetry>,
         guidance: &Guidance,
     ) -> Self {
-        let Guidance::Circle(circle) = guidance;
+        let (center, radius, lateral_error, path_progress) = match guidance {
+            Guidance::Circle(circle) => (circle.center, circle.radius, f64::NAN, f64::NAN),
+            Guidance::Path(path) => (
+                [f64::NAN; 2],
+                f64::NAN,
+                path.projection.lateral_error,
+                path.projection.progress,
+            ),
+        };
         let signal = |f: fn(&Telemetry) -> f64| telemetry.map_or(f64::NAN, f);
         Self {
             t,
@@ -184,15 +208,17 @@ impl TraceRow {
             wheel_speed: actuation.wheel_speed,
             kappa_est: signal(|t| t.kappa_est),
             kappa_ref: signal(|t| t.kappa_ref),
-            center_x: circle.center[0],
-            center_y: circle.center[1],
-            radius_ref: circle.radius,
+            center_x: center[0],
+            center_y: center[1],
+            radius_ref: radius,
             beta_ref: signal(|t| t.beta_ref),
             fit_center_x: signal(|t| t.fit_center_x),
             fit_center_y: signal(|t| t.fit_center_y),
             mu_est: signal(|t| t.mu_est),
             applied_steering: applied.map_or(f64::NAN, |a| a.steering),
             applied_wheel_speed: applied.map_or(f64::NAN, |a| a.wheel_speed),
+            lateral_error,
+            path_progress,
         }
     }
 

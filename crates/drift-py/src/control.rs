@@ -11,7 +11,7 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use drift_io::scenario::{Task, merge, task_key};
+use drift_io::scenario::{Task, TaskError, merge, task_key};
 
 use crate::convert::state_of;
 use crate::errors;
@@ -47,7 +47,7 @@ impl Controller {
     ) -> PyResult<Self> {
         let config = config_of(py, config, preset)?;
         let reference = match task {
-            Some(task) => Reference::from(task_of(py, task)?),
+            Some(task) => task_of(py, task)?,
             None => Reference::default(),
         };
         let params = match vehicle {
@@ -190,15 +190,18 @@ fn config_of(
         .map_err(|e| invalid(e.message().trim().to_owned()))
 }
 
-/// The task of a dict or TOML text of a scenario's `[task]` table (its values are checked by
-/// `DriftController::new`).
-fn task_of(py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<Task> {
+/// The reference of a dict or TOML text of a scenario's `[task]` table (a circle, a
+/// figure-eight or a path).
+fn task_of(py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<Reference> {
     let invalid = |what: String| errors::parameter(py, &format!("task: {what}"), None, None);
     let table = table_of(py, task, "task")?;
     let task: Task = toml::Value::Table(table)
         .try_into()
         .map_err(|e: toml::de::Error| invalid(e.message().trim().to_owned()))?;
-    Ok(task)
+    task.reference().map_err(|e| match e {
+        TaskError::Invalid(e) => errors::control(py, &e.within("task")),
+        TaskError::Key(_, message) => invalid(message),
+    })
 }
 
 /// The table of `value` (TOML text or a dict), the argument `name` (which prefixes the

@@ -162,6 +162,8 @@ mod tests {
                     mu_est: if i == 21 { f64::NEG_INFINITY } else { 0.35 },
                     applied_steering: if i < 3 { 0.0 } else { 0.049 },
                     applied_wheel_speed: if i == 22 { f64::NAN } else { 16.1 },
+                    lateral_error: if i < 5 { f64::NAN } else { -0.25 * t },
+                    path_progress: 3.5 * t,
                 }
             })
             .collect()
@@ -192,6 +194,8 @@ mod tests {
                 r.mu_est,
                 r.applied_steering,
                 r.applied_wheel_speed,
+                r.lateral_error,
+                r.path_progress,
             ]
             .map(f64::to_bits)
         };
@@ -224,7 +228,7 @@ mod tests {
         let required = "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,\
                         center_x,center_y,radius_ref";
         assert!(header().starts_with(required));
-        assert_eq!(header().split(',').count(), 21);
+        assert_eq!(header().split(',').count(), TraceRow::COLUMNS.len());
         // The header serde writes (from the struct) is the documented one.
         let mut buf = Vec::new();
         write_to(&[TraceRow::default()], &mut buf).unwrap();
@@ -236,13 +240,13 @@ mod tests {
 
     #[test]
     fn a_trace_without_the_applied_columns_reads_them_as_nan() {
-        // trace.csv as written before the actuators: the first 19 columns.
+        // trace.csv as written before the actuators and the paths: the first 19 columns.
         let mut buf = Vec::new();
         write_to(&sample_rows(), &mut buf).unwrap();
         let text = String::from_utf8(buf).unwrap();
         let old: String = text
             .lines()
-            .map(|l| l.rsplitn(3, ',').nth(2).unwrap_or_default().to_owned() + "\n")
+            .map(|l| l.split(',').take(19).collect::<Vec<_>>().join(",") + "\n")
             .collect();
         let names: Vec<&str> = TraceRow::COLUMNS[..19].iter().map(|c| c.name).collect();
         assert_eq!(old.lines().next(), Some(names.join(",").as_str()));
@@ -250,6 +254,7 @@ mod tests {
         assert_eq!(back.len(), sample_rows().len());
         for (a, b) in sample_rows().iter().zip(&back) {
             assert!(b.applied_steering.is_nan() && b.applied_wheel_speed.is_nan());
+            assert!(b.lateral_error.is_nan() && b.path_progress.is_nan());
             assert_eq!(a.mu_est.to_bits(), b.mu_est.to_bits());
         }
     }

@@ -29,6 +29,9 @@
 
 use std::fmt::Write as _;
 
+mod path;
+pub use path::{PathMetrics, SPIN_SIDESLIP};
+
 use drift_model::wrap_angle;
 use serde::{Deserialize, Serialize};
 
@@ -184,12 +187,14 @@ pub struct Metrics {
     pub events: Vec<EventMetrics>,
     /// Smoothness of the commanded and applied steering and wheel speed.
     pub smoothness: Smoothness,
+    /// On a path task, its lateral and sideslip errors, laps and spin-out; `None` on a circle.
+    pub path: Option<PathMetrics>,
 }
 
 /// The unit of each key of `metrics.json`, by top-level key, the keys inside it included:
 /// written into the file as its `units` map. Radius errors are fractions of the task's radius
 /// R (0.01 = 1 %, as [`print_table`] shows them).
-pub const UNITS: [(&str, &str); 15] = [
+pub const UNITS: [(&str, &str); 16] = [
     ("rows", "count"),
     ("t_start", "s"),
     ("t_end", "s"),
@@ -230,6 +235,12 @@ pub const UNITS: [(&str, &str); 15] = [
         "smoothness",
         "from [s]; steering rate_rms, variation_per_second [rad/s]; wheel_speed rate_rms, \
          variation_per_second [rad/s^2]; intervals [count]",
+    ),
+    (
+        "path",
+        "lap_length [m]; laps [count]; lateral_error, passage_lateral_error: |e| [m]; \
+         sideslip_error, passage_sideslip_error: |beta - beta_ref| [rad] (rms, max; max_at [s]; \
+         samples [count]); lap_times, spin_out [s]",
     ),
 ];
 
@@ -603,6 +614,10 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                 applied: wheel_applied,
             },
         },
+        path: params
+            .path
+            .as_ref()
+            .and_then(|scoring| path::compute(rows, scoring)),
     }
 }
 
@@ -669,14 +684,47 @@ pub fn print_table(m: &Metrics) -> String {
         );
     };
 
-    header(w, "radius error |d − R|/R");
-    error_line(w, "whole run", &m.radius_error, 100.0, 2, "%");
-    for ws in &m.radius_error_from {
-        error_line(w, &format!("from {} s", ws.from), &ws.stats, 100.0, 2, "%");
-    }
-    if let Some(ws) = &m.radius_error_second_half {
-        let label = format!("second half (≥ {:.1} s)", ws.from);
-        error_line(w, &label, &ws.stats, 100.0, 2, "%");
+    if let Some(p) = &m.path {
+        let laps = format!("path ({:.2} laps of {:.1} m)", p.laps, p.lap_length);
+        header(w, &laps);
+        error_line(w, "lateral |e|, laps ≥ 2", &p.lateral_error, 1.0, 3, "m");
+        error_line(w, "  in passages", &p.passage_lateral_error, 1.0, 3, "m");
+        let degrees = 180.0 / std::f64::consts::PI;
+        error_line(
+            w,
+            "|β − β_ref|, laps ≥ 2",
+            &p.sideslip_error,
+            degrees,
+            2,
+            "°",
+        );
+        error_line(
+            w,
+            "  in passages",
+            &p.passage_sideslip_error,
+            degrees,
+            2,
+            "°",
+        );
+        let times: Vec<String> = p.lap_times.iter().map(|t| format!("{t:.2}")).collect();
+        let _ = writeln!(w, "  {:<24} {} s", "lap times", times.join(", "));
+        let _ = writeln!(
+            w,
+            "  {:<24} {}",
+            "spin-out",
+            p.spin_out
+                .map_or_else(|| "none".to_owned(), |t| format!("at {t:.2} s"))
+        );
+    } else {
+        header(w, "radius error |d − R|/R");
+        error_line(w, "whole run", &m.radius_error, 100.0, 2, "%");
+        for ws in &m.radius_error_from {
+            error_line(w, &format!("from {} s", ws.from), &ws.stats, 100.0, 2, "%");
+        }
+        if let Some(ws) = &m.radius_error_second_half {
+            let label = format!("second half (≥ {:.1} s)", ws.from);
+            error_line(w, &label, &ws.stats, 100.0, 2, "%");
+        }
     }
 
     header(w, "curvature error");

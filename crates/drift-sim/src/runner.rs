@@ -88,8 +88,9 @@ impl Channel {
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
     let vehicle = scenario.vehicle;
-    let reference = scenario.reference.clone();
-    let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
+    // The task asked about the true state, for the trace (a path's own projection of it).
+    let mut task = scenario.reference.clone();
+    let mut controller = DriftController::new(scenario.controller.clone(), vehicle, task.clone())?;
     let mut estimator = StateEstimator::new(controller.estimator(), vehicle)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let mut actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
@@ -137,7 +138,7 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
             &output.command,
             Some(&applied),
             Some(&output.telemetry),
-            &controller.reference().at(t, &state),
+            &task.at(t, &state),
         ));
         run.telemetry.push(output.telemetry);
 

@@ -32,6 +32,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use drift_control::reference::Reference;
 use drift_hw::CarConfig;
 use drift_hw::clock::MonotonicClock;
 use drift_hw::fake_vesc::{CommandKind, FakeVesc, FakeVescConfig, MotorCommand, PtyVesc};
@@ -313,6 +314,7 @@ pub fn run(
         })
         .collect();
     let mut rows = Vec::new();
+    let mut task = scenario.reference.clone();
     let mut in_flight: VecDeque<(f64, Frame)> = VecDeque::new();
     let mut released: Option<f64> = None;
     let mut steps: u64 = 0;
@@ -406,7 +408,9 @@ pub fn run(
                     reason = "step counts stay far below 2^52"
                 )]
                 let t = steps as f64 * STEP;
-                rows.push(true_row(t, &state, &actuation, &applied, scenario));
+                rows.push(true_row(
+                    t, &state, &actuation, &applied, scenario, &mut task,
+                ));
             }
         }
 
@@ -491,10 +495,13 @@ fn true_row(
     a: &Actuation,
     applied: &Actuation,
     scenario: &Scenario,
+    task: &mut Reference,
 ) -> TraceRow {
-    let guidance = scenario.reference.at(t, s);
+    let guidance = task.at(t, s);
     TraceRow {
-        beta_ref: scenario.controller.sideslip.beta_ref * guidance.direction().sign(),
+        beta_ref: scenario.controller.sideslip.beta_ref
+            * guidance.direction().sign()
+            * guidance.sideslip_scale(),
         ..TraceRow::new(t, s, a, Some(applied), None, &guidance)
     }
 }

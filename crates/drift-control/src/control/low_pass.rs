@@ -37,6 +37,12 @@ impl AngleLowPass {
         );
         self.second
     }
+
+    /// The state of the mirror image (every angle negated): for an input that changes sign.
+    pub fn mirror(&mut self) {
+        self.first = -self.first;
+        self.second = -self.second;
+    }
 }
 
 #[cfg(test)]
@@ -72,6 +78,21 @@ mod tests {
             (drift_model::wrap_angle(y - (-PI + 0.01))).abs() < 1e-6,
             "{y}"
         );
+    }
+
+    #[test]
+    fn a_mirrored_filter_continues_the_mirror_image() {
+        let (mut f, mut g) = (AngleLowPass::default(), AngleLowPass::default());
+        for k in 0..30 {
+            let x = 0.1 * f64::from(k);
+            f.update(x, 0.2, 0.01);
+            g.update(x, 0.2, 0.01);
+        }
+        g.mirror();
+        for k in 30..60 {
+            let x = 0.1 * f64::from(k).sin();
+            assert!((f.update(x, 0.2, 0.01) + g.update(-x, 0.2, 0.01)).abs() < 1e-12);
+        }
     }
 
     #[test]

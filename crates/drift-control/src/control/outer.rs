@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use drift_model::wrap_angle;
 
 use crate::error::{Error, Result, positive};
-use crate::reference::{CircleGuidance, Guidance};
+use crate::reference::{CircleGuidance, Guidance, PathGuidance};
 
 /// The control law that turns the bearing angle φ and distance d into a target curvature.
 ///
@@ -97,6 +97,16 @@ impl OuterLaw {
                     })
                 }
             }
+        }
+    }
+
+    /// The damping gain of the path law, 2ζ [-]: the paper's γ, whose circle law linearises to
+    /// the same damping. `None` for the authors' radius law, which has no path form.
+    #[must_use]
+    pub fn path_gain(&self) -> Option<f64> {
+        match *self {
+            Self::PaperCurvature { gain } => Some(gain),
+            Self::AuthorsRadius { .. } => None,
         }
     }
 
@@ -188,8 +198,10 @@ pub enum OuterStatus {
     TooSlow,
     /// The car is on the centre (d < 10⁻⁹ R0): no bearing, κ_ref = ±κ0.
     AtCenter,
-    /// A non-finite position, velocity or centre: κ_ref = ±κ0.
+    /// A non-finite position, velocity or centre: κ_ref = ±κ0 (on a path, its curvature).
     InvalidInput,
+    /// The path law on the lateral and heading errors.
+    Path,
 }
 
 /// The result of one [`OuterLoop::update`]: the command and its telemetry.
@@ -202,18 +214,28 @@ pub struct OuterOutput {
     /// The matching radius 1/|κ_ref| \[m\].
     pub radius_ref: f64,
     /// Bearing angle φ in the task frame \[rad\], in (−π, π]; the target is +π/2. The relative
-    /// bearing φ_rel in [`OuterStatus::CenterFrame`]. NaN only for non-finite inputs.
+    /// bearing φ_rel in [`OuterStatus::CenterFrame`]. On a path the heading error θ (course
+    /// less the path's heading; the target is 0). NaN only for non-finite inputs.
     pub phi: f64,
-    /// Distance d = |p − C| \[m\]. NaN only for non-finite inputs.
+    /// Distance d = |p − C| \[m\]; on a path the lateral error e (> 0 left of it). NaN only
+    /// for non-finite inputs.
     pub distance: f64,
     /// Which branch produced the output.
     pub status: OuterStatus,
     /// The world-frame curvature of a car on the task circle with the car's velocity, signed
     /// [1/m]: ±κ0 about a fixed centre, κ0 times the centre frame's conversion factor about a
     /// moving one. It varies only with the reference (not with the car's distance or
-    /// bearing), so its rate is what a feedforward can anticipate.
+    /// bearing), so its rate is what a feedforward can anticipate. On a path, its curvature
+    /// at the projection.
     pub kappa_nominal: f64,
 }
+
+/// Smallest 1 − κ_p e, the path's along-track speed factor, of the path law [-]: the law's
+/// curvature term κ_p cos θ / (1 − κ_p e) stays bounded when the car is near the centre of
+/// the path's curvature (e → 1/κ_p).
+const MIN_ALONG_TRACK: f64 = 0.1;
+/// The path law's steepest approach to the path from far away, θ_max \[rad\].
+const MAX_APPROACH: f64 = std::f64::consts::FRAC_PI_4;
 
 /// Smallest distance to the centre, relative to R0, at which the bearing is defined [-].
 const AT_CENTER_RATIO: f64 = 1e-9;
@@ -290,7 +312,62 @@ impl OuterLoop {
     ) -> OuterOutput {
         match guidance {
             Guidance::Circle(circle) => self.circle(position, velocity, circle),
+            Guidance::Path(path) => self.path(velocity, path, guidance.curvature()),
         }
+    }
+
+    /// The path law on the lateral error e \[m\] and the heading error θ \[rad\] at the
+    /// projection, where the path's curvature is κ_p [1/m], the loops scheduled at κ_s [1/m]
+    /// (`schedule`):
+    ///
+    /// ```text
+    /// κ_ref = κ_p cos θ / (1 − κ_p e) − f(e) − γ κ_s sin θ      (|κ_ref| ≤ ratio_max·κ_s)
+    /// f(e) = a κ_s tanh(κ_s e / a),  a = γ sin θ_max
+    /// ```
+    ///
+    /// f is κ_s² e near the path and saturates at a κ_s far from it, where the car then heads
+    /// for the path at θ_max (45°) instead of circling: with a linear term, past
+    /// |κ_s e| = γ no heading balances it.
+    ///
+    /// **Lyapunov property.** With κ the car's course curvature and speed v > 0, the path
+    /// coordinates obey ė = v sin θ and θ̇ = v (κ − κ_p cos θ / (1 − κ_p e)). For
+    /// V = ∫₀ᵉ f + 1 − cos θ (radially unbounded in e), V̇ = v sin θ (f(e) + κ − κ_p cos θ /
+    /// (1 − κ_p e)), and the law (with a perfect inner loop, κ = κ_ref) makes
+    /// V̇ = −γ κ_s v sin² θ ≤ 0. On the set sin θ = 0, θ̇ = −v f(e) vanishes only at e = 0, so
+    /// LaSalle gives e → 0 and θ → 0 (θ = π, driving the path backwards, is a saddle), within
+    /// the tube |κ_p e| < 1 − 0.1 where the along-track factor is not floored and while the
+    /// clamp is not active. Linearised on the path, ë + γ Ω ė + Ω² e = 0 with Ω = v κ_s: on a
+    /// circle the natural frequency and the damping ratio γ/2 of the paper's bearing law.
+    fn path(&self, velocity: [f64; 2], path: &PathGuidance, schedule: f64) -> OuterOutput {
+        let projection = &path.projection;
+        let (e, theta, kp) = (
+            projection.lateral_error,
+            path.heading_error,
+            projection.curvature,
+        );
+        let speed = velocity[0].hypot(velocity[1]);
+        let output = |kappa: f64, status| OuterOutput {
+            kappa_ref: kappa,
+            radius_ref: 1.0 / kappa.abs(),
+            phi: theta,
+            distance: e,
+            status,
+            kappa_nominal: kp,
+        };
+        if !(e.is_finite() && theta.is_finite() && speed.is_finite()) {
+            return output(kp, OuterStatus::InvalidInput);
+        }
+        if speed < self.params.min_speed {
+            return output(kp, OuterStatus::TooSlow);
+        }
+        // Validation of the controller keeps the authors' law off paths.
+        let gamma = self.params.law.path_gain().unwrap_or(0.0);
+        let along = (1.0 - kp * e).max(MIN_ALONG_TRACK);
+        let a = gamma * MAX_APPROACH.sin();
+        let pull = a * schedule * (schedule * e / a).tanh();
+        let kappa = kp * theta.cos() / along - pull - gamma * schedule * theta.sin();
+        let limit = self.params.max_curvature_ratio * schedule;
+        output(kappa.clamp(-limit, limit), OuterStatus::Path)
     }
 
     /// The bearing law about `circle`'s centre C \[m\] of radius R0 = 1/κ0 \[m\], which moves at
@@ -398,6 +475,91 @@ mod tests {
     use drift_model::Rk4;
     use proptest::prelude::*;
     use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
+
+    /// A kinematic car at constant speed whose course curvature is the path law's κ_ref:
+    /// its lateral error e, heading error θ and V = a² ln cosh(κ_s e / a) + 1 − cos θ at each
+    /// step of 1 ms, from `p` heading `heading` at 4 m/s on `path`.
+    fn follow(
+        path: crate::reference::Path,
+        p: [f64; 2],
+        heading: f64,
+        seconds: f64,
+    ) -> Vec<(f64, f64, f64)> {
+        let outer = OuterLoop::new(OuterParams::default()).unwrap();
+        let gamma = outer.params.law.path_gain().unwrap();
+        let a = gamma * MAX_APPROACH.sin();
+        let mut reference = crate::reference::Reference::from(path);
+        let (mut x, mut y, mut course, v, dt) = (p[0], p[1], heading, 4.0, 0.001);
+        let mut out = Vec::new();
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "a test's step count"
+        )]
+        for _ in 0..(seconds / dt) as usize {
+            let state = drift_model::VehicleState {
+                x,
+                y,
+                yaw: course,
+                vx: v * course.cos(),
+                vy: v * course.sin(),
+                ..drift_model::VehicleState::default()
+            };
+            let guidance = reference.at(0.0, &state);
+            let Guidance::Path(g) = guidance else {
+                unreachable!()
+            };
+            let ks = guidance.curvature();
+            let (e, theta) = (g.projection.lateral_error, g.heading_error);
+            let lyapunov = a * a * (ks * e / a).cosh().ln() + 1.0 - theta.cos();
+            out.push((e, theta, lyapunov));
+            let kappa = outer
+                .update([x, y], [state.vx, state.vy], &guidance)
+                .kappa_ref;
+            x += v * dt * (course + 0.5 * v * kappa * dt).cos();
+            y += v * dt * (course + 0.5 * v * kappa * dt).sin();
+            course += v * kappa * dt;
+        }
+        out
+    }
+
+    #[test]
+    fn the_path_law_decreases_its_lyapunov_function_and_converges() {
+        use crate::reference::{DEFAULT_SIDESLIP_RAMP, Path, Pose, Segment};
+        // A circle of 10 m as a closed path, from 3 m outside heading 0.5 rad off the tangent
+        // (inside the tube, the clamp inactive): V never rises and e, θ vanish.
+        let circle = Path::new(
+            Pose::default(),
+            vec![Segment::Arc {
+                radius: 10.0,
+                angle: 2.0 * PI,
+            }],
+            true,
+            DEFAULT_SIDESLIP_RAMP,
+        )
+        .unwrap();
+        let run = follow(circle, [0.0, -3.0], 0.5, 60.0);
+        for pair in run.windows(2) {
+            assert!(pair[1].2 <= pair[0].2 + 1e-7, "{pair:?}");
+        }
+        let (e, theta, _) = *run.last().unwrap();
+        assert!(e.abs() < 1e-3 && theta.abs() < 1e-3, "{e} {theta}");
+        // From 40 m off a figure-eight (the saturated pull: a linear one would circle), the
+        // car reaches the path and stays on it through the crossings, to the polyline's
+        // resolution.
+        let eight = Path::figure_eight(
+            Pose::default(),
+            10.0,
+            10.0,
+            Direction::CounterClockwise,
+            DEFAULT_SIDESLIP_RAMP,
+        )
+        .unwrap();
+        let run = follow(eight, [0.0, -40.0], 0.0, 120.0);
+        let late = &run[run.len() - 20_000..];
+        let worst = late.iter().map(|r| r.0.abs()).fold(0.0, f64::max);
+        assert!(worst < 0.5, "{worst}");
+    }
 
     /// The loop on a circle of radius `radius` \[m\] in `direction`.
     struct Task {

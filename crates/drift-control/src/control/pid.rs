@@ -333,6 +333,24 @@ impl Pid {
         self.last
     }
 
+    /// The state of the mirror image: the error and the measurement change sign from the next
+    /// call on (a drift that changes direction), so the integral, the derivative, the
+    /// previous sample and the last output do too. With symmetric output limits the next
+    /// output is the negated continuation of this one's.
+    pub fn mirror(&mut self) {
+        self.integral = -self.integral;
+        self.derivative = -self.derivative;
+        self.prev_error = -self.prev_error;
+        self.prev_measurement = -self.prev_measurement;
+        let PidOutput { p, i, d, output } = self.last;
+        self.last = PidOutput {
+            p: -p,
+            i: -i,
+            d: -d,
+            output: (-output).clamp(self.params.output_min, self.params.output_max),
+        };
+    }
+
     /// Returns to the state of [`Pid::new`]: no integral, no derivative, no previous sample
     /// (in [`PidMode::PerSample`] the previous error is 0 again, so the next call kicks).
     pub fn reset(&mut self) {
@@ -600,6 +618,27 @@ mod tests {
                     0.01
                 };
             assert!(close(next.output, 12.5 + step), "{next:?}");
+        }
+    }
+
+    #[test]
+    fn a_mirrored_controller_continues_the_mirror_image() {
+        let params = PidParams {
+            derivative_on_measurement: true,
+            derivative_filter: 0.05,
+            ..PidParams::continuous(2.0, 0.5, 0.3)
+        };
+        let (mut pid, mut mirrored) = (Pid::new(params).unwrap(), Pid::new(params).unwrap());
+        let signal = |k: u32| (f64::from(k) * 0.1).sin() + 0.2;
+        for k in 0..50 {
+            pid.update(signal(k), -signal(k), 0.01);
+            mirrored.update(signal(k), -signal(k), 0.01);
+        }
+        mirrored.mirror();
+        for k in 50..80 {
+            let a = pid.update(signal(k), -signal(k), 0.01);
+            let b = mirrored.update(-signal(k), signal(k), 0.01);
+            assert!((a.output + b.output).abs() < 1e-12, "{k}: {a:?} {b:?}");
         }
     }
 

@@ -50,6 +50,11 @@ impl SideslipRate {
         self.value = Some(value);
         value
     }
+
+    /// The state of the mirror image: for inputs that change sign.
+    pub fn mirror(&mut self) {
+        self.value = self.value.map(|v| -v);
+    }
 }
 
 #[cfg(test)]
@@ -100,6 +105,22 @@ mod tests {
         }
         // In seconds here (loop time = time): offset T_c · (Ω − r) = 2 · 0.1.
         assert!((y - (-1.0 + 0.2)).abs() < 2e-3, "{y}");
+    }
+
+    #[test]
+    fn a_mirrored_filter_continues_the_mirror_image() {
+        let (mut f, mut g) = (SideslipRate::default(), SideslipRate::default());
+        for _ in 0..30 {
+            f.update(-1.0, 0.5, 0.4, DT, 1.0, DT);
+            g.update(-1.0, 0.5, 0.4, DT, 1.0, DT);
+        }
+        g.mirror();
+        for k in 0..30 {
+            let beta = -1.0 + 0.01 * f64::from(k);
+            let a = f.update(beta, 0.5, 0.45, DT, 1.0, DT);
+            let b = g.update(-beta, -0.5, -0.45, DT, 1.0, DT);
+            assert!((a + b).abs() < 1e-12, "{a} {b}");
+        }
     }
 
     #[test]

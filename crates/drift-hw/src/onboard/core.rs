@@ -14,6 +14,7 @@
 //! driving: the servo holds its last position without commands (protocols.md §1.9), so the
 //! centre is commanded explicitly.
 
+use drift_control::reference::Reference;
 use drift_control::{
     DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
@@ -183,6 +184,8 @@ pub struct Tick {
 pub struct Core {
     template: DriftController,
     controller: Option<DriftController>,
+    /// The task asked about the estimate, for the log's row (a path tracks its own progress).
+    task: Reference,
     estimator: StateEstimator,
     failsafe: Failsafe,
     car: CarConfig,
@@ -228,6 +231,7 @@ impl Core {
         Ok(Self {
             template: config.controller.clone(),
             controller: None,
+            task: config.controller.reference().clone(),
             estimator,
             failsafe: Failsafe::new(config.failsafe, period)?,
             car: config.car,
@@ -435,7 +439,7 @@ impl Core {
             &actuators.actuation(&self.car),
             None,
             Some(&telemetry),
-            &self.template.reference().at(t - self.armed_at, &state),
+            &self.task.at(t - self.armed_at, &state),
         );
         Tick {
             actuators,
@@ -466,6 +470,7 @@ impl Core {
     fn start_controller(&mut self, t: f64) {
         let mut controller = self.template.clone();
         controller.start_task(t);
+        self.task = controller.reference().clone();
         self.controller = Some(controller);
         self.estimator.restart();
         self.armed_at = t;
