@@ -39,6 +39,7 @@ pub mod control;
 mod controller;
 mod error;
 pub mod estimate;
+pub mod excite;
 mod presets;
 pub mod reference;
 #[cfg(test)]

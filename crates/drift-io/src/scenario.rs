@@ -9,6 +9,7 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+use drift_control::excite::ExciteParams;
 use drift_control::reference::{Circle, Reference};
 use drift_control::{ControllerConfig, DriftController};
 use drift_model::{
@@ -641,6 +642,10 @@ pub struct ScenarioFile {
     /// The metrics.
     #[serde(default)]
     pub metrics: MetricsParams,
+    /// The excitation manoeuvre: when given, the run drives this open-loop script (through
+    /// the same sensors, estimator and actuators) instead of the controller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub excite: Option<ExciteParams>,
 }
 
 /// What the simulator's metrics measure, and over which windows.
@@ -712,6 +717,8 @@ pub struct Scenario {
     pub metrics: MetricsParams,
     /// Physics steps per control step.
     pub steps_per_control: u32,
+    /// The excitation manoeuvre that replaces the controller, if any.
+    pub excite: Option<ExciteParams>,
 }
 
 impl Scenario {
@@ -937,6 +944,11 @@ impl ScenarioFile {
             let key = format!("metrics.from_times.{i}");
             return Err(invalid(&key, self.metrics.from_times[i], "must be finite"));
         }
+        if let Some(excite) = &self.excite {
+            excite
+                .validate()
+                .map_err(|e| control_error(path, text, "excite", e))?;
+        }
         let name = self.name.clone().unwrap_or_else(|| {
             path.file_stem()
                 .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
@@ -996,6 +1008,7 @@ impl ScenarioFile {
             actuators,
             metrics: self.metrics,
             steps_per_control,
+            excite: self.excite,
         })
     }
 }

@@ -12,11 +12,16 @@
 //! Sensors sample at their own rates; a sample that falls inside a physics step is taken from a
 //! cubic Hermite interpolation of the state across that step (exact to O(h⁴), like RK4).
 //!
+//! With an `[excite]` table the open-loop excitation script ([`Excitation`]) sets the command
+//! instead of the controller, on the same estimate, and the rows' state columns hold what the
+//! car logs: the estimate (the truth with ideal sensors), no telemetry.
+//!
 //! Nothing reads a clock and all noise comes from one PCG generator seeded by the scenario, so
 //! the same scenario gives the same bits on every run.
 
 use std::collections::VecDeque;
 
+use drift_control::excite::Excitation;
 use drift_control::{
     DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
@@ -102,6 +107,10 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
     let control_steps = (scenario.duration / period).round() as usize;
     let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
     let mut sensors = SensorSuite::new(&scenario.sensors);
+    let mut excitation = scenario
+        .excite
+        .map(|p| Excitation::new(p, vehicle.params().wheel_radius_rear, scenario.seed))
+        .transpose()?;
 
     let mut run = Run {
         rows: Vec::with_capacity(control_steps),
@@ -128,22 +137,44 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
                 None
             }
         };
-        let output = controller.step_through(&mut estimator, t, truth);
+        let (command, row) = match &mut excitation {
+            None => {
+                let output = controller.step_through(&mut estimator, t, truth);
+                run.telemetry.push(output.telemetry);
+                (output.command, None)
+            }
+            Some(script) => {
+                let estimate = match truth {
+                    Some(s) => Some(estimator.estimate_with_state(t, s)),
+                    None => estimator.estimate(t),
+                };
+                let estimated = estimate.map(|e| e.state);
+                let command = script.command(t, estimated.as_ref());
+                estimator.apply(&command);
+                run.telemetry.push(Telemetry::default());
+                // The row's state is what the car would log: the estimate (the truth with
+                // ideal sensors), the initial state before the first pose.
+                (command, Some(estimated.unwrap_or(scenario.initial)))
+            }
+        };
         // The first physics step's input is the row's applied actuation.
-        let mut applied = actuators.step(&output.command);
+        let mut applied = actuators.step(&command);
+        let logged = row.as_ref().unwrap_or(&state);
+        let telemetry = (excitation.is_none())
+            .then(|| run.telemetry.last())
+            .flatten();
         run.rows.push(TraceRow::new(
             t,
-            &state,
-            &output.command,
+            logged,
+            &command,
             Some(&applied),
-            Some(&output.telemetry),
-            &controller.reference().at(t, &state),
+            telemetry,
+            &controller.reference().at(t, logged),
         ));
-        run.telemetry.push(output.telemetry);
 
         for i in 0..scenario.steps_per_control {
             if i > 0 {
-                applied = actuators.step(&output.command);
+                applied = actuators.step(&command);
             }
             let t0 = time_of(step_index);
             let tire = scenario.ground.tire_at(t0, state.x, state.y);
