@@ -99,6 +99,57 @@ enum Command {
         the full robustness suite, suites/robustness.toml, into runs/robustness-bench/\n  \
         drift bench --group rc10_fixed_circle --threads 2 --out runs/rc10")]
     Bench(BenchArgs),
+    /// Identify the car's tire (B, C, D) and yaw inertia I_z from its logs, the mass and
+    /// geometry given: multi-step prediction error over windows of the log, fitted by
+    /// Levenberg–Marquardt about the preset's values.
+    ///
+    /// Reads the `/trace` of MCAP logs written by `drift run` or the car (the excitation
+    /// manoeuvre, scenarios/rc10_excite.toml, is made for it). Prints the estimates with 95 %
+    /// intervals, which parameters the data did not excite, and each window's prediction
+    /// error; writes a `[vehicle]` / `[ground]` block that a scenario accepts as it is. The
+    /// inputs are the logged applied actuation, or the commands through the preset's
+    /// actuators (--actuators). Exit code 2 for a log that cannot be identified (too short,
+    /// no excitation, gaps, not a drift log), naming the file; then nothing is written.
+    #[command(
+        after_help = "Examples (after `drift run scenarios/rc10_excite.toml --out runs/rc10_excite`):\n  \
+        drift identify runs/rc10_excite/log.mcap --vehicle rc10 --out runs/rc10_excite/car.toml"
+    )]
+    Identify(IdentifyArgs),
+}
+
+/// What stands between the logged commands and the model, for logs without the applied input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ActuatorArg {
+    /// The preset's actuators (dead time, rate-limited lag, range).
+    Realistic,
+    /// The command as it is.
+    Ideal,
+}
+
+#[derive(Debug, clap::Args)]
+struct IdentifyArgs {
+    /// The logs (MCAP, from `drift run` or the car).
+    #[arg(required = true, value_name = "LOG.mcap")]
+    logs: Vec<PathBuf>,
+    /// The car: its mass and geometry are held, its I_z is the prior.
+    #[arg(long, value_enum, default_value = "rc10")]
+    vehicle: VehicleArg,
+    /// The prior tire [default: snow for fullsize, rc-floor for rc10, asphalt for rc5].
+    #[arg(long, value_enum)]
+    tire: Option<TireArg>,
+    /// The actuators that turn logged commands into the model's input, where a log has no
+    /// applied input.
+    #[arg(long, value_enum, default_value = "realistic")]
+    actuators: ActuatorArg,
+    /// Prediction window [s].
+    #[arg(long, default_value_t = drift::identify::IdentifyParams::default().window)]
+    window: f64,
+    /// Write the `[vehicle]` / `[ground]` TOML block here (else it is printed).
+    #[arg(long, value_name = "OUT.toml")]
+    out: Option<PathBuf>,
+    /// Print every window's prediction error.
+    #[arg(long)]
+    windows: bool,
 }
 
 /// The vehicle presets.
@@ -279,6 +330,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Equilibria(args) => equilibria(&args),
         Command::Sweep(args) => run_sweep(&args),
         Command::Bench(args) => run_bench(&args),
+        Command::Identify(args) => run_identify(&args),
         Command::Check { files } => {
             let mut ok = true;
             for file in &files {
@@ -678,4 +730,184 @@ fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
+    use drift::identify::{Identification, IdentifyParams, Log, Prior, identify};
+    use drift::model::{ActuatorModel, ActuatorParams};
+    let (vehicle, actuators, default_tire) = match args.vehicle {
+        VehicleArg::Fullsize => (
+            VehicleParams::fullsize(),
+            ActuatorParams::fullsize(),
+            TireArg::Snow,
+        ),
+        VehicleArg::Rc10 => (
+            VehicleParams::rc10(),
+            ActuatorParams::rc10(),
+            TireArg::RcFloor,
+        ),
+        VehicleArg::Rc5 => (
+            VehicleParams::rc5(),
+            ActuatorParams::rc5(),
+            TireArg::Asphalt,
+        ),
+    };
+    let prior = Prior {
+        vehicle,
+        tire: tire_preset(args.tire.unwrap_or(default_tire)),
+        actuators: match args.actuators {
+            ActuatorArg::Realistic => ActuatorModel::Realistic(actuators),
+            ActuatorArg::Ideal => ActuatorModel::Ideal,
+        },
+    };
+    let mut rows = Vec::with_capacity(args.logs.len());
+    for path in &args.logs {
+        match drift::io::record::read_trace(path) {
+            Ok(r) => rows.push(r),
+            Err(e) => return Ok(invalid(&e.to_string())),
+        }
+    }
+    let names: Vec<String> = args.logs.iter().map(|p| p.display().to_string()).collect();
+    let logs: Vec<Log<'_>> = names
+        .iter()
+        .zip(&rows)
+        .map(|(name, rows)| Log { name, rows })
+        .collect();
+    let params = IdentifyParams {
+        window: args.window,
+        ..IdentifyParams::default()
+    };
+    let fit: Identification = match identify(&logs, &prior, &params) {
+        Ok(fit) => fit,
+        Err(e) => return Ok(invalid(&e.to_string())),
+    };
+    println!("{}", format_identification(&fit, args.windows));
+    let block = identified_toml(&fit);
+    match &args.out {
+        Some(out) => {
+            write_whole(out, &block)?;
+            println!("wrote {}", out.display());
+        }
+        None => println!("{block}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The magic-formula coefficients of a tire preset.
+fn tire_preset(t: TireArg) -> TireParams {
+    match t {
+        TireArg::Snow => TireParams::SNOW,
+        TireArg::Ice => TireParams::ICE,
+        TireArg::RcFloor => TireParams::RC_FLOOR,
+        TireArg::Asphalt => TireParams::ASPHALT,
+    }
+}
+
+/// The estimates, the parameters not excited and (with `windows`) every window's error.
+fn format_identification(fit: &drift::identify::Identification, windows: bool) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "parameter          estimate     95 % interval              prior   sd/prior sd"
+    );
+    for e in &fit.estimates {
+        let _ = writeln!(
+            s,
+            "{:<12} {:>14.6}   [{:>10.6}, {:>10.6}]   {:>10.6}   {:>6.3}{}{}",
+            e.name,
+            e.value,
+            e.interval.0,
+            e.interval.1,
+            e.prior,
+            e.sd_ratio,
+            if e.excited { "" } else { "  not excited" },
+            if e.at_bound {
+                "  (at its bound C = 2)"
+            } else {
+                ""
+            },
+        );
+    }
+    let missed: Vec<&str> = (fit.estimates.iter())
+        .filter(|e| !e.excited)
+        .map(|e| e.name)
+        .collect();
+    if missed.is_empty() {
+        let _ = writeln!(s, "every parameter was excited");
+    } else {
+        let _ = writeln!(s, "not excited (the prior decides): {}", missed.join(", "));
+    }
+    let n = fit.windows.len();
+    let worst = (fit.windows.iter()).max_by(|a, b| a.position_rms.total_cmp(&b.position_rms));
+    let _ = writeln!(
+        s,
+        "{n} windows, residual RMS {:.5} m in position, {:.5} rad in yaw, {} iterations",
+        fit.position_rms, fit.yaw_rms, fit.iterations
+    );
+    if let Some(w) = worst {
+        let _ = writeln!(
+            s,
+            "worst window: {} at {:.2} s, position RMS {:.4} m, yaw RMS {:.4} rad",
+            w.log, w.start, w.position_rms, w.yaw_rms
+        );
+    }
+    for name in &fit.replayed {
+        let _ = writeln!(
+            s,
+            "{name}: no applied input logged, commands replayed through the actuators"
+        );
+    }
+    if windows {
+        let _ = writeln!(
+            s,
+            "log                    start [s]   position RMS [m]   yaw RMS [rad]"
+        );
+        for w in &fit.windows {
+            let _ = writeln!(
+                s,
+                "{:<20} {:>11.2} {:>18.5} {:>15.5}",
+                w.log, w.start, w.position_rms, w.yaw_rms
+            );
+        }
+    }
+    s
+}
+
+/// The `[vehicle]` and `[ground]` tables of the identified car, as a scenario takes them.
+fn identified_toml(fit: &drift::identify::Identification) -> String {
+    let v = &fit.vehicle;
+    let t = &fit.tire;
+    format!(
+        "# identified by `drift identify` (mass and geometry as given)\n\
+         [vehicle.params]\n\
+         mass = {}\nyaw_inertia = {}\nlf = {}\nlr = {}\n\
+         wheel_radius_front = {}\nwheel_radius_rear = {}\ncg_height = {}\n\
+         gravity = {}\nslip_speed_floor = {}\n\n\
+         [ground]\n\
+         tire = {{ kind = \"pacejka\", b = {}, c = {}, d = {} }}\n",
+        v.mass,
+        v.yaw_inertia,
+        v.lf,
+        v.lr,
+        v.wheel_radius_front,
+        v.wheel_radius_rear,
+        v.cg_height,
+        v.gravity,
+        v.slip_speed_floor,
+        t.b,
+        t.c,
+        t.d
+    )
+}
+
+/// Writes `text` to `path` whole or not at all: through a temporary file beside it.
+fn write_whole(path: &Path, text: &str) -> anyhow::Result<()> {
+    let partial = path.with_extension("toml.partial");
+    std::fs::write(&partial, text)
+        .and_then(|()| std::fs::rename(&partial, path))
+        .with_context(|| format!("writing {}", path.display()))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&partial);
+        })
 }

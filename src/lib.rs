@@ -14,6 +14,7 @@
 //! ```
 
 pub use drift_control as control;
+pub use drift_identify as identify;
 pub use drift_io as io;
 pub use drift_model as model;
 pub use drift_sim as sim;

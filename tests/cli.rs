@@ -476,3 +476,65 @@ fn every_subcommand_has_help_with_an_example() {
         assert!(stdout(&o).contains(cmd));
     }
 }
+
+#[test]
+fn identify_writes_a_block_a_scenario_accepts_and_refuses_a_bad_log_writing_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let run_dir = dir.path().join("excite");
+    let excite = scenarios_dir().join("rc10_excite.toml");
+    let o = drift(&["run", s(&excite), "--out", s(&run_dir), "--duration", "60"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let block = dir.path().join("car.toml");
+    let log = run_dir.join("log.mcap");
+    let o = drift(&["identify", s(&log), "--vehicle", "rc10", "--out", s(&block)]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("95 % interval") && out.contains("windows") && out.contains("wrote "),
+        "{out}"
+    );
+    // The block takes the place of an rc10 scenario's [vehicle] and [ground] as it is.
+    let rc10 = std::fs::read_to_string(scenarios_dir().join("rc10_fixed_circle.toml")).unwrap();
+    let (vehicle, ground) = (
+        "[vehicle]\npreset = \"rc10\"\n",
+        "[ground]\ntire = { kind = \"rc_floor\" }\n",
+    );
+    assert!(rc10.contains(vehicle) && rc10.contains(ground));
+    let identified = format!(
+        "{}\n{}",
+        rc10.replace(vehicle, "").replace(ground, ""),
+        std::fs::read_to_string(&block).unwrap()
+    );
+    let scenario = dir.path().join("identified.toml");
+    std::fs::write(&scenario, identified).unwrap();
+    let o = drift(&["check", s(&scenario)]);
+    assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
+
+    // A file that is not a log: exit 2 naming it, no block written.
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, "not a log").unwrap();
+    let refused = dir.path().join("refused.toml");
+    let o = drift(&["identify", s(&log), s(&bad), "--out", s(&refused)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.mcap"), "{}", stderr(&o));
+    assert!(!refused.exists());
+    // A log too short to identify: the same.
+    let o = drift(&[
+        "run",
+        s(&excite),
+        "--out",
+        s(&dir.path().join("short")),
+        "--duration",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let short = dir.path().join("short").join("log.mcap");
+    let o = drift(&["identify", s(&short), "--out", s(&refused)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("too short") && stderr(&o).contains("log.mcap"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!refused.exists());
+}

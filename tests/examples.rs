@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// The subcommands whose help is read.
-const SUBCOMMANDS: [&str; 5] = ["run", "check", "equilibria", "sweep", "bench"];
+const SUBCOMMANDS: [&str; 6] = ["run", "check", "equilibria", "sweep", "bench", "identify"];
 
 /// The READMEs whose ```sh blocks are read, relative to the repository root.
 const READMES: [&str; 3] = ["README.md", "suites/README.md", "scenarios/README.md"];
@@ -178,6 +178,10 @@ fn check_sensible(dir: &Path, example: &str, o: &Output) {
             assert!(succeeded > 0, "no variant succeeds: {context}");
         }
         "bench" => {}
+        "identify" => assert!(
+            out.contains("95 % interval") && out.contains("wrote "),
+            "{context}"
+        ),
         other => panic!("an example of an unknown command `{other}`: {context}"),
     }
 }
@@ -189,6 +193,14 @@ fn every_example_of_every_help_and_readme_runs_as_written() {
     assert!(examples.len() >= 11, "{examples:?}");
     for (source, example) in &examples {
         let dir = scratch();
+        if example.starts_with("drift identify") {
+            // What the help says to run first: the manoeuvre's log.
+            let o = run(
+                dir.path(),
+                "drift run scenarios/rc10_excite.toml --out runs/rc10_excite",
+            );
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        }
         let o = run(dir.path(), example);
         check_sensible(dir.path(), example, &o);
         eprintln!("ok: {example}  ({source})");

@@ -15,6 +15,7 @@ mod cli;
 mod control_alloc;
 mod determinism;
 mod examples;
+mod identify;
 mod model_integration;
 mod model_properties;
 mod reference;

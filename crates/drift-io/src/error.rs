@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-/// What can go wrong writing a log.
+/// What can go wrong writing or reading a log.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// Reading or writing a file failed.
@@ -14,13 +14,21 @@ pub enum Error {
         /// The cause.
         source: std::io::Error,
     },
-    /// Writing the MCAP log failed.
-    #[error("{path}: writing MCAP: {source}")]
+    /// Writing or reading the MCAP log failed.
+    #[error("{path}: MCAP: {source}")]
     Mcap {
         /// The log file.
         path: PathBuf,
         /// The cause.
         source: mcap::McapError,
+    },
+    /// A log's messages are not what a drift log holds.
+    #[error("{path}: {message}")]
+    Schema {
+        /// The log file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
     },
 }
 

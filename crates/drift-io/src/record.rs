@@ -39,8 +39,10 @@
 //! ```
 
 mod foxglove;
+mod read;
 mod recover;
 
+pub use self::read::read_trace;
 pub use self::recover::{Recovered, recover};
 
 use std::collections::BTreeMap;

@@ -1,0 +1,635 @@
+//! The fit: Levenberg–Marquardt on the multi-step prediction error, in log parameters, with a
+//! Gaussian prior about the preset's values.
+
+use drift_model::{
+    Actuation, ActuatorModel, Rk4, TireModel, TireParams, Vehicle, VehicleParams, VehicleState,
+    wrap_angle,
+};
+use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::windows::{Prepared, prepare};
+
+/// Number of fitted parameters: B, C, D, I_z.
+const P: usize = 4;
+
+/// Free offsets of each window's initial state from the logged one: x, y, ψ, ẋ, ẏ, ψ̇
+/// (the logged state is an estimate; its velocity errors would otherwise bias the fit).
+const Z: usize = 6;
+
+/// Passes of the fit, each with the channels' weights from the previous one's residuals.
+const PASSES: usize = 3;
+
+/// The smallest RMS a channel's weight is made from (\[m\], [rad]): noiseless data.
+const MIN_RMS: f64 = 1e-12;
+
+/// Absolute step of the Jacobian's forward differences in the initial-state offsets
+/// (\[m\], [rad], [m/s], [rad/s]).
+const STATE_STEP: f64 = 1e-7;
+
+/// The fitted parameters' names, as a scenario spells them.
+pub const NAMES: [&str; P] = ["b", "c", "d", "yaw_inertia"];
+
+/// Relative step of the Jacobian's forward differences, in the log parameters [-].
+const JACOBIAN_STEP: f64 = 1e-6;
+
+/// The fit stops when a step lowers the cost by less than this fraction of it [-].
+const COST_TOLERANCE: f64 = 1e-7;
+
+/// z of a two-sided 95 % normal interval [-].
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// How the fit is set up. The defaults are documented choices, not fitted to a car.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IdentifyParams {
+    /// Length of a prediction window \[s\]: long enough that the tire and the inertia shape
+    /// the predicted pose (the yaw dynamics of a drifting car settle in a few tenths of a
+    /// second), short enough that the open-loop prediction of an unstable drift does not
+    /// diverge. Default 1 s, inside the 0.5–2 s of the issue.
+    pub window: f64,
+    /// Standard deviation of the prior on each parameter's logarithm [-]. Default ln 2: the
+    /// preset is taken to be right within a factor of two at one standard deviation.
+    pub prior_log_sd: f64,
+    /// A parameter whose posterior standard deviation is more than this fraction of the
+    /// prior's was not excited: the prior, not the data, decides it [-]. Default 0.3.
+    pub excitation_ratio: f64,
+    /// Fewest usable windows per log. Default 10.
+    pub min_windows: usize,
+    /// Most Levenberg–Marquardt iterations per pass. Default 50.
+    pub max_iterations: usize,
+    /// RK4 substeps per logged interval. Default 1 (the simulator's default).
+    pub substeps: u32,
+}
+
+impl Default for IdentifyParams {
+    fn default() -> Self {
+        Self {
+            window: 1.0,
+            prior_log_sd: std::f64::consts::LN_2,
+            excitation_ratio: 0.3,
+            min_windows: 10,
+            max_iterations: 50,
+            substeps: 1,
+        }
+    }
+}
+
+/// What the fit starts from and holds fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Prior {
+    /// The car: mass and geometry are held; its `yaw_inertia` is the prior's I_z [kg·m²].
+    pub vehicle: VehicleParams,
+    /// The prior's tire (B, C, D) [-].
+    pub tire: TireParams,
+    /// The actuator model that turns logged commands into the model's input, for logs that do
+    /// not hold the applied input.
+    pub actuators: ActuatorModel,
+}
+
+/// One log: its name (for messages) and rows.
+#[derive(Debug, Clone, Copy)]
+pub struct Log<'a> {
+    /// The log's name (its file).
+    pub name: &'a str,
+    /// Its trace rows.
+    pub rows: &'a [drift_io::trace::TraceRow],
+}
+
+/// One fitted parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The name (`b`, `c`, `d`, `yaw_inertia`).
+    pub name: &'static str,
+    /// The estimate (B, C, D [-]; I_z [kg·m²]).
+    pub value: f64,
+    /// The prior's value, in the same unit.
+    pub prior: f64,
+    /// Standard deviation of the estimate's logarithm [-] ≈ its relative standard deviation,
+    /// from the Gauss–Newton Hessian (the Fisher information, with the residuals' own scale).
+    /// It treats the residuals as independent, which the points of one window are not: read
+    /// it as a lower bound.
+    pub log_sd: f64,
+    /// The 95 % interval, exp(ln value ± 1.96 `log_sd`) [unit of the value].
+    pub interval: (f64, f64),
+    /// Whether the data moved it from the prior (posterior over prior standard deviation below
+    /// [`IdentifyParams::excitation_ratio`]).
+    pub excited: bool,
+    /// Posterior over prior standard deviation [-].
+    pub sd_ratio: f64,
+    /// Whether it ended on its bound (C = 2).
+    pub at_bound: bool,
+}
+
+/// The prediction error of one window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowResidual {
+    /// The log's name.
+    pub log: String,
+    /// The window's start time \[s\].
+    pub start: f64,
+    /// RMS position error of the prediction against the logged positions \[m\].
+    pub position_rms: f64,
+    /// RMS yaw error \[rad\].
+    pub yaw_rms: f64,
+}
+
+/// The identified car.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Identification {
+    /// The car with the identified I_z (mass and geometry as given).
+    pub vehicle: VehicleParams,
+    /// The identified tire.
+    pub tire: TireParams,
+    /// B, C, D and I_z, with their intervals.
+    pub estimates: [Estimate; P],
+    /// Every window's prediction error at the estimate.
+    pub windows: Vec<WindowResidual>,
+    /// RMS of the position residuals at the last pass's start \[m\] (the position channel's
+    /// noise, as the fit weighed it).
+    pub position_rms: f64,
+    /// RMS of the yaw residuals at the last pass's start \[rad\].
+    pub yaw_rms: f64,
+    /// Levenberg–Marquardt iterations taken (over both passes).
+    pub iterations: usize,
+    /// Names of the logs whose inputs were replayed through the actuator model.
+    pub replayed: Vec<String>,
+}
+
+/// A window: which log, its first row and its number of steps.
+#[derive(Debug, Clone, Copy)]
+struct WindowRef {
+    log: usize,
+    start: usize,
+    steps: usize,
+}
+
+/// One window's part of the normal equations (unscaled by s²).
+struct WindowSystem {
+    /// JθᵀJθ.
+    a: SMatrix<f64, P, P>,
+    /// JθᵀJz.
+    b: SMatrix<f64, P, Z>,
+    /// JzᵀJz.
+    c: SMatrix<f64, Z, Z>,
+    /// Jθᵀr.
+    g_theta: SVector<f64, P>,
+    /// Jzᵀr.
+    g_z: SVector<f64, Z>,
+}
+
+/// The problem: the prepared logs, their windows and what is held.
+struct Problem<'a> {
+    logs: Vec<Prepared>,
+    windows: Vec<WindowRef>,
+    prior: &'a Prior,
+    substeps: u32,
+    /// Weights of the position [1/m] and yaw [1/rad] residuals: the reciprocals of their
+    /// RMS at the previous pass's estimate (the prior's at the first), so that each channel
+    /// counts by its own noise (an estimated pose lags more in position than in yaw, whose
+    /// filter has the gyro).
+    weights: [f64; 2],
+    /// Prior information of the initial-state offsets, 1/σ² per component: σ = L for the
+    /// position, 1 rad for the yaw, √(g L) for the velocity, √(g/L) for the yaw rate (weak:
+    /// they only keep a window's block regular).
+    z_information: SVector<f64, Z>,
+}
+
+impl Problem<'_> {
+    /// The car and tire of log parameters `theta` = ln [B, C, D, I_z]; `None` where the model
+    /// rejects them (C > 2, a tire that would tip the car).
+    fn model(&self, theta: &SVector<f64, P>) -> Option<(Vehicle, TireModel)> {
+        let tire = TireParams {
+            b: theta[0].exp(),
+            c: theta[1].exp(),
+            d: theta[2].exp(),
+        };
+        let params = VehicleParams {
+            yaw_inertia: theta[3].exp(),
+            ..self.prior.vehicle
+        };
+        let vehicle = Vehicle::new(params).ok()?;
+        let tire = TireModel::Pacejka(tire);
+        vehicle.check_tire(&tire).ok()?;
+        Some((vehicle, tire))
+    }
+
+    /// A window's weighted residuals: per predicted row, x, y and the yaw, each times its
+    /// channel's weight [-], the prediction starting at the logged state plus `z`.
+    fn window(&self, w: WindowRef, model: &(Vehicle, TireModel), z: &SVector<f64, Z>) -> Vec<f64> {
+        let log = &self.logs[w.log];
+        let logged = log.states[w.start].to_array();
+        let mut state = VehicleState::from_array(std::array::from_fn(|i| logged[i] + z[i]));
+        let mut r = Vec::with_capacity(3 * w.steps);
+        for k in w.start..w.start + w.steps {
+            let input: &Actuation = &log.inputs[k];
+            // The interval is positive and finite (checked), so the integrator builds.
+            if let Ok(rk4) = Rk4::new(log.t[k + 1] - log.t[k], self.substeps) {
+                state = model.0.step(&state, input, &model.1, &rk4);
+            }
+            let l = &log.states[k + 1];
+            r.extend([
+                self.weights[0] * (state.x - l.x),
+                self.weights[0] * (state.y - l.y),
+                self.weights[1] * wrap_angle(state.yaw - l.yaw),
+            ]);
+        }
+        r
+    }
+
+    /// Every window's residuals at `theta` and offsets `zs`; `None` if the model rejects
+    /// `theta` or a prediction is not finite.
+    fn residuals(&self, theta: &SVector<f64, P>, zs: &[SVector<f64, Z>]) -> Option<Vec<Vec<f64>>> {
+        let model = self.model(theta)?;
+        let r: Vec<Vec<f64>> = (self.windows.par_iter().zip(zs))
+            .map(|(w, z)| self.window(*w, &model, z))
+            .collect();
+        r.iter().flatten().all(|v| v.is_finite()).then_some(r)
+    }
+
+    /// Each window's normal equations at `theta`, `zs`, whose residuals are `r` (forward
+    /// differences; a parameter whose step the model rejects takes a backward one).
+    fn systems(
+        &self,
+        theta: &SVector<f64, P>,
+        zs: &[SVector<f64, Z>],
+        r: &[Vec<f64>],
+    ) -> Option<Vec<WindowSystem>> {
+        let shifted: Vec<((Vehicle, TireModel), f64)> = (0..P)
+            .map(|i| {
+                let at = |h: f64| {
+                    let mut t = *theta;
+                    t[i] += h;
+                    self.model(&t).map(|m| (m, h))
+                };
+                at(JACOBIAN_STEP).or_else(|| at(-JACOBIAN_STEP))
+            })
+            .collect::<Option<_>>()?;
+        let model = self.model(theta)?;
+        let systems = (self.windows.par_iter().zip(zs).zip(r))
+            .map(|((w, z), r)| {
+                let theta_columns: Vec<Vec<f64>> = (shifted.iter())
+                    .map(|(m, h)| difference(&self.window(*w, m, z), r, *h))
+                    .collect();
+                let z_columns: Vec<Vec<f64>> = (0..Z)
+                    .map(|j| {
+                        let mut zj = *z;
+                        zj[j] += STATE_STEP;
+                        difference(&self.window(*w, &model, &zj), r, STATE_STEP)
+                    })
+                    .collect();
+                let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+                WindowSystem {
+                    a: SMatrix::from_fn(|i, j| dot(&theta_columns[i], &theta_columns[j])),
+                    b: SMatrix::from_fn(|i, j| dot(&theta_columns[i], &z_columns[j])),
+                    c: SMatrix::from_fn(|i, j| dot(&z_columns[i], &z_columns[j])),
+                    g_theta: SVector::from_fn(|i, _| dot(&theta_columns[i], r)),
+                    g_z: SVector::from_fn(|i, _| dot(&z_columns[i], r)),
+                }
+            })
+            .collect();
+        Some(systems)
+    }
+}
+
+/// The weights that give each channel (position, yaw) of `r`, residuals under
+/// `problem.weights`, an RMS of 1.
+fn channel_weights(problem: &Problem<'_>, r: &[Vec<f64>]) -> [f64; 2] {
+    let (mut position, mut yaw, mut n) = (0.0, 0.0, 0usize);
+    for c in r.iter().flat_map(|w| w.chunks(3)) {
+        position += 0.5 * (c[0] * c[0] + c[1] * c[1]);
+        yaw += c[2] * c[2];
+        n += 1;
+    }
+    #[expect(
+        clippy::cast_precision_loss,
+        reason = "residual counts are far below 2^52"
+    )]
+    let n = n.max(1) as f64;
+    let [wp, wy] = problem.weights;
+    // The unweighted RMS of a channel [m], [rad].
+    let rms = |squares: f64, weight: f64| ((squares / n).sqrt() / weight).max(MIN_RMS);
+    [1.0 / rms(position, wp), 1.0 / rms(yaw, wy)]
+}
+
+/// The weighted residuals' mean square per degree of freedom (1 when the weights are the
+/// noise's) [-].
+fn dof_scale(problem: &Problem<'_>, r: &[Vec<f64>]) -> f64 {
+    let n: usize = r.iter().map(Vec::len).sum();
+    #[expect(
+        clippy::cast_precision_loss,
+        reason = "residual counts are far below 2^52"
+    )]
+    let dof = (n as f64 - (P + Z * problem.windows.len()) as f64).max(1.0);
+    sum_squares(r) / dof
+}
+
+/// (f(x + h) − f(x)) / h, entry by entry.
+fn difference(shifted: &[f64], base: &[f64], h: f64) -> Vec<f64> {
+    shifted.iter().zip(base).map(|(a, b)| (a - b) / h).collect()
+}
+
+fn sum_squares<'a>(r: impl IntoIterator<Item = &'a Vec<f64>>) -> f64 {
+    r.into_iter().flatten().map(|v| v * v).sum()
+}
+
+/// A Levenberg–Marquardt step and the marginal Hessian of θ it was solved with.
+struct Step {
+    /// Δθ [-].
+    theta: SVector<f64, P>,
+    /// Δz per window (\[m\], [rad], [m/s], [rad/s]).
+    z: Vec<SVector<f64, Z>>,
+    /// The offsets' Schur complement: the (damped) Hessian of θ alone [-].
+    schur: SMatrix<f64, P, P>,
+}
+
+/// The Levenberg–Marquardt step of the whole problem, the offsets eliminated window by window
+/// (Schur complement), or `None` if a damped block is singular. With `lambda` = 0 its
+/// `schur` is the marginal Hessian of θ.
+fn solve(
+    systems: &[WindowSystem],
+    theta_hessian: &SMatrix<f64, P, P>,
+    theta_gradient: &SVector<f64, P>,
+    zs: &[SVector<f64, Z>],
+    z_information: &SVector<f64, Z>,
+    scale2: f64,
+    lambda: f64,
+) -> Option<Step> {
+    let mut a = *theta_hessian;
+    let mut g = *theta_gradient;
+    for s in systems {
+        a += s.a / scale2;
+        g += s.g_theta / scale2;
+    }
+    for i in 0..P {
+        a[(i, i)] *= 1.0 + lambda;
+    }
+    let mut schur = a;
+    let mut rhs = -g;
+    let mut blocks = Vec::with_capacity(systems.len());
+    for (s, z) in systems.iter().zip(zs) {
+        let mut c = s.c / scale2 + SMatrix::from_diagonal(z_information);
+        for i in 0..Z {
+            c[(i, i)] *= 1.0 + lambda;
+        }
+        let gz = s.g_z / scale2 + z_information.component_mul(z);
+        let c_inv = c.cholesky()?.inverse();
+        let b = s.b / scale2;
+        schur -= b * c_inv * b.transpose();
+        rhs += b * c_inv * gz;
+        blocks.push((c_inv, b, gz));
+    }
+    let dtheta = schur.cholesky()?.solve(&rhs);
+    let dz = blocks
+        .iter()
+        .map(|(c_inv, b, gz)| c_inv * (-gz - b.transpose() * dtheta))
+        .collect();
+    Some(Step {
+        theta: dtheta,
+        z: dz,
+        schur,
+    })
+}
+
+/// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`.
+///
+/// # Errors
+/// [`Error::TooShort`] or [`Error::BadRows`] naming the log; [`Error::NoExcitation`] if no
+/// parameter was excited; [`Error::InvalidParameter`] for a bad setting; [`Error::Model`] for
+/// an invalid vehicle or prior tire.
+pub fn identify(
+    logs: &[Log<'_>],
+    prior: &Prior,
+    params: &IdentifyParams,
+) -> Result<Identification> {
+    let invalid = |name: &str, value: f64, reason: &'static str| Error::InvalidParameter {
+        name: name.to_owned(),
+        value,
+        reason,
+    };
+    if !(params.window.is_finite() && params.window > 0.0) {
+        return Err(invalid("window", params.window, "must be finite and > 0"));
+    }
+    if !(params.prior_log_sd.is_finite() && params.prior_log_sd > 0.0) {
+        return Err(invalid(
+            "prior_log_sd",
+            params.prior_log_sd,
+            "must be finite and > 0",
+        ));
+    }
+    Vehicle::new(prior.vehicle)?.check_tire(&TireModel::Pacejka(prior.tire))?;
+    if let ActuatorModel::Realistic(a) = &prior.actuators {
+        a.validate()?;
+    }
+    let prepared = logs
+        .iter()
+        .map(|log| {
+            prepare(
+                log.name,
+                log.rows,
+                &prior.vehicle,
+                &prior.actuators,
+                params.window,
+                params.min_windows.max(1),
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let windows: Vec<WindowRef> = (prepared.iter().enumerate())
+        .flat_map(|(log, p)| {
+            (p.windows.iter()).map(move |&(start, steps)| WindowRef { log, start, steps })
+        })
+        .collect();
+    let v = &prior.vehicle;
+    let length = v.wheelbase();
+    let speed = (v.gravity * length).sqrt();
+    let mut problem = Problem {
+        logs: prepared,
+        windows,
+        prior,
+        substeps: params.substeps.max(1),
+        weights: [1.0, 1.0],
+        z_information: SVector::from([
+            length.powi(-2),
+            length.powi(-2),
+            1.0,
+            speed.powi(-2),
+            speed.powi(-2),
+            length / v.gravity,
+        ]),
+    };
+    let theta_prior = SVector::<f64, P>::from([
+        prior.tire.b.ln(),
+        prior.tire.c.ln(),
+        prior.tire.d.ln(),
+        prior.vehicle.yaw_inertia.ln(),
+    ]);
+    let upper_c = 2f64.ln();
+    let information = SMatrix::<f64, P, P>::identity() / params.prior_log_sd.powi(2);
+
+    // Each channel's weight is the reciprocal of its RMS residual at the start, then at each
+    // pass's estimate (PASSES passes): the data's noise, estimated, against the priors.
+    let mut zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
+    let mut theta = theta_prior;
+    let mut iterations = 0;
+    let cost_of =
+        |problem: &Problem<'_>, theta: &SVector<f64, P>, zs: &[SVector<f64, Z>], r: &[Vec<f64>]| {
+            let d = theta - theta_prior;
+            let z_cost: f64 = zs
+                .iter()
+                .map(|z| z.component_mul(z).dot(&problem.z_information))
+                .sum();
+            sum_squares(r) + (d.transpose() * information * d)[0] + z_cost
+        };
+    let mut r = Vec::new();
+    for _pass in 0..PASSES {
+        let Some(unit) = problem.residuals(&theta, &zs) else {
+            return Err(invalid(
+                "prior",
+                prior.tire.d,
+                "the prediction from the prior is not finite",
+            ));
+        };
+        problem.weights = channel_weights(&problem, &unit);
+        r = problem.residuals(&theta, &zs).unwrap_or(unit);
+        let mut cost = cost_of(&problem, &theta, &zs, &r);
+        let mut lambda = 1e-3;
+        for _ in 0..params.max_iterations {
+            iterations += 1;
+            let Some(systems) = problem.systems(&theta, &zs, &r) else {
+                break;
+            };
+            let gradient = information * (theta - theta_prior);
+            let mut improved = false;
+            while lambda < 1e12 {
+                let Some(Step {
+                    theta: dtheta,
+                    z: dz,
+                    ..
+                }) = solve(
+                    &systems,
+                    &information,
+                    &gradient,
+                    &zs,
+                    &problem.z_information,
+                    1.0,
+                    lambda,
+                )
+                else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let mut trial = theta + dtheta;
+                trial[1] = trial[1].min(upper_c);
+                let trial_zs: Vec<SVector<f64, Z>> =
+                    zs.iter().zip(&dz).map(|(z, d)| z + d).collect();
+                if let Some(rt) = problem.residuals(&trial, &trial_zs) {
+                    let ct = cost_of(&problem, &trial, &trial_zs, &rt);
+                    if ct < cost {
+                        let gain = (cost - ct) / cost;
+                        theta = trial;
+                        zs = trial_zs;
+                        r = rt;
+                        cost = ct;
+                        lambda = (lambda / 3.0).max(1e-9);
+                        improved = gain > COST_TOLERANCE;
+                        break;
+                    }
+                }
+                lambda *= 4.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+    // The Fisher information with the final residuals' own scale (weighted RMS 1 per degree
+    // of freedom).
+    let scale2 = dof_scale(&problem, &r);
+    let marginal = problem
+        .systems(&theta, &zs, &r)
+        .and_then(|systems| {
+            let gradient = information * (theta - theta_prior);
+            solve(
+                &systems,
+                &information,
+                &gradient,
+                &zs,
+                &problem.z_information,
+                scale2,
+                0.0,
+            )
+        })
+        .map(|step| step.schur);
+    let covariance = marginal.and_then(|h| h.try_inverse()).unwrap_or_else(|| {
+        SMatrix::<f64, P, P>::from_diagonal_element(params.prior_log_sd.powi(2))
+    });
+    let prior_values = [
+        prior.tire.b,
+        prior.tire.c,
+        prior.tire.d,
+        prior.vehicle.yaw_inertia,
+    ];
+    let estimates: [Estimate; P] = std::array::from_fn(|i| {
+        let value = theta[i].exp();
+        let log_sd = covariance[(i, i)].max(0.0).sqrt();
+        let sd_ratio = log_sd / params.prior_log_sd;
+        Estimate {
+            name: NAMES[i],
+            value,
+            prior: prior_values[i],
+            log_sd,
+            interval: (value * (-Z95 * log_sd).exp(), value * (Z95 * log_sd).exp()),
+            excited: sd_ratio < params.excitation_ratio,
+            sd_ratio,
+            at_bound: i == 1 && theta[1] >= upper_c,
+        }
+    });
+    if estimates.iter().all(|e| !e.excited) {
+        return Err(Error::NoExcitation {
+            logs: logs.iter().map(|l| l.name).collect::<Vec<_>>().join(", "),
+            detail: estimates
+                .iter()
+                .map(|e| format!("{} {:.2}", e.name, e.sd_ratio))
+                .collect::<Vec<_>>()
+                .join(", "),
+        });
+    }
+    let windows = (problem.windows.iter().zip(&r))
+        .map(|(w, r)| {
+            let log = &problem.logs[w.log];
+            #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
+            let m = w.steps as f64;
+            let position: f64 = r.chunks(3).map(|c| c[0] * c[0] + c[1] * c[1]).sum();
+            let yaw: f64 = r.chunks(3).map(|c| c[2] * c[2]).sum();
+            let [wp, wy] = problem.weights;
+            WindowResidual {
+                log: log.name.clone(),
+                start: log.t[w.start],
+                position_rms: (position / m).sqrt() / wp,
+                yaw_rms: (yaw / m).sqrt() / wy,
+            }
+        })
+        .collect();
+    Ok(Identification {
+        vehicle: VehicleParams {
+            yaw_inertia: estimates[3].value,
+            ..prior.vehicle
+        },
+        tire: TireParams {
+            b: estimates[0].value,
+            c: estimates[1].value,
+            d: estimates[2].value,
+        },
+        estimates,
+        windows,
+        position_rms: 1.0 / problem.weights[0],
+        yaw_rms: 1.0 / problem.weights[1],
+        iterations,
+        replayed: problem
+            .logs
+            .iter()
+            .filter(|l| l.replayed)
+            .map(|l| l.name.clone())
+            .collect(),
+    })
+}

@@ -1,0 +1,190 @@
+//! Identification from the simulator's own logs (issue 16): the excitation manoeuvre
+//! (`scenarios/rc10_excite.toml`, realistic sensors and actuators) is run, its MCAP log written
+//! and read back, and `drift_identify` fits the tire and the yaw inertia to it, from the
+//! rc10 preset's values as the prior.
+
+use std::path::{Path, PathBuf};
+
+use drift::identify::{Error, Identification, IdentifyParams, Log, Prior, identify};
+use drift::io::record::{McapRecorder, read_trace};
+use drift::io::scenario::ScenarioFile;
+use drift::io::trace::TraceRow;
+use drift::model::{ActuatorModel, ActuatorParams, TireParams, VehicleParams};
+use drift::sim::runner;
+
+use crate::util::scenarios_dir;
+
+/// The floor tire line of the shipped manoeuvre.
+const FLOOR_TIRE: &str = "tire = { kind = \"rc_floor\" }";
+
+/// Runs the excitation manoeuvre on `tire` (a `[ground]` `tire = …` line) with `seed` for
+/// `duration` \[s\] and writes its log into `dir`.
+fn excitation_log(dir: &Path, tire: &str, seed: u64, duration: f64) -> PathBuf {
+    let path = scenarios_dir().join("rc10_excite.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains(FLOOR_TIRE));
+    let text = text.replace(FLOOR_TIRE, tire);
+    let mut scenario = ScenarioFile::parse(&text, &path)
+        .and_then(|f| f.validate(&text, &path))
+        .unwrap();
+    scenario.seed = seed;
+    scenario.duration = duration;
+    let run = runner::run(&scenario).unwrap();
+    write_log(&dir.join(format!("excite_{seed}.mcap")), &run.rows)
+}
+
+/// Writes `rows` as an MCAP log at `path`.
+fn write_log(path: &Path, rows: &[TraceRow]) -> PathBuf {
+    let mut log = McapRecorder::create(path).unwrap();
+    for row in rows {
+        log.write_step(row, &()).unwrap();
+    }
+    log.finish().unwrap();
+    path.to_owned()
+}
+
+fn prior() -> Prior {
+    Prior {
+        vehicle: VehicleParams::rc10(),
+        tire: TireParams::RC_FLOOR,
+        actuators: ActuatorModel::Realistic(ActuatorParams::rc10()),
+    }
+}
+
+fn fit(path: &Path) -> Result<Identification, Error> {
+    let rows = read_trace(path).unwrap();
+    let name = path.display().to_string();
+    identify(
+        &[Log {
+            name: &name,
+            rows: &rows,
+        }],
+        &prior(),
+        &IdentifyParams::default(),
+    )
+}
+
+/// Relative errors of B, C, D and I_z against `truth` and the rc10's I_z.
+fn errors(fit: &Identification, truth: TireParams) -> [f64; 4] {
+    let iz = VehicleParams::rc10().yaw_inertia;
+    [
+        fit.tire.b / truth.b - 1.0,
+        fit.tire.c / truth.c - 1.0,
+        fit.tire.d / truth.d - 1.0,
+        fit.vehicle.yaw_inertia / iz - 1.0,
+    ]
+}
+
+/// The issue's targets: B, C, D within 5 %, I_z within 10 %, every parameter excited.
+fn assert_identified(fit: &Identification, truth: TireParams) {
+    let e = errors(fit, truth);
+    assert!(
+        e[..3].iter().all(|e| e.abs() < 0.05) && e[3].abs() < 0.10,
+        "relative errors B, C, D, I_z {e:?}: {fit:?}"
+    );
+    assert!(fit.estimates.iter().all(|e| e.excited), "{fit:?}");
+    assert_eq!(fit.windows.len(), 179);
+}
+
+#[test]
+fn three_minutes_of_excitation_identify_the_rc10_floor_tire_and_inertia() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = excitation_log(dir.path(), FLOOR_TIRE, 1, 180.0);
+    let a = fit(&log).unwrap();
+    assert_identified(&a, TireParams::RC_FLOOR);
+    // The same log gives the same bits.
+    let b = fit(&log).unwrap();
+    assert_eq!(a.tire.b.to_bits(), b.tire.b.to_bits());
+    assert_eq!(
+        a.vehicle.yaw_inertia.to_bits(),
+        b.vehicle.yaw_inertia.to_bits()
+    );
+}
+
+#[test]
+fn other_tires_are_identified_from_the_floor_tire_prior() {
+    let dir = tempfile::tempdir().unwrap();
+    for truth in [
+        TireParams {
+            b: 8.0,
+            c: 1.6,
+            d: 0.55,
+        },
+        TireParams {
+            b: 4.5,
+            c: 2.0,
+            d: 0.3,
+        },
+    ] {
+        let tire = format!(
+            "tire = {{ kind = \"pacejka\", b = {}, c = {}, d = {} }}",
+            truth.b, truth.c, truth.d
+        );
+        let log = excitation_log(dir.path(), &tire, 2, 180.0);
+        assert_identified(&fit(&log).unwrap(), truth);
+    }
+}
+
+#[test]
+fn without_the_applied_input_the_commands_are_replayed_through_the_actuators() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = excitation_log(dir.path(), FLOOR_TIRE, 3, 180.0);
+    let mut rows = read_trace(&log).unwrap();
+    for r in &mut rows {
+        r.applied_steering = f64::NAN;
+        r.applied_wheel_speed = f64::NAN;
+    }
+    let commanded = write_log(&dir.path().join("commanded.mcap"), &rows);
+    let fit = fit(&commanded).unwrap();
+    assert_eq!(fit.replayed, [commanded.display().to_string()]);
+    assert_identified(&fit, TireParams::RC_FLOOR);
+}
+
+#[test]
+fn unusable_logs_are_refused_naming_the_file_and_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    // Too short: 5 s of driving is 4 windows of 1 s.
+    let short = excitation_log(dir.path(), FLOOR_TIRE, 1, 5.0);
+    let e = fit(&short).unwrap_err().to_string();
+    assert!(
+        e.contains("excite_1.mcap") && e.contains("too short"),
+        "{e}"
+    );
+
+    // Gaps: a quarter of a second missing every 0.8 s leaves no whole window.
+    let rows = read_trace(&excitation_log(dir.path(), FLOOR_TIRE, 2, 60.0)).unwrap();
+    let gappy: Vec<TraceRow> = rows.iter().filter(|r| r.t % 0.8 < 0.55).copied().collect();
+    let gappy = write_log(&dir.path().join("gappy.mcap"), &gappy);
+    let e = fit(&gappy).unwrap_err().to_string();
+    assert!(
+        e.contains("gappy.mcap") && e.contains("gaps") && !e.contains(" 0 gaps"),
+        "{e}"
+    );
+
+    // No excitation: a minute of driving straight at a steady speed.
+    let straight: Vec<TraceRow> = (0..6000)
+        .map(|i| {
+            let t = f64::from(i) * 0.01;
+            TraceRow {
+                t,
+                x: t,
+                vx: 1.0,
+                steering: 0.0,
+                wheel_speed: 20.0,
+                applied_steering: 0.0,
+                applied_wheel_speed: 20.0,
+                ..TraceRow::default()
+            }
+        })
+        .collect();
+    let straight = write_log(&dir.path().join("straight.mcap"), &straight);
+    let e = fit(&straight).unwrap_err();
+    assert!(matches!(e, Error::NoExcitation { .. }), "{e}");
+    assert!(e.to_string().contains("straight.mcap"), "{e}");
+
+    // Not a drift log.
+    let notes = dir.path().join("notes.mcap");
+    std::fs::write(&notes, "a text file").unwrap();
+    let e = read_trace(&notes).unwrap_err().to_string();
+    assert!(e.contains("notes.mcap"), "{e}");
+}
