@@ -92,6 +92,23 @@ fn three_minutes_of_excitation_identify_the_rc10_floor_tire_and_inertia() {
     let log = excitation_log(dir.path(), FLOOR_TIRE, 1, 180.0);
     let a = fit(&log).unwrap();
     assert_identified(&a, TireParams::RC_FLOOR);
+    // The fixed-circle task with the controller built on the identified car: the radius error
+    // from 30 s within 0.3 percentage points of the run with the true car.
+    let scenario =
+        drift::io::scenario::load(&scenarios_dir().join("rc10_fixed_circle.toml")).unwrap();
+    let model = drift::model::Vehicle::new(a.vehicle).unwrap();
+    let from_30 = |run: &runner::Run| {
+        let m = drift::sim::metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        let e = crate::util::from(&m, 30.0);
+        (e.rms.unwrap(), e.max.unwrap())
+    };
+    let truth = from_30(&runner::run(&scenario).unwrap());
+    let identified = from_30(&runner::run_with_model(&scenario, model).unwrap());
+    assert!(
+        (identified.0 - truth.0).abs() < 0.003 && (identified.1 - truth.1).abs() < 0.003,
+        "radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}"
+    );
+    eprintln!("radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}");
     // The same log gives the same bits.
     let b = fit(&log).unwrap();
     assert_eq!(a.tire.b.to_bits(), b.tire.b.to_bits());

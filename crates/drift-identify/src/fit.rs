@@ -37,6 +37,10 @@ const JACOBIAN_STEP: f64 = 1e-6;
 /// The fit stops when a step lowers the cost by less than this fraction of it [-].
 const COST_TOLERANCE: f64 = 1e-7;
 
+/// The fit stops when a step moves no parameter by more than this, in log units (0.001 %)
+/// [-].
+const STEP_TOLERANCE: f64 = 1e-5;
+
 /// z of a two-sided 95 % normal interval [-].
 const Z95: f64 = 1.959_963_984_540_054;
 
@@ -531,7 +535,7 @@ pub fn identify(
                         r = rt;
                         cost = ct;
                         lambda = (lambda / 3.0).max(1e-9);
-                        improved = gain > COST_TOLERANCE;
+                        improved = gain > COST_TOLERANCE && dtheta.amax() > STEP_TOLERANCE;
                         break;
                     }
                 }

@@ -7,18 +7,24 @@
 //! seconds where the car drives. From the logged (estimated) state at each window's start the
 //! model's own step ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts
 //! the window under the logged input: the applied actuation where the log has it (the
-//! simulator's), else the commands through the actuator model ([`Prior::actuators`]). The
-//! residuals are the predicted minus the logged poses: x and y \[m\], and the yaw \[rad\]
-//! times the wheelbase \[m\], so all are lengths. Levenberg–Marquardt minimises
+//! simulator's), else the commands through the actuator model ([`Prior::actuators`]). Each
+//! window's initial state is free (an offset z_w from the logged one, weakly held to it): the
+//! logged state is an estimate, and its velocity errors would otherwise bias the fit. The
+//! residuals are the predicted minus the logged poses, x and y \[m\] weighted by 1/s_p and
+//! the yaw \[rad\] by 1/s_ψ. Levenberg–Marquardt minimises
 //!
 //! ```text
-//! J(θ) = |r(θ)|² / s² + Σ_i ((θ_i − θ_prior,i) / σ_prior)²,   θ = ln [B, C, D, I_z]
+//! J(θ, z) = Σ |r(θ, z_w)|² + Σ_i ((θ_i − θ_prior,i) / σ_prior)² + Σ_w |z_w|²_Z,
+//! θ = ln [B, C, D, I_z]
 //! ```
 //!
-//! with s the residuals' RMS (set at the start, then at a first pass's estimate) and the prior
-//! at the preset's values; C is held ≤ 2 (the model's bound). The covariance is the inverse
-//! of the Gauss–Newton Hessian; a parameter whose posterior standard deviation stays above
-//! [`IdentifyParams::excitation_ratio`] of the prior's is reported as not excited.
+//! with the prior at the preset's values, C held ≤ 2 (the model's bound) and the offsets
+//! eliminated window by window (Schur complement). s_p and s_ψ are the channels' RMS residuals
+//! at the start of each of three passes: each channel counts by its own noise (an estimated
+//! pose lags more in position than in yaw, whose filter has the gyro). The covariance is the
+//! inverse of the Gauss–Newton Hessian of θ with the offsets marginalised; a parameter whose
+//! posterior standard deviation stays above [`IdentifyParams::excitation_ratio`] of the
+//! prior's is reported as not excited.
 //!
 //! Same logs and settings give the same bits (the windows are predicted in parallel, but
 //! collected and summed in order).

@@ -92,10 +92,20 @@ impl Channel {
 /// # Errors
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
+    run_with_model(scenario, scenario.vehicle)
+}
+
+/// Runs a validated scenario with the controller and its estimators built on `model`, a model
+/// of the car other than the simulated one (an identified one, `drift identify`); the physics
+/// stay the scenario's vehicle. `run` is this with the scenario's own vehicle.
+///
+/// # Errors
+/// If the controller cannot be built on `model`.
+pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
     let vehicle = scenario.vehicle;
     let reference = scenario.reference.clone();
-    let mut controller = DriftController::new(scenario.controller.clone(), vehicle, reference)?;
-    let mut estimator = StateEstimator::new(controller.estimator(), vehicle)?;
+    let mut controller = DriftController::new(scenario.controller.clone(), model, reference)?;
+    let mut estimator = StateEstimator::new(controller.estimator(), model)?;
     let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
     let mut actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
     let period = scenario.controller.period;
