@@ -110,10 +110,10 @@ enum Command {
     /// inputs are the logged applied actuation, or the commands through the preset's
     /// actuators (--actuators). Exit code 2 for a log that cannot be identified (too short,
     /// no excitation, gaps, not a drift log), naming the file; then nothing is written.
-    #[command(
-        after_help = "Examples (after `drift run scenarios/rc10_excite.toml --out runs/rc10_excite`):\n  \
-        drift identify runs/rc10_excite/log.mcap --vehicle rc10 --out runs/rc10_excite/car.toml"
-    )]
+    #[command(after_help = "Examples:\n  \
+        drift identify runs/rc10_excite/log.mcap --vehicle rc10 --out runs/rc10_excite/car.toml\n      \
+        the log of `drift run scenarios/rc10_excite.toml --out runs/rc10_excite` (3 minutes\n      \
+        of the excitation manoeuvre, realistic sensors and actuators)")]
     Identify(IdentifyArgs),
 }
 

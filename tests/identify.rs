@@ -205,3 +205,47 @@ fn unusable_logs_are_refused_naming_the_file_and_the_problem() {
     let e = read_trace(&notes).unwrap_err().to_string();
     assert!(e.contains("notes.mcap"), "{e}");
 }
+
+#[test]
+fn the_fullsize_car_on_snow_and_ice_from_the_snow_prior() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = scenarios_dir().join("fullsize_excite.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let snow = "tire = { kind = \"snow\" }";
+    assert!(text.contains(snow));
+    let prior = Prior {
+        vehicle: VehicleParams::fullsize(),
+        tire: TireParams::SNOW,
+        actuators: ActuatorModel::Realistic(ActuatorParams::fullsize()),
+    };
+    for (tire, truth) in [("snow", TireParams::SNOW), ("ice", TireParams::ICE)] {
+        let text = text.replace(snow, &format!("tire = {{ kind = \"{tire}\" }}"));
+        let scenario = ScenarioFile::parse(&text, &path)
+            .and_then(|f| f.validate(&text, &path))
+            .unwrap();
+        let run = runner::run(&scenario).unwrap();
+        let log = write_log(&dir.path().join(format!("{tire}.mcap")), &run.rows);
+        let rows = read_trace(&log).unwrap();
+        let fit = identify(
+            &[Log {
+                name: tire,
+                rows: &rows,
+            }],
+            &prior,
+            &IdentifyParams::default(),
+        )
+        .unwrap();
+        let iz = VehicleParams::fullsize().yaw_inertia;
+        let e = [
+            fit.tire.b / truth.b - 1.0,
+            fit.tire.c / truth.c - 1.0,
+            fit.tire.d / truth.d - 1.0,
+            fit.vehicle.yaw_inertia / iz - 1.0,
+        ];
+        assert!(
+            e[..3].iter().all(|e| e.abs() < 0.05) && e[3].abs() < 0.10,
+            "{tire}: relative errors B, C, D, I_z {e:?}"
+        );
+        assert!(fit.estimates.iter().all(|e| e.excited), "{tire}: {fit:?}");
+    }
+}
