@@ -79,9 +79,9 @@ pub(crate) fn prepare(
     #[expect(
         clippy::cast_possible_truncation,
         clippy::cast_sign_loss,
-        reason = "window / period is positive and small"
+        reason = "window / period is positive; the cast saturates, the clamp bounds it"
     )]
-    let steps = ((window / period).round() as usize).max(1);
+    let steps = ((window / period).round() as usize).clamp(1, rows.len());
 
     let replayed = !rows
         .iter()
