@@ -1,0 +1,55 @@
+//! Identify a car from its own logs: the tire's magic-formula coefficients B, C, D (one tire
+//! for both axles, as the model has) and the yaw inertia I_z, with the mass and geometry given,
+//! by multi-step prediction error.
+//!
+//! The log's rows (the `/trace` of a `drift run` or `drift-onboard` MCAP log, read with
+//! [`drift_io::record::read_trace`]) are cut into windows of [`IdentifyParams::window`]
+//! seconds where the car drives. From the logged (estimated) state at each window's start the
+//! model's own step ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts
+//! the window under the logged input: the applied actuation where the log has it (the
+//! simulator's), else the commands through the actuator model ([`Prior::actuators`]). Each
+//! window's initial state is free (an offset z_w from the logged one, weakly held to it): the
+//! logged state is an estimate, and its velocity errors would otherwise bias the fit. The
+//! residuals are the predicted minus the logged poses, x and y \[m\] weighted by 1/s_p and
+//! the yaw \[rad\] by 1/s_ψ. Levenberg–Marquardt minimises
+//!
+//! ```text
+//! J(θ, z) = Σ |r(θ, z_w)|² + Σ_i ((θ_i − θ_prior,i) / σ_prior)² + Σ_w |z_w|²_Z,
+//! θ = ln [B, C, D, I_z]
+//! ```
+//!
+//! with the prior at the preset's values, C held ≤ 2 (the model's bound) and the offsets
+//! eliminated window by window (Schur complement). s_p and s_ψ are the channels' RMS residuals
+//! at the start of each of three passes: each channel counts by its own noise (an estimated
+//! pose lags more in position than in yaw, whose filter has the gyro). The covariance is the
+//! inverse of the Gauss–Newton Hessian of θ with the offsets marginalised; a parameter whose
+//! posterior standard deviation stays above [`IdentifyParams::excitation_ratio`] of the
+//! prior's is reported as not excited.
+//!
+//! Same logs and settings give the same bits (the windows are predicted in parallel, but
+//! collected and summed in order).
+//!
+//! ```no_run
+//! use drift_identify::{IdentifyParams, Log, Prior, identify};
+//! use drift_model::{ActuatorModel, ActuatorParams, TireParams, VehicleParams};
+//!
+//! let rows = drift_io::record::read_trace(std::path::Path::new("runs/rc10_excite/log.mcap"))?;
+//! let prior = Prior {
+//!     vehicle: VehicleParams::rc10(),
+//!     tire: TireParams::RC_FLOOR,
+//!     actuators: ActuatorModel::Realistic(ActuatorParams::rc10()),
+//! };
+//! let logs = [Log { name: "log.mcap", rows: &rows }];
+//! let fit = identify(&logs, &prior, &IdentifyParams::default())?;
+//! assert!(fit.estimates.iter().all(|e| e.excited));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod error;
+mod fit;
+mod windows;
+
+pub use error::{Error, Result};
+pub use fit::{
+    Estimate, Identification, IdentifyParams, Log, NAMES, Prior, WindowResidual, identify,
+};
