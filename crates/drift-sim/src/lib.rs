@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod csv_trace;
+pub mod env;
 mod error;
 pub mod metrics;
 pub mod output;

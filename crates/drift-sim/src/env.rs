@@ -1,0 +1,696 @@
+//! A learning environment: one car on a scenario's circle task, stepped by an agent's action.
+//!
+//! [`Env`] holds what every episode shares (the scenario's car, ground, task, actuators and
+//! control period, and the [`EnvParams`]); a [`Car`] holds one episode's state. One
+//! [`Env::step`] is one control period of the scenario: the action becomes a command, which
+//! the scenario's actuators turn into the applied input of each of `steps_per_control` RK4
+//! physics steps on the ground's tire under the car (the runner's loop without its sensors: the
+//! agent sees the true state).
+//!
+//! - **Action** [-]: two numbers in [−1, 1] (clipped). [`ActionMode::Direct`]: steering
+//!   `a0 · steering_limit` [rad] and wheel speed from `wheel_speed_limits[0]` (a1 = −1) to
+//!   `wheel_speed_limits[1]` (a1 = 1) [rad/s]. [`ActionMode::Residual`]: the scenario's drift
+//!   controller (on the true state) commands, and `a ⊙ residual_scale` is added; either way the
+//!   command is then clipped to the limits.
+//! - **Observation** ([`OBSERVATION_SIZE`] values): forward and left body velocity u, v [m/s],
+//!   yaw rate r \[rad/s\], sideslip β \[rad\], the relative radius error (d − R)/R [-] of the
+//!   distance d from the task's centre (which may move), the sine and cosine of the centre's
+//!   bearing from the car's heading [-], and the applied steering over `steering_limit` and
+//!   wheel speed over `wheel_speed_limits[1]` [-] (as the last physics step held them).
+//! - **Reward** [-]: `max(0, 1 − wrap(β − β_ref)² − ((d − R)/R)²)`, with β_ref the scenario's
+//!   controller's (mirrored for a clockwise task): 1 holding the drift exactly, 0 far from it.
+//! - **Termination**: the car spins out (|β| > `spin_out_sideslip` above `spin_out_speed`),
+//!   leaves the area (d > `max_distance_ratio` · R) or its state stops being finite (then the
+//!   observation is zeros). **Truncation** after `max_steps` steps.
+//! - **Reset**: the scenario's initial state, position and heading perturbed by
+//!   `initial_noise` · N(0, 1) [m, rad] and the velocities by a tenth of it [m/s, rad/s], from
+//!   the car's PCG generator (seeded by [`Env::reset`]'s seed, else continuing its stream); the
+//!   actuators at rest and the controller new.
+//!
+//! Everything is deterministic: the same seed and actions give the same bits.
+
+use drift_control::reference::{Guidance, Reference};
+use drift_control::{DriftController, StateEstimator};
+use drift_io::scenario::{Ground, Scenario};
+use drift_model::{Actuation, Actuators, Rk4, Vehicle, VehicleState, wrap_angle};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use rand_pcg::Pcg64Mcg;
+
+use crate::error::Result;
+
+/// Values in an observation.
+pub const OBSERVATION_SIZE: usize = 9;
+
+/// An observation (see the module docs for its parts).
+pub type Observation = [f64; OBSERVATION_SIZE];
+
+/// What an action commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ActionMode {
+    /// The action is the command, scaled to the limits.
+    #[default]
+    Direct,
+    /// The action, times `residual_scale`, is added to the drift controller's command.
+    Residual,
+}
+
+/// The environment's settings beside its scenario.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnvParams {
+    /// What an action commands. Default direct.
+    pub mode: ActionMode,
+    /// Steps of an episode before truncation; None: the scenario's duration over its control
+    /// period.
+    pub max_steps: Option<u64>,
+    /// The area: distances from the centre up to this many radii [-], > 1. Default 3.
+    pub max_distance_ratio: f64,
+    /// Spin-out: a sideslip magnitude above this \[rad\], in (0, π]. Default 1.75 (100°).
+    pub spin_out_sideslip: f64,
+    /// Spin-out counts only above this speed [m/s], ≥ 0 (β means little at a standstill).
+    /// Default 1.
+    pub spin_out_speed: f64,
+    /// Spread of the initial position and heading [m, rad] (a tenth of it for the
+    /// velocities), ≥ 0. Default 0.1.
+    pub initial_noise: f64,
+    /// Steering commands within ±this \[rad\], > 0; None: the controller's largest steering.
+    pub steering_limit: Option<f64>,
+    /// Wheel-speed commands within these [rad/s], 0 ≤ low < high; None: 0 to twice the
+    /// wheel speed of the task's drift equilibrium at t = 0.
+    pub wheel_speed_limits: Option<[f64; 2]>,
+    /// A residual action of 1 adds this [rad, rad/s], each > 0; None: a quarter of the
+    /// steering limit and an eighth of the wheel-speed range.
+    pub residual_scale: Option<[f64; 2]>,
+}
+
+impl Default for EnvParams {
+    fn default() -> Self {
+        Self {
+            mode: ActionMode::Direct,
+            max_steps: None,
+            max_distance_ratio: 3.0,
+            spin_out_sideslip: 1.75,
+            spin_out_speed: 1.0,
+            initial_noise: 0.1,
+            steering_limit: None,
+            wheel_speed_limits: None,
+            residual_scale: None,
+        }
+    }
+}
+
+/// What one step gave besides the observation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Transition {
+    /// The step's reward [-], in [0, 1].
+    pub reward: f64,
+    /// The episode ended: spin-out, out of the area, or a non-finite state.
+    pub terminated: bool,
+    /// The episode reached `max_steps`.
+    pub truncated: bool,
+}
+
+/// The drift controller and its state estimator, for the residual mode.
+#[derive(Debug, Clone)]
+struct Pilot {
+    controller: DriftController,
+    estimator: StateEstimator,
+}
+
+/// One episode's state.
+#[derive(Debug, Clone)]
+pub struct Car {
+    state: VehicleState,
+    applied: Actuation,
+    actuators: Actuators,
+    pilot: Option<Pilot>,
+    steps: u64,
+    rng: Pcg64Mcg,
+    done: bool,
+}
+
+impl Car {
+    /// The state [x, y, ψ, ẋ, ẏ, ψ̇] (world frame).
+    #[must_use]
+    pub fn state(&self) -> &VehicleState {
+        &self.state
+    }
+
+    /// Steps taken in this episode.
+    #[must_use]
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+}
+
+/// What every episode shares: the scenario's car, ground, task and actuators, and the
+/// [`EnvParams`].
+#[derive(Debug, Clone)]
+pub struct Env {
+    vehicle: Vehicle,
+    rk4: Rk4,
+    ground: Ground,
+    reference: Reference,
+    initial: VehicleState,
+    period: f64,
+    steps_per_control: u32,
+    /// β_ref of a counter-clockwise drift \[rad\].
+    beta_ref: f64,
+    params: EnvParams,
+    max_steps: u64,
+    low: [f64; 2],
+    high: [f64; 2],
+    residual_scale: [f64; 2],
+    /// A car at rest before its first reset: the actuators at rest, the controller new.
+    fresh: Car,
+}
+
+impl Env {
+    /// The environment of `scenario` (its sensors are not used) with `params`.
+    ///
+    /// # Errors
+    /// [`drift_model::Error::InvalidParameter`] (in [`crate::Error::Model`]) naming the
+    /// offending field of `params`; the scenario's controller or actuators failing to build.
+    pub fn new(scenario: &Scenario, params: &EnvParams) -> Result<Self> {
+        check(params)?;
+        let vehicle = scenario.vehicle;
+        let controller = DriftController::new(
+            scenario.controller.clone(),
+            vehicle,
+            scenario.reference.clone(),
+        )?;
+        let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
+        let actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
+        let period = scenario.controller.period;
+        let beta_ref = scenario.controller.sideslip.beta_ref;
+        let sideslip = &scenario.controller.sideslip;
+        let steering_limit = params
+            .steering_limit
+            .unwrap_or(sideslip.steering_max.max(-sideslip.steering_min));
+        let [low, high] = match params.wheel_speed_limits {
+            Some(limits) => limits,
+            None => {
+                let radius = 1.0 / scenario.reference.nominal_curvature();
+                let initial = scenario.initial;
+                let tire = scenario.ground.tire_at(0.0, initial.x, initial.y);
+                let drift = vehicle.drift_equilibria(radius, beta_ref, &tire)?;
+                let omega = drift.first().map_or(f64::NAN, |e| e.wheel_speed);
+                positive("wheel_speed_limits (twice the drift's wheel speed)", omega)?;
+                [0.0, 2.0 * omega]
+            }
+        };
+        let residual_scale = params
+            .residual_scale
+            .unwrap_or([steering_limit / 4.0, (high - low) / 8.0]);
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "duration/period is positive and far below 2^64"
+        )]
+        let max_steps = params
+            .max_steps
+            .unwrap_or((scenario.duration / period).round() as u64);
+        let pilot = match params.mode {
+            ActionMode::Direct => None,
+            ActionMode::Residual => Some(Pilot {
+                estimator: StateEstimator::new(controller.estimator(), vehicle)?,
+                controller,
+            }),
+        };
+        let fresh = Car {
+            state: scenario.initial,
+            applied: scenario.resting_actuation(),
+            actuators,
+            pilot,
+            steps: 0,
+            rng: Pcg64Mcg::seed_from_u64(0),
+            done: false,
+        };
+        let env = Self {
+            vehicle,
+            rk4,
+            ground: scenario.ground.clone(),
+            reference: scenario.reference.clone(),
+            initial: scenario.initial,
+            period,
+            steps_per_control: scenario.steps_per_control,
+            beta_ref,
+            params: *params,
+            max_steps,
+            low: [-steering_limit, low],
+            high: [steering_limit, high],
+            residual_scale,
+            fresh,
+        };
+        env.check_limits()?;
+        Ok(env)
+    }
+
+    fn check_limits(&self) -> Result<()> {
+        positive("steering_limit", self.high[0])?;
+        if !(self.low[1] >= 0.0 && self.high[1] > self.low[1] && self.high[1].is_finite()) {
+            return Err(invalid(
+                "wheel_speed_limits",
+                self.high[1],
+                "must be finite with 0 <= low < high",
+            ));
+        }
+        positive("residual_scale", self.residual_scale[0])?;
+        positive("residual_scale", self.residual_scale[1])?;
+        if self.max_steps == 0 {
+            return Err(invalid("max_steps", 0.0, "must be > 0"));
+        }
+        Ok(())
+    }
+
+    /// A car at rest at the scenario's initial state, its generator seeded by `seed`; call
+    /// [`reset`](Self::reset) before stepping it.
+    #[must_use]
+    pub fn car(&self, seed: u64) -> Car {
+        let mut car = self.fresh.clone();
+        car.rng = Pcg64Mcg::seed_from_u64(seed);
+        car
+    }
+
+    /// The smallest commands [steering \[rad\], wheel speed [rad/s]].
+    #[must_use]
+    pub fn command_low(&self) -> [f64; 2] {
+        self.low
+    }
+
+    /// The largest commands [steering \[rad\], wheel speed [rad/s]].
+    #[must_use]
+    pub fn command_high(&self) -> [f64; 2] {
+        self.high
+    }
+
+    /// What a residual action of 1 adds [rad, rad/s].
+    #[must_use]
+    pub fn residual_scale(&self) -> [f64; 2] {
+        self.residual_scale
+    }
+
+    /// Steps of an episode before truncation.
+    #[must_use]
+    pub fn max_steps(&self) -> u64 {
+        self.max_steps
+    }
+
+    /// Time of one step \[s\]: the scenario's control period.
+    #[must_use]
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The task's centre \[m\] and radius \[m\] at the episode time of `car`.
+    #[must_use]
+    pub fn circle(&self, car: &Car) -> ([f64; 2], f64) {
+        let Guidance::Circle(c) = self.guidance(car);
+        (c.center, c.radius)
+    }
+
+    fn guidance(&self, car: &Car) -> Guidance {
+        self.reference.at(self.time(car.steps), &car.state)
+    }
+
+    #[expect(
+        clippy::cast_precision_loss,
+        reason = "step counts stay far below 2^52"
+    )]
+    fn time(&self, steps: u64) -> f64 {
+        steps as f64 * self.period
+    }
+
+    /// Starts an episode of `car` (see the module docs), reseeding its generator with `seed`
+    /// if given; writes the first observation into `obs`.
+    pub fn reset(&self, car: &mut Car, seed: Option<u64>, obs: &mut Observation) {
+        let mut rng = match seed {
+            Some(seed) => Pcg64Mcg::seed_from_u64(seed),
+            None => car.rng.clone(),
+        };
+        let mut noise = |scale: f64| scale * self.params.initial_noise * gaussian(&mut rng);
+        let i = self.initial;
+        let state = VehicleState {
+            x: i.x + noise(1.0),
+            y: i.y + noise(1.0),
+            yaw: i.yaw + noise(1.0),
+            vx: i.vx + noise(0.1),
+            vy: i.vy + noise(0.1),
+            yaw_rate: i.yaw_rate + noise(0.1),
+        };
+        car.state = state;
+        car.applied = self.fresh.applied;
+        car.actuators.copy_from(&self.fresh.actuators);
+        car.pilot.clone_from(&self.fresh.pilot);
+        car.steps = 0;
+        car.rng = rng;
+        car.done = false;
+        self.observe(car, obs);
+    }
+
+    /// One control period of `car` under `action` [-] (see the module docs); writes the next
+    /// observation into `obs`.
+    pub fn step(&self, car: &mut Car, action: [f64; 2], obs: &mut Observation) -> Transition {
+        let t = self.time(car.steps);
+        let a = action.map(|a| a.clamp(-1.0, 1.0));
+        let command = match &mut car.pilot {
+            None => [
+                a[0] * self.high[0],
+                self.low[1] + 0.5 * (a[1] + 1.0) * (self.high[1] - self.low[1]),
+            ],
+            Some(pilot) => {
+                let output =
+                    pilot
+                        .controller
+                        .step_through(&mut pilot.estimator, t, Some(&car.state));
+                [
+                    output.command.steering + a[0] * self.residual_scale[0],
+                    output.command.wheel_speed + a[1] * self.residual_scale[1],
+                ]
+            }
+        };
+        let command = Actuation {
+            steering: command[0].clamp(self.low[0], self.high[0]),
+            wheel_speed: command[1].clamp(self.low[1], self.high[1]),
+        };
+        let first = car.steps * u64::from(self.steps_per_control);
+        for i in 0..u64::from(self.steps_per_control) {
+            car.applied = car.actuators.step(&command);
+            #[expect(
+                clippy::cast_precision_loss,
+                reason = "step counts stay far below 2^52"
+            )]
+            let t0 = (first + i) as f64 * self.rk4.dt;
+            let s = &car.state;
+            let tire = self.ground.tire_at(t0, s.x, s.y);
+            car.state = self.vehicle.step(s, &car.applied, &tire, &self.rk4);
+        }
+        car.steps += 1;
+        let transition = self.observe(car, obs);
+        car.done = transition.terminated || transition.truncated;
+        transition
+    }
+
+    /// [`step`](Self::step), or, if the car's last step ended its episode, [`reset`](Self::reset)
+    /// without a seed and a transition of reward 0, neither terminated nor truncated (the
+    /// action is ignored): Gymnasium's next-step autoreset.
+    pub fn step_or_reset(
+        &self,
+        car: &mut Car,
+        action: [f64; 2],
+        obs: &mut Observation,
+    ) -> Transition {
+        if car.done {
+            self.reset(car, None, obs);
+            Transition::default()
+        } else {
+            self.step(car, action, obs)
+        }
+    }
+
+    /// Writes the observation of `car` into `obs` and returns the reward and termination of
+    /// being there (truncation counts the car's steps).
+    fn observe(&self, car: &Car, obs: &mut Observation) -> Transition {
+        let s = &car.state;
+        let Guidance::Circle(circle) = self.guidance(car);
+        let sign = circle.direction.sign();
+        let (dx, dy) = (circle.center[0] - s.x, circle.center[1] - s.y);
+        let distance = dx.hypot(dy);
+        let radius_error = (distance - circle.radius) / circle.radius;
+        let (sin_yaw, cos_yaw) = s.yaw.sin_cos();
+        let (bearing_sin, bearing_cos) = if distance > 0.0 {
+            (
+                (-sin_yaw * dx + cos_yaw * dy) / distance,
+                (cos_yaw * dx + sin_yaw * dy) / distance,
+            )
+        } else {
+            (0.0, 1.0)
+        };
+        let body = s.body_velocity();
+        let beta = s.sideslip();
+        *obs = [
+            body.forward,
+            body.left,
+            s.yaw_rate,
+            beta,
+            radius_error,
+            bearing_sin,
+            bearing_cos,
+            car.applied.steering / self.high[0],
+            car.applied.wheel_speed / self.high[1],
+        ];
+        if !obs.iter().all(|v| v.is_finite()) {
+            *obs = [0.0; OBSERVATION_SIZE];
+            return Transition {
+                reward: 0.0,
+                terminated: true,
+                truncated: false,
+            };
+        }
+        let beta_error = wrap_angle(beta - sign * self.beta_ref);
+        let reward = (1.0 - beta_error * beta_error - radius_error * radius_error).max(0.0);
+        let spun_out =
+            beta.abs() > self.params.spin_out_sideslip && s.speed() > self.params.spin_out_speed;
+        let terminated = spun_out || distance > self.params.max_distance_ratio * circle.radius;
+        Transition {
+            reward,
+            terminated,
+            truncated: !terminated && car.steps >= self.max_steps,
+        }
+    }
+}
+
+/// Checks the values of `params` that need no scenario.
+fn check(params: &EnvParams) -> Result<()> {
+    if !(params.max_distance_ratio > 1.0 && params.max_distance_ratio.is_finite()) {
+        return Err(invalid(
+            "max_distance_ratio",
+            params.max_distance_ratio,
+            "must be finite and > 1",
+        ));
+    }
+    if !(params.spin_out_sideslip > 0.0 && params.spin_out_sideslip <= std::f64::consts::PI) {
+        return Err(invalid(
+            "spin_out_sideslip",
+            params.spin_out_sideslip,
+            "must be in (0, pi]",
+        ));
+    }
+    non_negative("spin_out_speed", params.spin_out_speed)?;
+    non_negative("initial_noise", params.initial_noise)
+}
+
+fn invalid(name: &'static str, value: f64, reason: &'static str) -> crate::Error {
+    drift_model::Error::InvalidParameter {
+        name,
+        value,
+        reason,
+    }
+    .into()
+}
+
+fn positive(name: &'static str, value: f64) -> Result<()> {
+    if value > 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(name, value, "must be finite and > 0"))
+    }
+}
+
+fn non_negative(name: &'static str, value: f64) -> Result<()> {
+    if value >= 0.0 && value.is_finite() {
+        Ok(())
+    } else {
+        Err(invalid(name, value, "must be finite and >= 0"))
+    }
+}
+
+/// A standard normal sample.
+fn gaussian(rng: &mut Pcg64Mcg) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drift_io::scenario::ScenarioFile;
+    use std::path::Path;
+
+    const FIXED: &str = include_str!("../../../scenarios/fixed_circle_ideal.toml");
+
+    fn scenario(text: &str) -> Scenario {
+        let path = Path::new("scenario.toml");
+        ScenarioFile::parse(text, path)
+            .and_then(|f| f.validate(text, path))
+            .unwrap()
+    }
+
+    fn bits(obs: &Observation) -> [u64; OBSERVATION_SIZE] {
+        obs.map(f64::to_bits)
+    }
+
+    /// `steps` steps of `action` from a reset with `seed`: the observations.
+    fn rollout(env: &Env, seed: u64, steps: usize, action: [f64; 2]) -> Vec<Observation> {
+        let mut car = env.car(0);
+        let mut obs = [0.0; OBSERVATION_SIZE];
+        env.reset(&mut car, Some(seed), &mut obs);
+        let mut all = vec![obs];
+        for _ in 0..steps {
+            env.step(&mut car, action, &mut obs);
+            all.push(obs);
+        }
+        all
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_bits_and_another_seed_other_ones() {
+        let env = Env::new(&scenario(FIXED), &EnvParams::default()).unwrap();
+        let a = rollout(&env, 7, 50, [0.2, 0.1]);
+        let b = rollout(&env, 7, 50, [0.2, 0.1]);
+        let c = rollout(&env, 8, 50, [0.2, 0.1]);
+        assert!(a.iter().zip(&b).all(|(a, b)| bits(a) == bits(b)));
+        assert_ne!(bits(&a[0]), bits(&c[0]));
+        // A reset without a seed continues the generator: a new start each time.
+        let mut car = env.car(3);
+        let (mut first, mut second) = ([0.0; OBSERVATION_SIZE], [0.0; OBSERVATION_SIZE]);
+        env.reset(&mut car, None, &mut first);
+        env.reset(&mut car, None, &mut second);
+        assert_ne!(bits(&first), bits(&second));
+    }
+
+    #[test]
+    fn a_zero_residual_is_the_runners_closed_loop_bit_for_bit() {
+        let mut s = scenario(FIXED);
+        s.duration = 20.0;
+        let params = EnvParams {
+            mode: ActionMode::Residual,
+            initial_noise: 0.0,
+            ..EnvParams::default()
+        };
+        let env = Env::new(&s, &params).unwrap();
+        let run = crate::runner::run(&s).unwrap();
+        let mut car = env.car(0);
+        let mut obs = [0.0; OBSERVATION_SIZE];
+        env.reset(&mut car, Some(1), &mut obs);
+        let mut rewards = Vec::new();
+        for row in &run.rows {
+            let s = car.state();
+            assert_eq!(
+                [s.x, s.y, s.yaw].map(f64::to_bits),
+                [row.x, row.y, row.yaw].map(f64::to_bits),
+                "t = {}",
+                row.t
+            );
+            let step = env.step(&mut car, [0.0, 0.0], &mut obs);
+            assert!(!step.terminated, "t = {}", row.t);
+            rewards.push(step.reward);
+        }
+        assert_eq!(env.max_steps(), 2000);
+        // The controller holds the drift by the end: β and the radius on target.
+        let last: f64 = rewards[1500..].iter().sum::<f64>() / 500.0;
+        assert!(last > 0.99, "{last}");
+    }
+
+    #[test]
+    fn direct_actions_span_the_limits_and_are_clipped() {
+        let params = EnvParams {
+            steering_limit: Some(0.3),
+            wheel_speed_limits: Some([10.0, 50.0]),
+            initial_noise: 0.0,
+            ..EnvParams::default()
+        };
+        let env = Env::new(&scenario(FIXED), &params).unwrap();
+        let mut car = env.car(0);
+        let mut obs = [0.0; OBSERVATION_SIZE];
+        env.reset(&mut car, Some(0), &mut obs);
+        env.step(&mut car, [-5.0, 0.5], &mut obs);
+        // Ideal actuators: the applied input is the command.
+        assert_eq!(car.applied.steering, -0.3);
+        assert_eq!(car.applied.wheel_speed, 40.0);
+        assert_eq!(obs[7], -1.0);
+        assert_eq!(obs[8], 0.8);
+        assert_eq!(env.command_low(), [-0.3, 10.0]);
+        assert_eq!(env.command_high(), [0.3, 50.0]);
+    }
+
+    #[test]
+    fn leaving_the_area_spinning_out_and_the_step_limit_end_episodes() {
+        let params = EnvParams {
+            max_steps: Some(5),
+            ..EnvParams::default()
+        };
+        let env = Env::new(&scenario(FIXED), &params).unwrap();
+        let mut car = env.car(0);
+        let mut obs = [0.0; OBSERVATION_SIZE];
+        env.reset(&mut car, Some(0), &mut obs);
+        let flags: Vec<_> = (0..5)
+            .map(|_| env.step(&mut car, [0.0, -1.0], &mut obs).truncated)
+            .collect();
+        assert_eq!(flags, [false, false, false, false, true]);
+        // The next-step autoreset: a new episode, reward 0, no flags.
+        let after = env.step_or_reset(&mut car, [0.0, 0.0], &mut obs);
+        assert_eq!(after, Transition::default());
+        assert_eq!(car.steps(), 0);
+
+        car.state.x = 40.0; // 40 m from the centre of a 10 m circle, more than 3 R
+        assert!(env.step(&mut car, [0.0, 0.0], &mut obs).terminated);
+
+        env.reset(&mut car, Some(0), &mut obs);
+        car.state.vx = 0.0;
+        car.state.vy = 5.0; // moving sideways, β = 90°: not yet a spin-out
+        assert!(!env.step(&mut car, [0.0, 0.0], &mut obs).terminated);
+        car.state.vx = -5.0;
+        car.state.vy = 0.5; // moving backwards, β near 180°
+        let spun = env.step(&mut car, [0.0, 0.0], &mut obs);
+        assert!(spun.terminated && !spun.truncated);
+    }
+
+    #[test]
+    fn bad_parameters_name_their_field() {
+        let s = scenario(FIXED);
+        let cases = [
+            (
+                EnvParams {
+                    max_distance_ratio: 0.5,
+                    ..EnvParams::default()
+                },
+                "max_distance_ratio",
+            ),
+            (
+                EnvParams {
+                    steering_limit: Some(-1.0),
+                    ..EnvParams::default()
+                },
+                "steering_limit",
+            ),
+            (
+                EnvParams {
+                    wheel_speed_limits: Some([30.0, 20.0]),
+                    ..EnvParams::default()
+                },
+                "wheel_speed_limits",
+            ),
+            (
+                EnvParams {
+                    max_steps: Some(0),
+                    ..EnvParams::default()
+                },
+                "max_steps",
+            ),
+            (
+                EnvParams {
+                    initial_noise: f64::NAN,
+                    ..EnvParams::default()
+                },
+                "initial_noise",
+            ),
+        ];
+        for (params, field) in cases {
+            let err = Env::new(&s, &params).unwrap_err();
+            let crate::Error::Model(drift_model::Error::InvalidParameter { name, .. }) = err else {
+                panic!("{err}");
+            };
+            assert_eq!(name, field);
+        }
+    }
+}
