@@ -299,5 +299,51 @@ fn kalman(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, model, batch, controller, simulation, kalman);
+/// One step of the learning environment's car (`drift::sim::env`, the hot path of the Python
+/// vector env), direct and residual, on the ideal fixed circle, over 1024 cars in turn with
+/// next-step autoresets (episodes of 3000 steps).
+fn learning_env(c: &mut Criterion) {
+    use drift::sim::env::{ActionMode, Env, EnvParams, OBSERVATION_SIZE};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fixed_circle_ideal.toml");
+    let s = scenario::load(&path).expect("the scenario is valid");
+    let mut group = c.benchmark_group("env");
+    group.throughput(Throughput::Elements(1024));
+    for (name, mode) in [
+        ("direct", ActionMode::Direct),
+        ("residual", ActionMode::Residual),
+    ] {
+        let params = EnvParams {
+            mode,
+            max_steps: Some(3000),
+            ..EnvParams::default()
+        };
+        let env = Env::new(&s, &params).expect("the parameters are valid");
+        let mut obs = vec![[0.0; OBSERVATION_SIZE]; 1024];
+        let mut cars: Vec<_> = (0..1024u64).map(|i| env.car(i)).collect();
+        for (car, o) in cars.iter_mut().zip(&mut obs) {
+            env.reset(car, None, o);
+        }
+        let action = [0.3, 0.2];
+        group.bench_function(format!("step_1024_{name}"), |b| {
+            b.iter(|| {
+                let mut reward = 0.0;
+                for (car, o) in cars.iter_mut().zip(&mut obs) {
+                    reward += env.step_or_reset(car, black_box(action), o).reward;
+                }
+                reward
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    model,
+    batch,
+    controller,
+    simulation,
+    kalman,
+    learning_env
+);
 criterion_main!(benches);

@@ -1,11 +1,11 @@
 """Simulate the paper's fixed-circle task and plot it, then drive the same car from Python.
 
-    pip install ./crates/drift-py matplotlib
+    pip install "./crates/drift-py[gym]" matplotlib
     python crates/drift-py/examples/drift_demo.py [scenarios/fixed_circle.toml] [-o drift_demo.png]
 
 Panels: the path with the task circle; sideslip beta against beta_ref; the relative radius error
 (log scale); the steering and wheel-speed commands. A second figure row shows the same task run
-from Python: the Rust `Controller` on the true state of `DriftEnv` (RK4 in Rust), step by step.
+from Python: the Rust `Controller` on the true state of the Gymnasium `DriftEnv`, step by step.
 """
 
 import argparse
@@ -25,19 +25,23 @@ REPO = Path(__file__).resolve().parents[3]
 
 
 def python_loop(seconds: float) -> dict[str, np.ndarray]:
-    env = DriftEnv(max_steps=int(seconds / 0.01))
+    env = DriftEnv(max_steps=round(seconds / 0.01))
     env.reset(seed=1)
+    (_, w_lo), (d_hi, w_hi) = env.command_low, env.command_high
     ctl = drift_rc.Controller()
     rows = []
     for k in range(env.max_steps):
+        x, y = env.state[:2]
         steering, wheel_speed = ctl.step_with_state(k * env.dt, env.state)
-        obs, _, terminated, truncated, _ = env.step([steering, wheel_speed])
-        rows.append([k * env.dt, *obs, steering, wheel_speed])
+        # The command as the env's normalised action in [-1, 1].
+        action = [steering / d_hi, 2.0 * (wheel_speed - w_lo) / (w_hi - w_lo) - 1.0]
+        obs, _, terminated, truncated, _ = env.step(action)
+        rows.append([k * env.dt, x, y, obs[3], obs[4], steering, wheel_speed])
         if terminated or truncated:
             break
     a = np.array(rows)
-    return {"t": a[:, 0], "x": a[:, 1], "y": a[:, 2], "beta": a[:, 7], "err": a[:, 8],
-            "delta": a[:, 9], "omega": a[:, 10]}
+    return {"t": a[:, 0], "x": a[:, 1], "y": a[:, 2], "beta": a[:, 3], "err": a[:, 4],
+            "delta": a[:, 5], "omega": a[:, 6]}
 
 
 def main() -> None:

@@ -13,8 +13,10 @@
 mod columns;
 mod control;
 mod convert;
+mod env;
 mod errors;
 mod model;
+mod parallel;
 mod sim;
 
 use pyo3::prelude::*;
@@ -31,6 +33,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::Tire>()?;
     m.add_class::<model::Vehicle>()?;
     m.add_class::<control::Controller>()?;
+    m.add_class::<env::EnvBatch>()?;
+    m.add_function(wrap_pyfunction!(env::builtin_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(model::drift_equilibria, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trace_columns, m)?)?;

@@ -5,12 +5,10 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
-use rayon::ThreadPool;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Mutex, PoisonError};
 
 use crate::convert::{matrix_of, state_of};
 use crate::errors;
+use crate::parallel::{pool, share};
 
 /// Physical parameters of the bicycle model, SI units (a frozen value).
 #[pyclass(module = "drift_rc._native", frozen, eq)]
@@ -495,7 +493,7 @@ type Rows<'a> = (&'a [[f64; 6]], &'a [[f64; 2]], &'a mut [[f64; 6]]);
 /// Applies `kernel` to the rows of `states` (N, 6) and `inputs` (N, 2) without the GIL, into a
 /// new (N, 6) array: `kernel(states, inputs, out)` gets matching runs of rows. Batches of
 /// `2 * rows_per_task` rows or more are split into tasks of `rows_per_task` rows and shared
-/// with the worker pool ([`share`]). C-contiguous float64 input is read in place and the kernel
+/// with the worker pool ([`share`](crate::parallel::share)). C-contiguous float64 input is read in place and the kernel
 /// writes straight into the result; other layouts are copied once.
 fn batch<'py>(
     py: Python<'py>,
@@ -552,64 +550,6 @@ fn batch<'py>(
         });
     }
     Ok(out)
-}
-
-/// Runs `kernel` on every task, on the calling thread and `pool.current_num_threads() − 1`
-/// workers, each claiming the next unclaimed task.
-///
-/// The caller starts at once rather than handing everything to the pool and waiting for its
-/// sleeping threads to wake, which on a 2-core VM takes about as long as the workers save on a
-/// 1000-row batch; workers that wake late find fewer tasks, or none.
-fn share<'a>(pool: &ThreadPool, tasks: Vec<Rows<'a>>, kernel: &(impl Fn(Rows<'a>) + Sync)) {
-    let tasks: Vec<Mutex<Option<Rows<'a>>>> =
-        tasks.into_iter().map(|t| Mutex::new(Some(t))).collect();
-    let next = AtomicUsize::new(0);
-    let work = || {
-        while let Some(slot) = tasks.get(next.fetch_add(1, Ordering::Relaxed)) {
-            let task = slot.lock().unwrap_or_else(PoisonError::into_inner).take();
-            if let Some(task) = task {
-                kernel(task);
-            }
-        }
-    };
-    pool.in_place_scope(|scope| {
-        for _ in 1..pool.current_num_threads() {
-            scope.spawn(|_| work());
-        }
-        work();
-    });
-}
-
-/// The worker pool of the batch calls, one per process.
-mod pool {
-    use std::sync::{Arc, Mutex, PoisonError};
-
-    use rayon::{ThreadPool, ThreadPoolBuilder};
-
-    /// (process id, pool): a forked child (`multiprocessing`) inherits the parent's pool
-    /// without its threads, and builds its own.
-    static POOL: Mutex<Option<(u32, Arc<ThreadPool>)>> = Mutex::new(None);
-
-    /// The pool of this process: `RAYON_NUM_THREADS` threads, default one per core; None if
-    /// no thread can be started (the caller then works alone).
-    pub fn get() -> Option<Arc<ThreadPool>> {
-        let mut slot = POOL.lock().unwrap_or_else(PoisonError::into_inner);
-        let pid = std::process::id();
-        if let Some((owner, pool)) = slot.as_ref()
-            && *owner == pid
-        {
-            return Some(Arc::clone(pool));
-        }
-        // The threads of an inherited pool do not exist here: never touch (or drop) it.
-        std::mem::forget(slot.take());
-        let pool = ThreadPoolBuilder::new()
-            .thread_name(|i| format!("drift-rc-{i}"))
-            .build()
-            .ok()
-            .map(Arc::new)?;
-        *slot = Some((pid, Arc::clone(&pool)));
-        Some(pool)
-    }
 }
 
 /// Every counter-clockwise drift equilibrium of `vehicle` (default the full-size car) on a

@@ -17,10 +17,33 @@ pub fn trace_columns() -> Vec<&'static str> {
     TraceRow::COLUMNS.iter().map(|c| c.name).collect()
 }
 
-/// Where the scenario comes from.
-enum Source {
+/// Where a scenario comes from: a path, or TOML text.
+pub enum Source {
     File(PathBuf),
     Text(String),
+}
+
+impl Source {
+    /// A `str` containing a newline or `=` is TOML text; any other `str` or `os.PathLike` is
+    /// a path.
+    pub fn of(scenario: &Bound<'_, PyAny>) -> PyResult<Self> {
+        Ok(match scenario.extract::<String>() {
+            Ok(text) if text.contains('\n') || text.contains('=') => Self::Text(text),
+            Ok(path) => Self::File(PathBuf::from(path)),
+            Err(_) => Self::File(scenario.extract::<PathBuf>()?),
+        })
+    }
+
+    /// The validated scenario (a text's errors name the file `<string>`).
+    pub fn load(&self) -> Result<Scenario, ScenarioError> {
+        match self {
+            Self::File(path) => drift_io::scenario::load(path),
+            Self::Text(text) => {
+                let path = Path::new("<string>");
+                ScenarioFile::parse(text, path).and_then(|f| f.validate(text, path))
+            }
+        }
+    }
 }
 
 /// What can fail without the GIL.
@@ -47,11 +70,7 @@ pub fn simulate<'py>(
     seed: Option<u64>,
     duration: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let source = match scenario.extract::<String>() {
-        Ok(text) if text.contains('\n') || text.contains('=') => Source::Text(text),
-        Ok(path) => Source::File(PathBuf::from(path)),
-        Err(_) => Source::File(scenario.extract::<PathBuf>()?),
-    };
+    let source = Source::of(scenario)?;
     if let Some(d) = duration
         && !(d.is_finite() && d > 0.0)
     {
@@ -63,14 +82,7 @@ pub fn simulate<'py>(
         ));
     }
     let outcome = py.detach(move || {
-        let mut scenario: Scenario = match &source {
-            Source::File(path) => drift_io::scenario::load(path),
-            Source::Text(text) => {
-                let path = Path::new("<string>");
-                ScenarioFile::parse(text, path).and_then(|f| f.validate(text, path))
-            }
-        }
-        .map_err(Failure::Scenario)?;
+        let mut scenario = source.load().map_err(Failure::Scenario)?;
         if let Some(seed) = seed {
             scenario.seed = seed;
         }

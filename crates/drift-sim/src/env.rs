@@ -42,6 +42,13 @@ use crate::error::Result;
 /// Values in an observation.
 pub const OBSERVATION_SIZE: usize = 9;
 
+/// The observation space's bound on the body velocities [m/s]: far above what the tires can
+/// give the shipped cars (the full-size car drifts at 8 m/s), not a limit of the model.
+pub const SPEED_BOUND: f64 = 100.0;
+
+/// The observation space's bound on the yaw rate \[rad/s\], like [`SPEED_BOUND`].
+pub const YAW_RATE_BOUND: f64 = 100.0;
+
 /// An observation (see the module docs for its parts).
 pub type Observation = [f64; OBSERVATION_SIZE];
 
@@ -288,6 +295,30 @@ impl Env {
     #[must_use]
     pub fn residual_scale(&self) -> [f64; 2] {
         self.residual_scale
+    }
+
+    /// Bounds of the observation, element by element: u, v within ±[`SPEED_BOUND`], r within
+    /// ±[`YAW_RATE_BOUND`], β within ±π, (d − R)/R from −1 to `max_distance_ratio` (the
+    /// step that leaves the area stays within it at any sane speed), the bearing's sine and
+    /// cosine and the applied steering within ±1, the applied wheel speed from 0 to 1.
+    #[must_use]
+    pub fn observation_bounds(&self) -> (Observation, Observation) {
+        use std::f64::consts::PI;
+        let high = [
+            SPEED_BOUND,
+            SPEED_BOUND,
+            YAW_RATE_BOUND,
+            PI,
+            self.params.max_distance_ratio,
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+        ];
+        let mut low = high.map(|h| -h);
+        low[4] = -1.0;
+        low[8] = 0.0;
+        (low, high)
     }
 
     /// Steps of an episode before truncation.
@@ -583,6 +614,8 @@ mod tests {
             );
             let step = env.step(&mut car, [0.0, 0.0], &mut obs);
             assert!(!step.terminated, "t = {}", row.t);
+            let (low, high) = env.observation_bounds();
+            assert!((0..OBSERVATION_SIZE).all(|i| (low[i]..=high[i]).contains(&obs[i])));
             rewards.push(step.reward);
         }
         assert_eq!(env.max_steps(), 2000);

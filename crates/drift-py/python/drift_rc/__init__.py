@@ -12,18 +12,24 @@ A counter-clockwise drift has yaw_rate > 0 and sideslip beta < 0.
 - `simulate`: the closed-loop simulator on a scenario file; the trace as NumPy arrays.
 - `DriftError` and its subclasses `ParameterError` (a value out of range; `.field`, `.value`)
   and `ScenarioError` (a scenario that fails to load; `.path`, `.line`).
-- `drift_rc.env.DriftEnv`: a Gymnasium-style environment (gymnasium not required).
+- `EnvBatch`: N episodes of a scenario's circle task stepped in one call (the core of
+  `drift_rc.env`); `builtin_scenario`: the TOML text of the registered environments' scenarios.
+- `drift_rc.env` (needs gymnasium): the `DriftEnv` Gymnasium environment, its Rust vector env
+  `DriftVectorEnv`, and the registered ids `drift_rc/FixedCircle-v0`, `drift_rc/MovingCenter-v0`
+  and `drift_rc/LossOfGrip-v0`.
 """
 
 from ._native import (
     Controller,
     DriftError,
+    EnvBatch,
     ParameterError,
     ScenarioError,
     Tire,
     Vehicle,
     VehicleParams,
     __version__,
+    builtin_scenario,
     drift_equilibria,
     simulate,
     trace_columns,
@@ -32,12 +38,14 @@ from ._native import (
 __all__ = [
     "Controller",
     "DriftError",
+    "EnvBatch",
     "ParameterError",
     "ScenarioError",
     "Tire",
     "Vehicle",
     "VehicleParams",
     "__version__",
+    "builtin_scenario",
     "drift_equilibria",
     "simulate",
     "trace_columns",

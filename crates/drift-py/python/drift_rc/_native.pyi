@@ -6,7 +6,7 @@ Units are SI. A state is [x, y, yaw, vx, vy, yaw_rate] (world-frame velocities);
 
 import os
 from collections.abc import Sequence
-from typing import Any, Literal, TypedDict, final, overload
+from typing import Any, ClassVar, Literal, TypedDict, final, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -14,12 +14,14 @@ import numpy.typing as npt
 __all__ = [
     "Controller",
     "DriftError",
+    "EnvBatch",
     "ParameterError",
     "ScenarioError",
     "Tire",
     "Vehicle",
     "VehicleParams",
     "__version__",
+    "builtin_scenario",
     "drift_equilibria",
     "simulate",
     "trace_columns",
@@ -236,3 +238,53 @@ def simulate(
     duration: float | None = None,
 ) -> _Simulation: ...
 def trace_columns() -> list[str]: ...
+
+def builtin_scenario(name: Literal["fixed_circle", "moving_center", "loss_of_grip"]) -> str: ...
+@final
+class EnvBatch:
+    """N episodes of a scenario's circle task (`drift_rc.env` documents the rules), stepped in
+    one call without the GIL; `reset` and `step` write into the caller's arrays."""
+
+    observation_size: ClassVar[int]
+    def __new__(
+        cls,
+        scenario: str | os.PathLike[str],
+        num_envs: int,
+        *,
+        mode: Literal["direct", "residual"] = "direct",
+        max_steps: int | None = None,
+        max_distance_ratio: float = 3.0,
+        spin_out_sideslip: float = 1.75,
+        spin_out_speed: float = 1.0,
+        initial_noise: float = 0.1,
+        steering_limit: float | None = None,
+        wheel_speed_limits: tuple[float, float] | None = None,
+        residual_scale: tuple[float, float] | None = None,
+        autoreset: bool = False,
+    ) -> EnvBatch: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def command_low(self) -> list[float]: ...
+    @property
+    def command_high(self) -> list[float]: ...
+    @property
+    def residual_scale(self) -> list[float]: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def observation_bounds(self) -> tuple[list[float], list[float]]: ...
+    @property
+    def period(self) -> float: ...
+    def reset(self, obs: _F64Array, seeds: Sequence[int | None] | None = None) -> None: ...
+    def step(
+        self,
+        actions: npt.ArrayLike,
+        obs: _F64Array,
+        rewards: _F64Array,
+        terminated: npt.NDArray[np.bool_],
+        truncated: npt.NDArray[np.bool_],
+    ) -> None: ...
+    def states(self) -> _F64Array: ...
+    def circles(self) -> _F64Array: ...
+    def steps(self) -> list[int]: ...
