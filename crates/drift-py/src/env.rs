@@ -263,19 +263,12 @@ impl EnvBatch {
         let truncated = flat_of(truncated.as_slice_mut(), "truncated", n)?;
         let (env, autoreset) = (&self.env, self.autoreset);
         let kernel = |(cars, actions, obs, rewards, terminated, truncated): Rows<'_>| {
-            for (i, car) in cars.iter_mut().enumerate() {
-                let Transition {
-                    reward,
-                    terminated: ended,
-                    truncated: cut,
-                } = if autoreset {
-                    env.step_or_reset(car, actions[i], &mut obs[i])
-                } else {
-                    env.step(car, actions[i], &mut obs[i])
-                };
-                rewards[i] = reward;
-                terminated[i] = ended;
-                truncated[i] = cut;
+            let mut out = vec![Transition::default(); cars.len()];
+            env.step_many(cars, actions, autoreset, obs, &mut out);
+            for (i, t) in out.iter().enumerate() {
+                rewards[i] = t.reward;
+                terminated[i] = t.terminated;
+                truncated[i] = t.truncated;
             }
         };
         let cars = &mut self.cars;

@@ -32,12 +32,15 @@
 use drift_control::reference::{Guidance, Reference};
 use drift_control::{DriftController, StateEstimator};
 use drift_io::scenario::{Ground, Scenario};
-use drift_model::{Actuation, Actuators, Rk4, Vehicle, VehicleState, wrap_angle};
+use drift_model::{Actuation, Actuators, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 
 use crate::error::Result;
+
+/// Cars stepped together by [`Env::step_many`] (their rows live on the stack).
+const CHUNK: usize = 32;
 
 /// Values in an observation.
 pub const OBSERVATION_SIZE: usize = 9;
@@ -382,44 +385,15 @@ impl Env {
     /// One control period of `car` under `action` [-] (see the module docs); writes the next
     /// observation into `obs`.
     pub fn step(&self, car: &mut Car, action: [f64; 2], obs: &mut Observation) -> Transition {
-        let t = self.time(car.steps);
-        let a = action.map(|a| a.clamp(-1.0, 1.0));
-        let command = match &mut car.pilot {
-            None => [
-                a[0] * self.high[0],
-                self.low[1] + 0.5 * (a[1] + 1.0) * (self.high[1] - self.low[1]),
-            ],
-            Some(pilot) => {
-                let output =
-                    pilot
-                        .controller
-                        .step_through(&mut pilot.estimator, t, Some(&car.state));
-                [
-                    output.command.steering + a[0] * self.residual_scale[0],
-                    output.command.wheel_speed + a[1] * self.residual_scale[1],
-                ]
-            }
-        };
-        let command = Actuation {
-            steering: command[0].clamp(self.low[0], self.high[0]),
-            wheel_speed: command[1].clamp(self.low[1], self.high[1]),
-        };
-        let first = car.steps * u64::from(self.steps_per_control);
-        for i in 0..u64::from(self.steps_per_control) {
-            car.applied = car.actuators.step(&command);
-            #[expect(
-                clippy::cast_precision_loss,
-                reason = "step counts stay far below 2^52"
-            )]
-            let t0 = (first + i) as f64 * self.rk4.dt;
-            let s = &car.state;
-            let tire = self.ground.tire_at(t0, s.x, s.y);
-            car.state = self.vehicle.step(s, &car.applied, &tire, &self.rk4);
-        }
-        car.steps += 1;
-        let transition = self.observe(car, obs);
-        car.done = transition.terminated || transition.truncated;
-        transition
+        let mut out = [Transition::default()];
+        self.step_many(
+            std::slice::from_mut(car),
+            &[action],
+            false,
+            std::slice::from_mut(obs),
+            &mut out,
+        );
+        out[0]
     }
 
     /// [`step`](Self::step), or, if the car's last step ended its episode, [`reset`](Self::reset)
@@ -431,11 +405,137 @@ impl Env {
         action: [f64; 2],
         obs: &mut Observation,
     ) -> Transition {
-        if car.done {
-            self.reset(car, None, obs);
-            Transition::default()
-        } else {
-            self.step(car, action, obs)
+        let mut out = [Transition::default()];
+        self.step_many(
+            std::slice::from_mut(car),
+            &[action],
+            true,
+            std::slice::from_mut(obs),
+            &mut out,
+        );
+        out[0]
+    }
+
+    /// [`step`](Self::step) (or with `autoreset` [`step_or_reset`](Self::step_or_reset)) of
+    /// every car of `cars` under the same row of `actions`, writing the same rows of `obs` and
+    /// `out`. The same bits as one car at a time: the RK4 steps of neighbouring cars on the
+    /// same tire go through [`Vehicle::step_batch`] together, four at a time.
+    ///
+    /// # Panics
+    /// If the slices differ in length.
+    pub fn step_many(
+        &self,
+        cars: &mut [Car],
+        actions: &[[f64; 2]],
+        autoreset: bool,
+        obs: &mut [Observation],
+        out: &mut [Transition],
+    ) {
+        let n = cars.len();
+        assert!(
+            actions.len() == n && obs.len() == n && out.len() == n,
+            "one action, observation and transition per car"
+        );
+        for (((cars, actions), obs), out) in cars
+            .chunks_mut(CHUNK)
+            .zip(actions.chunks(CHUNK))
+            .zip(obs.chunks_mut(CHUNK))
+            .zip(out.chunks_mut(CHUNK))
+        {
+            self.step_chunk(cars, actions, autoreset, obs, out);
+        }
+    }
+
+    /// [`step_many`](Self::step_many) of at most [`CHUNK`] cars.
+    fn step_chunk(
+        &self,
+        cars: &mut [Car],
+        actions: &[[f64; 2]],
+        autoreset: bool,
+        obs: &mut [Observation],
+        out: &mut [Transition],
+    ) {
+        let mut commands = [None; CHUNK];
+        for (i, car) in cars.iter_mut().enumerate() {
+            if autoreset && car.done {
+                self.reset(car, None, &mut obs[i]);
+                out[i] = Transition::default();
+            } else {
+                commands[i] = Some(self.command(car, actions[i]));
+            }
+        }
+        let mut rows = [0; CHUNK];
+        let mut states = [[0.0; 6]; CHUNK];
+        let mut inputs = [[0.0; 2]; CHUNK];
+        let mut tires = [TireModel::Constant { mu: 0.0 }; CHUNK];
+        let mut next = [[0.0; 6]; CHUNK];
+        for k in 0..u64::from(self.steps_per_control) {
+            let mut m = 0;
+            for (i, (car, command)) in cars.iter_mut().zip(&commands).enumerate() {
+                let Some(command) = command else { continue };
+                car.applied = car.actuators.step(command);
+                let step = car.steps * u64::from(self.steps_per_control) + k;
+                #[expect(
+                    clippy::cast_precision_loss,
+                    reason = "step counts stay far below 2^52"
+                )]
+                let t0 = step as f64 * self.rk4.dt;
+                let s = &car.state;
+                tires[m] = self.ground.tire_at(t0, s.x, s.y);
+                states[m] = s.to_array();
+                inputs[m] = [car.applied.steering, car.applied.wheel_speed];
+                rows[m] = i;
+                m += 1;
+            }
+            let mut start = 0;
+            while start < m {
+                let tire = tires[start];
+                let end = (start + 1..m).find(|&j| tires[j] != tire).unwrap_or(m);
+                self.vehicle.step_batch(
+                    &states[start..end],
+                    &inputs[start..end],
+                    &tire,
+                    &self.rk4,
+                    &mut next[start..end],
+                );
+                start = end;
+            }
+            for (row, state) in rows[..m].iter().zip(&next) {
+                cars[*row].state = VehicleState::from_array(*state);
+            }
+        }
+        for (i, car) in cars.iter_mut().enumerate() {
+            if commands[i].is_some() {
+                car.steps += 1;
+                out[i] = self.observe(car, &mut obs[i]);
+                car.done = out[i].terminated || out[i].truncated;
+            }
+        }
+    }
+
+    /// The command of `action` [-] for `car` now (its controller steps in residual mode).
+    fn command(&self, car: &mut Car, action: [f64; 2]) -> Actuation {
+        let a = action.map(|a| a.clamp(-1.0, 1.0));
+        let command = match &mut car.pilot {
+            None => [
+                a[0] * self.high[0],
+                self.low[1] + 0.5 * (a[1] + 1.0) * (self.high[1] - self.low[1]),
+            ],
+            Some(pilot) => {
+                let t = self.time(car.steps);
+                let output =
+                    pilot
+                        .controller
+                        .step_through(&mut pilot.estimator, t, Some(&car.state));
+                [
+                    output.command.steering + a[0] * self.residual_scale[0],
+                    output.command.wheel_speed + a[1] * self.residual_scale[1],
+                ]
+            }
+        };
+        Actuation {
+            steering: command[0].clamp(self.low[0], self.high[0]),
+            wheel_speed: command[1].clamp(self.low[1], self.high[1]),
         }
     }
 
@@ -587,6 +687,52 @@ mod tests {
         env.reset(&mut car, None, &mut first);
         env.reset(&mut car, None, &mut second);
         assert_ne!(bits(&first), bits(&second));
+    }
+
+    #[test]
+    fn many_cars_at_once_are_each_car_alone_bit_for_bit() {
+        // Ice left of x = 0 and a wide start: neighbouring cars on different tires.
+        let text = FIXED.replace(
+            "tire = { kind = \"snow\" }",
+            "tire = { kind = \"snow\" }\nregions = [{ x_min = -50.0, x_max = 0.0, y_min = -50.0, \
+             y_max = 50.0, tire = { kind = \"ice\" } }]",
+        );
+        assert_ne!(text, FIXED);
+        for mode in [ActionMode::Direct, ActionMode::Residual] {
+            let params = EnvParams {
+                mode,
+                max_steps: Some(20),
+                initial_noise: 2.0,
+                ..EnvParams::default()
+            };
+            let env = Env::new(&scenario(&text), &params).unwrap();
+            let n = 37; // more than one chunk
+            let mut together: Vec<Car> = (0..n).map(|i| env.car(i)).collect();
+            let mut obs = vec![[0.0; OBSERVATION_SIZE]; n as usize];
+            for (car, o) in together.iter_mut().zip(&mut obs) {
+                env.reset(car, None, o);
+            }
+            let mut alone = together.clone();
+            let mut out = vec![Transition::default(); n as usize];
+            let mut one = [0.0; OBSERVATION_SIZE];
+            let mut ends = 0;
+            for k in 0..60 {
+                let actions: Vec<[f64; 2]> = (0..n)
+                    .map(|i| {
+                        let phase = f64::from(u32::try_from(i + k).unwrap());
+                        [phase.sin(), (1.7 * phase).cos()]
+                    })
+                    .collect();
+                env.step_many(&mut together, &actions, true, &mut obs, &mut out);
+                for (i, car) in alone.iter_mut().enumerate() {
+                    let t = env.step_or_reset(car, actions[i], &mut one);
+                    assert_eq!(t, out[i]);
+                    assert_eq!(bits(&one), bits(&obs[i]));
+                    ends += usize::from(t.terminated || t.truncated);
+                }
+            }
+            assert!(ends >= n as usize, "{ends}");
+        }
     }
 
     #[test]
