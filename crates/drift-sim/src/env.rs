@@ -557,11 +557,14 @@ impl Env {
         } else {
             (0.0, 1.0)
         };
-        let body = s.body_velocity();
+        // The body velocity as `VehicleState::body_velocity` gives it, on the sine and cosine
+        // computed above.
+        let forward = s.vx * cos_yaw + s.vy * sin_yaw;
+        let left = -s.vx * sin_yaw + s.vy * cos_yaw;
         let beta = s.sideslip();
         *obs = [
-            body.forward,
-            body.left,
+            forward,
+            left,
             s.yaw_rate,
             beta,
             radius_error,
