@@ -8,7 +8,7 @@
 //! agent sees the true state).
 //!
 //! - **Action** [-]: two numbers in [−1, 1] (clipped). [`ActionMode::Direct`]: steering
-//!   `a0 · steering_limit` [rad] and wheel speed from `wheel_speed_limits[0]` (a1 = −1) to
+//!   `a0 · steering_limit` \[rad\] and wheel speed from `wheel_speed_limits[0]` (a1 = −1) to
 //!   `wheel_speed_limits[1]` (a1 = 1) [rad/s]. [`ActionMode::Residual`]: the scenario's drift
 //!   controller (on the true state) commands, and `a ⊙ residual_scale` is added; either way the
 //!   command is then clipped to the limits.

@@ -37,7 +37,7 @@ RK4 steps of the bicycle model on the ground's tire under the car; the agent see
 - **Reset**: the scenario's initial state with its position and heading perturbed by
   `initial_noise` * N(0, 1) [m, rad] (0.1) and its velocities by a tenth of that, from the car's
   own PCG generator: `reset(seed=s)` reseeds it, `reset()` continues it (a first `reset()`
-  draws a seed from `np_random`).
+  draws a seed from `np_random`). `options` are not used.
 """
 
 from __future__ import annotations
