@@ -39,7 +39,8 @@ use rand_pcg::Pcg64Mcg;
 
 use crate::error::Result;
 
-/// Cars stepped together by [`Env::step_many`] (their rows live on the stack).
+/// Cars stepped together by [`Env::step_many`] (their rows live on the stack; one car alone
+/// takes a chunk of one).
 const CHUNK: usize = 32;
 
 /// Values in an observation.
@@ -386,7 +387,7 @@ impl Env {
     /// observation into `obs`.
     pub fn step(&self, car: &mut Car, action: [f64; 2], obs: &mut Observation) -> Transition {
         let mut out = [Transition::default()];
-        self.step_many(
+        self.step_chunk::<1>(
             std::slice::from_mut(car),
             &[action],
             false,
@@ -406,7 +407,7 @@ impl Env {
         obs: &mut Observation,
     ) -> Transition {
         let mut out = [Transition::default()];
-        self.step_many(
+        self.step_chunk::<1>(
             std::slice::from_mut(car),
             &[action],
             true,
@@ -442,12 +443,12 @@ impl Env {
             .zip(obs.chunks_mut(CHUNK))
             .zip(out.chunks_mut(CHUNK))
         {
-            self.step_chunk(cars, actions, autoreset, obs, out);
+            self.step_chunk::<CHUNK>(cars, actions, autoreset, obs, out);
         }
     }
 
-    /// [`step_many`](Self::step_many) of at most [`CHUNK`] cars.
-    fn step_chunk(
+    /// [`step_many`](Self::step_many) of at most `C` cars (their rows on the stack).
+    fn step_chunk<const C: usize>(
         &self,
         cars: &mut [Car],
         actions: &[[f64; 2]],
@@ -455,7 +456,7 @@ impl Env {
         obs: &mut [Observation],
         out: &mut [Transition],
     ) {
-        let mut commands = [None; CHUNK];
+        let mut commands = [None; C];
         for (i, car) in cars.iter_mut().enumerate() {
             if autoreset && car.done {
                 self.reset(car, None, &mut obs[i]);
@@ -464,11 +465,11 @@ impl Env {
                 commands[i] = Some(self.command(car, actions[i]));
             }
         }
-        let mut rows = [0; CHUNK];
-        let mut states = [[0.0; 6]; CHUNK];
-        let mut inputs = [[0.0; 2]; CHUNK];
-        let mut tires = [TireModel::Constant { mu: 0.0 }; CHUNK];
-        let mut next = [[0.0; 6]; CHUNK];
+        let mut rows = [0; C];
+        let mut states = [[0.0; 6]; C];
+        let mut inputs = [[0.0; 2]; C];
+        let mut tires = [TireModel::Constant { mu: 0.0 }; C];
+        let mut next = [[0.0; 6]; C];
         for k in 0..u64::from(self.steps_per_control) {
             let mut m = 0;
             for (i, (car, command)) in cars.iter_mut().zip(&commands).enumerate() {
@@ -491,13 +492,26 @@ impl Env {
             while start < m {
                 let tire = tires[start];
                 let end = (start + 1..m).find(|&j| tires[j] != tire).unwrap_or(m);
-                self.vehicle.step_batch(
-                    &states[start..end],
-                    &inputs[start..end],
-                    &tire,
-                    &self.rk4,
-                    &mut next[start..end],
-                );
+                if end - start == 1 {
+                    // One car alone: `step`, which `step_batch` equals bit for bit.
+                    let input = Actuation {
+                        steering: inputs[start][0],
+                        wheel_speed: inputs[start][1],
+                    };
+                    let state = VehicleState::from_array(states[start]);
+                    next[start] = self
+                        .vehicle
+                        .step(&state, &input, &tire, &self.rk4)
+                        .to_array();
+                } else {
+                    self.vehicle.step_batch(
+                        &states[start..end],
+                        &inputs[start..end],
+                        &tire,
+                        &self.rk4,
+                        &mut next[start..end],
+                    );
+                }
                 start = end;
             }
             for (row, state) in rows[..m].iter().zip(&next) {
