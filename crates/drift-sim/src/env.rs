@@ -29,7 +29,7 @@
 //!
 //! Everything is deterministic: the same seed and actions give the same bits.
 
-use drift_control::reference::{Guidance, Reference};
+use drift_control::reference::{Circle, CircleGuidance, Reference};
 use drift_control::{DriftController, StateEstimator};
 use drift_io::scenario::{Ground, Scenario};
 use drift_model::{Actuation, Actuators, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
@@ -161,7 +161,8 @@ pub struct Env {
     vehicle: Vehicle,
     rk4: Rk4,
     ground: Ground,
-    reference: Reference,
+    /// The task: a circle (paths are not yet an environment's task).
+    circle: Circle,
     initial: VehicleState,
     period: f64,
     steps_per_control: u32,
@@ -184,6 +185,14 @@ impl Env {
     /// offending field of `params`; the scenario's controller or actuators failing to build.
     pub fn new(scenario: &Scenario, params: &EnvParams) -> Result<Self> {
         check(params)?;
+        let Reference::Circle(circle) = scenario.reference else {
+            return Err(drift_control::Error::InvalidParameter {
+                name: "task.kind".into(),
+                value: f64::NAN,
+                reason: "the learning environment's task is a circle; a path is not one yet",
+            }
+            .into());
+        };
         let vehicle = scenario.vehicle;
         let controller = DriftController::new(
             scenario.controller.clone(),
@@ -241,7 +250,7 @@ impl Env {
             vehicle,
             rk4,
             ground: scenario.ground.clone(),
-            reference: scenario.reference.clone(),
+            circle,
             initial: scenario.initial,
             period,
             steps_per_control: scenario.steps_per_control,
@@ -340,12 +349,12 @@ impl Env {
     /// The task's centre \[m\] and radius \[m\] at the episode time of `car`.
     #[must_use]
     pub fn circle(&self, car: &Car) -> ([f64; 2], f64) {
-        let Guidance::Circle(c) = self.guidance(car);
+        let c = self.guidance(car);
         (c.center, c.radius)
     }
 
-    fn guidance(&self, car: &Car) -> Guidance {
-        self.reference.at(self.time(car.steps), &car.state)
+    fn guidance(&self, car: &Car) -> CircleGuidance {
+        self.circle.at(self.time(car.steps))
     }
 
     #[expect(
@@ -557,7 +566,7 @@ impl Env {
     /// being there (truncation counts the car's steps).
     fn observe(&self, car: &Car, obs: &mut Observation) -> Transition {
         let s = &car.state;
-        let Guidance::Circle(circle) = self.guidance(car);
+        let circle = self.guidance(car);
         let sign = circle.direction.sign();
         let (dx, dy) = (circle.center[0] - s.x, circle.center[1] - s.y);
         let distance = dx.hypot(dy);
