@@ -8,7 +8,7 @@
 //! |---|---|---|
 //! | `/tf` | `foxglove.FrameTransform` | `world → car` every step; `world → center` (the task centre, identity rotation) at the first step, whenever the centre moves and at least every [`RecorderOptions::keepalive_period`] |
 //! | `/car/pose` | `foxglove.PoseInFrame` | the car's pose in `world` (z = 0, yaw ψ about +z) |
-//! | `/scene` | `foxglove.SceneUpdate` | entities `reference_circle` (a line loop of [`RecorderOptions::circle_points`] points at radius R, and a label) and `center` (a sphere), both in frame `center`, and `car` (a box of [`RecorderOptions::car_size`] in frame `car`); at the first step, whenever R changes and at least every keep-alive period |
+//! | `/scene` | `foxglove.SceneUpdate` | entities `reference_circle` (a line loop of [`RecorderOptions::circle_points`] points at radius R, and a label) and `center` (a sphere), both in frame `center`, and `car` (a box of [`RecorderOptions::car_size`] in frame `car`); on a path task, `reference_path` (its polyline, [`RecorderOptions::path`], in frame `world`) instead of the circle and the centre; at the first step, whenever R changes and at least every keep-alive period |
 //! | `/telemetry` | `drift.Telemetry` | the controller telemetry passed in, as JSON; its schema is derived from the first message |
 //! | `/trace` | `drift.TraceRow` | the [`TraceRow`] |
 //!
@@ -102,6 +102,12 @@ pub struct RecorderOptions {
     /// Default true (a simulation writes all or nothing); the car keeps it (a crash's log is
     /// the one worth reading).
     pub delete_unfinished: bool,
+    /// A path task's polyline, world frame \[m\], drawn as the entity `reference_path`;
+    /// empty (the default) for none. A path's rows have no circle, whose entities are then
+    /// left out.
+    pub path: Vec<[f64; 2]>,
+    /// Whether `path` closes on itself (drawn as a loop). Default false.
+    pub path_closed: bool,
 }
 
 impl Default for RecorderOptions {
@@ -112,6 +118,8 @@ impl Default for RecorderOptions {
             circle_points: 128,
             keepalive_period: 1.0,
             delete_unfinished: true,
+            path: Vec::new(),
+            path_closed: false,
         }
     }
 }
@@ -488,9 +496,46 @@ impl McapRecorder {
                 a: 0.85,
             },
         });
+        let mut entities = Vec::with_capacity(3);
+        if radius.is_finite() {
+            entities.extend([circle, center]);
+        }
+        if !self.options.path.is_empty() {
+            let mut path = SceneEntity::new(stamp, FRAME_WORLD, "reference_path", true);
+            path.lines.push(Line {
+                kind: if self.options.path_closed {
+                    LineType::LineLoop
+                } else {
+                    LineType::LineStrip
+                },
+                pose: Pose::planar(0.0, 0.0, 0.0, 0.0),
+                thickness: 3.0,
+                scale_invariant: true,
+                points: self
+                    .options
+                    .path
+                    .iter()
+                    .map(|p| Point3 {
+                        x: p[0],
+                        y: p[1],
+                        z: 0.0,
+                    })
+                    .collect(),
+                color: Color {
+                    r: 0.1,
+                    g: 0.45,
+                    b: 0.9,
+                    a: 1.0,
+                },
+                colors: [],
+                indices: [],
+            });
+            entities.push(path);
+        }
+        entities.push(car);
         SceneUpdate {
             deletions: [],
-            entities: vec![circle, center, car],
+            entities,
         }
     }
 
@@ -909,6 +954,43 @@ mod tests {
                 "{}",
                 ci.uncompressed_size
             );
+        }
+    }
+
+    #[test]
+    fn a_path_task_draws_its_polyline_and_no_circle() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("path.mcap");
+        let options = RecorderOptions {
+            path: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
+            ..RecorderOptions::default()
+        };
+        let mut rec = McapRecorder::with_options(&path, options).unwrap();
+        let row = TraceRow {
+            center_x: f64::NAN,
+            center_y: f64::NAN,
+            radius_ref: f64::NAN,
+            lateral_error: 0.2,
+            ..TraceRow::default()
+        };
+        rec.write_step(&row, &()).unwrap();
+        rec.finish().unwrap();
+        let (counts, _, _) = read_back(&path);
+        assert_eq!(counts[TOPIC_SCENE], 1);
+        let bytes = std::fs::read(&path).unwrap();
+        for msg in mcap::MessageStream::new(&bytes).unwrap() {
+            let msg = msg.unwrap();
+            if msg.channel.topic != TOPIC_SCENE {
+                continue;
+            }
+            let v: Value = serde_json::from_slice(&msg.data).unwrap();
+            let entities = v["entities"].as_array().unwrap();
+            let ids: Vec<&str> = entities.iter().map(|e| e["id"].as_str().unwrap()).collect();
+            assert_eq!(ids, ["reference_path", "car"]);
+            let line = &entities[0]["lines"][0];
+            assert_eq!(line["type"], 0, "an open path is a line strip");
+            assert_eq!(line["points"].as_array().unwrap().len(), 3);
+            assert_eq!(entities[0]["frame_id"], "world");
         }
     }
 

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::metrics::{self, Metrics};
 use crate::plot;
 use crate::runner::Run;
+use drift_control::reference::Reference;
 use drift_io::record::{McapRecorder, RecorderOptions};
 use drift_io::scenario::Scenario;
 
@@ -84,7 +85,11 @@ fn write_into(
 
 /// The MCAP log: every control step, the scenario as metadata, the car drawn to its size.
 fn write_log(scenario: &Scenario, run: &Run, path: &Path) -> Result<BTreeMap<String, u64>> {
-    let options = RecorderOptions::for_vehicle(scenario.vehicle.params());
+    let mut options = RecorderOptions::for_vehicle(scenario.vehicle.params());
+    if let Reference::Path(task) = &scenario.reference {
+        options.path = task.path.points().collect();
+        options.path_closed = task.path.closed();
+    }
     let mut log = McapRecorder::with_options(path, options)?;
     let mut info = BTreeMap::new();
     info.insert("name".to_owned(), scenario.name.clone());

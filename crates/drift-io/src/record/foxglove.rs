@@ -134,12 +134,14 @@ pub(crate) struct Point3 {
 /// `foxglove.LineType`.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum LineType {
+    LineStrip,
     LineLoop,
 }
 
 impl Serialize for LineType {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         match self {
+            Self::LineStrip => s.serialize_u8(0),
             Self::LineLoop => s.serialize_u8(1),
         }
     }
