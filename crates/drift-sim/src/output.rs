@@ -72,7 +72,11 @@ fn write_into(
     write_csv(&run.rows, &dir.join("trace.csv"))?;
     csv_trace::write_schema(&dir.join(csv_trace::SCHEMA_FILE))?;
     let counts = write_log(scenario, run, &dir.join("log.mcap"))?;
-    plot::write_panels(&run.rows, dir, &scenario.name)?;
+    let path = match &scenario.reference {
+        Reference::Path(task) => Some(&task.path),
+        Reference::Circle(_) => None,
+    };
+    plot::write_panels(&run.rows, path, dir, &scenario.name)?;
     let path = dir.join("metrics.json");
     let json =
         serde_json::to_string_pretty(&metrics::document(metrics)).map_err(|e| Error::Io {

@@ -71,13 +71,22 @@ fn msg<E: Display>(e: E) -> String {
 
 /// Writes the four panels, the combined 2 × 2 figure and the actuation figure into `dir`
 /// (which must exist), with `title` as the figure title. Returns the files written
-/// ([`FILES`], in order).
+/// ([`FILES`], in order). On a path task (`reference`), the trajectory panel draws the path
+/// and panel (d) (`radius_error.svg`) the lateral error |e| in metres.
 ///
 /// # Errors
 /// [`Error::Plot`] if drawing fails and [`Error::Io`] if a file cannot be written; both name
 /// the file.
-pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<PathBuf>> {
-    let data = Data::new(rows);
+pub fn write_panels(
+    rows: &[TraceRow],
+    reference: Option<&drift_control::reference::Path>,
+    dir: &Path,
+    title: &str,
+) -> Result<Vec<PathBuf>> {
+    let mut data = Data::new(rows);
+    if let Some(path) = reference {
+        data.follow(rows, path);
+    }
     let mut written = Vec::with_capacity(FILES.len());
     let panels: [(&str, Panel, (u32, u32)); 4] = [
         (FILES[0], Panel::Beta, (960, 560)),
@@ -88,7 +97,7 @@ pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<Pa
     for (name, panel, size) in panels {
         let path = dir.join(name);
         let svg = render(size, &path, |root| {
-            panel.draw(root, &data, &format!("{title}: {}", panel.caption()))
+            panel.draw(root, &data, &format!("{title}: {}", panel.caption(&data)))
         })?;
         write_file(&path, &svg)?;
         written.push(path);
@@ -98,7 +107,7 @@ pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<Pa
         let body = root.titled(title, (FONT, 28)).map_err(msg)?;
         let areas = body.split_evenly((2, 2));
         for (area, panel) in areas.iter().zip(Panel::ALL) {
-            panel.draw(area, &data, panel.caption())?;
+            panel.draw(area, &data, panel.caption(&data))?;
         }
         Ok(())
     })?;
@@ -109,7 +118,7 @@ pub fn write_panels(rows: &[TraceRow], dir: &Path, title: &str) -> Result<Vec<Pa
         let body = root.titled(title, (FONT, 28)).map_err(msg)?;
         let areas = body.split_evenly((2, 1));
         for (area, panel) in areas.iter().zip(Panel::ACTUATION) {
-            panel.draw(area, &data, panel.caption())?;
+            panel.draw(area, &data, panel.caption(&data))?;
         }
         Ok(())
     })?;
@@ -162,11 +171,12 @@ impl Panel {
     const ALL: [Self; 4] = [Self::Beta, Self::Kappa, Self::Trajectory, Self::RadiusError];
     const ACTUATION: [Self; 2] = [Self::Steering, Self::WheelSpeed];
 
-    fn caption(self) -> &'static str {
+    fn caption(self, data: &Data) -> &'static str {
         match self {
             Self::Beta => "(a) sideslip β",
             Self::Kappa => "(b) path curvature κ",
             Self::Trajectory => "(c) trajectory",
+            Self::RadiusError if data.on_path => "(d) lateral error |e|",
             Self::RadiusError => "(d) radius error |d − R|/R",
             Self::Steering => "steering δ, commanded and applied",
             Self::WheelSpeed => "wheel speed ω, commanded and applied",
@@ -209,20 +219,13 @@ impl Panel {
                 )
             }
             Self::RadiusError => {
-                let lines = [Series::new(
-                    &data.radius_error,
-                    MEASURED,
-                    "|d − R|/R",
-                    false,
-                )];
-                time_panel(
-                    &body,
-                    data.t_range,
-                    data.radius_range,
-                    "radius error [%]",
-                    &lines,
-                    None,
-                )
+                let (label, axis) = if data.on_path {
+                    ("|e|", "lateral error [m]")
+                } else {
+                    ("|d − R|/R", "radius error [%]")
+                };
+                let lines = [Series::new(&data.radius_error, MEASURED, label, false)];
+                time_panel(&body, data.t_range, data.radius_range, axis, &lines, None)
             }
             Self::Trajectory => trajectory_panel(&body, data).map(|_| ()),
             Self::Steering => {
@@ -298,8 +301,13 @@ struct Data {
     kappa_est: Segments,
     kappa_ref: Segments,
     kappa_range: (f64, f64),
+    /// Panel (d): the radius error \[%\], or on a path the lateral error \[m\].
     radius_error: Segments,
     radius_range: (f64, f64),
+    /// Whether the task is a path (panel (d) then shows the lateral error).
+    on_path: bool,
+    /// The task's path \[m\], when it is one.
+    reference_path: Segments,
     path: Segments,
     /// Centre path, for a moving centre.
     center_path: Segments,
@@ -323,6 +331,23 @@ struct Data {
 }
 
 impl Data {
+    /// Panel (d) on the lateral error of `rows` and the trajectory on `path`.
+    fn follow(&mut self, rows: &[TraceRow], path: &drift_control::reference::Path) {
+        self.on_path = true;
+        self.radius_error = series(rows, |r| r.t, |r| r.lateral_error.abs());
+        self.radius_range = match finite_range(rows.iter().map(|r| r.lateral_error.abs())) {
+            Some((_, hi)) if hi > 0.0 => (0.0, hi * 1.05),
+            _ => (0.0, 1.0),
+        };
+        let mut points: Vec<(f64, f64)> = path.points().map(|p| (p[0], p[1])).collect();
+        if path.closed()
+            && let Some(&first) = points.first()
+        {
+            points.push(first);
+        }
+        self.reference_path = vec![points];
+    }
+
     fn new(rows: &[TraceRow]) -> Self {
         let t_range = padded(finite_range(rows.iter().map(|r| r.t)), 0.0, (0.0, 1.0));
         let beta = series(rows, |r| r.t, |r| r.beta);
@@ -418,6 +443,8 @@ impl Data {
             kappa_range,
             radius_error,
             radius_range,
+            on_path: false,
+            reference_path: Vec::new(),
             path,
             center_path,
             circle_start,
@@ -591,6 +618,7 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
             .iter()
             .chain(&data.center_path)
             .chain(&circles)
+            .chain(&data.reference_path)
             .flatten()
             .copied()
     };
@@ -605,6 +633,7 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
         "reference circle (start)",
         "reference circle (end)",
         "centre path",
+        "reference path",
         &heading_label,
         "centre (start)",
         "start",
@@ -654,6 +683,7 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
         Series::new(&start_circle, REFERENCE, "reference circle (start)", true),
         Series::new(&end_circle, REFERENCE_LIGHT, "reference circle (end)", true),
         Series::new(&data.center_path, CENTER, "centre path", false),
+        Series::new(&data.reference_path, REFERENCE, "reference path", true),
     ];
     for line in &lines {
         draw_line(&mut chart, line)?;
@@ -985,7 +1015,8 @@ mod tests {
     #[test]
     fn writes_six_svg_files_with_their_series() {
         let dir = tempfile::tempdir().unwrap();
-        let files = write_panels(&run(3000, false), dir.path(), "fixed circle & test").unwrap();
+        let files =
+            write_panels(&run(3000, false), None, dir.path(), "fixed circle & test").unwrap();
         assert_eq!(files.len(), 6);
         for (path, name) in files.iter().zip(FILES) {
             assert_eq!(path.file_name().unwrap(), name);
@@ -1021,18 +1052,23 @@ mod tests {
         assert!(!traj.contains("centre path"), "a fixed centre has no path");
         assert!(read("radius_error.svg").contains("radius error [%]"));
         let panels = read("panels.svg");
-        for caption in Panel::ALL.map(Panel::caption) {
+        let circle = Data::new(&[]);
+        for caption in Panel::ALL.map(|p| p.caption(&circle)) {
             let escaped = caption.replace('&', "&amp;");
             assert!(panels.contains(&escaped), "panels.svg lacks {caption}");
         }
         let actuators = read("actuators.svg");
-        for needle in Panel::ACTUATION.map(Panel::caption).into_iter().chain([
-            "δ commanded",
-            "δ applied",
-            "ω applied",
-            "δ [rad]",
-            "ω [rad/s]",
-        ]) {
+        for needle in Panel::ACTUATION
+            .map(|p| p.caption(&circle))
+            .into_iter()
+            .chain([
+                "δ commanded",
+                "δ applied",
+                "ω applied",
+                "δ [rad]",
+                "ω [rad/s]",
+            ])
+        {
             assert!(actuators.contains(needle), "actuators.svg lacks {needle}");
         }
     }
@@ -1040,10 +1076,40 @@ mod tests {
     #[test]
     fn moving_centre_draws_its_path() {
         let dir = tempfile::tempdir().unwrap();
-        write_panels(&run(2000, true), dir.path(), "moving").unwrap();
+        write_panels(&run(2000, true), None, dir.path(), "moving").unwrap();
         let traj = std::fs::read_to_string(dir.path().join("trajectory.svg")).unwrap();
         assert!(traj.contains("centre path"));
         assert!(traj.contains("reference circle (end)"));
+    }
+
+    #[test]
+    fn a_path_task_draws_its_path_and_the_lateral_error() {
+        use drift_control::reference::{DEFAULT_SIDESLIP_RAMP, Direction, Path as TaskPath, Pose};
+        let path = TaskPath::figure_eight(
+            Pose::default(),
+            10.0,
+            10.0,
+            Direction::CounterClockwise,
+            DEFAULT_SIDESLIP_RAMP,
+        )
+        .unwrap();
+        let rows: Vec<TraceRow> = run(500, false)
+            .into_iter()
+            .map(|r| TraceRow {
+                lateral_error: 0.3 * r.t.sin(),
+                center_x: f64::NAN,
+                center_y: f64::NAN,
+                radius_ref: f64::NAN,
+                ..r
+            })
+            .collect();
+        let dir = tempfile::tempdir().unwrap();
+        write_panels(&rows, Some(&path), dir.path(), "eight").unwrap();
+        let traj = std::fs::read_to_string(dir.path().join("trajectory.svg")).unwrap();
+        assert!(traj.contains("reference path"));
+        assert!(!traj.contains("reference circle"));
+        let error = std::fs::read_to_string(dir.path().join("radius_error.svg")).unwrap();
+        assert!(error.contains("lateral error [m]") && error.contains("(d) lateral error |e|"));
     }
 
     #[test]
@@ -1191,7 +1257,7 @@ mod tests {
     #[test]
     fn empty_and_nan_traces_still_plot() {
         let dir = tempfile::tempdir().unwrap();
-        let files = write_panels(&[], dir.path(), "empty").unwrap();
+        let files = write_panels(&[], None, dir.path(), "empty").unwrap();
         assert_eq!(files.len(), 6);
         let nan: Vec<TraceRow> = (0..10)
             .map(|i| TraceRow {
@@ -1203,7 +1269,7 @@ mod tests {
                 ..TraceRow::default()
             })
             .collect();
-        write_panels(&nan, dir.path(), "nan").unwrap();
+        write_panels(&nan, None, dir.path(), "nan").unwrap();
         let svg = std::fs::read_to_string(dir.path().join("panels.svg")).unwrap();
         assert!(svg.starts_with("<svg"));
     }
@@ -1212,7 +1278,7 @@ mod tests {
     fn errors_name_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let missing = dir.path().join("missing");
-        let err = write_panels(&run(10, false), &missing, "x").unwrap_err();
+        let err = write_panels(&run(10, false), None, &missing, "x").unwrap_err();
         assert!(err.to_string().contains("beta.svg"), "{err}");
     }
 
