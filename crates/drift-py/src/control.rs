@@ -199,7 +199,7 @@ fn task_of(py: Python<'_>, task: &Bound<'_, PyAny>) -> PyResult<Reference> {
         .try_into()
         .map_err(|e: toml::de::Error| invalid(e.message().trim().to_owned()))?;
     task.reference().map_err(|e| match e {
-        TaskError::Invalid(e) => errors::control(py, &e.within("task")),
+        TaskError::Invalid(e) => errors::control(py, &e),
         TaskError::Key(_, message) => invalid(message),
     })
 }

@@ -67,6 +67,15 @@ def test_bad_tasks():
         Controller(task="radius = ")
     with pytest.raises(TypeError, match="task"):
         Controller(task=42)
+    with pytest.raises(ParameterError, match="`task.closed` does not apply"):
+        Controller(task={"radius": 10.0, "center": {"kind": "fixed", "x": 0.0, "y": 0.0}, "closed": True})
+
+
+def test_a_figure_eight_task_builds():
+    eight = {"kind": "figure_eight", "radius": 10.0, "start": {"x": 0.0, "y": 0.0}}
+    Controller(task=eight)
+    with pytest.raises(ParameterError, match="`task.start` is missing"):
+        Controller(task={"kind": "figure_eight", "radius": 10.0})
 
 
 def test_bad_config_values():
