@@ -17,7 +17,7 @@ pub const SPIN_SIDESLIP: f64 = 1.6;
 pub struct PathMetrics {
     /// Length of a lap (of the path) \[m\].
     pub lap_length: f64,
-    /// Laps driven [count]: the progress along the path over the lap length.
+    /// Laps driven \[count\]: the progress along the path over the lap length.
     pub laps: f64,
     /// |e| \[m\] from the end of the first lap on.
     pub lateral_error: ErrorStats,
