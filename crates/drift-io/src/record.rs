@@ -65,6 +65,14 @@ use crate::{Error, Result};
 pub const TOPIC_POSE: &str = "/car/pose";
 /// Topic of the frame transforms.
 pub const TOPIC_TF: &str = "/tf";
+/// The colour of the task's reference (circle, its label, path) in the 3D scene.
+const REFERENCE_COLOR: Color = Color {
+    r: 0.1,
+    g: 0.45,
+    b: 0.9,
+    a: 1.0,
+};
+
 /// Topic of the 3D scene (reference circle, centre, car body).
 pub const TOPIC_SCENE: &str = "/scene";
 /// Topic of the controller telemetry.
@@ -443,12 +451,7 @@ impl McapRecorder {
             thickness: 3.0,
             scale_invariant: true,
             points,
-            color: Color {
-                r: 0.1,
-                g: 0.45,
-                b: 0.9,
-                a: 1.0,
-            },
+            color: REFERENCE_COLOR,
             colors: [],
             indices: [],
         });
@@ -457,12 +460,7 @@ impl McapRecorder {
             billboard: true,
             font_size: 14.0,
             scale_invariant: true,
-            color: Color {
-                r: 0.1,
-                g: 0.45,
-                b: 0.9,
-                a: 1.0,
-            },
+            color: REFERENCE_COLOR,
             text: format!("R_ref = {radius:.2} m"),
         });
         let mut center = SceneEntity::new(stamp, FRAME_CENTER, "center", true);
@@ -521,12 +519,7 @@ impl McapRecorder {
                         z: 0.0,
                     })
                     .collect(),
-                color: Color {
-                    r: 0.1,
-                    g: 0.45,
-                    b: 0.9,
-                    a: 1.0,
-                },
+                color: REFERENCE_COLOR,
                 colors: [],
                 indices: [],
             });

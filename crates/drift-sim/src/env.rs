@@ -395,15 +395,7 @@ impl Env {
     /// One control period of `car` under `action` [-] (see the module docs); writes the next
     /// observation into `obs`.
     pub fn step(&self, car: &mut Car, action: [f64; 2], obs: &mut Observation) -> Transition {
-        let mut out = [Transition::default()];
-        self.step_chunk::<1>(
-            std::slice::from_mut(car),
-            &[action],
-            false,
-            std::slice::from_mut(obs),
-            &mut out,
-        );
-        out[0]
+        self.step_one(car, action, false, obs)
     }
 
     /// [`step`](Self::step), or, if the car's last step ended its episode, [`reset`](Self::reset)
@@ -415,11 +407,22 @@ impl Env {
         action: [f64; 2],
         obs: &mut Observation,
     ) -> Transition {
+        self.step_one(car, action, true, obs)
+    }
+
+    /// One car through a chunk of one, with or without the autoreset.
+    fn step_one(
+        &self,
+        car: &mut Car,
+        action: [f64; 2],
+        autoreset: bool,
+        obs: &mut Observation,
+    ) -> Transition {
         let mut out = [Transition::default()];
         self.step_chunk::<1>(
             std::slice::from_mut(car),
             &[action],
-            true,
+            autoreset,
             std::slice::from_mut(obs),
             &mut out,
         );
