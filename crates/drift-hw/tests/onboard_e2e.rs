@@ -956,3 +956,55 @@ fn check_names_the_bad_key_and_exits_2() {
     );
     assert!(stderr.contains("-0.2"), "{stderr}");
 }
+
+/// The car reads the same path references as a scenario (issue 13): a figure-eight and a
+/// path of segments pass `check`, `--print` gives them back, and a key of another kind of
+/// task is named with its line.
+#[test]
+fn check_accepts_path_tasks_and_names_a_key_of_another_kind() {
+    let shipped = std::fs::read_to_string(repo("config/sitl_car.toml")).unwrap();
+    let circle = "[task]\nradius = 10.0                                  # [m]\n\
+                  center = { kind = \"fixed\", x = 0.0, y = 0.0 }  # [m]\n";
+    assert!(shipped.contains(circle), "the shipped [task] table moved");
+    let with_task = |task: &str| shipped.replace(circle, task);
+    let figure_eight = "[task]\nkind = \"figure_eight\"\nradius = 10.0\n\
+                        start = { x = 0.0, y = 0.0, heading = 0.0 }\n";
+    let segments = "[task]\nkind = \"path\"\nclosed = false\n\
+                    start = { x = 0.0, y = 0.0, heading = 0.0 }\n\
+                    segments = [\n  { kind = \"straight\", length = 5.0 },\n  \
+                    { kind = \"arc\", radius = 10.0, angle = 1.5 },\n  \
+                    { kind = \"arc\", radius = 8.0, angle = -1.5 },\n]\n";
+    let dir = tempfile::tempdir().unwrap();
+    for (name, task, kind) in [
+        ("eight.toml", figure_eight, "figure_eight"),
+        ("path.toml", segments, "path"),
+    ] {
+        let file = dir.path().join(name);
+        std::fs::write(&file, with_task(task)).unwrap();
+        let out = Command::new(BIN)
+            .args(["check", "--print"])
+            .arg(&file)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{name}: {stderr}");
+        let printed = String::from_utf8(out.stdout).unwrap();
+        assert!(
+            printed.contains(&format!("kind = \"{kind}\"")),
+            "{name}: {printed}"
+        );
+    }
+    // `center` belongs to circles: on a figure-eight it is an error, not ignored.
+    let bad = dir.path().join("bad.toml");
+    let text = with_task(&format!(
+        "{figure_eight}center = {{ kind = \"fixed\", x = 0.0, y = 0.0 }}\n"
+    ));
+    std::fs::write(&bad, &text).unwrap();
+    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("bad.toml:") && stderr.contains("center"),
+        "{stderr}"
+    );
+}
