@@ -16,7 +16,7 @@ use crate::sim::Source;
 const CARS_PER_TASK: usize = 64;
 
 /// The scenarios of the registered environments: (name, TOML text of `scenarios/`).
-const BUILTIN: [(&str, &str); 3] = [
+const BUILTIN: [(&str, &str); 4] = [
     (
         "fixed_circle",
         include_str!("../../../scenarios/fixed_circle_ideal.toml"),
@@ -29,11 +29,16 @@ const BUILTIN: [(&str, &str); 3] = [
         "loss_of_grip",
         include_str!("../../../scenarios/varying_interaction_ideal.toml"),
     ),
+    (
+        "figure_eight",
+        include_str!("../../../scenarios/figure_eight.toml"),
+    ),
 ];
 
 /// The TOML text of a scenario shipped with the package: "fixed_circle"
-/// (`scenarios/fixed_circle_ideal.toml`), "moving_center" (`moving_center_ideal.toml`) or
-/// "loss_of_grip" (`varying_interaction_ideal.toml`, snow to ice at 200 s).
+/// (`scenarios/fixed_circle_ideal.toml`), "moving_center" (`moving_center_ideal.toml`),
+/// "loss_of_grip" (`varying_interaction_ideal.toml`, snow to ice at 200 s) or "figure_eight"
+/// (`figure_eight.toml`, 2 × R 10 m on snow).
 #[pyfunction]
 pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<&'static str> {
     BUILTIN
@@ -44,8 +49,8 @@ pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<&'static str> {
             errors::parameter(
                 py,
                 &format!(
-                    "unknown scenario `{name}`: expected \"fixed_circle\", \"moving_center\" or \
-                     \"loss_of_grip\""
+                    "unknown scenario `{name}`: expected \"fixed_circle\", \"moving_center\", \
+                     \"loss_of_grip\" or \"figure_eight\""
                 ),
                 Some("name"),
                 None,
@@ -53,7 +58,7 @@ pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<&'static str> {
         })
 }
 
-/// N episodes of a scenario's circle task (the rules are `drift_sim::env`'s, documented in
+/// N episodes of a scenario's task (a circle or a path) (the rules are `drift_sim::env`'s, documented in
 /// `drift_rc/env.py`): `reset` and `step` write into arrays the caller owns.
 #[pyclass(module = "drift_rc._native")]
 pub struct EnvBatch {
@@ -297,7 +302,8 @@ impl EnvBatch {
         Ok(PyArray2::from_vec2(py, &rows)?)
     }
 
-    /// The task's circle for each car now (N, 3): centre x, y [m] and radius [m].
+    /// The circle each car is to drift on now (N, 3): centre x, y [m] and radius [m] (on a
+    /// path the osculating circle at the car's projection).
     fn circles<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let rows: Vec<Vec<f64>> = self
             .cars

@@ -223,3 +223,21 @@ def test_vector_wrappers_with_a_random_policy():
             assert np.all(infos["episode"]["l"][ended] <= 20)
             assert np.all(infos["episode"]["r"][ended] >= 0.0)
     assert episodes >= 16  # two rounds of 20-step episodes
+
+
+def test_a_figure_eight_is_an_env():
+    """A path task: check_env passes, the controller's drift on the first lobe earns reward,
+    and the drawn circle is the lobe the car is on."""
+    env = gym.make("drift_rc/FigureEight-v0", mode="residual", render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.reset(seed=1)
+    rewards = [env.step([0.0, 0.0])[1] for _ in range(800)]
+    assert np.mean(rewards) > 0.5
+    image = env.render()
+    batch = EnvBatch(builtin_scenario("figure_eight"), 1)
+    batch.reset(np.zeros((1, 9)), seeds=[1])
+    x, y, radius = batch.circles()[0]
+    # The start, 1 m outside the first lobe: counter-clockwise about (0, 10), R 10 m.
+    assert radius == pytest.approx(10.0, rel=1e-6)
+    assert (x, y) == (pytest.approx(0.0, abs=1e-6), pytest.approx(10.0, abs=1e-6))
+    assert image.shape == (128, 128, 3) and image.dtype == np.uint8

@@ -1,4 +1,5 @@
-//! A learning environment: one car on a scenario's circle task, stepped by an agent's action.
+//! A learning environment: one car on a scenario's task (a circle or a path), stepped by an
+//! agent's action.
 //!
 //! [`Env`] holds what every episode shares (the scenario's car, ground, task, actuators and
 //! control period, and the [`EnvParams`]); a [`Car`] holds one episode's state. One
@@ -13,15 +14,21 @@
 //!   controller (on the true state) commands, and `a ⊙ residual_scale` is added; either way the
 //!   command is then clipped to the limits.
 //! - **Observation** ([`OBSERVATION_SIZE`] values): forward and left body velocity u, v [m/s],
-//!   yaw rate r \[rad/s\], sideslip β \[rad\], the relative radius error (d − R)/R [-] of the
-//!   distance d from the task's centre (which may move), the sine and cosine of the centre's
-//!   bearing from the car's heading [-], and the applied steering over `steering_limit` and
-//!   wheel speed over `wheel_speed_limits[1]` [-] (as the last physics step held them).
-//! - **Reward** [-]: `max(0, 1 − wrap(β − β_ref)² − ((d − R)/R)²)`, with β_ref the scenario's
-//!   controller's (mirrored for a clockwise task): 1 holding the drift exactly, 0 far from it.
+//!   yaw rate r \[rad/s\], sideslip β \[rad\], the outward error ε [-], the sine and cosine of
+//!   the bearing of the turn's centre from the car's heading [-], and the applied steering over
+//!   `steering_limit` and wheel speed over `wheel_speed_limits[1]` [-] (as the last physics step
+//!   held them). On a circle ε = (d − R)/R for the distance d from the task's centre (which may
+//!   move). On a path ε = −s e/R0: the lateral error e (> 0 left of the path) toward the outside
+//!   of the turn (s = +1 where the path turns left, −1 where it turns right) over the path's
+//!   nominal radius R0, and the bearing is that of the path's normal toward the turn (the
+//!   centre's bearing when the path is a circle and the car on it).
+//! - **Reward** [-]: `max(0, 1 − wrap(β − β_ref)² − ε²)`, with β_ref the scenario's
+//!   controller's (mirrored for a clockwise turn, and on a path scaled by the path's sideslip
+//!   profile): 1 holding the drift exactly, 0 far from it.
 //! - **Termination**: the car spins out (|β| > `spin_out_sideslip` above `spin_out_speed`),
-//!   leaves the area (d > `max_distance_ratio` · R) or its state stops being finite (then the
-//!   observation is zeros). **Truncation** after `max_steps` steps.
+//!   leaves the area (d > `max_distance_ratio` · R on a circle, |e| > (`max_distance_ratio` − 1)
+//!   · R0 on a path) or its state stops being finite (then the observation is zeros).
+//!   **Truncation** after `max_steps` steps.
 //! - **Reset**: the scenario's initial state, position and heading perturbed by
 //!   `initial_noise` · N(0, 1) [m, rad] and the velocities by a tenth of it [m/s, rad/s], from
 //!   the car's PCG generator (seeded by [`Env::reset`]'s seed, else continuing its stream); the
@@ -29,7 +36,7 @@
 //!
 //! Everything is deterministic: the same seed and actions give the same bits.
 
-use drift_control::reference::{Circle, CircleGuidance, Reference};
+use drift_control::reference::{Circle, Path, PathTracker, Reference};
 use drift_control::{DriftController, StateEstimator};
 use drift_io::scenario::{Ground, Scenario};
 use drift_model::{Actuation, Actuators, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
@@ -138,6 +145,8 @@ pub struct Car {
     steps: u64,
     rng: Pcg64Mcg,
     done: bool,
+    /// Where the car is on a path task (unused on a circle).
+    tracker: PathTracker,
 }
 
 impl Car {
@@ -161,8 +170,8 @@ pub struct Env {
     vehicle: Vehicle,
     rk4: Rk4,
     ground: Ground,
-    /// The task: a circle (paths are not yet an environment's task).
-    circle: Circle,
+    /// The task.
+    task: Task,
     initial: VehicleState,
     period: f64,
     steps_per_control: u32,
@@ -185,13 +194,9 @@ impl Env {
     /// offending field of `params`; the scenario's controller or actuators failing to build.
     pub fn new(scenario: &Scenario, params: &EnvParams) -> Result<Self> {
         check(params)?;
-        let Reference::Circle(circle) = scenario.reference else {
-            return Err(drift_control::Error::InvalidParameter {
-                name: "task.kind".into(),
-                value: f64::NAN,
-                reason: "the learning environment's task is a circle; a path is not one yet",
-            }
-            .into());
+        let task = match &scenario.reference {
+            Reference::Circle(circle) => Task::Circle(*circle),
+            Reference::Path(path) => Task::Path(path.path.clone()),
         };
         let vehicle = scenario.vehicle;
         let controller = DriftController::new(
@@ -245,12 +250,13 @@ impl Env {
             steps: 0,
             rng: Pcg64Mcg::seed_from_u64(0),
             done: false,
+            tracker: PathTracker::default(),
         };
         let env = Self {
             vehicle,
             rk4,
             ground: scenario.ground.clone(),
-            circle,
+            task,
             initial: scenario.initial,
             period,
             steps_per_control: scenario.steps_per_control,
@@ -311,9 +317,10 @@ impl Env {
     }
 
     /// Bounds of the observation, element by element: u, v within ±[`SPEED_BOUND`], r within
-    /// ±[`YAW_RATE_BOUND`], β within ±π, (d − R)/R from −1 to `max_distance_ratio` (the
-    /// step that leaves the area stays within it at any sane speed), the bearing's sine and
-    /// cosine and the applied steering within ±1, the applied wheel speed from 0 to 1.
+    /// ±[`YAW_RATE_BOUND`], β within ±π, ε from −1 (a path's: from −`max_distance_ratio`) to
+    /// `max_distance_ratio` (the step that leaves the area stays within it at any sane speed),
+    /// the bearing's sine and cosine and the applied steering within ±1, the applied wheel
+    /// speed from 0 to 1.
     #[must_use]
     pub fn observation_bounds(&self) -> (Observation, Observation) {
         use std::f64::consts::PI;
@@ -329,7 +336,9 @@ impl Env {
             1.0,
         ];
         let mut low = high.map(|h| -h);
-        low[4] = -1.0;
+        if let Task::Circle(_) = self.task {
+            low[4] = -1.0;
+        }
         low[8] = 0.0;
         (low, high)
     }
@@ -346,15 +355,62 @@ impl Env {
         self.period
     }
 
-    /// The task's centre \[m\] and radius \[m\] at the episode time of `car`.
+    /// The circle the task has `car` drift on now: centre \[m\] and radius \[m\]. A circle
+    /// task's at the episode time; on a path the osculating circle at the car's projection
+    /// (on a straight, one of the path's nominal radius on its left).
     #[must_use]
     pub fn circle(&self, car: &Car) -> ([f64; 2], f64) {
-        let c = self.guidance(car);
-        (c.center, c.radius)
+        match &self.task {
+            Task::Circle(circle) => {
+                let c = circle.at(self.time(car.steps));
+                (c.center, c.radius)
+            }
+            Task::Path(path) => {
+                let mut tracker = car.tracker;
+                let p = tracker.project(path, [car.state.x, car.state.y]);
+                let kappa = if p.curvature == 0.0 {
+                    path.nominal_curvature()
+                } else {
+                    p.curvature
+                };
+                let (sin, cos) = p.heading.sin_cos();
+                (
+                    [p.point[0] - sin / kappa, p.point[1] + cos / kappa],
+                    1.0 / kappa.abs(),
+                )
+            }
+        }
     }
 
-    fn guidance(&self, car: &Car) -> CircleGuidance {
-        self.circle.at(self.time(car.steps))
+    /// Where `car` is on the task now (a path's tracker moves along with it).
+    fn guide(&self, car: &mut Car) -> Guide {
+        let s = &car.state;
+        match &self.task {
+            Task::Circle(circle) => {
+                let c = circle.at(self.time(car.steps));
+                let (dx, dy) = (c.center[0] - s.x, c.center[1] - s.y);
+                let distance = dx.hypot(dy);
+                Guide {
+                    outward: (distance - c.radius) / c.radius,
+                    toward: (distance > 0.0).then_some(([dx, dy], distance)),
+                    beta_ref: c.direction.sign() * self.beta_ref,
+                    outside: distance > self.params.max_distance_ratio * c.radius,
+                }
+            }
+            Task::Path(path) => {
+                let p = car.tracker.project(path, [s.x, s.y]);
+                let sign = p.direction.sign();
+                let radius = 1.0 / path.nominal_curvature();
+                Guide {
+                    outward: -sign * p.lateral_error / radius,
+                    // The normal toward the turn: the heading turned a quarter toward it.
+                    toward: Some(([-sign * p.heading.sin(), sign * p.heading.cos()], 1.0)),
+                    beta_ref: sign * p.sideslip_scale * self.beta_ref,
+                    outside: p.lateral_error.abs()
+                        > (self.params.max_distance_ratio - 1.0) * radius,
+                }
+            }
+        }
     }
 
     #[expect(
@@ -389,6 +445,7 @@ impl Env {
         car.steps = 0;
         car.rng = rng;
         car.done = false;
+        car.tracker = PathTracker::default();
         self.observe(car, obs);
     }
 
@@ -567,21 +624,16 @@ impl Env {
 
     /// Writes the observation of `car` into `obs` and returns the reward and termination of
     /// being there (truncation counts the car's steps).
-    fn observe(&self, car: &Car, obs: &mut Observation) -> Transition {
+    fn observe(&self, car: &mut Car, obs: &mut Observation) -> Transition {
+        let guide = self.guide(car);
         let s = &car.state;
-        let circle = self.guidance(car);
-        let sign = circle.direction.sign();
-        let (dx, dy) = (circle.center[0] - s.x, circle.center[1] - s.y);
-        let distance = dx.hypot(dy);
-        let radius_error = (distance - circle.radius) / circle.radius;
         let (sin_yaw, cos_yaw) = s.yaw.sin_cos();
-        let (bearing_sin, bearing_cos) = if distance > 0.0 {
-            (
-                (-sin_yaw * dx + cos_yaw * dy) / distance,
-                (cos_yaw * dx + sin_yaw * dy) / distance,
-            )
-        } else {
-            (0.0, 1.0)
+        let (bearing_sin, bearing_cos) = match guide.toward {
+            Some(([dx, dy], length)) => (
+                (-sin_yaw * dx + cos_yaw * dy) / length,
+                (cos_yaw * dx + sin_yaw * dy) / length,
+            ),
+            None => (0.0, 1.0),
         };
         // The body velocity as `VehicleState::body_velocity` gives it, on the sine and cosine
         // computed above.
@@ -593,7 +645,7 @@ impl Env {
             left,
             s.yaw_rate,
             beta,
-            radius_error,
+            guide.outward,
             bearing_sin,
             bearing_cos,
             car.applied.steering / self.high[0],
@@ -607,17 +659,37 @@ impl Env {
                 truncated: false,
             };
         }
-        let beta_error = wrap_angle(beta - sign * self.beta_ref);
-        let reward = (1.0 - beta_error * beta_error - radius_error * radius_error).max(0.0);
+        let beta_error = wrap_angle(beta - guide.beta_ref);
+        let reward = (1.0 - beta_error * beta_error - guide.outward * guide.outward).max(0.0);
         let spun_out =
             beta.abs() > self.params.spin_out_sideslip && s.speed() > self.params.spin_out_speed;
-        let terminated = spun_out || distance > self.params.max_distance_ratio * circle.radius;
+        let terminated = spun_out || guide.outside;
         Transition {
             reward,
             terminated,
             truncated: !terminated && car.steps >= self.max_steps,
         }
     }
+}
+
+/// The task an environment's episodes follow.
+#[derive(Debug, Clone)]
+enum Task {
+    Circle(Circle),
+    Path(Path),
+}
+
+/// Where a car is on the task at one step (see the module docs).
+struct Guide {
+    /// The outward error ε [-].
+    outward: f64,
+    /// A vector toward the turn's centre \[m\] (world frame) and its length \[m\]; `None` at
+    /// the centre itself.
+    toward: Option<([f64; 2], f64)>,
+    /// The sideslip the drift holds here \[rad\] (world frame).
+    beta_ref: f64,
+    /// Whether the car has left the area.
+    outside: bool,
 }
 
 /// Checks the values of `params` that need no scenario.
@@ -851,6 +923,96 @@ mod tests {
         car.state.vy = 0.5; // moving backwards, β near 180°
         let spun = env.step(&mut car, [0.0, 0.0], &mut obs);
         assert!(spun.terminated && !spun.truncated);
+    }
+
+    /// The circle task of the fixed-circle scenario written as a closed path of one arc.
+    fn circle_as_path() -> String {
+        FIXED.replace(
+            "radius = 10.0           # [m]\ndirection = \"counter_clockwise\"\n\
+             center = { kind = \"fixed\", x = 0.0, y = 0.0 }",
+            "kind = \"path\"\nclosed = true\nstart = { x = 10.0, y = 0.0, heading = 1.5707963267948966 }\n\
+             segments = [{ kind = \"arc\", radius = 10.0, angle = 6.283185307179586 }]",
+        )
+    }
+
+    /// A path that is the task's circle observes the car as the circle does: the outward
+    /// error, the bearing of the centre and the reward agree within the path's sampling.
+    #[test]
+    fn a_path_around_the_circle_observes_what_the_circle_does() {
+        let text = circle_as_path();
+        assert_ne!(text, FIXED, "the [task] table of the scenario moved");
+        let params = EnvParams {
+            mode: ActionMode::Residual,
+            ..EnvParams::default()
+        };
+        let circle = Env::new(&scenario(FIXED), &params).unwrap();
+        let path = Env::new(&scenario(&text), &params).unwrap();
+        assert_eq!(circle.command_high(), path.command_high());
+        let (mut a, mut b) = (circle.car(0), path.car(0));
+        let (mut oa, mut ob) = ([0.0; OBSERVATION_SIZE], [0.0; OBSERVATION_SIZE]);
+        circle.reset(&mut a, Some(5), &mut oa);
+        path.reset(&mut b, Some(5), &mut ob);
+        let mut largest = [0.0_f64; OBSERVATION_SIZE];
+        for step in 0..1500 {
+            // The same car: the circle's state is replayed on the path.
+            b.state = a.state;
+            b.applied = a.applied;
+            let ta = circle.step(&mut a, [0.0, 0.0], &mut oa);
+            b.state = a.state;
+            b.applied = a.applied;
+            b.steps = a.steps;
+            let tb = path.observe(&mut b, &mut ob);
+            for i in 0..OBSERVATION_SIZE {
+                largest[i] = largest[i].max((oa[i] - ob[i]).abs());
+            }
+            assert!(
+                (ta.reward - tb.reward).abs() < 1e-3,
+                "step {step}: {ta:?} {tb:?}"
+            );
+            assert_eq!(ta.terminated, tb.terminated, "step {step}");
+        }
+        // ε within 1e-4 of R (the polyline's chords are 1 % of R apart), the bearing's
+        // sine and cosine within 1e-3.
+        assert!(
+            largest[4] < 1e-4 && largest[5] < 1e-3 && largest[6] < 1e-3,
+            "{largest:?}"
+        );
+        assert!(largest.iter().all(|d| d.is_finite()), "{largest:?}");
+    }
+
+    /// A figure-eight environment: the drift controller's commands earn rewards in [0, 1] on
+    /// the first lobe, and a car far off the path ends its episode.
+    #[test]
+    fn a_figure_eight_is_an_environment() {
+        let text = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenarios/figure_eight.toml"),
+        )
+        .unwrap();
+        let params = EnvParams {
+            mode: ActionMode::Residual,
+            ..EnvParams::default()
+        };
+        let env = Env::new(&scenario(&text), &params).unwrap();
+        let (low, high) = env.observation_bounds();
+        assert_eq!((low[4], high[4]), (-3.0, 3.0));
+        let mut car = env.car(0);
+        let mut obs = [0.0; OBSERVATION_SIZE];
+        env.reset(&mut car, Some(1), &mut obs);
+        let mut total = 0.0;
+        // 8 s: the first lobe's drift (the passage after it is issue 13's open part).
+        for _ in 0..800 {
+            let t = env.step(&mut car, [0.0, 0.0], &mut obs);
+            assert!(!t.terminated, "{obs:?}");
+            assert!((0.0..=1.0).contains(&t.reward));
+            assert!((0..OBSERVATION_SIZE).all(|i| (low[i]..=high[i]).contains(&obs[i])));
+            total += t.reward;
+        }
+        assert!(total > 400.0, "mean reward {}", total / 800.0);
+        // 25 m left of the crossing, more than (3 − 1) R0 off the path.
+        car.state.x = 0.0;
+        car.state.y = 25.0 + 20.0;
+        assert!(env.step(&mut car, [0.0, 0.0], &mut obs).terminated);
     }
 
     #[test]

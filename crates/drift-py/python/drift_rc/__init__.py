@@ -12,7 +12,7 @@ A counter-clockwise drift has yaw_rate > 0 and sideslip beta < 0.
 - `simulate`: the closed-loop simulator on a scenario file; the trace as NumPy arrays.
 - `DriftError` and its subclasses `ParameterError` (a value out of range; `.field`, `.value`)
   and `ScenarioError` (a scenario that fails to load; `.path`, `.line`).
-- `EnvBatch`: N episodes of a scenario's circle task stepped in one call (the core of
+- `EnvBatch`: N episodes of a scenario's task (a circle or a path) stepped in one call (the core of
   `drift_rc.env`); `builtin_scenario`: the TOML text of the registered environments' scenarios.
 - `drift_rc.env` (needs gymnasium): the `DriftEnv` Gymnasium environment, its Rust vector env
   `DriftVectorEnv`, and the registered ids `drift_rc/FixedCircle-v0`, `drift_rc/MovingCenter-v0`

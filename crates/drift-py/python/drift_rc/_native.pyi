@@ -239,11 +239,13 @@ def simulate(
 ) -> _Simulation: ...
 def trace_columns() -> list[str]: ...
 
-def builtin_scenario(name: Literal["fixed_circle", "moving_center", "loss_of_grip"]) -> str: ...
+def builtin_scenario(
+    name: Literal["fixed_circle", "moving_center", "loss_of_grip", "figure_eight"],
+) -> str: ...
 @final
 class EnvBatch:
-    """N episodes of a scenario's circle task (`drift_rc.env` documents the rules), stepped in
-    one call without the GIL; `reset` and `step` write into the caller's arrays."""
+    """N episodes of a scenario's task, a circle or a path (`drift_rc.env` documents the rules),
+    stepped in one call without the GIL; `reset` and `step` write into the caller's arrays."""
 
     observation_size: ClassVar[int]
     def __new__(

@@ -4,11 +4,14 @@ Importing this module registers, each with a vector entry point:
 
 - `drift_rc/FixedCircle-v0`: the paper's fixed 10 m circle on snow (`scenarios/fixed_circle_ideal.toml`);
 - `drift_rc/MovingCenter-v0`: a centre on a 15 m orbit (`scenarios/moving_center_ideal.toml`);
-- `drift_rc/LossOfGrip-v0`: snow to ice at 200 s (`scenarios/varying_interaction_ideal.toml`).
+- `drift_rc/LossOfGrip-v0`: snow to ice at 200 s (`scenarios/varying_interaction_ideal.toml`);
+- `drift_rc/FigureEight-v0`: two 10 m circles on snow, a path task (`scenarios/figure_eight.toml`;
+  the drift controller itself does not yet hold the passage between the circles, issue 13).
 
 `gymnasium.make(id, mode="residual", ...)` and `gymnasium.make_vec(id, num_envs=N,
 vectorization_mode="vector_entry_point")` take the keywords of `DriftEnv`. Any scenario file
-(or its TOML text) with a circle task works too: `DriftEnv("scenarios/rc10_fixed_circle.toml")`.
+(or its TOML text) works too, with a circle or a path task:
+`DriftEnv("scenarios/rc10_fixed_circle.toml")`.
 
 One step is one control period of the scenario (10 ms in the shipped ones). The physics is the
 simulator's (`drift_sim::env` in Rust): the command goes through the scenario's actuators into
@@ -23,17 +26,23 @@ RK4 steps of the bicycle model on the ground's tire under the car; the agent see
   the task's drift equilibrium, and a quarter of the steering limit and an eighth of the
   wheel-speed range for the residual.
 - **Observation** (float64, shape (9,)): forward and left body velocity u, v [m/s], yaw rate r
-  [rad/s], sideslip beta [rad], the relative radius error (d - R)/R [-] (d the distance from the
-  task's centre, which may move), the sine and cosine of the centre's bearing from the heading
-  [-], and the applied steering over `steering_limit` and wheel speed over
-  `wheel_speed_limits[1]` [-]. The space bounds u and v by +-100 m/s and r by +-100 rad/s
-  (far beyond what the tires give), beta by +-pi, (d - R)/R by -1 and `max_distance_ratio`,
-  the rest by [-1, 1] (the wheel speed by [0, 1]).
-- **Reward** in [0, 1]: `max(0, 1 - wrap(beta - beta_ref)^2 - ((d - R)/R)^2)`, beta_ref the
-  scenario controller's (-3 pi/8 counter-clockwise, mirrored clockwise).
+  [rad/s], sideslip beta [rad], the outward error eps [-], the sine and cosine of the bearing
+  of the turn's centre from the heading [-], and the applied steering over `steering_limit` and
+  wheel speed over `wheel_speed_limits[1]` [-]. On a circle eps = (d - R)/R (d the distance
+  from the task's centre, which may move). On a path eps = -s e / R0: the lateral error e
+  (> 0 left of the path) toward the outside of the turn (s = +1 where the path turns left, -1
+  where it turns right) over the path's nominal radius R0, and the bearing is that of the
+  path's normal toward the turn. The space bounds u and v by +-100 m/s and r by +-100 rad/s
+  (far beyond what the tires give), beta by +-pi, eps by -1 (a path's by
+  -`max_distance_ratio`) and `max_distance_ratio`, the rest by [-1, 1] (the wheel speed by
+  [0, 1]).
+- **Reward** in [0, 1]: `max(0, 1 - wrap(beta - beta_ref)^2 - eps^2)`, beta_ref the scenario
+  controller's (-3 pi/8 counter-clockwise, mirrored clockwise; on a path scaled by the path's
+  sideslip profile).
 - **Termination**: a spin-out (|beta| > `spin_out_sideslip`, 1.75 rad, above `spin_out_speed`,
-  1 m/s), leaving the area (d > `max_distance_ratio` R, 3 R) or a non-finite state (then the
-  observation is zeros). **Truncation** after `max_steps` (default: the scenario's duration).
+  1 m/s), leaving the area (d > `max_distance_ratio` R, 3 R; on a path |e| >
+  (`max_distance_ratio` - 1) R0) or a non-finite state (then the observation is zeros).
+  **Truncation** after `max_steps` (default: the scenario's duration).
 - **Reset**: the scenario's initial state with its position and heading perturbed by
   `initial_noise` * N(0, 1) [m, rad] (0.1) and its velocities by a tenth of that, from the car's
   own PCG generator: `reset(seed=s)` reseeds it, `reset()` continues it (a first `reset()`
@@ -71,6 +80,7 @@ ENV_IDS = {
     "drift_rc/FixedCircle-v0": "fixed_circle",
     "drift_rc/MovingCenter-v0": "moving_center",
     "drift_rc/LossOfGrip-v0": "loss_of_grip",
+    "drift_rc/FigureEight-v0": "figure_eight",
 }
 
 _ACTION = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float64)
@@ -90,7 +100,7 @@ def _entropy_seeds(n: int) -> list[int | None]:
 
 
 class DriftEnv(gym.Env[_F64Array, _F64Array]):
-    """One car drifting on a scenario's circle task (see the module docs).
+    """One car drifting on a scenario's task, a circle or a path (see the module docs).
 
     `scenario`: a path or TOML text (default the fixed circle); `mode`: "direct" or
     "residual"; `render_mode`: None or "rgb_array" (a 128 x 128 top-down image); the other
@@ -176,7 +186,8 @@ class DriftEnv(gym.Env[_F64Array, _F64Array]):
 
     def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
         """A 128 x 128 RGB image, north up, of the square 4 R wide about the task's centre:
-        the task circle in grey, the car in red with a dark line along its heading."""
+        the circle the task has the car drift on in grey (on a path the osculating one at the
+        car's projection), the car in red with a dark line along its heading."""
         if self.render_mode != "rgb_array":
             return None
         return _top_down(self.state, self._batch.circles()[0])
