@@ -27,14 +27,24 @@
 //! observation, applies it, and re-applies every stored later observation in time order.
 //! Observations older than the whole history are dropped and counted. The result is the same,
 //! to rounding, as if the observations had arrived in time order.
+//!
+//! # Pure steps
+//!
+//! The prediction and the update are pure functions of a [`KalmanModel`] on a
+//! [`StateAndCovariance`], passed in and returned (adskalman's style); the history of
+//! [`KalmanFilter`] stores their values, and code that keeps its own states (an offline pass
+//! over a log) calls them directly.
 
 use std::collections::VecDeque;
 
-use drift_model::{VehicleState, wrap_angle};
+use drift_model::VehicleState;
 use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
+
+mod model;
+pub use model::{KalmanModel, Measurement, NumericalError, StateAndCovariance};
 
 /// Number of states: position, velocity and acceleration of x, y and ψ.
 pub const STATE_DIM: usize = 9;
@@ -382,83 +392,6 @@ pub enum Observation {
     YawRate(YawRateObservation),
 }
 
-/// One observation's values, as stored in the history.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Measurement {
-    /// Mocap pose: x \[m\], y \[m\], yaw \[rad\] (any branch).
-    Pose { x: f64, y: f64, yaw: f64 },
-    /// IMU yaw rate \[rad/s\].
-    YawRate(f64),
-}
-
-/// 3-vector of one axis: position, velocity, acceleration.
-type AxisVector = SVector<f64, 3>;
-/// 3 × 3 matrix of one axis (covariance, transition), in [`AxisVector`]'s layout.
-type AxisMatrix = SMatrix<f64, 3, 3>;
-
-/// The filter's belief at one time, axis by axis (the 9-state covariance is block-diagonal,
-/// see [`KalmanFilter`]'s numerics).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Belief {
-    /// The mean, row = axis (x, y, ψ), column = position, velocity, acceleration. Its
-    /// column-major storage is [`StateVector`]'s layout.
-    mean: AxisMatrix,
-    /// Covariance of the x axis, which is also that of the y axis: both start from P0, get the
-    /// same process noise and are measured together with the same variance, so the same
-    /// arithmetic gives the same matrix.
-    position: AxisMatrix,
-    /// Covariance of the yaw axis.
-    yaw: AxisMatrix,
-}
-
-impl Belief {
-    /// The prior: mean `mean` (in [`StateVector`]'s layout), covariance `variance`·I.
-    fn prior(mean: &StateVector, variance: f64) -> Self {
-        Self {
-            mean: AxisMatrix::from_column_slice(mean.as_slice()),
-            position: AxisMatrix::identity() * variance,
-            yaw: AxisMatrix::identity() * variance,
-        }
-    }
-
-    /// The mean as a [`StateVector`].
-    fn mean(&self) -> StateVector {
-        StateVector::from_column_slice(self.mean.as_slice())
-    }
-
-    /// The full block-diagonal covariance in [`StateVector`]'s layout.
-    fn covariance(&self) -> StateCovariance {
-        let mut c = StateCovariance::zeros();
-        for a in 0..3 {
-            for b in 0..3 {
-                let (i, j) = (3 * a, 3 * b);
-                c[(i, j)] = self.position[(a, b)];
-                c[(i + 1, j + 1)] = self.position[(a, b)];
-                c[(i + YAW, j + YAW)] = self.yaw[(a, b)];
-            }
-        }
-        c
-    }
-
-    /// The estimate at `time` \[s\].
-    fn estimate(&self, time: f64) -> StateEstimate {
-        StateEstimate {
-            time,
-            mean: self.mean(),
-            covariance: self.covariance(),
-        }
-    }
-
-    /// Whether every mean and covariance entry is finite.
-    fn is_finite(&self) -> bool {
-        self.mean
-            .iter()
-            .chain(self.position.iter())
-            .chain(self.yaw.iter())
-            .all(|v| v.is_finite())
-    }
-}
-
 /// One history entry: an observation and the posterior after applying it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
@@ -467,7 +400,7 @@ struct Entry {
     /// The observation.
     observation: Measurement,
     /// Posterior after the observation.
-    posterior: Belief,
+    posterior: StateAndCovariance,
 }
 
 /// The asynchronous Kalman filter on the constant-acceleration model of the module docs.
@@ -509,7 +442,7 @@ struct Entry {
 /// full capacity.
 #[derive(Debug, Clone)]
 pub struct KalmanFilter {
-    params: KalmanParams,
+    model: KalmanModel,
     /// Time-ordered (time, observation, posterior); its back is the current posterior.
     history: VecDeque<Entry>,
     /// Whether the history's front is still the entry the filter was initialised from (no
@@ -524,9 +457,8 @@ impl KalmanFilter {
     /// # Errors
     /// [`Error::InvalidParameter`] if `params` does not [validate](KalmanParams::validate).
     pub fn new(params: KalmanParams) -> Result<Self> {
-        params.validate()?;
         Ok(Self {
-            params,
+            model: KalmanModel::new(params)?,
             history: VecDeque::with_capacity(params.history),
             front_is_origin: false,
             telemetry: KalmanTelemetry::default(),
@@ -536,7 +468,7 @@ impl KalmanFilter {
     /// The configuration.
     #[must_use]
     pub fn params(&self) -> &KalmanParams {
-        &self.params
+        self.model.params()
     }
 
     /// Whether a pose has initialised the filter.
@@ -608,7 +540,8 @@ impl KalmanFilter {
     #[must_use]
     pub fn estimate_at(&self, t: f64) -> StateEstimate {
         let Some(newest) = self.history.back() else {
-            return Belief::prior(&StateVector::zeros(), self.params.initial_variance).estimate(t);
+            let prior = StateVector::zeros();
+            return StateAndCovariance::new(&prior, self.params().initial_variance).estimate(t);
         };
         if !t.is_finite() {
             return newest.posterior.estimate(newest.time);
@@ -616,12 +549,14 @@ impl KalmanFilter {
         match self.base_index(t) {
             Some(i) => {
                 let base = &self.history[i];
-                self.predict(&base.posterior, t - base.time).estimate(t)
+                self.model
+                    .predict(&base.posterior, t - base.time)
+                    .estimate(t)
             }
             None => {
                 let oldest = &self.history[0];
                 let dt = t - oldest.time;
-                self.propagate(&oldest.posterior, dt, -dt).estimate(t)
+                self.model.propagate(&oldest.posterior, dt, -dt).estimate(t)
             }
         }
     }
@@ -648,7 +583,7 @@ impl KalmanFilter {
                 self.telemetry.numerical += 1;
                 return Outcome::RejectedNumerical;
             };
-            if self.history.len() == self.params.history {
+            if self.history.len() == self.params().history {
                 self.history.pop_front();
                 self.front_is_origin = false;
             }
@@ -659,7 +594,7 @@ impl KalmanFilter {
         match self.base_index(t) {
             Some(base) => self.insert_late(base, t, observation),
             None => {
-                let room = self.history.len() < self.params.history;
+                let room = self.history.len() < self.params().history;
                 if self.front_is_origin && room && matches!(observation, Measurement::Pose { .. }) {
                     self.reinitialise(t, observation)
                 } else {
@@ -687,12 +622,12 @@ impl KalmanFilter {
         let Measurement::Pose { x, y, yaw } = observation else {
             return None;
         };
-        let mut mean = StateVector::zeros();
-        mean[0] = x;
-        mean[1] = y;
-        mean[YAW] = yaw;
-        let prior = Belief::prior(&mean, self.params.initial_variance);
-        self.apply(t, &prior, t, observation)
+        let posterior = self.model.initialise(x, y, yaw).ok()?;
+        Some(Entry {
+            time: t,
+            observation,
+            posterior,
+        })
     }
 
     /// A pose older than the origin, while the history holds everything since the origin:
@@ -717,7 +652,7 @@ impl KalmanFilter {
             return Outcome::RejectedNumerical;
         };
         let mut at = base + 1;
-        if self.history.len() == self.params.history {
+        if self.history.len() == self.params().history {
             // Make room by evicting the oldest entry; its information lives on in the
             // posteriors after it (and in `entry`, computed from `base`).
             self.history.pop_front();
@@ -742,7 +677,7 @@ impl KalmanFilter {
                 Some(e) => e.posterior,
                 None => {
                     self.telemetry.numerical += 1;
-                    self.predict(&before, time - from)
+                    self.model.predict(&before, time - from)
                 }
             };
             self.history[i].posterior = posterior;
@@ -762,105 +697,21 @@ impl KalmanFilter {
 
     /// Predicts the posterior `belief` at time `from` \[s\] to `t` \[s\] and updates it with
     /// `observation`: the resulting history entry, or `None` if the update failed.
-    fn apply(&self, from: f64, belief: &Belief, t: f64, observation: Measurement) -> Option<Entry> {
-        let prior = self.predict(belief, t - from);
-        let p = &self.params;
-        let mut posterior = prior;
-        match observation {
-            Measurement::Pose { x, y, yaw } => {
-                // x and y share their covariance, hence the gain.
-                let (k_position, position) =
-                    scalar_update(&prior.position, 0, p.pose_position_variance)?;
-                let (k_yaw, yaw_covariance) = scalar_update(&prior.yaw, 0, p.pose_yaw_variance)?;
-                // Unwrapping: the measured yaw is moved to the branch nearest the prediction.
-                let innovation = [
-                    x - prior.mean[(0, 0)],
-                    y - prior.mean[(1, 0)],
-                    wrap_angle(yaw - prior.mean[(YAW, 0)]),
-                ];
-                for k in 0..3 {
-                    posterior.mean[(0, k)] += k_position[k] * innovation[0];
-                    posterior.mean[(1, k)] += k_position[k] * innovation[1];
-                    posterior.mean[(YAW, k)] += k_yaw[k] * innovation[2];
-                }
-                posterior.position = position;
-                posterior.yaw = yaw_covariance;
-            }
-            Measurement::YawRate(rate) => {
-                let (k_yaw, yaw_covariance) = scalar_update(&prior.yaw, 1, p.yaw_rate_variance)?;
-                let innovation = rate - prior.mean[(YAW, 1)];
-                for k in 0..3 {
-                    posterior.mean[(YAW, k)] += k_yaw[k] * innovation;
-                }
-                posterior.yaw = yaw_covariance;
-            }
-        }
-        posterior.is_finite().then_some(Entry {
+    fn apply(
+        &self,
+        from: f64,
+        belief: &StateAndCovariance,
+        t: f64,
+        observation: Measurement,
+    ) -> Option<Entry> {
+        let prior = self.model.predict(belief, t - from);
+        let posterior = self.model.update(&prior, &observation).ok()?;
+        Some(Entry {
             time: t,
             observation,
             posterior,
         })
     }
-
-    /// Prediction over `dt` \[s\] ≥ 0: X ← F X, P ← F P Fᵀ + Q(Δt), then symmetrised, axis by
-    /// axis. Δt = 0 returns the input unchanged.
-    fn predict(&self, belief: &Belief, dt: f64) -> Belief {
-        if dt == 0.0 {
-            return *belief;
-        }
-        self.propagate(belief, dt, dt)
-    }
-
-    /// X ← F(`dt`) X, P ← F P Fᵀ + Q(`noise_dt`) (`noise_dt` ≥ 0 \[s\]), then symmetrised.
-    fn propagate(&self, belief: &Belief, dt: f64, noise_dt: f64) -> Belief {
-        let f = axis_transition(dt);
-        let (q_position, q_yaw) = self.params.process_noise.axes(noise_dt);
-        Belief {
-            // Row a of the mean is axis a: (F xₐ)ᵀ = xₐᵀ Fᵀ.
-            mean: belief.mean * f.transpose(),
-            position: symmetrise(f * belief.position * f.transpose() + q_position),
-            yaw: symmetrise(f * belief.yaw * f.transpose() + q_yaw),
-        }
-    }
-}
-
-/// The scalar Kalman update of one axis whose state `index` (0 position, 1 velocity) is
-/// measured with variance `r`, in Joseph form:
-///
-/// ```text
-/// s = P[i, i] + r,   K = P[:, i] / s,
-/// P⁺ = (I − K eᵢᵀ) P (I − K eᵢᵀ)ᵀ + r K Kᵀ,   then P⁺ ← (P⁺ + P⁺ᵀ)/2.
-/// ```
-///
-/// Returns the gain K (X⁺ = X̂ + K y for the innovation y) and P⁺; `None` if s is not
-/// positive.
-fn scalar_update(
-    covariance: &AxisMatrix,
-    index: usize,
-    r: f64,
-) -> Option<(AxisVector, AxisMatrix)> {
-    let s = covariance[(index, index)] + r;
-    // Also false for a NaN s.
-    if s.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
-        return None;
-    }
-    let k: AxisVector = covariance.column(index) / s;
-    let mut i_kh = AxisMatrix::identity();
-    for row in 0..3 {
-        i_kh[(row, index)] -= k[row];
-    }
-    let covariance = symmetrise(i_kh * covariance * i_kh.transpose() + k * k.transpose() * r);
-    Some((k, covariance))
-}
-
-/// The per-axis transition of the module docs, F(Δt) = [[1, Δt, Δt²/2], [0, 1, Δt], [0, 0, 1]].
-fn axis_transition(dt: f64) -> AxisMatrix {
-    AxisMatrix::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0)
-}
-
-/// (P + Pᵀ)/2: exactly symmetric.
-fn symmetrise<const N: usize>(p: SMatrix<f64, N, N>) -> SMatrix<f64, N, N> {
-    (p + p.transpose()) * 0.5
 }
 
 #[cfg(test)]
@@ -873,31 +724,8 @@ mod tests {
     use rand_pcg::Pcg64;
     use std::f64::consts::PI;
 
-    impl KalmanFilter {
-        /// [`predict`](KalmanFilter::predict) on the full state, for a covariance of the
-        /// filter's structure (block-diagonal by axis, equal x and y blocks).
-        fn predict_full(
-            &self,
-            mean: &StateVector,
-            covariance: &StateCovariance,
-            dt: f64,
-        ) -> (StateVector, StateCovariance) {
-            let block =
-                |axis: usize| AxisMatrix::from_fn(|a, b| covariance[(axis + 3 * a, axis + 3 * b)]);
-            let belief = Belief {
-                mean: AxisMatrix::from_column_slice(mean.as_slice()),
-                position: block(0),
-                yaw: block(YAW),
-            };
-            assert_eq!(
-                &belief.covariance(),
-                covariance,
-                "not of the filter's structure"
-            );
-            let predicted = self.predict(&belief, dt);
-            (predicted.mean(), predicted.covariance())
-        }
-    }
+    use super::model::symmetrise;
+    use drift_model::wrap_angle;
 
     /// The transition F(Δt) of the module docs on the full state.
     fn transition(dt: f64) -> StateCovariance {
@@ -1451,15 +1279,14 @@ mod tests {
 
     #[test]
     fn continuous_noise_does_not_depend_on_the_step_size() {
-        let kf = KalmanFilter::new(KalmanParams::default()).unwrap();
-        let p = StateCovariance::identity();
-        let m = StateVector::zeros();
-        let (_, one) = kf.predict_full(&m, &p, 0.1);
-        let (m2, half) = kf.predict_full(&m, &p, 0.05);
-        let (_, two) = kf.predict_full(&m2, &half, 0.05);
+        let model = KalmanModel::new(KalmanParams::default()).unwrap();
+        let prior = StateAndCovariance::new(&StateVector::zeros(), 1.0);
+        let one = model.predict(&prior, 0.1).covariance();
+        let half = model.predict(&prior, 0.05);
+        let two = model.predict(&half, 0.05).covariance();
         assert!((one - two).abs().max() < 1e-15);
         // The discrete model adds its variance per prediction, except over Δt = 0.
-        let discrete = KalmanFilter::new(KalmanParams {
+        let discrete = KalmanModel::new(KalmanParams {
             process_noise: ProcessNoise::Discrete {
                 position: 0.05,
                 yaw: 0.05,
@@ -1467,10 +1294,10 @@ mod tests {
             ..KalmanParams::default()
         })
         .unwrap();
-        assert_eq!(discrete.predict_full(&m, &p, 0.0).1, p);
-        let (_, d1) = discrete.predict_full(&m, &p, 0.1);
-        let (m2, dh) = discrete.predict_full(&m, &p, 0.05);
-        let (_, d2) = discrete.predict_full(&m2, &dh, 0.05);
+        assert_eq!(discrete.predict(&prior, 0.0), prior);
+        let d1 = discrete.predict(&prior, 0.1).covariance();
+        let dh = discrete.predict(&prior, 0.05);
+        let d2 = discrete.predict(&dh, 0.05).covariance();
         assert!((d2[(6, 6)] - d1[(6, 6)] - 0.05).abs() < 1e-12);
     }
 
