@@ -246,8 +246,10 @@ fn controller(c: &mut Criterion) {
 
 fn simulation(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fixed_circle.toml");
-    let mut s = scenario::load(&path).expect("the scenario is valid");
-    s.duration = 1.0;
+    let s = scenario::load(&path)
+        .expect("the scenario is valid")
+        .with_duration(1.0)
+        .expect("1 s is a valid duration");
     let mut group = c.benchmark_group("simulation");
     // One simulated second of the realistic fixed-circle task: physics, sensors, controller
     // (its construction, with the feedforward table, included).

@@ -159,10 +159,12 @@ fn closed_loop(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let mut scenario = drift::io::scenario::load(std::path::Path::new(path))?;
     if let Some(mu) = fixed {
-        scenario.controller.grip = GripSource::Fixed { mu };
+        let mut controller = scenario.controller().clone();
+        controller.grip = GripSource::Fixed { mu };
+        scenario = scenario.with_controller(controller)?;
     }
-    let car = scenario.vehicle;
-    let dt = scenario.controller.period;
+    let car = *scenario.vehicle();
+    let dt = scenario.controller().period;
     let run = drift::sim::runner::run(&scenario)?;
     let state = |x, y, yaw, vx, vy, yaw_rate| VehicleState {
         x,

@@ -306,18 +306,18 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 s.seed = seed;
             }
             if let Some(duration) = duration {
-                if !(duration.is_finite() && duration > 0.0) {
+                let Ok(edited) = s.with_duration(duration) else {
                     eprintln!("error: --duration {duration}: must be finite and > 0");
                     return Ok(ExitCode::from(INVALID_INPUT));
-                }
-                s.duration = duration;
+                };
+                s = edited;
             }
             let dir = out.unwrap_or_else(|| Path::new("runs").join(&s.name));
             let result = runner::run(&s).context("running the scenario")?;
-            let m = metrics::compute(&result.rows, &s.metrics, &result.events);
+            let m = metrics::compute(&result.rows, s.metrics(), &result.events);
             let counts = output::write_all(&s, &result, &m, &dir)
                 .with_context(|| format!("writing the outputs to {}", dir.display()))?;
-            println!("{} ({:.0} s simulated)\n", s.name, s.duration);
+            println!("{} ({:.0} s simulated)\n", s.name, s.duration());
             println!("{}", metrics::print_table(&m));
             let messages: u64 = counts.values().sum();
             println!(
@@ -615,7 +615,7 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         Ok(b) => b,
         Err(e) => return Ok(invalid(&e.to_string())),
     };
-    let variants = match sweep::plan(&spec, &base.document) {
+    let variants = match sweep::plan(&spec, base.document()) {
         Ok(v) => v,
         Err(e) => return Ok(invalid(&e.to_string())),
     };
@@ -625,7 +625,7 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         Err(e) if e.is_invalid_input() => return Ok(invalid(&e.to_string())),
         Err(e) => return Err(e.into()),
     };
-    let base = &base.scenario;
+    let base = base.scenario();
     let path = args.out.as_ref().map_or_else(
         || sweep::default_summary_path(&base.name),
         |d| d.join("summary.csv"),
@@ -647,7 +647,7 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
         "{}: {} variants, {:.0} s simulated each, {elapsed:.1} s wall\n",
         base.name,
         scenarios.len(),
-        base.duration
+        base.duration()
     );
     print!("{}", sweep::format_report(&summary));
     println!("\nwrote {}", path.display());

@@ -16,7 +16,7 @@ fn with(name: &str, extra: &str) -> Metrics {
         .and_then(|f| f.validate(&text, &path))
         .unwrap();
     let run = runner::run(&scenario).unwrap();
-    metrics::compute(&run.rows, &scenario.metrics, &run.events)
+    metrics::compute(&run.rows, scenario.metrics(), &run.events)
 }
 
 fn both(task: &str) -> [String; 2] {

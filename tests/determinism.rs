@@ -24,8 +24,8 @@ fn with_realistic_actuators(name: &str) -> scenario::Scenario {
         .unwrap()
 }
 
-fn run_bits(mut s: scenario::Scenario) -> Vec<u64> {
-    s.duration = 60.0;
+fn run_bits(s: scenario::Scenario) -> Vec<u64> {
+    let s = s.with_duration(60.0).unwrap();
     let run = runner::run(&s).unwrap();
     run.rows
         .iter()

@@ -26,9 +26,10 @@ fn excitation_log(dir: &Path, tire: &str, seed: u64, duration: f64) -> PathBuf {
     let text = text.replace(FLOOR_TIRE, tire);
     let mut scenario = ScenarioFile::parse(&text, &path)
         .and_then(|f| f.validate(&text, &path))
+        .unwrap()
+        .with_duration(duration)
         .unwrap();
     scenario.seed = seed;
-    scenario.duration = duration;
     let run = runner::run(&scenario).unwrap();
     write_log(&dir.join(format!("excite_{seed}.mcap")), &run.rows)
 }
@@ -98,7 +99,7 @@ fn three_minutes_of_excitation_identify_the_rc10_floor_tire_and_inertia() {
         drift::io::scenario::load(&scenarios_dir().join("rc10_fixed_circle.toml")).unwrap();
     let model = drift::model::Vehicle::new(a.vehicle).unwrap();
     let from_30 = |run: &runner::Run| {
-        let m = drift::sim::metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        let m = drift::sim::metrics::compute(&run.rows, scenario.metrics(), &run.events);
         let e = crate::util::from(&m, 30.0);
         (e.rms.unwrap(), e.max.unwrap())
     };

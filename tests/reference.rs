@@ -18,7 +18,7 @@ fn run(name: &str) -> Metrics {
         .join(format!("{name}.toml"));
     let s = scenario::load(&path).unwrap();
     let run = runner::run(&s).unwrap();
-    metrics::compute(&run.rows, &s.metrics, &run.events)
+    metrics::compute(&run.rows, s.metrics(), &run.events)
 }
 
 #[track_caller]

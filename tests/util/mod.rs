@@ -48,7 +48,7 @@ pub fn outcome(name: &str) -> Arc<Outcome> {
     slot.get_or_init(|| {
         let scenario = scenario::load(&scenarios_dir().join(format!("{name}.toml"))).unwrap();
         let run = runner::run(&scenario).unwrap();
-        let metrics = metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        let metrics = metrics::compute(&run.rows, scenario.metrics(), &run.events);
         Arc::new(Outcome { run, metrics })
     })
     .clone()

@@ -66,12 +66,23 @@ pub enum Reference {
 }
 
 /// A path as a task: the path and the tracker of the car's progress along it.
+///
+/// Both are private: the tracker's piece and laps belong to this path, so the path cannot be
+/// swapped under it. Another path is another task (`Reference::from(path)`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PathTask {
     /// The path.
-    pub path: Path,
+    path: Path,
     /// Where the car was last projected.
-    pub tracker: PathTracker,
+    tracker: PathTracker,
+}
+
+impl PathTask {
+    /// The path.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
 }
 
 impl From<Path> for Reference {

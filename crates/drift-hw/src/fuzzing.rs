@@ -413,18 +413,18 @@ pub fn car_config(data: &[u8]) {
     let path = Path::new("fuzz/car.toml");
     match OnboardConfig::from_toml_str(text, path) {
         Ok(config) => {
-            assert_eq!(config.text, text, "the loaded config lost its text");
-            let period = config.controller.config().period;
+            assert_eq!(config.text(), text, "the loaded config lost its text");
+            let period = config.controller().config().period;
             for (section, check) in [
-                ("car", config.car.validate()),
-                ("mocap", config.mocap.validate()),
-                ("failsafe", config.failsafe.validate(period)),
+                ("car", config.car().validate()),
+                ("mocap", config.mocap().validate()),
+                ("failsafe", config.failsafe().validate(period)),
             ] {
                 if let Err(e) = check {
                     panic!("a loaded config's [{section}] does not validate: {e}");
                 }
             }
-            assert_car_config(&config.car);
+            assert_car_config(config.car());
         }
         Err(e) => {
             assert_eq!(e.path, path, "the error names another file");

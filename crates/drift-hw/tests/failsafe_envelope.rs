@@ -20,7 +20,7 @@ fn nominal_drifts_never_leave_the_envelope() {
     ] {
         let scenario = drift_io::scenario::load(&repo(&format!("scenarios/{name}.toml"))).unwrap();
         let run = drift_sim::runner::run(&scenario).unwrap();
-        let period = scenario.controller.period;
+        let period = scenario.controller().period;
         let mut failsafe = Failsafe::new(FailsafeConfig::default(), period).unwrap();
         // Arm on the first second of the start pose, then follow the run.
         let first = run.rows[0];

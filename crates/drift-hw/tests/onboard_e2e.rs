@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use drift_hw::clock::MonotonicClock;
 use drift_hw::onboard::config::OnboardConfig;
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
+use drift_model::VehicleState;
 use drift_sitl::{Outage, Outcome, SitlError, SitlOptions};
 use serde_json::Value;
 
@@ -193,7 +194,11 @@ impl Rig {
 
         let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
         if setup.at_rest {
-            scenario.initial.vx = 0.0;
+            let at_rest = VehicleState {
+                vx: 0.0,
+                ..*scenario.initial()
+            };
+            scenario = scenario.with_initial(at_rest).unwrap();
         }
         let car = OnboardConfig::load(&config_path).unwrap();
         let stop = Arc::new(AtomicBool::new(false));

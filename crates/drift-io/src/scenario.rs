@@ -13,15 +13,18 @@ use drift_control::excite::ExciteParams;
 use drift_control::reference::Reference;
 use drift_control::{ControllerConfig, DriftController};
 use drift_model::{
-    Actuation, ActuatorModel, ActuatorParams, SteeringParams, TireModel, TireParams, Vehicle,
-    VehicleParams, VehicleState, WheelSpeedParams,
+    ActuatorModel, ActuatorParams, SteeringParams, TireModel, TireParams, Vehicle, VehicleParams,
+    VehicleState, WheelSpeedParams,
 };
 use serde::{Deserialize, Serialize};
 
 mod keys;
 mod task;
+mod validated;
 use keys::{Keys, line_of};
 pub use task::{Task, TaskError, TaskKind};
+pub use validated::{InvalidValue, Scenario};
+use validated::{check_initial, positive, steps_per_control};
 
 /// A tire–ground pairing: a named preset or explicit coefficients.
 ///
@@ -262,62 +265,24 @@ impl SharedTables {
         path: &Path,
     ) -> Result<Self, ScenarioError> {
         let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
+        let at = |e: InvalidValue| ScenarioError::at_value(path, text, e);
         let params = vehicle.params().map_err(|m| fail("vehicle", m))?;
         let vehicle =
-            Vehicle::new(params).map_err(|e| model_error(path, text, "vehicle.params", e))?;
+            Vehicle::new(params).map_err(|e| at(InvalidValue::model("vehicle.params", e)))?;
         let reference = task.reference().map_err(|e| match e {
-            TaskError::Invalid(e) => control_error(path, text, "task", e),
+            TaskError::Invalid(e) => at(InvalidValue::control("task", e)),
             TaskError::Key(key, message) => {
                 ScenarioError::at_key(path, text, &format!("task.{key}"), message)
             }
         })?;
         let config = controller.config_in(text, path)?;
         let controller = DriftController::new(config, vehicle, reference.clone())
-            .map_err(|e| control_error(path, text, "controller.overrides", e))?;
+            .map_err(|e| at(InvalidValue::control("controller.overrides", e)))?;
         Ok(Self {
             vehicle,
             reference,
             controller,
         })
-    }
-}
-
-/// "`{table}.{name}` = {value}: {reason}", at the line of that key: an invalid value of the
-/// table at `table`.
-fn invalid_value(
-    path: &Path,
-    text: &str,
-    table: &str,
-    name: &str,
-    value: f64,
-    reason: &str,
-) -> ScenarioError {
-    let key = format!("{table}.{name}");
-    let message = format!("`{key}` = {value}: {reason}");
-    ScenarioError::at_key(path, text, &key, message)
-}
-
-/// A model error about the table at `table`.
-fn model_error(path: &Path, text: &str, table: &str, e: drift_model::Error) -> ScenarioError {
-    match e {
-        drift_model::Error::InvalidParameter {
-            name,
-            value,
-            reason,
-        } => invalid_value(path, text, table, name, value, reason),
-        other => ScenarioError::at_key(path, text, table, format!("`{table}`: {other}")),
-    }
-}
-
-/// A controller error about the table at `table`.
-fn control_error(path: &Path, text: &str, table: &str, e: drift_control::Error) -> ScenarioError {
-    match e {
-        drift_control::Error::InvalidParameter {
-            name,
-            value,
-            reason,
-        } => invalid_value(path, text, table, &name, value, reason),
-        drift_control::Error::Model(m) => model_error(path, text, table, m),
     }
 }
 
@@ -699,57 +664,6 @@ fn default_substeps() -> u32 {
     1
 }
 
-/// A validated scenario: what the runner accepts.
-#[derive(Debug, Clone)]
-pub struct Scenario {
-    /// Name of the run.
-    pub name: String,
-    /// What the scenario shows.
-    pub description: String,
-    /// Seed of the measurement noise.
-    pub seed: u64,
-    /// Simulated time \[s\].
-    pub duration: f64,
-    /// Physics step \[s\].
-    pub physics_step: f64,
-    /// RK4 substeps per physics step.
-    pub physics_substeps: u32,
-    /// The vehicle.
-    pub vehicle: Vehicle,
-    /// The state at t = 0.
-    pub initial: VehicleState,
-    /// The ground.
-    pub ground: Ground,
-    /// The task, as the controller's reference.
-    pub reference: Reference,
-    /// The controller's configuration (the task is [`Scenario::reference`]).
-    pub controller: ControllerConfig,
-    /// The sensors.
-    pub sensors: Sensors,
-    /// The actuators between the controller's command and the model.
-    pub actuators: ActuatorModel,
-    /// The metrics.
-    pub metrics: MetricsParams,
-    /// Physics steps per control step.
-    pub steps_per_control: u32,
-    /// The excitation manoeuvre that replaces the controller, if any.
-    pub excite: Option<ExciteParams>,
-}
-
-impl Scenario {
-    /// Where the actuators rest at t = 0 (and what they take the commands before t = 0 to
-    /// be): steering straight (0 rad) and the wheels rolling with the car, at the initial
-    /// forward speed over the rear wheel radius [rad/s].
-    #[must_use]
-    pub fn resting_actuation(&self) -> Actuation {
-        Actuation {
-            steering: 0.0,
-            wheel_speed: self.initial.body_velocity().forward
-                / self.vehicle.params().wheel_radius_rear,
-        }
-    }
-}
-
 /// A scenario (or another TOML file of the project, such as the car's configuration) that
 /// failed to load: where and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -775,6 +689,13 @@ impl ScenarioError {
             line: Keys::new(text).line(key),
             message,
         }
+    }
+
+    /// An [`InvalidValue`] of the file at `path` whose contents are `text`, at the line of
+    /// its key (as [`at_key`](Self::at_key)).
+    #[must_use]
+    fn at_value(path: &Path, text: &str, e: InvalidValue) -> Self {
+        Self::at_key(path, text, &e.key, e.message)
     }
 
     /// A TOML syntax or schema error of the file at `path` whose contents are `text`; a
@@ -835,15 +756,11 @@ impl ScenarioFile {
     /// contents) shows the key.
     pub fn validate(self, text: &str, path: &Path) -> Result<Scenario, ScenarioError> {
         let fail = |key: &str, message: String| ScenarioError::at_key(path, text, key, message);
-        let invalid =
-            |key: &str, value: f64, reason: &str| fail(key, format!("`{key}` = {value}: {reason}"));
-        let positive = |key: &str, value: f64| {
-            if value.is_finite() && value > 0.0 {
-                Ok(value)
-            } else {
-                Err(invalid(key, value, "must be finite and > 0"))
-            }
+        let at = |e: InvalidValue| ScenarioError::at_value(path, text, e);
+        let invalid = |key: &str, value: f64, reason: &str| {
+            at(InvalidValue::new(key.to_owned(), value, reason))
         };
+        let positive = |key: &str, value: f64| positive(key, value).map_err(at);
         positive("duration", self.duration)?;
         positive("physics_step", self.physics_step)?;
         if self.physics_substeps == 0 {
@@ -855,19 +772,7 @@ impl ScenarioFile {
         let shared =
             SharedTables::validate(&self.vehicle, &self.task, &self.controller, text, path)?;
         let vehicle = shared.vehicle;
-        let initial = &self.initial;
-        for (name, value) in [
-            ("x", initial.x),
-            ("y", initial.y),
-            ("yaw", initial.yaw),
-            ("vx", initial.vx),
-            ("vy", initial.vy),
-            ("yaw_rate", initial.yaw_rate),
-        ] {
-            if !value.is_finite() {
-                return Err(invalid(&format!("initial.{name}"), value, "must be finite"));
-            }
-        }
+        check_initial(&self.initial).map_err(at)?;
         let tires = std::iter::once(("ground.tire".to_owned(), self.ground.tire))
             .chain(
                 (self.ground.changes.iter().enumerate())
@@ -915,18 +820,12 @@ impl ScenarioFile {
         let reference = shared.reference;
         let scoring_reference = reference.clone();
         let controller = shared.controller.config().clone();
-        let ratio = controller.period / self.physics_step;
-        let steps_per_control = ratio.round();
-        if !(steps_per_control >= 1.0 && (ratio - steps_per_control).abs() < 1e-9 * ratio) {
-            return Err(fail(
-                "controller.overrides.period",
-                format!(
-                    "`controller.overrides.period` = {} must be a whole multiple of \
-                     `physics_step` = {}",
-                    controller.period, self.physics_step
-                ),
-            ));
-        }
+        let steps_per_control = steps_per_control(
+            controller.period,
+            self.physics_step,
+            "controller.overrides.period",
+        )
+        .map_err(at)?;
         if let Sensors::Realistic { mocap, imu } = self.sensors {
             positive("sensors.mocap.rate", mocap.rate)?;
             positive("sensors.imu.rate", imu.rate)?;
@@ -963,18 +862,12 @@ impl ScenarioFile {
         if let Some(excite) = &self.excite {
             excite
                 .validate()
-                .map_err(|e| control_error(path, text, "excite", e))?;
+                .map_err(|e| at(InvalidValue::control("excite", e)))?;
         }
         let name = self.name.clone().unwrap_or_else(|| {
             path.file_stem()
                 .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
         });
-        #[expect(
-            clippy::cast_possible_truncation,
-            clippy::cast_sign_loss,
-            reason = "checked >= 1 and a whole number"
-        )]
-        let steps_per_control = steps_per_control as u32;
         // The controller models the car's actuators (to predict over their delay) unless its
         // overrides say otherwise.
         let mut controller = controller;
@@ -1025,7 +918,7 @@ impl ScenarioFile {
             metrics: MetricsParams {
                 path: match &scoring_reference {
                     Reference::Path(task) => Some(PathScoring {
-                        path: task.path.clone(),
+                        path: task.path().clone(),
                         lateral_limit: self.task.lateral_limit,
                     }),
                     Reference::Circle(_) => None,
@@ -1104,11 +997,11 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
     fn a_minimal_file_loads_with_defaults() {
         let s = load_str(FIXED).unwrap();
         assert_eq!(s.name, "test");
-        assert_eq!(s.steps_per_control, 1);
-        assert!(matches!(s.sensors, Sensors::Realistic { .. }));
+        assert_eq!(s.steps_per_control(), 1);
+        assert!(matches!(s.sensors(), Sensors::Realistic { .. }));
         assert_eq!(
-            s.reference,
-            Reference::Circle(drift_control::reference::Circle::default())
+            s.reference(),
+            &Reference::Circle(drift_control::reference::Circle::default())
         );
     }
 
@@ -1264,12 +1157,12 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             "{FIXED}[controller]\npreset = \"reference\"\n[controller.overrides.sideslip]\nbeta_ref = -1.0\n"
         );
         let s = load_str(&text).unwrap();
-        assert_eq!(s.controller.sideslip.beta_ref, -1.0);
-        assert_eq!(s.controller.curvature.every, 10);
+        assert_eq!(s.controller().sideslip.beta_ref, -1.0);
+        assert_eq!(s.controller().curvature.every, 10);
         let switched = format!("{text}[controller.overrides.grip]\nkind = \"fixed\"\nmu = 0.1\n");
         let s = load_str(&switched).unwrap();
         assert_eq!(
-            s.controller.grip,
+            s.controller().grip,
             drift_control::GripSource::Fixed { mu: 0.1 }
         );
         let typo = text.replace("beta_ref = -1.0", "beta_reff = -1.0");
@@ -1299,7 +1192,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             format!("{FIXED}[controller.overrides.outer]\nlaw = {{ kind = \"authors_radius\" }}\n");
         let s = load_str(&text).unwrap();
         assert_eq!(
-            s.controller.outer.law,
+            s.controller().outer.law,
             drift_control::control::outer::OuterLaw::AuthorsRadius { gain: 0.5 }
         );
     }
@@ -1325,7 +1218,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         // An override of one variance keeps it and leaves the others to the sensors.
         let text =
             format!("{FIXED}{sensors}[controller.overrides.kalman]\npose_yaw_variance = 0.5\n");
-        let k = load_str(&text).unwrap().controller.kalman;
+        let k = load_str(&text).unwrap().controller().kalman;
         assert_eq!(k.pose_yaw_variance, 0.5);
         assert!((k.yaw_rate_variance - 9e-4).abs() < 1e-15, "{k:?}");
         // Noiseless sensors still give a positive variance; ideal ones leave the preset's.
@@ -1337,28 +1230,28 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert!(k.pose_position_variance > 0.0);
         let ideal = load_str(&format!("{FIXED}[sensors]\nkind = \"ideal\"\n")).unwrap();
         assert_eq!(
-            ideal.controller.kalman,
+            ideal.controller().kalman,
             drift_control::estimate::kalman::KalmanParams::default()
         );
     }
 
     #[test]
     fn actuators_are_ideal_without_the_table() {
-        assert_eq!(load_str(FIXED).unwrap().actuators, ActuatorModel::Ideal);
+        assert_eq!(*load_str(FIXED).unwrap().actuators(), ActuatorModel::Ideal);
         let text = format!("{FIXED}[actuators]\nkind = \"ideal\"\n");
-        assert_eq!(load_str(&text).unwrap().actuators, ActuatorModel::Ideal);
+        assert_eq!(*load_str(&text).unwrap().actuators(), ActuatorModel::Ideal);
     }
 
     #[test]
     fn realistic_actuators_take_the_vehicle_presets_defaults() {
         let text = format!("{FIXED}[actuators]\nkind = \"realistic\"\n");
         assert_eq!(
-            load_str(&text).unwrap().actuators,
+            *load_str(&text).unwrap().actuators(),
             ActuatorModel::Realistic(ActuatorParams::fullsize())
         );
         let rc = text.replace("preset = \"fullsize\"", "preset = \"rc10\"");
         assert_eq!(
-            load_str(&rc).unwrap().actuators,
+            *load_str(&rc).unwrap().actuators(),
             ActuatorModel::Realistic(ActuatorParams::rc10())
         );
     }
@@ -1373,7 +1266,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         want.steering.rate_limit = 6.0;
         want.wheel_speed.dead_time = 0.1;
         assert_eq!(
-            load_str(&text).unwrap().actuators,
+            *load_str(&text).unwrap().actuators(),
             ActuatorModel::Realistic(want)
         );
         // Inline and dotted forms are the same tables.
@@ -1382,7 +1275,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
              wheel_speed.dead_time = 0.1\n"
         );
         assert_eq!(
-            load_str(&inline).unwrap().actuators,
+            *load_str(&inline).unwrap().actuators(),
             ActuatorModel::Realistic(want)
         );
     }
@@ -1450,7 +1343,7 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
              [actuators.steering]\ndead_time = 0.1\ntime_constant = 0.1\nrate_limit = 1.0\nrange = 0.5\n\
              [actuators.wheel_speed]\ndead_time = 0.05\ntime_constant = 0.15\nacceleration_limit = 80.0\n"
         );
-        let ActuatorModel::Realistic(p) = load_str(&all).unwrap().actuators else {
+        let ActuatorModel::Realistic(p) = *load_str(&all).unwrap().actuators() else {
             panic!("realistic expected");
         };
         assert_eq!(
@@ -1476,6 +1369,6 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         assert_eq!(err.line, line_starting(&bare, "[actuators]"));
         // Ideal actuators need nothing.
         let ideal = format!("{explicit}[actuators]\nkind = \"ideal\"\n");
-        assert_eq!(load_str(&ideal).unwrap().actuators, ActuatorModel::Ideal);
+        assert_eq!(*load_str(&ideal).unwrap().actuators(), ActuatorModel::Ideal);
     }
 }

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use drift_io::scenario::{Scenario, ScenarioError, ScenarioFile};
+use drift_io::scenario::{InvalidValue, Scenario, ScenarioError, ScenarioFile};
 use drift_io::trace::TraceRow;
 use numpy::PyArray1;
 use pyo3::prelude::*;
@@ -49,6 +49,8 @@ impl Source {
 /// What can fail without the GIL.
 enum Failure {
     Scenario(ScenarioError),
+    /// An override the scenario cannot take (checked before the run, so not in practice).
+    Value(InvalidValue),
     Sim(drift_sim::Error),
     Telemetry(columns::Error),
 }
@@ -87,10 +89,10 @@ pub fn simulate<'py>(
             scenario.seed = seed;
         }
         if let Some(duration) = duration {
-            scenario.duration = duration;
+            scenario = scenario.with_duration(duration).map_err(Failure::Value)?;
         }
         let run = drift_sim::runner::run(&scenario).map_err(Failure::Sim)?;
-        let metrics = drift_sim::metrics::compute(&run.rows, &scenario.metrics, &run.events);
+        let metrics = drift_sim::metrics::compute(&run.rows, scenario.metrics(), &run.events);
         let mut telemetry = Columns::default();
         for step in &run.telemetry {
             telemetry.push(step).map_err(Failure::Telemetry)?;
@@ -99,6 +101,7 @@ pub fn simulate<'py>(
     });
     let (scenario, run, metrics, telemetry_columns) = outcome.map_err(|f| match f {
         Failure::Scenario(e) => errors::scenario(py, &e),
+        Failure::Value(e) => errors::parameter(py, &e.message, Some(&e.key), duration),
         Failure::Sim(e) => errors::sim(py, &e),
         Failure::Telemetry(e) => errors::DriftError::new_err(format!("telemetry: {e}")),
     })?;
@@ -127,7 +130,7 @@ pub fn simulate<'py>(
     let result = PyDict::new(py);
     result.set_item("name", &scenario.name)?;
     result.set_item("seed", scenario.seed)?;
-    result.set_item("duration", scenario.duration)?;
+    result.set_item("duration", scenario.duration())?;
     result.set_item("trace", trace)?;
     result.set_item("telemetry", telemetry)?;
     result.set_item("metrics", pythonize::pythonize(py, &metrics)?)?;

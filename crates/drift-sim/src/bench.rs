@@ -210,7 +210,7 @@ pub fn prepare(suite: &Suite, pool: &rayon::ThreadPool) -> Result<Plan, BenchErr
                 source
             }),
         };
-        let first_seed = sweep::base_seed(&group.base.document).map_err(group_error)?;
+        let first_seed = sweep::base_seed(group.base.document()).map_err(group_error)?;
         let seeds = sweep::noise_seeds(first_seed, group.seeds);
         let levels: Vec<Vec<Assignments>> = group
             .axes
@@ -326,7 +326,7 @@ pub fn run(
             })
             .collect();
         if group.duration.is_none() {
-            group.duration = plan.scenarios.get(case.runs.start).map(|s| s.duration);
+            group.duration = plan.scenarios.get(case.runs.start).map(|s| s.duration());
         }
         group.cases.push(CaseReport {
             index: case.index,
@@ -510,13 +510,13 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
         assert_eq!(c.labels, ["9.0", "slow"]);
         assert_eq!(c.runs, 2..4);
         // The group's `set` comes first, the axes' values after it.
-        assert_eq!(plan.scenarios[2].initial.vx, 1.0);
-        assert_eq!(plan.scenarios[0].initial.vx, 3.0);
-        assert_eq!(plan.scenarios[2].reference.nominal_curvature(), 1.0 / 9.0);
+        assert_eq!(plan.scenarios[2].initial().vx, 1.0);
+        assert_eq!(plan.scenarios[0].initial().vx, 3.0);
+        assert_eq!(plan.scenarios[2].reference().nominal_curvature(), 1.0 / 9.0);
         // Seeds from the scenario's own on.
         assert_eq!((plan.scenarios[2].seed, plan.scenarios[3].seed), (3, 4));
         assert_eq!(plan.scenarios[8].seed, 0);
-        assert_eq!(plan.scenarios[8].duration, 1.5);
+        assert_eq!(plan.scenarios[8].duration(), 1.5);
         assert_eq!(plan.cases[4].labels, Vec::<String>::new());
     }
 

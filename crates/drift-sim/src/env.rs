@@ -185,7 +185,7 @@ impl Env {
     /// offending field of `params`; the scenario's controller or actuators failing to build.
     pub fn new(scenario: &Scenario, params: &EnvParams) -> Result<Self> {
         check(params)?;
-        let Reference::Circle(circle) = scenario.reference else {
+        let Reference::Circle(circle) = *scenario.reference() else {
             return Err(drift_control::Error::InvalidParameter {
                 name: "task.kind".into(),
                 value: f64::NAN,
@@ -193,26 +193,26 @@ impl Env {
             }
             .into());
         };
-        let vehicle = scenario.vehicle;
+        let vehicle = *scenario.vehicle();
         let controller = DriftController::new(
-            scenario.controller.clone(),
+            scenario.controller().clone(),
             vehicle,
-            scenario.reference.clone(),
+            scenario.reference().clone(),
         )?;
-        let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
-        let actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
-        let period = scenario.controller.period;
-        let beta_ref = scenario.controller.sideslip.beta_ref;
-        let sideslip = &scenario.controller.sideslip;
+        let rk4 = Rk4::new(scenario.physics_step(), scenario.physics_substeps())?;
+        let actuators = Actuators::new(scenario.actuators(), rk4.dt, scenario.resting_actuation())?;
+        let period = scenario.controller().period;
+        let beta_ref = scenario.controller().sideslip.beta_ref;
+        let sideslip = &scenario.controller().sideslip;
         let steering_limit = params
             .steering_limit
             .unwrap_or(sideslip.steering_max.max(-sideslip.steering_min));
         let [low, high] = match params.wheel_speed_limits {
             Some(limits) => limits,
             None => {
-                let radius = 1.0 / scenario.reference.nominal_curvature();
-                let initial = scenario.initial;
-                let tire = scenario.ground.tire_at(0.0, initial.x, initial.y);
+                let radius = 1.0 / scenario.reference().nominal_curvature();
+                let initial = *scenario.initial();
+                let tire = scenario.ground().tire_at(0.0, initial.x, initial.y);
                 let drift = vehicle.drift_equilibria(radius, beta_ref, &tire)?;
                 let omega = drift.first().map_or(f64::NAN, |e| e.wheel_speed);
                 positive("wheel_speed_limits (twice the drift's wheel speed)", omega)?;
@@ -229,7 +229,7 @@ impl Env {
         )]
         let max_steps = params
             .max_steps
-            .unwrap_or((scenario.duration / period).round() as u64);
+            .unwrap_or((scenario.duration() / period).round() as u64);
         let pilot = match params.mode {
             ActionMode::Direct => None,
             ActionMode::Residual => Some(Pilot {
@@ -238,7 +238,7 @@ impl Env {
             }),
         };
         let fresh = Car {
-            state: scenario.initial,
+            state: *scenario.initial(),
             applied: scenario.resting_actuation(),
             actuators,
             pilot,
@@ -249,11 +249,11 @@ impl Env {
         let env = Self {
             vehicle,
             rk4,
-            ground: scenario.ground.clone(),
+            ground: scenario.ground().clone(),
             circle,
-            initial: scenario.initial,
+            initial: *scenario.initial(),
             period,
-            steps_per_control: scenario.steps_per_control,
+            steps_per_control: scenario.steps_per_control(),
             beta_ref,
             params: *params,
             max_steps,
@@ -766,8 +766,7 @@ mod tests {
 
     #[test]
     fn a_zero_residual_is_the_runners_closed_loop_bit_for_bit() {
-        let mut s = scenario(FIXED);
-        s.duration = 20.0;
+        let s = scenario(FIXED).with_duration(20.0).unwrap();
         let params = EnvParams {
             mode: ActionMode::Residual,
             initial_noise: 0.0,

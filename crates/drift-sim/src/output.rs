@@ -72,8 +72,8 @@ fn write_into(
     write_csv(&run.rows, &dir.join("trace.csv"))?;
     csv_trace::write_schema(&dir.join(csv_trace::SCHEMA_FILE))?;
     let counts = write_log(scenario, run, &dir.join("log.mcap"))?;
-    let path = match &scenario.reference {
-        Reference::Path(task) => Some(&task.path),
+    let path = match scenario.reference() {
+        Reference::Path(task) => Some(task.path()),
         Reference::Circle(_) => None,
     };
     plot::write_panels(&run.rows, path, dir, &scenario.name)?;
@@ -89,17 +89,17 @@ fn write_into(
 
 /// The MCAP log: every control step, the scenario as metadata, the car drawn to its size.
 fn write_log(scenario: &Scenario, run: &Run, path: &Path) -> Result<BTreeMap<String, u64>> {
-    let mut options = RecorderOptions::for_vehicle(scenario.vehicle.params());
-    if let Reference::Path(task) = &scenario.reference {
-        options.path = task.path.points().collect();
-        options.path_closed = task.path.closed();
+    let mut options = RecorderOptions::for_vehicle(scenario.vehicle().params());
+    if let Reference::Path(task) = scenario.reference() {
+        options.path = task.path().points().collect();
+        options.path_closed = task.path().closed();
     }
     let mut log = McapRecorder::with_options(path, options)?;
     let mut info = BTreeMap::new();
     info.insert("name".to_owned(), scenario.name.clone());
     info.insert("description".to_owned(), scenario.description.clone());
     info.insert("seed".to_owned(), scenario.seed.to_string());
-    info.insert("duration_s".to_owned(), scenario.duration.to_string());
+    info.insert("duration_s".to_owned(), scenario.duration().to_string());
     log.write_metadata("scenario", info)?;
     for (row, telemetry) in run.rows.iter().zip(&run.telemetry) {
         log.write_step(row, telemetry)?;

@@ -92,7 +92,7 @@ impl Channel {
 /// # Errors
 /// Only if the controller cannot be built, which validation has already excluded.
 pub fn run(scenario: &Scenario) -> Result<Run> {
-    run_with_model(scenario, scenario.vehicle)
+    run_with_model(scenario, *scenario.vehicle())
 }
 
 /// Runs a validated scenario with the controller and its estimators built on `model`, a model
@@ -102,33 +102,33 @@ pub fn run(scenario: &Scenario) -> Result<Run> {
 /// # Errors
 /// If the controller cannot be built on `model`.
 pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
-    let vehicle = scenario.vehicle;
+    let vehicle = *scenario.vehicle();
     // The task asked about the logged state, for the trace (a path's own projection of it).
-    let mut task = scenario.reference.clone();
-    let mut controller = DriftController::new(scenario.controller.clone(), model, task.clone())?;
+    let mut task = scenario.reference().clone();
+    let mut controller = DriftController::new(scenario.controller().clone(), model, task.clone())?;
     let mut estimator = StateEstimator::new(controller.estimator(), model)?;
-    let rk4 = Rk4::new(scenario.physics_step, scenario.physics_substeps)?;
-    let mut actuators = Actuators::new(&scenario.actuators, rk4.dt, scenario.resting_actuation())?;
-    let period = scenario.controller.period;
+    let rk4 = Rk4::new(scenario.physics_step(), scenario.physics_substeps())?;
+    let mut actuators = Actuators::new(scenario.actuators(), rk4.dt, scenario.resting_actuation())?;
+    let period = scenario.controller().period;
     #[expect(
         clippy::cast_possible_truncation,
         clippy::cast_sign_loss,
         reason = "duration/period is positive and small"
     )]
-    let control_steps = (scenario.duration / period).round() as usize;
+    let control_steps = (scenario.duration() / period).round() as usize;
     let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
-    let mut sensors = SensorSuite::new(&scenario.sensors);
+    let mut sensors = SensorSuite::new(scenario.sensors());
     let mut excitation = scenario
-        .excite
-        .map(|p| Excitation::new(p, vehicle.params().wheel_radius_rear, scenario.seed))
+        .excite()
+        .map(|p| Excitation::new(*p, vehicle.params().wheel_radius_rear, scenario.seed))
         .transpose()?;
 
     let mut run = Run {
         rows: Vec::with_capacity(control_steps),
         telemetry: Vec::with_capacity(control_steps),
-        events: scenario.ground.changes.iter().map(|c| c.at).collect(),
+        events: scenario.ground().changes.iter().map(|c| c.at).collect(),
     };
-    let mut state = scenario.initial;
+    let mut state = *scenario.initial();
     let mut step_index: u64 = 0;
     #[expect(
         clippy::cast_precision_loss,
@@ -165,7 +165,7 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
                 run.telemetry.push(Telemetry::default());
                 // The row's state is what the car would log: the estimate (the truth with
                 // ideal sensors), the initial state before the first pose.
-                (command, Some(estimated.unwrap_or(scenario.initial)))
+                (command, Some(estimated.unwrap_or(*scenario.initial())))
             }
         };
         // The first physics step's input is the row's applied actuation.
@@ -183,12 +183,12 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
             &task.at(t, logged),
         ));
 
-        for i in 0..scenario.steps_per_control {
+        for i in 0..scenario.steps_per_control() {
             if i > 0 {
                 applied = actuators.step(&command);
             }
             let t0 = time_of(step_index);
-            let tire = scenario.ground.tire_at(t0, state.x, state.y);
+            let tire = scenario.ground().tire_at(t0, state.x, state.y);
             let next = vehicle.step(&state, &applied, &tire, &rk4);
             if let Some(suite) = &mut sensors {
                 let segment = Segment {
@@ -345,11 +345,11 @@ mod tests {
     fn rc10(duration: f64, actuators: &str) -> Scenario {
         let text = format!("{RC10}\n{actuators}");
         let path = Path::new("rc10.toml");
-        let mut s = ScenarioFile::parse(&text, path)
+        ScenarioFile::parse(&text, path)
             .and_then(|f| f.validate(&text, path))
-            .unwrap();
-        s.duration = duration;
-        s
+            .unwrap()
+            .with_duration(duration)
+            .unwrap()
     }
 
     #[test]
@@ -369,17 +369,17 @@ mod tests {
     #[test]
     fn realistic_actuators_delay_limit_and_smooth_the_steering() {
         let scenario = rc10(10.0, "[actuators]\nkind = \"realistic\"\n");
-        let ActuatorModel::Realistic(params) = scenario.actuators else {
+        let ActuatorModel::Realistic(params) = scenario.actuators() else {
             panic!("realistic expected");
         };
         let rows = run(&scenario).unwrap().rows;
-        let period = scenario.controller.period;
+        let period = scenario.controller().period;
 
         // The rows' applied input is the first physics step's of the actuators under the
         // rows' commands.
         let mut replay = Actuators::new(
-            &scenario.actuators,
-            scenario.physics_step,
+            scenario.actuators(),
+            scenario.physics_step(),
             scenario.resting_actuation(),
         )
         .unwrap();
@@ -389,7 +389,7 @@ mod tests {
                 wheel_speed: r.wheel_speed,
             };
             let applied = replay.step(&command);
-            for _ in 1..scenario.steps_per_control {
+            for _ in 1..scenario.steps_per_control() {
                 replay.step(&command);
             }
             assert_eq!(applied.steering.to_bits(), r.applied_steering.to_bits());

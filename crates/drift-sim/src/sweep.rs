@@ -425,19 +425,40 @@ pub fn set_key(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<(
 }
 
 /// The scenario a sweep varies: its file, parsed document and validated form.
+///
+/// The fields are private: the scenario is the document's, validated, and the variants are
+/// the document's with their assignments; neither can be changed without the other.
 #[derive(Debug, Clone)]
 pub struct Base {
     /// The file.
-    pub path: PathBuf,
+    path: PathBuf,
     /// The file's text, for the line numbers of errors.
     text: String,
     /// The parsed document, before any variation (but with the duration override).
-    pub document: toml::Value,
+    document: toml::Value,
     /// The scenario as written (with the duration override).
-    pub scenario: Scenario,
+    scenario: Scenario,
 }
 
 impl Base {
+    /// The file.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The parsed document, before any variation (but with the duration override).
+    #[must_use]
+    pub fn document(&self) -> &toml::Value {
+        &self.document
+    }
+
+    /// The scenario as written (with the duration override).
+    #[must_use]
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
     /// Loads and validates the scenario at `path`, with `duration` \[s\] (if given) replacing
     /// its own.
     ///
@@ -583,7 +604,7 @@ pub fn run_all(
                 Ok(Outcome {
                     index,
                     seed: s.seed,
-                    metrics: metrics::compute(&run.rows, &s.metrics, &run.events),
+                    metrics: metrics::compute(&run.rows, s.metrics(), &run.events),
                 })
             })
             .collect()
@@ -1083,13 +1104,13 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         let base = Base::load(&path, Some(3.0)).unwrap();
         let variants = plan(&spec, &base.document).unwrap();
         let scenarios = base.variants(&variants).unwrap();
-        assert_eq!(base.scenario.duration, 3.0);
+        assert_eq!(base.scenario.duration(), 3.0);
         assert_eq!(scenarios.len(), 4);
-        assert_eq!(scenarios[3].initial.vx, 2.0);
+        assert_eq!(scenarios[3].initial().vx, 2.0);
         assert_eq!(scenarios[3].seed, 5);
         assert_eq!(scenarios[0].seed, 4);
-        assert_eq!(scenarios[0].controller.sideslip.beta_ref, -1.0);
-        assert!(scenarios.iter().all(|s| s.duration == 3.0));
+        assert_eq!(scenarios[0].controller().sideslip.beta_ref, -1.0);
+        assert!(scenarios.iter().all(|s| s.duration() == 3.0));
     }
 
     #[test]

@@ -20,10 +20,12 @@ use drift_sim::{metrics, output, runner};
 #[test]
 fn python_mcap_reads_every_message_we_wrote() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut s = scenario::load(&root.join("scenarios/moving_center.toml")).unwrap();
-    s.duration = 12.0;
+    let s = scenario::load(&root.join("scenarios/moving_center.toml"))
+        .unwrap()
+        .with_duration(12.0)
+        .unwrap();
     let run = runner::run(&s).unwrap();
-    let m = metrics::compute(&run.rows, &s.metrics, &run.events);
+    let m = metrics::compute(&run.rows, s.metrics(), &run.events);
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let written = output::write_all(&s, &run, &m, &out).unwrap();

@@ -246,26 +246,26 @@ pub fn run(
 ) -> Result<Outcome, SitlError> {
     let clock = options.clock.unwrap_or_else(MonotonicClock::start);
     let shutdown = &options.stop;
-    drift_hw::onboard::realtime::try_set_fifo(config.realtime.priority, "the simulated car");
-    let car = config.car;
+    drift_hw::onboard::realtime::try_set_fifo(config.realtime().priority, "the simulated car");
+    let car = *config.car();
     let vesc_error = |source| SitlError::Vesc {
-        path: config.vesc.port.clone(),
+        path: config.vesc().port.clone(),
         source,
     };
     let fake = FakeVesc::new(FakeVescConfig {
         timeout: 0.2,
-        timeout_brake_current: config.vesc.brake_current,
+        timeout_brake_current: config.vesc().brake_current,
         imu: !options.silent_imu,
         ..FakeVescConfig::default()
     })
     .map_err(vesc_error)?;
-    let mut link = PtyVesc::with_link(fake, &config.vesc.port).map_err(vesc_error)?;
+    let mut link = PtyVesc::with_link(fake, &config.vesc().port).map_err(vesc_error)?;
     if options.corrupt_replies > 0.0 {
         link.corrupt_replies(options.corrupt_replies, scenario.seed)
             .map_err(vesc_error)?;
     }
     let mut pty = Some(link);
-    let (command_addr, version, body_id, up) = natnet_setup(&config.mocap)?;
+    let (command_addr, version, body_id, up) = natnet_setup(config.mocap())?;
     let mut server = NatNetServer::bind(
         NatNetServerConfig {
             command_addr,
@@ -282,13 +282,13 @@ pub fn run(
         eprintln!("note: the simulated car streams from {command_addr}, not a loopback address");
     }
 
-    let vehicle = scenario.vehicle;
+    let vehicle = *scenario.vehicle();
     let radius = vehicle.params().wheel_radius_rear;
     let rk4 = Rk4::new(STEP, 1)?;
-    let mut actuators = Actuators::new(&scenario.actuators, STEP, scenario.resting_actuation())?;
-    let duration = options.duration.unwrap_or(scenario.duration);
+    let mut actuators = Actuators::new(scenario.actuators(), STEP, scenario.resting_actuation())?;
+    let duration = options.duration.unwrap_or(scenario.duration());
     let (mocap_rate, mocap_latency, position_noise, yaw_noise, imu_noise, imu_bias) =
-        match scenario.sensors {
+        match *scenario.sensors() {
             Sensors::Realistic { mocap, imu } => (
                 mocap.rate,
                 mocap.latency,
@@ -302,7 +302,7 @@ pub fn run(
     let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
     let mut normal = move || -> f64 { StandardNormal.sample(&mut rng) };
 
-    let mut state = scenario.initial;
+    let mut state = *scenario.initial();
     let mut report = Report::default();
     let mut outages: Vec<OutageReport> = options
         .outages
@@ -314,7 +314,7 @@ pub fn run(
         })
         .collect();
     let mut rows = Vec::new();
-    let mut task = scenario.reference.clone();
+    let mut task = scenario.reference().clone();
     let mut in_flight: VecDeque<(f64, Frame)> = VecDeque::new();
     let mut released: Option<f64> = None;
     let mut steps: u64 = 0;
@@ -398,7 +398,7 @@ pub fn run(
                 reason = "step counts stay far below 2^52"
             )]
             let t0 = steps as f64 * STEP;
-            let tire = scenario.ground.tire_at(t0, state.x, state.y);
+            let tire = scenario.ground().tire_at(t0, state.x, state.y);
             let applied = actuators.step(&actuation);
             state = vehicle.step(&state, &applied, &tire, &rk4);
             steps += 1;
@@ -499,7 +499,7 @@ fn true_row(
 ) -> TraceRow {
     let guidance = task.at(t, s);
     TraceRow {
-        beta_ref: scenario.controller.sideslip.beta_ref
+        beta_ref: scenario.controller().sideslip.beta_ref
             * guidance.direction().sign()
             * guidance.sideslip_scale(),
         ..TraceRow::new(t, s, a, Some(applied), None, &guidance)
@@ -519,8 +519,8 @@ fn write_outputs(
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     drift_sim::csv_trace::write_csv(rows, &dir.join("trace.csv"))?;
-    let events: Vec<f64> = scenario.ground.changes.iter().map(|c| c.at).collect();
-    let metrics = drift_sim::metrics::compute(rows, &scenario.metrics, &events);
+    let events: Vec<f64> = scenario.ground().changes.iter().map(|c| c.at).collect();
+    let metrics = drift_sim::metrics::compute(rows, scenario.metrics(), &events);
     let write_json = |name: &str, json: Result<Vec<u8>, serde_json::Error>| {
         let path = dir.join(name);
         let bytes = json.map_err(std::io::Error::from).map_err(io(&path))?;

@@ -202,36 +202,102 @@ pub struct OnboardFile {
 }
 
 /// A validated configuration: what the onboard loop runs.
+///
+/// Its values are private behind read accessors, because they depend on each other and on
+/// the file: the controller is built on the vehicle and the task, the failsafes are checked
+/// against the controller's period, and the file's text (recorded in the log's metadata and
+/// printed by [`resolved_toml`](Self::resolved_toml)) is what every value came from. The car
+/// runs the file as it was checked; another configuration is another file, loaded again.
 #[derive(Debug, Clone)]
 pub struct OnboardConfig {
-    /// The file's path.
-    pub path: PathBuf,
-    /// The file's text (recorded in the log's metadata).
-    pub text: String,
-    /// The vehicle model.
-    pub vehicle: Vehicle,
-    /// The controller, built and ready with the task as its reference (cloned afresh at every
-    /// arm).
-    pub controller: DriftController,
-    /// Drive train and steering calibration.
-    pub car: CarConfig,
-    /// The VESC link.
-    pub vesc: VescLink,
-    /// The motion-capture stream.
-    pub mocap: MocapConfig,
-    /// The operator's deadman.
-    pub operator: OperatorConfig,
-    /// The failsafes' thresholds (validated against the controller's period).
-    pub failsafe: FailsafeConfig,
-    /// Sensor delays.
-    pub timing: Timing,
-    /// Thread scheduling.
-    pub realtime: Realtime,
-    /// The log.
-    pub log: LogConfig,
+    path: PathBuf,
+    text: String,
+    vehicle: Vehicle,
+    controller: DriftController,
+    car: CarConfig,
+    vesc: VescLink,
+    mocap: MocapConfig,
+    operator: OperatorConfig,
+    failsafe: FailsafeConfig,
+    timing: Timing,
+    realtime: Realtime,
+    log: LogConfig,
 }
 
 impl OnboardConfig {
+    /// The file's path.
+    #[must_use]
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The file's text (recorded in the log's metadata).
+    #[must_use]
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    /// The vehicle model.
+    #[must_use]
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The controller, built and ready with the task as its reference (cloned afresh at every
+    /// arm).
+    #[must_use]
+    pub fn controller(&self) -> &DriftController {
+        &self.controller
+    }
+
+    /// Drive train and steering calibration.
+    #[must_use]
+    pub fn car(&self) -> &CarConfig {
+        &self.car
+    }
+
+    /// The VESC link.
+    #[must_use]
+    pub fn vesc(&self) -> &VescLink {
+        &self.vesc
+    }
+
+    /// The motion-capture stream.
+    #[must_use]
+    pub fn mocap(&self) -> &MocapConfig {
+        &self.mocap
+    }
+
+    /// The operator's deadman.
+    #[must_use]
+    pub fn operator(&self) -> &OperatorConfig {
+        &self.operator
+    }
+
+    /// The failsafes' thresholds (validated against the controller's period).
+    #[must_use]
+    pub fn failsafe(&self) -> &FailsafeConfig {
+        &self.failsafe
+    }
+
+    /// Sensor delays.
+    #[must_use]
+    pub fn timing(&self) -> &Timing {
+        &self.timing
+    }
+
+    /// Thread scheduling.
+    #[must_use]
+    pub fn realtime(&self) -> &Realtime {
+        &self.realtime
+    }
+
+    /// The log.
+    #[must_use]
+    pub fn log(&self) -> &LogConfig {
+        &self.log
+    }
+
     /// The file as the program reads it, every default filled in, as TOML (what
     /// `drift-onboard check --print` prints). The `[vehicle]`, `[task]` and `[controller]`
     /// tables are the scenario format's, printed as written with their own defaults.
@@ -395,7 +461,7 @@ mod tests {
     fn the_shipped_configs_load() {
         for text in [SITL, CAR] {
             let c = load(text).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(c.controller.config().period, 0.01);
+            assert_eq!(c.controller().config().period, 0.01);
         }
     }
 

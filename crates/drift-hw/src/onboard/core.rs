@@ -221,24 +221,24 @@ impl Core {
     /// [`crate::Error::InvalidParameter`] if the failsafe thresholds do not fit the
     /// controller's period (a validated config always fits).
     pub fn new(config: &OnboardConfig) -> Result<Self> {
-        let period = config.controller.config().period;
-        let estimator = StateEstimator::new(config.controller.estimator(), config.vehicle)
+        let period = config.controller().config().period;
+        let estimator = StateEstimator::new(config.controller().estimator(), *config.vehicle())
             .map_err(|_| crate::Error::InvalidParameter {
                 name: "kalman",
                 value: f64::NAN,
                 reason: "rejected by the state estimator",
             })?;
         Ok(Self {
-            template: config.controller.clone(),
+            template: config.controller().clone(),
             controller: None,
-            task: config.controller.reference().clone(),
+            task: config.controller().reference().clone(),
             estimator,
-            failsafe: Failsafe::new(config.failsafe, period)?,
-            car: config.car,
-            brake_current: config.vesc.brake_current,
-            mocap_latency: config.timing.mocap_latency,
-            imu_latency: config.timing.imu_latency,
-            use_imu: config.vesc.imu,
+            failsafe: Failsafe::new(*config.failsafe(), period)?,
+            car: *config.car(),
+            brake_current: config.vesc().brake_current,
+            mocap_latency: config.timing().mocap_latency,
+            imu_latency: config.timing().imu_latency,
+            use_imu: config.vesc().imu,
             last_pose: None,
             last_vesc: None,
             last_imu: None,

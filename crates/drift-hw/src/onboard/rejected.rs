@@ -214,7 +214,7 @@ mod tests {
     #[test]
     fn once_a_second_the_new_rejections_and_the_missing_body() {
         let (config, mut t) = setup();
-        let mut report = RejectionReport::new(&config.mocap);
+        let mut report = RejectionReport::new(config.mocap());
         let seen = || Sightings {
             bodies: vec![3, 4],
             ..Sightings::default()

@@ -64,8 +64,11 @@ pub struct RunOptions {
 /// The run's metadata: the configuration and what the VESC said about itself.
 fn metadata(config: &OnboardConfig, firmware: &str) -> BTreeMap<String, String> {
     BTreeMap::from([
-        ("config_path".to_owned(), config.path.display().to_string()),
-        ("config".to_owned(), config.text.clone()),
+        (
+            "config_path".to_owned(),
+            config.path().display().to_string(),
+        ),
+        ("config".to_owned(), config.text().to_owned()),
         ("vesc_firmware".to_owned(), firmware.to_owned()),
         (
             "program".to_owned(),
@@ -152,10 +155,10 @@ impl Stopping<'_> {
                     reported = Some((report.wheel_speed, report.speed_erpm));
                 }
             }
-            let still = reported.is_some_and(|(w, _)| w.abs() <= config.vesc.stopped_wheel_speed);
+            let still = reported.is_some_and(|(w, _)| w.abs() <= config.vesc().stopped_wheel_speed);
             let waited = t - start
-                >= f64::from(config.vesc.stop_frames) * self.period + config.vesc.stop_wait;
-            if frames >= config.vesc.stop_frames && (still || waited) {
+                >= f64::from(config.vesc().stop_frames) * self.period + config.vesc().stop_wait;
+            if frames >= config.vesc().stop_frames && (still || waited) {
                 return Ok(StopEnd {
                     took: t - start,
                     wheel_speed: reported.map(|(w, _)| w),
@@ -204,9 +207,9 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, Arc::clone(&shutdown)).map_err(RunError::Signals)?;
     }
-    let port = config.vesc.port.to_string_lossy().into_owned();
+    let port = config.vesc().port.to_string_lossy().into_owned();
     let mut serial =
-        VescSerial::open(&port, config.vesc.baud).map_err(|source| RunError::OpenVesc {
+        VescSerial::open(&port, config.vesc().baud).map_err(|source| RunError::OpenVesc {
             port: port.clone(),
             source,
         })?;
@@ -220,25 +223,25 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     let log_path = match &options.log {
         Some(path) => path.clone(),
         None => {
-            std::fs::create_dir_all(&config.log.dir).map_err(|source| RunError::LogDir {
-                path: config.log.dir.clone(),
+            std::fs::create_dir_all(&config.log().dir).map_err(|source| RunError::LogDir {
+                path: config.log().dir.clone(),
                 source,
             })?;
             config
-                .log
+                .log()
                 .dir
                 .join(format!("drift-{}.mcap", crate::clock::unix_seconds()))
         }
     };
     let recorder = RecorderOptions {
-        chunk_size: config.log.chunk_size,
-        ..RecorderOptions::for_vehicle(config.vehicle.params())
+        chunk_size: config.log().chunk_size,
+        ..RecorderOptions::for_vehicle(config.vehicle().params())
     };
     let mut log = LogThread::spawn(
         &log_path,
         recorder,
-        config.log.flush_period,
-        config.log.queue,
+        config.log().flush_period,
+        config.log().queue,
         metadata(config, &firmware),
     )
     .map_err(|source| RunError::CreateLog {
@@ -247,17 +250,18 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     })?;
     // The log thread (compression, disk) keeps the normal scheduler; the loop and the threads
     // started from here on (mocap, heartbeat, watchdog) inherit the real-time one.
-    super::realtime::try_set_fifo(config.realtime.priority, "the control loop");
-    let (mocap, poses) = MocapReceiver::start(&config.mocap, clock).map_err(RunError::Mocap)?;
-    let heartbeats = HeartbeatReceiver::spawn(config.operator.listen, clock).map_err(|source| {
-        RunError::Operator {
-            addr: config.operator.listen,
-            source,
-        }
-    })?;
+    super::realtime::try_set_fifo(config.realtime().priority, "the control loop");
+    let (mocap, poses) = MocapReceiver::start(config.mocap(), clock).map_err(RunError::Mocap)?;
+    let heartbeats =
+        HeartbeatReceiver::spawn(config.operator().listen, clock).map_err(|source| {
+            RunError::Operator {
+                addr: config.operator().listen,
+                source,
+            }
+        })?;
 
     let mut core = Core::new(config).map_err(RunError::Config)?;
-    let period = config.controller.config().period;
+    let period = config.controller().config().period;
     let last_tick = Arc::new(AtomicU64::new(clock.now().to_bits()));
     let watchdog = Watchdog::spawn(
         serial
@@ -269,7 +273,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
         core.neutral().commands(),
         Arc::clone(&last_tick),
         clock,
-        config.failsafe.watchdog,
+        config.failsafe().watchdog,
         period,
     )
     .map_err(RunError::Watchdog)?;
@@ -290,7 +294,7 @@ pub fn run(config: &OnboardConfig, options: &RunOptions) -> Result<Outcome, RunE
     let mut previous = asked;
     let mut max_period = 0.0_f64;
     let mut not_arming = NotArmingThrottle::default();
-    let mut rejected = RejectionReport::new(&config.mocap);
+    let mut rejected = RejectionReport::new(config.mocap());
     eprintln!(
         "drift-onboard: running at {:.0} Hz; VESC firmware {firmware}; log {}",
         1.0 / period,

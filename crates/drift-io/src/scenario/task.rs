@@ -282,7 +282,7 @@ mod tests {
         );
         match eight.reference().unwrap() {
             Reference::Path(p) => {
-                assert!((p.path.length() - 14.0 * std::f64::consts::PI).abs() < 1e-9);
+                assert!((p.path().length() - 14.0 * std::f64::consts::PI).abs() < 1e-9);
             }
             other => panic!("{other:?}"),
         }
