@@ -693,7 +693,7 @@ fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         Err(e) => return input(e),
     };
     let bar = ProgressBar::with_draw_target(
-        Some(plan.scenarios.len() as u64),
+        Some(plan.scenarios().len() as u64),
         ProgressDrawTarget::stderr(),
     );
     if let Ok(style) =
@@ -718,7 +718,7 @@ fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     }
     println!(
         "\n{} runs in {elapsed:.1} s wall; wrote {}: {}",
-        plan.scenarios.len(),
+        plan.scenarios().len(),
         dir.display(),
         bench::report::FILES.join(", ")
     );

@@ -12,8 +12,8 @@ fn every_shipped_suite_validates_every_run() {
     for name in ["robustness", "ci"] {
         let suite = bench::load(&dir.join(format!("{name}.toml")), &[]).unwrap();
         let plan = bench::prepare(&suite, &pool).unwrap();
-        assert!(plan.scenarios.iter().all(|s| s.duration() > 0.0));
-        runs.push(plan.scenarios.len());
+        assert!(plan.scenarios().iter().all(|s| s.duration() > 0.0));
+        runs.push(plan.scenarios().len());
     }
     // 89 cases × 8 seeds; the reduced suite: 36 cases × 2 seeds.
     assert_eq!(runs, [712, 72]);

@@ -33,7 +33,7 @@
 //! let suite = drift_sim::bench::load(&suite, &[])?;
 //! let pool = drift_sim::sweep::pool(Some(1))?;
 //! let plan = drift_sim::bench::prepare(&suite, &pool)?;
-//! assert_eq!(plan.scenarios.len(), 4); // 2 cases × 2 seeds
+//! assert_eq!(plan.scenarios().len(), 4); // 2 cases × 2 seeds
 //! let report = drift_sim::bench::run(&suite, &plan, &pool, &|| {})?;
 //! assert_eq!(report.groups[0].cases.len(), 2);
 //! assert!(report.passed());
@@ -183,12 +183,28 @@ pub struct Case {
 }
 
 /// Every run of a suite, validated.
+///
+/// The fields are private: each case's runs index into the scenarios.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// The cases, group by group.
-    pub cases: Vec<Case>,
+    cases: Vec<Case>,
     /// The scenario of every run (case by case, seed by seed).
-    pub scenarios: Vec<Scenario>,
+    scenarios: Vec<Scenario>,
+}
+
+impl Plan {
+    /// The cases, group by group.
+    #[must_use]
+    pub fn cases(&self) -> &[Case] {
+        &self.cases
+    }
+
+    /// The scenario of every run (case by case, seed by seed).
+    #[must_use]
+    pub fn scenarios(&self) -> &[Scenario] {
+        &self.scenarios
+    }
 }
 
 /// Plans every case and seed of `suite` and validates each run's scenario (on `pool`: the
