@@ -239,18 +239,43 @@ impl ControllerChoice {
 
 /// The `[vehicle]`, `[task]` and `[controller]` tables that a scenario and the car's
 /// configuration share, validated: the vehicle, the task as the controller's reference, and
-/// the controller built on them.
+/// the controller built on them. Private behind read accessors, since the controller is built
+/// on the other two.
 #[derive(Debug)]
 pub struct SharedTables {
     /// The vehicle.
-    pub vehicle: Vehicle,
+    vehicle: Vehicle,
     /// The task.
-    pub reference: Reference,
+    reference: Reference,
     /// The controller, built (its feedforward table included) on the vehicle and the task.
-    pub controller: DriftController,
+    controller: DriftController,
 }
 
 impl SharedTables {
+    /// The vehicle.
+    #[must_use]
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+
+    /// The task.
+    #[must_use]
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// The controller, built (its feedforward table included) on the vehicle and the task.
+    #[must_use]
+    pub fn controller(&self) -> &DriftController {
+        &self.controller
+    }
+
+    /// The controller, which holds the vehicle and the task it was built on.
+    #[must_use]
+    pub fn into_controller(self) -> DriftController {
+        self.controller
+    }
+
     /// Validates the shared tables of the file at `path` whose contents are `text`, with the
     /// same messages for a scenario and for the car's configuration.
     ///

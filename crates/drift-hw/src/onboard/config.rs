@@ -351,11 +351,10 @@ impl OnboardConfig {
         };
 
         // The scenario's tables, with the scenario's messages.
-        let SharedTables {
-            vehicle,
-            controller,
-            ..
-        } = SharedTables::validate(&file.vehicle, &file.task, &file.controller, text, path)?;
+        let shared =
+            SharedTables::validate(&file.vehicle, &file.task, &file.controller, text, path)?;
+        let vehicle = *shared.vehicle();
+        let controller = shared.into_controller();
         let period = controller.config().period;
         file.car.validate().map_err(hw_error("car"))?;
         file.mocap.validate().map_err(hw_error("mocap"))?;
