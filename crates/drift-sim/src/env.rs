@@ -935,7 +935,7 @@ mod tests {
     }
 
     /// A path that is the task's circle observes the car as the circle does: the outward
-    /// error, the bearing of the centre and the reward agree within the path's sampling.
+    /// error, the bearing of the centre and the reward agree to rounding.
     #[test]
     fn a_path_around_the_circle_observes_what_the_circle_does() {
         let text = circle_as_path();
@@ -953,10 +953,8 @@ mod tests {
         path.reset(&mut b, Some(5), &mut ob);
         let mut largest = [0.0_f64; OBSERVATION_SIZE];
         for step in 0..1500 {
-            // The same car: the circle's state is replayed on the path.
-            b.state = a.state;
-            b.applied = a.applied;
             let ta = circle.step(&mut a, [0.0, 0.0], &mut oa);
+            // The same car: the circle's state is replayed on the path.
             b.state = a.state;
             b.applied = a.applied;
             b.steps = a.steps;
@@ -970,29 +968,21 @@ mod tests {
             );
             assert_eq!(ta.terminated, tb.terminated, "step {step}");
         }
-        // ε within 1e-4 of R (the polyline's chords are 1 % of R apart), the bearing's
-        // sine and cosine within 1e-3.
-        assert!(
-            largest[4] < 1e-4 && largest[5] < 1e-3 && largest[6] < 1e-3,
-            "{largest:?}"
-        );
-        assert!(largest.iter().all(|d| d.is_finite()), "{largest:?}");
+        // The projection lands on each polyline piece's arc, so ε and the bearing agree to
+        // rounding (measured: 7e-12 and 3e-12).
+        assert!(largest.iter().all(|d| *d < 1e-9), "{largest:?}");
     }
 
     /// A figure-eight environment: the drift controller's commands earn rewards in [0, 1] on
     /// the first lobe, and a car far off the path ends its episode.
     #[test]
     fn a_figure_eight_is_an_environment() {
-        let text = std::fs::read_to_string(
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("../../scenarios/figure_eight.toml"),
-        )
-        .unwrap();
+        let text = include_str!("../../../scenarios/figure_eight.toml");
         let params = EnvParams {
             mode: ActionMode::Residual,
             ..EnvParams::default()
         };
-        let env = Env::new(&scenario(&text), &params).unwrap();
+        let env = Env::new(&scenario(text), &params).unwrap();
         let (low, high) = env.observation_bounds();
         assert_eq!((low[4], high[4]), (-3.0, 3.0));
         let mut car = env.car(0);
@@ -1008,9 +998,10 @@ mod tests {
             total += t.reward;
         }
         assert!(total > 400.0, "mean reward {}", total / 800.0);
-        // 25 m left of the crossing, more than (3 − 1) R0 off the path.
+        // At (0, 45): 25 m outside the first circle (about (0, 10), R0 10 m), more than
+        // (3 − 1) R0 off the path.
         car.state.x = 0.0;
-        car.state.y = 25.0 + 20.0;
+        car.state.y = 45.0;
         assert!(env.step(&mut car, [0.0, 0.0], &mut obs).terminated);
     }
 

@@ -498,27 +498,18 @@ impl PathTracker {
         if finite_point && self.piece.is_some() {
             let mut distance = path.foot(i, p).distance;
             // Forward, then backward: at most one lap either way.
-            for _ in 0..pieces {
-                let Some(next) = self.step(path, i, true) else {
-                    break;
-                };
-                let d = path.foot(next, p).distance;
-                if d >= distance {
-                    break;
+            for forward in [true, false] {
+                for _ in 0..pieces {
+                    let Some(next) = self.step(path, i, forward) else {
+                        break;
+                    };
+                    let d = path.foot(next, p).distance;
+                    if d >= distance {
+                        break;
+                    }
+                    self.count(path, i, next);
+                    (i, distance) = (next, d);
                 }
-                self.count(path, i, next);
-                (i, distance) = (next, d);
-            }
-            for _ in 0..pieces {
-                let Some(previous) = self.step(path, i, false) else {
-                    break;
-                };
-                let d = path.foot(previous, p).distance;
-                if d >= distance {
-                    break;
-                }
-                self.count(path, i, previous);
-                (i, distance) = (previous, d);
             }
         }
         self.piece = Some(i);
