@@ -57,6 +57,13 @@ if [ "$has_py" = 1 ]; then
   python_tests="$(tail -n 1 "$log")"
   rm -f "$log"
   [ "$status" = 0 ]
+
+  step "the source distribution builds, and a wheel builds from it alone"
+  out="$(mktemp -d)"
+  .venv/bin/maturin sdist --manifest-path crates/drift-py/Cargo.toml --out "$out" >/dev/null
+  .venv/bin/python -m pip wheel --quiet --disable-pip-version-check --no-deps --wheel-dir "$out" "$out"/drift_rc-*.tar.gz
+  test -s "$(ls "$out"/drift_rc-*.whl)"
+  rm -rf "$out"
 fi
 
 step "docs (warnings denied)"

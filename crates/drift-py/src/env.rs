@@ -15,23 +15,25 @@ use crate::sim::Source;
 /// costs a few microseconds).
 const CARS_PER_TASK: usize = 64;
 
-/// The scenarios of the registered environments: (name, TOML text of `scenarios/`).
+/// The scenarios of the registered environments: (name, TOML text of `scenarios/`). They are read
+/// through `crates/drift-py/scenarios`, a link to the repository's `scenarios/` inside the
+/// package, so that the source distribution carries them.
 const BUILTIN: [(&str, &str); 4] = [
     (
         "fixed_circle",
-        include_str!("../../../scenarios/fixed_circle_ideal.toml"),
+        include_str!("../scenarios/fixed_circle_ideal.toml"),
     ),
     (
         "moving_center",
-        include_str!("../../../scenarios/moving_center_ideal.toml"),
+        include_str!("../scenarios/moving_center_ideal.toml"),
     ),
     (
         "loss_of_grip",
-        include_str!("../../../scenarios/varying_interaction_ideal.toml"),
+        include_str!("../scenarios/varying_interaction_ideal.toml"),
     ),
     (
         "figure_eight",
-        include_str!("../../../scenarios/figure_eight.toml"),
+        include_str!("../scenarios/figure_eight.toml"),
     ),
 ];
 
