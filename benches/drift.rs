@@ -302,10 +302,11 @@ fn kalman(c: &mut Criterion) {
 }
 
 /// One step of the learning environment's car (`drift::sim::env`, the hot path of the Python
-/// vector env), direct and residual, on the ideal fixed circle, over 1024 cars in turn with
-/// next-step autoresets (episodes of 3000 steps).
+/// vector env), direct and residual, on the ideal fixed circle, over 1024 cars with next-step
+/// autoresets (episodes of 3000 steps): one car at a time, and all of them through `step_many`
+/// (one thread; the vector env splits the cars across cores).
 fn learning_env(c: &mut Criterion) {
-    use drift::sim::env::{ActionMode, Env, EnvParams, OBSERVATION_SIZE};
+    use drift::sim::env::{ActionMode, Env, EnvParams, OBSERVATION_SIZE, Transition};
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fixed_circle_ideal.toml");
     let s = scenario::load(&path).expect("the scenario is valid");
     let mut group = c.benchmark_group("env");
@@ -333,6 +334,15 @@ fn learning_env(c: &mut Criterion) {
                     reward += env.step_or_reset(car, black_box(action), o).reward;
                 }
                 reward
+            });
+        });
+        // The vector env's path: `step_many` over the same cars (RK4 steps in lanes).
+        let actions = vec![action; 1024];
+        let mut out = vec![Transition::default(); 1024];
+        group.bench_function(format!("step_many_1024_{name}"), |b| {
+            b.iter(|| {
+                env.step_many(&mut cars, black_box(&actions), true, &mut obs, &mut out);
+                out[0].reward
             });
         });
     }

@@ -64,7 +64,17 @@ pub fn sim(py: Python<'_>, e: &drift_sim::Error) -> PyErr {
 
 /// Maps a scenario-loading error to `ScenarioError` with `path` and `line`.
 pub fn scenario(py: Python<'_>, e: &drift_io::scenario::ScenarioError) -> PyErr {
-    let err = ScenarioError::new_err(e.to_string());
+    scenario_with(py, &e.to_string(), e)
+}
+
+/// A `ScenarioError` with the message `message` (`e`'s in its context) and `e`'s `path` and
+/// `line`.
+pub fn scenario_with(
+    py: Python<'_>,
+    message: &str,
+    e: &drift_io::scenario::ScenarioError,
+) -> PyErr {
+    let err = ScenarioError::new_err(message.to_owned());
     let instance = err.value(py);
     let _ = instance.setattr("path", e.path.to_string_lossy().into_owned());
     let _ = instance.setattr("line", e.line);

@@ -10,6 +10,7 @@
 //! load become `ScenarioError` (with `path` and `line`), everything else from Rust `DriftError`.
 //! Wrong array shapes raise `ValueError`, wrong types `TypeError`.
 
+mod bench;
 mod columns;
 mod control;
 mod convert;
@@ -34,6 +35,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<model::Vehicle>()?;
     m.add_class::<control::Controller>()?;
     m.add_class::<env::EnvBatch>()?;
+    m.add_class::<bench::SuitePlan>()?;
+    m.add_class::<bench::SuiteReport>()?;
+    m.add_function(wrap_pyfunction!(bench::run_suite_case, m)?)?;
     m.add_function(wrap_pyfunction!(env::builtin_scenario, m)?)?;
     m.add_function(wrap_pyfunction!(model::drift_equilibria, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;

@@ -78,12 +78,24 @@ pub enum BenchError {
         /// The suite's groups, comma-separated.
         groups: String,
     },
+    /// A run's text handed to [`run_metrics`] does not load: its label, line, key and value.
+    #[error("{0}")]
+    RunText(ScenarioError),
     /// Running the cases failed.
     #[error(transparent)]
     Run(SweepError),
     /// Writing the outputs failed.
     #[error(transparent)]
     Output(#[from] crate::Error),
+    /// Metrics handed to [`score`] do not fit the plan: a count other than its runs', or a run's
+    /// that is not a metrics object.
+    #[error("the suite's {runs} runs got {message}")]
+    Metrics {
+        /// The plan's runs.
+        runs: usize,
+        /// What was handed over instead.
+        message: String,
+    },
 }
 
 impl BenchError {
@@ -91,9 +103,9 @@ impl BenchError {
     #[must_use]
     pub fn is_invalid_input(&self) -> bool {
         match self {
-            Self::Suite(_) | Self::UnknownGroup { .. } => true,
+            Self::Suite(_) | Self::UnknownGroup { .. } | Self::RunText(_) => true,
             Self::Group { source, .. } => source.is_invalid_input(),
-            Self::Run(_) | Self::Output(_) => false,
+            Self::Run(_) | Self::Output(_) | Self::Metrics { .. } => false,
         }
     }
 }
@@ -184,13 +196,16 @@ pub struct Case {
 
 /// Every run of a suite, validated.
 ///
-/// The fields are private: each case's runs index into the scenarios.
+/// The fields are private: each case's runs index into the scenarios, and each run's variant
+/// is the one its scenario was validated from.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// The cases, group by group.
     cases: Vec<Case>,
     /// The scenario of every run (case by case, seed by seed).
     scenarios: Vec<Scenario>,
+    /// Every run's group (an index into the suite's) and variant of the group's base.
+    variants: Vec<(usize, Variant)>,
 }
 
 impl Plan {
@@ -205,6 +220,35 @@ impl Plan {
     pub fn scenarios(&self) -> &[Scenario] {
         &self.scenarios
     }
+
+    /// The TOML text of run `run` of `suite` (the suite this plan was prepared from): its
+    /// group's base scenario with the case's and the seed's assignments, a scenario of its
+    /// own, for running elsewhere (another process, a cluster's worker) with the same result:
+    /// [`score`] of [`run_metrics`] of each run's text is the [`run`] of the plan.
+    ///
+    /// # Errors
+    /// [`BenchError::Group`] if the run is not one of the plan's or its text cannot be written.
+    pub fn run_text(&self, suite: &Suite, run: usize) -> Result<String, BenchError> {
+        let (group, variant) = self.variants.get(run).ok_or_else(|| BenchError::Metrics {
+            runs: self.variants.len(),
+            message: format!("a request for run {run}"),
+        })?;
+        let group = suite
+            .groups
+            .get(*group)
+            .ok_or_else(|| BenchError::Metrics {
+                runs: self.variants.len(),
+                message: format!("a suite without the group of run {run}"),
+            })?;
+        group
+            .base
+            .variant_text(variant)
+            .map_err(|source| BenchError::Group {
+                suite: suite.path.clone(),
+                group: group.name.clone(),
+                source: Box::new(source),
+            })
+    }
 }
 
 /// Plans every case and seed of `suite` and validates each run's scenario (on `pool`: the
@@ -216,6 +260,7 @@ impl Plan {
 pub fn prepare(suite: &Suite, pool: &rayon::ThreadPool) -> Result<Plan, BenchError> {
     let mut cases = Vec::new();
     let mut scenarios = Vec::new();
+    let mut runs = Vec::new();
     for (gi, group) in suite.groups.iter().enumerate() {
         let group_error = |source: SweepError| BenchError::Group {
             suite: suite.path.clone(),
@@ -267,8 +312,13 @@ pub fn prepare(suite: &Suite, pool: &rayon::ThreadPool) -> Result<Plan, BenchErr
             .install(|| group.base.variants(&variants))
             .map_err(group_error)?;
         scenarios.extend(validated);
+        runs.extend(variants.into_iter().map(|v| (gi, v)));
     }
-    Ok(Plan { cases, scenarios })
+    Ok(Plan {
+        cases,
+        scenarios,
+        variants: runs,
+    })
 }
 
 /// The error of an inline scenario without its line, which would count lines of the scenario
@@ -298,6 +348,55 @@ pub fn run(
     on_done: &(dyn Fn() + Sync),
 ) -> Result<Report, BenchError> {
     let outcomes = sweep::run_all(&plan.scenarios, pool, on_done).map_err(BenchError::Run)?;
+    let metrics = outcomes
+        .iter()
+        .map(|o| serde_json::to_value(&o.metrics).unwrap_or(serde_json::Value::Null))
+        .collect();
+    score(suite, plan, metrics)
+}
+
+/// The metrics of one run of a suite, run elsewhere: `text` is its
+/// [`Plan::run_text`], and the result is what [`score`] takes for it (the run's
+/// `metrics.json` object).
+///
+/// # Errors
+/// [`BenchError::RunText`] if `text` is not a valid scenario (`label` names it in place of
+/// a file), and [`BenchError::Run`] if it fails to run.
+pub fn run_metrics(text: &str, label: &str) -> Result<serde_json::Value, BenchError> {
+    let path = Path::new(label);
+    let scenario = drift_io::scenario::ScenarioFile::parse(text, path)
+        .and_then(|file| file.validate(text, path))
+        .map_err(BenchError::RunText)?;
+    let run = crate::runner::run(&scenario)
+        .map_err(|source| BenchError::Run(SweepError::Run { index: 0, source }))?;
+    let metrics = crate::metrics::compute(&run.rows, scenario.metrics(), &run.events);
+    Ok(serde_json::to_value(&metrics).unwrap_or(serde_json::Value::Null))
+}
+
+/// Scores `metrics`, one `metrics.json` object per run of `plan` in run order (from [`run`],
+/// or from [`run_metrics`] of each [`Plan::run_text`] wherever they ran), against their
+/// group's limits.
+///
+/// # Errors
+/// [`BenchError::Metrics`] if there are not as many as the plan's runs, or one is not an
+/// object.
+pub fn score(
+    suite: &Suite,
+    plan: &Plan,
+    metrics: Vec<serde_json::Value>,
+) -> Result<Report, BenchError> {
+    if metrics.len() != plan.scenarios.len() {
+        return Err(BenchError::Metrics {
+            runs: plan.scenarios.len(),
+            message: format!("{} metrics", metrics.len()),
+        });
+    }
+    if let Some(i) = metrics.iter().position(|m| !m.is_object()) {
+        return Err(BenchError::Metrics {
+            runs: plan.scenarios.len(),
+            message: format!("run {i}'s metrics not an object"),
+        });
+    }
     let mut groups: Vec<GroupReport> = suite
         .groups
         .iter()
@@ -316,17 +415,14 @@ pub fn run(
         let Some(group) = groups.get_mut(case.group) else {
             continue;
         };
-        let runs: Vec<RunReport> = outcomes
-            .get(case.runs.clone())
-            .unwrap_or(&[])
-            .iter()
-            .map(|o| {
-                let metrics = serde_json::to_value(&o.metrics).unwrap_or(serde_json::Value::Null);
-                RunReport {
-                    seed: o.seed,
-                    scores: group.limits.iter().map(|l| l.score(&metrics)).collect(),
-                    metrics,
-                }
+        let runs: Vec<RunReport> = case
+            .runs
+            .clone()
+            .filter_map(|i| Some((plan.scenarios.get(i)?, metrics.get(i)?)))
+            .map(|(scenario, metrics)| RunReport {
+                seed: scenario.seed,
+                scores: group.limits.iter().map(|l| l.score(metrics)).collect(),
+                metrics: metrics.clone(),
             })
             .collect();
         let worst = group
@@ -618,6 +714,42 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
         assert!(!one.passed());
         assert!(one.groups[0].cases.iter().all(CaseReport::passed));
         assert!(!one.groups[1].cases[0].passed());
+    }
+
+    #[test]
+    fn runs_as_text_run_elsewhere_score_the_same_report() {
+        let dir = tempfile::tempdir().unwrap();
+        let suite = load(&write_suite(dir.path(), ""), &[]).unwrap();
+        let pool = sweep::pool(Some(1)).unwrap();
+        let plan = prepare(&suite, &pool).unwrap();
+        let here = run(&suite, &plan, &pool, &|| {}).unwrap();
+        // Each run's text read where no suite or base file is (the base's folder is gone).
+        let texts: Vec<String> = (0..plan.scenarios().len())
+            .map(|i| plan.run_text(&suite, i).unwrap())
+            .collect();
+        drop(dir);
+        let metrics: Vec<_> = texts
+            .iter()
+            .map(|t| run_metrics(t, "run").unwrap())
+            .collect();
+        let elsewhere = score(&suite, &plan, metrics.clone()).unwrap();
+        assert_eq!(here, elsewhere);
+        // A run's text is its own scenario: seed and assignments included.
+        assert!(texts[3].contains("seed = 4"), "{}", texts[3]);
+        let missing = score(&suite, &plan, metrics[1..].to_vec()).unwrap_err();
+        assert!(
+            missing.to_string().contains("9 runs got 8 metrics"),
+            "{missing}"
+        );
+        let mut wrong = metrics;
+        wrong[2] = serde_json::Value::Null;
+        let wrong = score(&suite, &plan, wrong).unwrap_err();
+        assert!(wrong.to_string().contains("run 2's metrics"), "{wrong}");
+        let bad = run_metrics("duration = -1.0", "job 7").unwrap_err();
+        assert!(
+            bad.is_invalid_input() && bad.to_string().contains("job 7"),
+            "{bad}"
+        );
     }
 
     #[test]

@@ -523,20 +523,38 @@ impl Base {
         let results: Vec<Result<Scenario>> = variants
             .par_iter()
             .map(|v| {
-                let mut doc = self.document.clone();
-                for (key, x) in &v.assignments {
-                    set_key(&mut doc, key, x.clone()).map_err(|e| match e {
-                        SweepError::Argument(m) => {
-                            SweepError::Argument(format!("variant {}: {m}", v.index))
-                        }
-                        other => other,
-                    })?;
-                }
+                let doc = self.variant_document(v)?;
                 let context = format!("variant {} ({}): ", v.index, v.describe());
                 from_document(doc, &self.text, &self.path, &context)
             })
             .collect();
         results.into_iter().collect()
+    }
+
+    /// The TOML text of `variant`: the document with its assignments, a scenario of its own
+    /// that loads (as a file or as text, anywhere) into the scenario
+    /// [`variants`](Self::variants) validates.
+    ///
+    /// # Errors
+    /// [`SweepError::Argument`] for a key that cannot be set or a value TOML cannot write.
+    pub fn variant_text(&self, variant: &Variant) -> Result<String> {
+        let doc = self.variant_document(variant)?;
+        toml::to_string(&doc)
+            .map_err(|e| SweepError::Argument(format!("variant {}: {e}", variant.index)))
+    }
+
+    /// The document with `variant`'s assignments.
+    fn variant_document(&self, variant: &Variant) -> Result<toml::Value> {
+        let mut doc = self.document.clone();
+        for (key, x) in &variant.assignments {
+            set_key(&mut doc, key, x.clone()).map_err(|e| match e {
+                SweepError::Argument(m) => {
+                    SweepError::Argument(format!("variant {}: {m}", variant.index))
+                }
+                other => other,
+            })?;
+        }
+        Ok(doc)
     }
 }
 

@@ -14,6 +14,8 @@ A counter-clockwise drift has yaw_rate > 0 and sideslip beta < 0.
   and `ScenarioError` (a scenario that fails to load; `.path`, `.line`).
 - `EnvBatch`: N episodes of a scenario's task (a circle or a path) stepped in one call (the core of
   `drift_rc.env`); `builtin_scenario`: the TOML text of the registered environments' scenarios.
+- `drift_rc.bench`: the robustness benchmark of `drift bench` (`run_suite`), in this process, on
+  a process pool or on Ray (`SuitePlan`, `SuiteReport`, `run_suite_case` underneath).
 - `drift_rc.env` (needs gymnasium): the `DriftEnv` Gymnasium environment, its Rust vector env
   `DriftVectorEnv`, and the registered ids `drift_rc/FixedCircle-v0`, `drift_rc/MovingCenter-v0`
   and `drift_rc/LossOfGrip-v0`.

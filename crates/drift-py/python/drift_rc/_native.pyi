@@ -6,6 +6,7 @@ Units are SI. A state is [x, y, yaw, vx, vy, yaw_rate] (world-frame velocities);
 
 import os
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, ClassVar, Literal, TypedDict, final, overload
 
 import numpy as np
@@ -17,12 +18,15 @@ __all__ = [
     "EnvBatch",
     "ParameterError",
     "ScenarioError",
+    "SuitePlan",
+    "SuiteReport",
     "Tire",
     "Vehicle",
     "VehicleParams",
     "__version__",
     "builtin_scenario",
     "drift_equilibria",
+    "run_suite_case",
     "simulate",
     "trace_columns",
 ]
@@ -290,3 +294,33 @@ class EnvBatch:
     def states(self) -> _F64Array: ...
     def circles(self) -> _F64Array: ...
     def steps(self) -> list[int]: ...
+@final
+class SuitePlan:
+    """A suite file (`drift bench`'s), loaded and planned: every run (case x seed) validated."""
+
+    def __new__(cls, path: str | os.PathLike[str], groups: Sequence[str] | None = None) -> SuitePlan: ...
+    @property
+    def name(self) -> str: ...
+    def __len__(self) -> int: ...
+    def run_texts(self) -> list[str]:
+        """Every run's scenario as TOML text, in run order, for `run_suite_case` anywhere."""
+    def run_labels(self) -> list[str]:
+        """Every run's `suite/group/case i/seed s`."""
+    def run(self) -> SuiteReport:
+        """Every run in this process on every core, scored (as `drift bench`)."""
+    def score(self, metrics: Sequence[str]) -> SuiteReport:
+        """Scores the JSON texts `run_suite_case` returned for each of `run_texts`, in order."""
+
+@final
+class SuiteReport:
+    """A scored suite: the table, failures and files of `drift bench`."""
+
+    @property
+    def passed(self) -> bool: ...
+    def table(self) -> str: ...
+    def failures(self) -> str: ...
+    def to_json(self) -> str: ...
+    def write(self, out: str | os.PathLike[str]) -> list[Path]: ...
+
+def run_suite_case(text: str, label: str = "<run>") -> str:
+    """The metrics (JSON text of `metrics.json`'s object) of one run's scenario text."""
