@@ -66,10 +66,22 @@ pub fn builtin_scenario(py: Python<'_>, name: &str) -> PyResult<&'static str> {
 pub struct EnvBatch {
     env: Env,
     cars: Vec<Car>,
-    autoreset: bool,
+    autoreset: Autoreset,
 }
 
-/// The rows of one task of `step`.
+/// When a car whose episode ended starts its next one (Gymnasium's autoreset modes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Autoreset {
+    /// Never: the caller resets.
+    Off,
+    /// In the car's next step, whose action is ignored (reward 0, no flags).
+    NextStep,
+    /// In the same step: its last observation goes to `final_obs`, the new episode's first
+    /// into `obs`.
+    SameStep,
+}
+
+/// The rows of one task of `step`; the final observations only in the same-step mode.
 type Rows<'a> = (
     &'a mut [Car],
     &'a [[f64; 2]],
@@ -77,19 +89,22 @@ type Rows<'a> = (
     &'a mut [f64],
     &'a mut [bool],
     &'a mut [bool],
+    Option<&'a mut [Observation]>,
 );
 
 #[pymethods]
 impl EnvBatch {
     /// `num_envs` cars on `scenario` (a path or TOML text, as `simulate` reads it); the other
     /// arguments are the fields of `drift_sim::env::EnvParams` (None: the scenario's default).
-    /// With `autoreset`, `step` resets a car whose last step ended its episode (Gymnasium's
-    /// next-step mode). Cars start unseeded (seed 0): call `reset` first.
+    /// `autoreset` is Gymnasium's mode of resetting a car whose episode ended: False (never),
+    /// True or "next_step" (in its next step, whose action is ignored), or "same_step" (in the
+    /// step that ended it: `step` then needs `final_obs`). Cars start unseeded (seed 0): call
+    /// `reset` first.
     #[new]
     #[pyo3(signature = (scenario, num_envs, *, mode = "direct", max_steps = None,
                         max_distance_ratio = 3.0, spin_out_sideslip = 1.75,
                         spin_out_speed = 1.0, initial_noise = 0.1, steering_limit = None,
-                        wheel_speed_limits = None, residual_scale = None, autoreset = false))]
+                        wheel_speed_limits = None, residual_scale = None, autoreset = None))]
     #[expect(clippy::too_many_arguments, reason = "one keyword per parameter")]
     fn new(
         py: Python<'_>,
@@ -104,8 +119,27 @@ impl EnvBatch {
         steering_limit: Option<f64>,
         wheel_speed_limits: Option<[f64; 2]>,
         residual_scale: Option<[f64; 2]>,
-        autoreset: bool,
+        autoreset: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let autoreset = match autoreset.map(|a| (a, a.extract::<bool>())) {
+            None | Some((_, Ok(false))) => Autoreset::Off,
+            Some((_, Ok(true))) => Autoreset::NextStep,
+            Some((autoreset, Err(_))) => match autoreset.extract::<String>().as_deref() {
+                Ok("next_step") => Autoreset::NextStep,
+                Ok("same_step") => Autoreset::SameStep,
+                _ => {
+                    return Err(errors::parameter(
+                        py,
+                        &format!(
+                            "`autoreset` = {autoreset}: expected False, True, \"next_step\" or \
+                             \"same_step\""
+                        ),
+                        Some("autoreset"),
+                        None,
+                    ));
+                }
+            },
+        };
         let mode = match mode {
             "direct" => ActionMode::Direct,
             "residual" => ActionMode::Residual,
@@ -228,7 +262,11 @@ impl EnvBatch {
 
     /// One step of every car under `actions` (N, 2) in [-1, 1], writing into `obs` (N, 9)
     /// float64, `rewards` (N,) float64, `terminated` and `truncated` (N,) bool, all
-    /// C-contiguous. Runs without the GIL, on every core for N >= 128.
+    /// C-contiguous; in the same-step autoreset mode, the last observation of a car whose
+    /// episode ended into its row of `final_obs` (N, 9) (other rows untouched), and the first of
+    /// its next episode into `obs`. Runs without the GIL, on every core for N >= 128.
+    #[pyo3(signature = (actions, obs, rewards, terminated, truncated, final_obs = None))]
+    #[expect(clippy::too_many_arguments, reason = "one array per output")]
     fn step(
         &mut self,
         py: Python<'_>,
@@ -237,7 +275,16 @@ impl EnvBatch {
         rewards: &Bound<'_, PyArray1<f64>>,
         terminated: &Bound<'_, PyArray1<bool>>,
         truncated: &Bound<'_, PyArray1<bool>>,
+        final_obs: Option<&Bound<'_, PyArray2<f64>>>,
     ) -> PyResult<()> {
+        let same_step = self.autoreset == Autoreset::SameStep;
+        if same_step != final_obs.is_some() {
+            return Err(PyValueError::new_err(if same_step {
+                "the same-step autoreset writes final observations: pass `final_obs` (N, 9)"
+            } else {
+                "`final_obs` is written only in the same-step autoreset mode"
+            }));
+        }
         let n = self.cars.len();
         let actions = matrix_of(actions, "actions", 2)?;
         let actions = actions.readonly();
@@ -259,6 +306,12 @@ impl EnvBatch {
         let mut truncated = truncated
             .try_readwrite()
             .map_err(not_writable("truncated"))?;
+        if let Some(f) = final_obs {
+            shape_of(f.shape(), &[n, OBSERVATION_SIZE], "final_obs")?;
+        }
+        let mut final_obs = final_obs
+            .map(|f| f.try_readwrite().map_err(not_writable("final_obs")))
+            .transpose()?;
         let actions = actions
             .as_slice()
             .map(|a| a.as_chunks::<2>().0)
@@ -268,14 +321,27 @@ impl EnvBatch {
         let rewards = flat_of(rewards.as_slice_mut(), "rewards", n)?;
         let terminated = flat_of(terminated.as_slice_mut(), "terminated", n)?;
         let truncated = flat_of(truncated.as_slice_mut(), "truncated", n)?;
-        let (env, autoreset) = (&self.env, self.autoreset);
-        let kernel = |(cars, actions, obs, rewards, terminated, truncated): Rows<'_>| {
+        let final_obs = final_obs
+            .as_mut()
+            .map(|f| rows_of(f.as_slice_mut(), "final_obs", n))
+            .transpose()?;
+        let (env, next_step) = (&self.env, self.autoreset == Autoreset::NextStep);
+        let kernel = |(cars, actions, obs, rewards, terminated, truncated, final_obs): Rows<'_>| {
             let mut out = vec![Transition::default(); cars.len()];
-            env.step_many(cars, actions, autoreset, obs, &mut out);
+            env.step_many(cars, actions, next_step, obs, &mut out);
             for (i, t) in out.iter().enumerate() {
                 rewards[i] = t.reward;
                 terminated[i] = t.terminated;
                 truncated[i] = t.truncated;
+            }
+            // The same-step autoreset: as `DriftEnv.reset()` after the episode's last step.
+            if let Some(final_obs) = final_obs {
+                for (i, t) in out.iter().enumerate() {
+                    if t.terminated || t.truncated {
+                        final_obs[i] = obs[i];
+                        env.reset(&mut cars[i], None, &mut obs[i]);
+                    }
+                }
             }
         };
         let cars = &mut self.cars;
@@ -285,7 +351,9 @@ impl EnvBatch {
             } else {
                 pool::get()
             };
-            let all: Rows<'_> = (cars, actions, obs, rewards, terminated, truncated);
+            let all: Rows<'_> = (
+                cars, actions, obs, rewards, terminated, truncated, final_obs,
+            );
             match pool {
                 Some(pool) => share(&pool, split(all), &kernel),
                 None => kernel(all),
@@ -326,14 +394,18 @@ impl EnvBatch {
 
 /// `all` in tasks of [`CARS_PER_TASK`] cars.
 fn split(all: Rows<'_>) -> Vec<Rows<'_>> {
-    let (cars, actions, obs, rewards, terminated, truncated) = all;
+    let (cars, actions, obs, rewards, terminated, truncated, final_obs) = all;
+    let mut finals = final_obs.map(|f| f.chunks_mut(CARS_PER_TASK));
     cars.chunks_mut(CARS_PER_TASK)
         .zip(actions.chunks(CARS_PER_TASK))
         .zip(obs.chunks_mut(CARS_PER_TASK))
         .zip(rewards.chunks_mut(CARS_PER_TASK))
         .zip(terminated.chunks_mut(CARS_PER_TASK))
         .zip(truncated.chunks_mut(CARS_PER_TASK))
-        .map(|(((((c, a), o), r), te), tr)| (c, a, o, r, te, tr))
+        .map(|(((((c, a), o), r), te), tr)| {
+            let f = finals.as_mut().and_then(Iterator::next);
+            (c, a, o, r, te, tr, f)
+        })
         .collect()
 }
 

@@ -194,6 +194,46 @@ def test_the_vector_env_is_single_envs_bit_for_bit(mode):
     assert ended >= n  # every car's episode ended at least once
 
 
+@pytest.mark.parametrize("mode", ["direct", "residual"])
+def test_the_same_step_autoreset_is_sync_vector_env_bit_for_bit(mode):
+    """200 cars in the same-step mode against SyncVectorEnv over DriftEnvs in that mode: the
+    new episode's first observation at once, the last one in infos["final_obs"]."""
+    n, steps, seed, same = 200, 70, 5, gym.vector.AutoresetMode.SAME_STEP
+    envs = gym.make_vec(
+        FIXED, num_envs=n, vectorization_mode="vector_entry_point", mode=mode, max_steps=25,
+        autoreset_mode=same,
+    )
+    assert envs.metadata["autoreset_mode"] == same
+    sync = gym.vector.SyncVectorEnv(
+        [lambda: DriftEnv(mode=mode, max_steps=25) for _ in range(n)], autoreset_mode=same
+    )
+    a, _ = envs.reset(seed=seed)
+    b, _ = sync.reset(seed=seed)
+    assert a.tobytes() == b.tobytes()
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(steps):
+        actions = rng.uniform(-1.0, 1.0, size=(n, 2))
+        got, want = envs.step(actions), sync.step(actions)
+        for x, y in zip(got[:4], want[:4], strict=True):
+            assert x.tobytes() == y.tobytes()
+        if "final_obs" in want[4]:
+            mask = want[4]["_final_obs"]
+            assert np.array_equal(got[4]["_final_obs"], mask)
+            assert np.array_equal(np.stack(got[4]["final_obs"][mask]), np.stack(want[4]["final_obs"][mask]))
+            assert all(o is None for o in got[4]["final_obs"][~mask])
+            ended += int(mask.sum())
+        else:
+            assert got[4] == {}
+    assert ended >= 2 * n  # every car's episode ended at least twice
+    with pytest.raises(ValueError, match="final_obs"):
+        EnvBatch(builtin_scenario("fixed_circle"), 2, autoreset="same_step").step(
+            np.zeros((2, 2)), np.zeros((2, 9)), np.zeros(2), np.zeros(2, bool), np.zeros(2, bool)
+        )
+    with pytest.raises(ParameterError, match="autoreset"):
+        EnvBatch(builtin_scenario("fixed_circle"), 2, autoreset="sometimes")
+
+
 def test_copy_false_returns_the_preallocated_arrays():
     envs = DriftVectorEnv(2, copy=False)
     first, _ = envs.reset(seed=0)

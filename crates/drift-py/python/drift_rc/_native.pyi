@@ -266,7 +266,7 @@ class EnvBatch:
         steering_limit: float | None = None,
         wheel_speed_limits: tuple[float, float] | None = None,
         residual_scale: tuple[float, float] | None = None,
-        autoreset: bool = False,
+        autoreset: bool | Literal["next_step", "same_step"] | None = None,
     ) -> EnvBatch: ...
     @property
     def num_envs(self) -> int: ...
@@ -290,6 +290,7 @@ class EnvBatch:
         rewards: _F64Array,
         terminated: npt.NDArray[np.bool_],
         truncated: npt.NDArray[np.bool_],
+        final_obs: _F64Array | None = None,
     ) -> None: ...
     def states(self) -> _F64Array: ...
     def circles(self) -> _F64Array: ...

@@ -216,11 +216,17 @@ class DriftVectorEnv(VectorEnv[_F64Array, _F64Array, _F64Array]):
     """`num_envs` cars of `DriftEnv` stepped in one call in Rust without the GIL, on every core.
 
     Bit for bit N `DriftEnv`s: `reset(seed=s)` seeds car i with s + i (a list gives one seed
-    per car), and a car whose episode ended is reset in its next step (Gymnasium's next-step
-    autoreset: that step's action is ignored, its reward is 0 and its flags False), continuing
-    its generator as `DriftEnv.reset()` does. The results are written into arrays allocated
-    once; `copy=False` returns those arrays themselves (overwritten by the next step). Infos
-    are empty. The keywords are `DriftEnv`'s (`render_mode` excepted).
+    per car), and a car whose episode ended is reset, continuing its generator as
+    `DriftEnv.reset()` does, by Gymnasium's `autoreset_mode`:
+    - `AutoresetMode.NEXT_STEP` (default): in its next step, whose action is ignored, its
+      reward 0 and its flags False; infos are empty.
+    - `AutoresetMode.SAME_STEP` (what stable-baselines3 and most PPO code expect): in the step
+      that ended the episode, which returns the new episode's first observation; the last one
+      is in `infos["final_obs"]` (an object array with a row for each car that ended, None for
+      the others; mask `infos["_final_obs"]`), as `SyncVectorEnv` in that mode gives it.
+    The results are written into arrays allocated once; `copy=False` returns those arrays
+    themselves (overwritten by the next step). The keywords are `DriftEnv`'s (`render_mode`
+    excepted).
     """
 
     metadata: dict[str, Any] = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -232,9 +238,16 @@ class DriftVectorEnv(VectorEnv[_F64Array, _F64Array, _F64Array]):
         *,
         mode: _Mode = "direct",
         copy: bool = True,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **params: Any,
     ) -> None:
-        self._batch = EnvBatch(_scenario(scenario), num_envs, mode=mode, autoreset=True, **params)
+        autoreset_mode = AutoresetMode(autoreset_mode)
+        if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode = {autoreset_mode}: expected NEXT_STEP or SAME_STEP")
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
+        self._same_step = autoreset_mode == AutoresetMode.SAME_STEP
+        autoreset = "same_step" if self._same_step else "next_step"
+        self._batch = EnvBatch(_scenario(scenario), num_envs, mode=mode, autoreset=autoreset, **params)
         self.num_envs = num_envs
         self.copy = copy
         self.single_observation_space = _observation_space(self._batch)
@@ -245,6 +258,7 @@ class DriftVectorEnv(VectorEnv[_F64Array, _F64Array, _F64Array]):
         self._rewards = np.zeros(num_envs)
         self._terminated = np.zeros(num_envs, dtype=bool)
         self._truncated = np.zeros(num_envs, dtype=bool)
+        self._final_obs = np.zeros((num_envs, EnvBatch.observation_size)) if self._same_step else None
         self._seeded = False
 
     def reset(
@@ -264,14 +278,28 @@ class DriftVectorEnv(VectorEnv[_F64Array, _F64Array, _F64Array]):
     def step(
         self, actions: npt.ArrayLike
     ) -> tuple[_F64Array, _F64Array, npt.NDArray[np.bool_], npt.NDArray[np.bool_], dict[str, Any]]:
-        self._batch.step(actions, self._obs, self._rewards, self._terminated, self._truncated)
+        self._batch.step(
+            actions, self._obs, self._rewards, self._terminated, self._truncated, self._final_obs
+        )
         return (
             self._out(self._obs),
             self._out(self._rewards),
             self._out(self._terminated),
             self._out(self._truncated),
-            {},
+            self._infos(),
         )
+
+    def _infos(self) -> dict[str, Any]:
+        """The same-step mode's final observations, in `SyncVectorEnv`'s layout."""
+        if self._final_obs is None:
+            return {}
+        ended = self._terminated | self._truncated
+        if not ended.any():
+            return {}
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(ended):
+            final_obs[i] = self._final_obs[i].copy()
+        return {"final_obs": final_obs, "_final_obs": ended, "final_info": {}, "_final_info": ended.copy()}
 
     def _out(self, array: npt.NDArray[Any]) -> npt.NDArray[Any]:
         return array.copy() if self.copy else array
