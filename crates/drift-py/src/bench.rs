@@ -90,7 +90,7 @@ impl SuitePlan {
     /// Scores `metrics`, the JSON texts `run_suite_case` returned for each of `run_texts`, in
     /// run order.
     fn score(&self, py: Python<'_>, metrics: Vec<String>) -> PyResult<SuiteReport> {
-        let values = metrics
+        let report = metrics
             .iter()
             .enumerate()
             .map(|(i, m)| {
@@ -102,7 +102,7 @@ impl SuitePlan {
             .collect::<Result<Vec<_>, _>>()
             .and_then(|values| bench::score(&self.suite, &self.plan, values))
             .map_err(|e| bench_error(py, &e))?;
-        Ok(SuiteReport { report: values })
+        Ok(SuiteReport { report })
     }
 }
 

@@ -367,9 +367,8 @@ pub fn run_metrics(text: &str, label: &str) -> Result<serde_json::Value, BenchEr
     let scenario = drift_io::scenario::ScenarioFile::parse(text, path)
         .and_then(|file| file.validate(text, path))
         .map_err(BenchError::RunText)?;
-    let run = crate::runner::run(&scenario)
+    let metrics = sweep::run_one(&scenario)
         .map_err(|source| BenchError::Run(SweepError::Run { index: 0, source }))?;
-    let metrics = crate::metrics::compute(&run.rows, scenario.metrics(), &run.events);
     Ok(serde_json::to_value(&metrics).unwrap_or(serde_json::Value::Null))
 }
 

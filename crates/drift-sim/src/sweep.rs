@@ -616,18 +616,26 @@ pub fn run_all(
             .par_iter()
             .enumerate()
             .map(|(index, s)| {
-                let run = runner::run(s).map_err(|source| SweepError::Run { index, source });
+                let metrics = run_one(s).map_err(|source| SweepError::Run { index, source });
                 on_done();
-                let run = run?;
                 Ok(Outcome {
                     index,
                     seed: s.seed,
-                    metrics: metrics::compute(&run.rows, s.metrics(), &run.events),
+                    metrics: metrics?,
                 })
             })
             .collect()
     });
     results.into_iter().collect()
+}
+
+/// Runs `scenario` and computes its metrics.
+///
+/// # Errors
+/// The runner's error.
+pub fn run_one(scenario: &Scenario) -> std::result::Result<Metrics, crate::Error> {
+    let run = runner::run(scenario)?;
+    Ok(metrics::compute(&run.rows, scenario.metrics(), &run.events))
 }
 
 /// One column of the summary's metrics.
