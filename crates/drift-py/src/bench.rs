@@ -100,7 +100,7 @@ impl SuitePlan {
                 })
             })
             .collect::<Result<Vec<_>, _>>()
-            .and_then(|values| bench::score(&self.suite, &self.plan, values))
+            .and_then(|values| bench::score_metrics(&self.suite, &self.plan, values))
             .map_err(|e| bench_error(py, &e))?;
         Ok(SuiteReport { report })
     }

@@ -87,7 +87,7 @@ pub enum BenchError {
     /// Writing the outputs failed.
     #[error(transparent)]
     Output(#[from] crate::Error),
-    /// Metrics handed to [`score`] do not fit the plan: a count other than its runs', or a run's
+    /// Metrics handed to [`score_metrics`] do not fit the plan: a count other than its runs', or a run's
     /// that is not a metrics object.
     #[error("the suite's {runs} runs got {message}")]
     Metrics {
@@ -224,7 +224,7 @@ impl Plan {
     /// The TOML text of run `run` of `suite` (the suite this plan was prepared from): its
     /// group's base scenario with the case's and the seed's assignments, a scenario of its
     /// own, for running elsewhere (another process, a cluster's worker) with the same result:
-    /// [`score`] of [`run_metrics`] of each run's text is the [`run`] of the plan.
+    /// [`score_metrics`] of [`run_metrics`] of each run's text is the [`run`] of the plan.
     ///
     /// # Errors
     /// [`BenchError::Group`] if the run is not one of the plan's or its text cannot be written.
@@ -352,11 +352,11 @@ pub fn run(
         .iter()
         .map(|o| serde_json::to_value(&o.metrics).unwrap_or(serde_json::Value::Null))
         .collect();
-    score(suite, plan, metrics)
+    score_metrics(suite, plan, metrics)
 }
 
 /// The metrics of one run of a suite, run elsewhere: `text` is its
-/// [`Plan::run_text`], and the result is what [`score`] takes for it (the run's
+/// [`Plan::run_text`], and the result is what [`score_metrics`] takes for it (the run's
 /// `metrics.json` object).
 ///
 /// # Errors
@@ -379,7 +379,7 @@ pub fn run_metrics(text: &str, label: &str) -> Result<serde_json::Value, BenchEr
 /// # Errors
 /// [`BenchError::Metrics`] if there are not as many as the plan's runs, or one is not an
 /// object.
-pub fn score(
+pub fn score_metrics(
     suite: &Suite,
     plan: &Plan,
     metrics: Vec<serde_json::Value>,
@@ -731,18 +731,18 @@ task = {{ radius = 1.0, center = {{ kind = "fixed", x = 0.0, y = 0.0 }} }}
             .iter()
             .map(|t| run_metrics(t, "run").unwrap())
             .collect();
-        let elsewhere = score(&suite, &plan, metrics.clone()).unwrap();
+        let elsewhere = score_metrics(&suite, &plan, metrics.clone()).unwrap();
         assert_eq!(here, elsewhere);
         // A run's text is its own scenario: seed and assignments included.
         assert!(texts[3].contains("seed = 4"), "{}", texts[3]);
-        let missing = score(&suite, &plan, metrics[1..].to_vec()).unwrap_err();
+        let missing = score_metrics(&suite, &plan, metrics[1..].to_vec()).unwrap_err();
         assert!(
             missing.to_string().contains("9 runs got 8 metrics"),
             "{missing}"
         );
         let mut wrong = metrics;
         wrong[2] = serde_json::Value::Null;
-        let wrong = score(&suite, &plan, wrong).unwrap_err();
+        let wrong = score_metrics(&suite, &plan, wrong).unwrap_err();
         assert!(wrong.to_string().contains("run 2's metrics"), "{wrong}");
         let bad = run_metrics("duration = -1.0", "job 7").unwrap_err();
         assert!(
