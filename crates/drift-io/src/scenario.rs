@@ -163,6 +163,56 @@ pub enum VehiclePreset {
     Rc5,
 }
 
+impl VehiclePreset {
+    /// The preset car's actuators (their sourced defaults).
+    #[must_use]
+    pub fn actuators(self) -> ActuatorParams {
+        match self {
+            Self::Fullsize => ActuatorParams::fullsize(),
+            Self::Rc10 => ActuatorParams::rc10(),
+            Self::Rc5 => ActuatorParams::rc5(),
+        }
+    }
+}
+
+/// The car's steering range (min, max) \[rad\]: ± the realistic actuators'
+/// `actuators.steering.range`, else ± the vehicle preset's; `None` for ideal actuators on
+/// explicit `vehicle.params`.
+#[must_use]
+pub fn steering_range(
+    actuators: &ActuatorModel,
+    preset: Option<VehiclePreset>,
+) -> Option<(f64, f64)> {
+    let range = match actuators {
+        ActuatorModel::Realistic(params) => Some(params.steering.range),
+        ActuatorModel::Ideal => preset.map(|p| p.actuators().steering.range),
+    };
+    range.map(|r| (-r, r))
+}
+
+/// `config`, of the controller preset `preset` with `overrides` merged in, steering within the
+/// car's `range` (min, max) \[rad\]: the `default` preset's rule (its own ±π/8 only where
+/// the car's range is unknown), unless the overrides set `sideslip.steering_min` or
+/// `sideslip.steering_max`. The `reference` and `paper` presets keep the authors' ±π/8.
+/// Front ends that build a controller (the Python package too) apply it the same way.
+#[must_use]
+pub fn within_steering_range(
+    preset: ControllerPreset,
+    overrides: &toml::Table,
+    mut config: ControllerConfig,
+    range: Option<(f64, f64)>,
+) -> ControllerConfig {
+    let overridden = overrides
+        .get("sideslip")
+        .and_then(toml::Value::as_table)
+        .is_some_and(|s| s.contains_key("steering_min") || s.contains_key("steering_max"));
+    if let (ControllerPreset::Default, false, Some((min, max))) = (preset, overridden, range) {
+        config.sideslip.steering_min = min;
+        config.sideslip.steering_max = max;
+    }
+    config
+}
+
 /// The controller presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -277,7 +327,9 @@ impl SharedTables {
     }
 
     /// Validates the shared tables of the file at `path` whose contents are `text`, with the
-    /// same messages for a scenario and for the car's configuration.
+    /// same messages for a scenario and for the car's configuration; the default controller
+    /// steers within the car's `steering_range` (min, max) \[rad\]
+    /// ([`within_steering_range`]).
     ///
     /// # Errors
     /// A [`ScenarioError`] naming the full key path (`vehicle.params.mass`, `task.radius`,
@@ -286,6 +338,7 @@ impl SharedTables {
         vehicle: &VehicleChoice,
         task: &Task,
         controller: &ControllerChoice,
+        steering_range: Option<(f64, f64)>,
         text: &str,
         path: &Path,
     ) -> Result<Self, ScenarioError> {
@@ -300,7 +353,12 @@ impl SharedTables {
                 ScenarioError::at_key(path, text, &format!("task.{key}"), message)
             }
         })?;
-        let config = controller.config_in(text, path)?;
+        let config = within_steering_range(
+            controller.preset,
+            &controller.overrides,
+            controller.config_in(text, path)?,
+            steering_range,
+        );
         let controller = DriftController::new(config, vehicle, reference.clone())
             .map_err(|e| at(InvalidValue::control("controller.overrides", e)))?;
         Ok(Self {
@@ -417,12 +475,7 @@ impl ActuatorChoice {
         }
         let steering = self.steering.unwrap_or_default();
         let wheel_speed = self.wheel_speed.unwrap_or_default();
-        let defaults = match preset {
-            Some(VehiclePreset::Rc10) => Some(ActuatorParams::rc10()),
-            Some(VehiclePreset::Rc5) => Some(ActuatorParams::rc5()),
-            Some(VehiclePreset::Fullsize) => Some(ActuatorParams::fullsize()),
-            None => None,
-        };
+        let defaults = preset.map(VehiclePreset::actuators);
         let pick = |key: &'static str, given: Option<f64>, default: Option<f64>| {
             given.or(default).ok_or_else(|| {
                 (
@@ -794,8 +847,18 @@ impl ScenarioFile {
                 "`physics_substeps` = 0: must be >= 1".into(),
             ));
         }
-        let shared =
-            SharedTables::validate(&self.vehicle, &self.task, &self.controller, text, path)?;
+        let actuators = self
+            .actuators
+            .model(self.vehicle.preset)
+            .map_err(|(key, message)| fail(key, message))?;
+        let shared = SharedTables::validate(
+            &self.vehicle,
+            &self.task,
+            &self.controller,
+            steering_range(&actuators, self.vehicle.preset),
+            text,
+            path,
+        )?;
         let vehicle = shared.vehicle;
         check_initial(&self.initial).map_err(at)?;
         let tires = std::iter::once(("ground.tire".to_owned(), self.ground.tire))
@@ -869,10 +932,6 @@ impl ScenarioFile {
                 return Err(invalid("sensors.imu.bias", imu.bias, "must be finite"));
             }
         }
-        let actuators = self
-            .actuators
-            .model(self.vehicle.preset)
-            .map_err(|(key, message)| fail(key, message))?;
         if !self.metrics.smoothness_from.is_finite() {
             return Err(invalid(
                 "metrics.smoothness_from",

@@ -11,7 +11,9 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
-use drift_io::scenario::{Task, TaskError, merge, task_key};
+use drift_io::scenario::{
+    ControllerPreset, Task, TaskError, VehiclePreset, merge, task_key, within_steering_range,
+};
 
 use crate::convert::state_of;
 use crate::errors;
@@ -34,18 +36,40 @@ impl Controller {
     /// `kind` changes is replaced whole), for `vehicle` (a `VehicleParams`, "fullsize", "rc10"
     /// or a dict), following `task` (a dict or TOML text of a scenario's `[task]` table: radius
     /// [m], direction, centre, center_velocity_known; default R 10 m counter-clockwise about a
-    /// centre fixed at the origin). Building the feedforward table takes a few milliseconds,
-    /// without the GIL.
+    /// centre fixed at the origin). The default preset steers within the car's
+    /// `steering_range` (min, max) [rad] unless `config` sets `sideslip.steering_min` or
+    /// `steering_max`, as a scenario's controller does: default the preset car's actuator range
+    /// when `vehicle` is a preset name (or None), else the preset's ±π/8. Building the
+    /// feedforward table takes a few milliseconds, without the GIL.
     #[new]
-    #[pyo3(signature = (config = None, *, preset = "default", vehicle = None, task = None))]
+    #[pyo3(signature = (config = None, *, preset = "default", vehicle = None, task = None,
+                        steering_range = None))]
     fn new(
         py: Python<'_>,
         config: Option<&Bound<'_, PyAny>>,
         preset: &str,
         vehicle: Option<&Bound<'_, PyAny>>,
         task: Option<&Bound<'_, PyAny>>,
+        steering_range: Option<(f64, f64)>,
     ) -> PyResult<Self> {
-        let config = config_of(py, config, preset)?;
+        let (preset, overrides, config) = config_of(py, config, preset)?;
+        let car = match vehicle.map(|v| v.extract::<String>()) {
+            None => Some(VehiclePreset::Fullsize),
+            Some(Ok(name)) => match name.as_str() {
+                "fullsize" => Some(VehiclePreset::Fullsize),
+                "rc10" => Some(VehiclePreset::Rc10),
+                "rc5" => Some(VehiclePreset::Rc5),
+                _ => None, // params_of names the unknown preset below
+            },
+            Some(Err(_)) => None,
+        };
+        let range = steering_range.or_else(|| {
+            car.map(|c| {
+                let r = c.actuators().steering.range;
+                (-r, r)
+            })
+        });
+        let config = within_steering_range(preset, &overrides, config, range);
         let reference = match task {
             Some(task) => task_of(py, task)?,
             None => Reference::default(),
@@ -145,16 +169,17 @@ impl Controller {
     }
 }
 
-/// The preset named `preset` with `config` (None, a dict or TOML text) merged over it.
+/// The preset named `preset`, the table of `config` (None, a dict or TOML text) and the
+/// preset with that table merged over it.
 fn config_of(
     py: Python<'_>,
     config: Option<&Bound<'_, PyAny>>,
     preset: &str,
-) -> PyResult<ControllerConfig> {
-    let base = match preset {
-        "default" => ControllerConfig::default(),
-        "reference" => ControllerConfig::reference(),
-        "paper" => ControllerConfig::paper(),
+) -> PyResult<(ControllerPreset, toml::Table, ControllerConfig)> {
+    let (preset, base) = match preset {
+        "default" => (ControllerPreset::Default, ControllerConfig::default()),
+        "reference" => (ControllerPreset::Reference, ControllerConfig::reference()),
+        "paper" => (ControllerPreset::Paper, ControllerConfig::paper()),
         other => {
             return Err(errors::parameter(
                 py,
@@ -167,7 +192,7 @@ fn config_of(
         }
     };
     let Some(config) = config else {
-        return Ok(base);
+        return Ok((preset, toml::Table::new(), base));
     };
     let invalid = |what: String| errors::parameter(py, &format!("config: {what}"), None, None);
     let update = table_of(py, config, "config")?;
@@ -182,12 +207,12 @@ fn config_of(
             None,
         ));
     }
-    let update = toml::Value::Table(update);
     let mut value = toml::Value::try_from(&base).map_err(|e| invalid(e.to_string()))?;
-    merge(&mut value, &update);
-    value
+    merge(&mut value, &toml::Value::Table(update.clone()));
+    let config = value
         .try_into::<ControllerConfig>()
-        .map_err(|e| invalid(e.message().trim().to_owned()))
+        .map_err(|e| invalid(e.message().trim().to_owned()))?;
+    Ok((preset, update, config))
 }
 
 /// The reference of a dict or TOML text of a scenario's `[task]` table (a circle, a

@@ -350,13 +350,20 @@ impl OnboardConfig {
             }
         };
 
-        // The scenario's tables, with the scenario's messages.
-        let shared =
-            SharedTables::validate(&file.vehicle, &file.task, &file.controller, text, path)?;
+        // The scenario's tables, with the scenario's messages; the default controller steers
+        // within what the servo reaches.
+        file.car.validate().map_err(hw_error("car"))?;
+        let shared = SharedTables::validate(
+            &file.vehicle,
+            &file.task,
+            &file.controller,
+            Some(file.car.steering_range()),
+            text,
+            path,
+        )?;
         let vehicle = *shared.vehicle();
         let controller = shared.into_controller();
         let period = controller.config().period;
-        file.car.validate().map_err(hw_error("car"))?;
         file.mocap.validate().map_err(hw_error("mocap"))?;
         file.failsafe
             .validate(period)
