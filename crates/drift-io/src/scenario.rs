@@ -526,6 +526,11 @@ pub struct Mocap {
     /// Standard deviation of yaw \[rad\]. Default 0.2° = 0.00349. The filter is told it
     /// (`pose_yaw_variance`) unless the overrides set that.
     pub yaw_noise: f64,
+    /// Fraction of the frames lost on the way, each independently, in [0, 1) [-]. Default 0.
+    /// A lost frame reaches nobody: the filter gets no pose update for it and predicts on.
+    /// The losses are drawn from their own stream of the scenario's seed, so they leave the
+    /// noise of the frames that arrive as it was.
+    pub drop_fraction: f64,
 }
 
 impl Default for Mocap {
@@ -535,6 +540,7 @@ impl Default for Mocap {
             latency: 0.01,
             position_noise: 0.001,
             yaw_noise: 0.2 * PI / 180.0,
+            drop_fraction: 0.0,
         }
     }
 }
@@ -867,6 +873,13 @@ impl ScenarioFile {
             }
             if !imu.bias.is_finite() {
                 return Err(invalid("sensors.imu.bias", imu.bias, "must be finite"));
+            }
+            if !(0.0..1.0).contains(&mocap.drop_fraction) {
+                return Err(invalid(
+                    "sensors.mocap.drop_fraction",
+                    mocap.drop_fraction,
+                    "must be in [0, 1)",
+                ));
             }
         }
         let actuators = self
@@ -1227,6 +1240,42 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         text.lines()
             .position(|l| l.starts_with(start))
             .map(|i| i + 1)
+    }
+
+    #[test]
+    fn a_drop_fraction_outside_zero_to_one_is_named_with_its_line() {
+        let with = |fraction: &str| {
+            format!(
+                "{FIXED}[sensors]\nkind = \"realistic\"\nmocap = {{ drop_fraction = {fraction} }}\n"
+            )
+        };
+        for (fraction, shown) in [("1.0", "1"), ("-0.1", "-0.1"), ("nan", "NaN")] {
+            let text = with(fraction);
+            let err = load_str(&text).unwrap_err();
+            let line = text
+                .lines()
+                .position(|l| l.contains("drop_fraction"))
+                .unwrap()
+                + 1;
+            assert_eq!(err.line, Some(line), "{err}");
+            assert!(
+                err.message.starts_with(&format!(
+                    "`sensors.mocap.drop_fraction` = {shown}: must be in [0, 1)"
+                )),
+                "{err}"
+            );
+        }
+        let s = load_str(&with("0.1")).unwrap();
+        let Sensors::Realistic { mocap, .. } = s.sensors() else {
+            panic!("realistic expected");
+        };
+        assert_eq!(mocap.drop_fraction, 0.1);
+        // Absent, it is 0.
+        let s = load_str(&format!("{FIXED}[sensors]\nkind = \"realistic\"\n")).unwrap();
+        let Sensors::Realistic { mocap, .. } = s.sensors() else {
+            panic!("realistic expected");
+        };
+        assert_eq!(mocap.drop_fraction, 0.0);
     }
 
     #[test]

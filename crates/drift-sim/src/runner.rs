@@ -16,7 +16,12 @@
 //! instead of the controller, on the same estimate, and the rows' state columns hold what the
 //! car logs: the estimate (the truth with ideal sensors), no telemetry.
 //!
-//! Nothing reads a clock and all noise comes from one PCG generator seeded by the scenario, so
+//! A realistic mocap loses each frame with probability `sensors.mocap.drop_fraction`: the
+//! frame is captured (its noise drawn) but never delivered, so the filter gets no pose update
+//! for it. The losses come from their own PCG stream of the seed ([`FrameLosses`]), so with a
+//! fraction of 0 nothing is drawn from it and every other draw is as it was.
+//!
+//! Nothing reads a clock and all noise comes from PCG generators seeded by the scenario, so
 //! the same scenario gives the same bits on every run.
 
 use std::collections::VecDeque;
@@ -26,7 +31,7 @@ use drift_control::{
     DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
 };
 use drift_model::{Actuation, Actuators, Rk4, TireModel, Vehicle, VehicleState, wrap_angle};
-use rand::SeedableRng;
+use rand::{Rng as _, SeedableRng};
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
 
@@ -117,7 +122,7 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
     )]
     let control_steps = (scenario.duration() / period).round() as usize;
     let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
-    let mut sensors = SensorSuite::new(scenario.sensors());
+    let mut sensors = SensorSuite::new(scenario.sensors(), scenario.seed);
     let mut excitation = scenario
         .excite()
         .map(|p| Excitation::new(*p, vehicle.params().wheel_radius_rear, scenario.seed))
@@ -248,10 +253,39 @@ impl Segment<'_> {
     }
 }
 
+/// Which mocap frames are lost: each independently with probability `fraction`, drawn from
+/// a PCG stream of the scenario's seed apart from the noise's, one draw per frame (none at
+/// a fraction of 0).
+#[derive(Debug)]
+pub struct FrameLosses {
+    fraction: f64,
+    rng: Pcg64Mcg,
+}
+
+/// Mixed into the scenario's seed for the stream of the frame losses [-].
+const LOSS_STREAM: u64 = 0x1055_f4a3_e5d7;
+
+impl FrameLosses {
+    /// The losses of a run with `seed` and drop fraction `fraction` [-] in [0, 1).
+    #[must_use]
+    pub fn new(seed: u64, fraction: f64) -> Self {
+        Self {
+            fraction,
+            rng: Pcg64Mcg::seed_from_u64(seed ^ LOSS_STREAM),
+        }
+    }
+
+    /// Whether the next frame is lost.
+    pub fn next_lost(&mut self) -> bool {
+        self.fraction > 0.0 && self.rng.random::<f64>() < self.fraction
+    }
+}
+
 /// The realistic sensors: motion capture and an IMU, with their noise.
 struct SensorSuite {
     mocap: Channel,
     imu: Channel,
+    losses: FrameLosses,
     /// Standard deviations [m], [rad], [rad/s]: each sample is σ · N(0, 1).
     position_noise: f64,
     yaw_noise: f64,
@@ -260,12 +294,13 @@ struct SensorSuite {
 }
 
 impl SensorSuite {
-    fn new(sensors: &Sensors) -> Option<Self> {
+    fn new(sensors: &Sensors, seed: u64) -> Option<Self> {
         match *sensors {
             Sensors::Ideal => None,
             Sensors::Realistic { mocap, imu } => Some(Self {
                 mocap: Channel::new(mocap.rate, mocap.latency),
                 imu: Channel::new(imu.rate, imu.latency),
+                losses: FrameLosses::new(seed, mocap.drop_fraction),
                 position_noise: mocap.position_noise,
                 yaw_noise: mocap.yaw_noise,
                 gyro_noise: imu.noise,
@@ -284,9 +319,11 @@ impl SensorSuite {
                 y: s.y + self.position_noise * gaussian(rng),
                 yaw: wrap_angle(s.yaw + self.yaw_noise * gaussian(rng)),
             });
-            self.mocap
-                .in_flight
-                .push_back((t + self.mocap.latency, obs));
+            if !self.losses.next_lost() {
+                self.mocap
+                    .in_flight
+                    .push_back((t + self.mocap.latency, obs));
+            }
         }
         for t in self.imu.due(segment.t1) {
             let s = segment.at(t);
@@ -350,6 +387,112 @@ mod tests {
             .unwrap()
             .with_duration(duration)
             .unwrap()
+    }
+
+    const EXCITE: &str = include_str!("../../../scenarios/rc10_excite.toml");
+
+    /// The rc10 excitation for `duration` \[s\] with `drop_fraction` of its mocap frames lost.
+    fn excite(duration: f64, drop_fraction: f64) -> Scenario {
+        let declared = "yaw_noise = 0.00349 }";
+        assert!(EXCITE.contains(declared));
+        let text = EXCITE.replace(
+            declared,
+            &format!("yaw_noise = 0.00349, drop_fraction = {drop_fraction:?} }}"),
+        );
+        let path = Path::new("rc10_excite.toml");
+        ScenarioFile::parse(&text, path)
+            .and_then(|f| f.validate(&text, path))
+            .unwrap()
+            .with_duration(duration)
+            .unwrap()
+    }
+
+    /// Every pose observation in flight, as bits.
+    fn poses(suite: &SensorSuite) -> Vec<[u64; 5]> {
+        (suite.mocap.in_flight.iter())
+            .filter_map(|(arrival, obs)| match obs {
+                Observation::Pose(p) => Some([*arrival, p.t, p.x, p.y, p.yaw].map(f64::to_bits)),
+                Observation::YawRate(_) => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lost_frames_are_the_declared_fraction_and_the_rest_arrive_unchanged() {
+        let scenario = excite(1.0, 0.1);
+        let sensors = *scenario.sensors();
+        let Sensors::Realistic { mocap, imu } = sensors else {
+            panic!("realistic expected");
+        };
+        let lossless = Sensors::Realistic {
+            mocap: drift_io::scenario::Mocap {
+                drop_fraction: 0.0,
+                ..mocap
+            },
+            imu,
+        };
+        let vehicle = *scenario.vehicle();
+        let start = VehicleState {
+            vx: 1.0,
+            yaw_rate: 0.5,
+            ..*scenario.initial()
+        };
+        let tire = scenario.ground().tire_at(0.0, 0.0, 0.0);
+        let input = Actuation {
+            steering: 0.1,
+            wheel_speed: 20.0,
+        };
+        let end = vehicle.step(&start, &input, &tire, &Rk4::new(0.01, 1).unwrap());
+        // 1000 s of frames at 120 Hz through both suites, on the same segments.
+        let mut suites = [sensors, lossless].map(|s| SensorSuite::new(&s, scenario.seed).unwrap());
+        for suite in &mut suites {
+            let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
+            for k in 0..100_000u32 {
+                let segment = Segment {
+                    vehicle: &vehicle,
+                    tire: &tire,
+                    input: &input,
+                    t0: f64::from(k) * 0.01,
+                    t1: f64::from(k + 1) * 0.01,
+                    start: &start,
+                    end: &end,
+                };
+                suite.sample(&segment, &mut rng);
+            }
+        }
+        let [lossy, all] = suites.map(|s| poses(&s));
+        assert_eq!(all.len(), 120_000);
+        // The frames that arrive are the lossless run's, bit for bit, in order: a loss takes
+        // its frame away and changes no other.
+        let mut rest = all.iter();
+        assert!(lossy.iter().all(|p| rest.any(|q| q == p)));
+        let lost = 1.0 - lossy.len() as f64 / all.len() as f64;
+        // 120 000 draws: the standard deviation of the fraction is 0.0009.
+        assert!((lost - 0.1).abs() < 0.003, "lost {lost}");
+    }
+
+    #[test]
+    fn a_lost_frame_takes_only_its_update_away() {
+        let bits = |r: &TraceRow| [r.x, r.y, r.yaw, r.vx, r.vy, r.yaw_rate].map(f64::to_bits);
+        let lossy = run(&excite(3.0, 0.1)).unwrap().rows;
+        let lossless = run(&excite(3.0, 0.0)).unwrap().rows;
+        // Same seed, same bits.
+        let again = run(&excite(3.0, 0.1)).unwrap().rows;
+        assert!(lossy.iter().zip(&again).all(|(a, b)| bits(a) == bits(b)));
+        // The first lost frame, replayed from the losses' own stream, and when it would have
+        // arrived.
+        let Sensors::Realistic { mocap, .. } = *excite(3.0, 0.1).sensors() else {
+            panic!("realistic expected");
+        };
+        let mut losses = FrameLosses::new(1, 0.1);
+        let first = (0..).find(|_| losses.next_lost()).unwrap();
+        let arrival = f64::from(first) / mocap.rate + mocap.latency;
+        assert!(arrival < 1.0, "the first loss at {arrival} s");
+        // Every row before it is the lossless run's; the first after it is not.
+        let split = lossy.iter().position(|r| r.t >= arrival - 1e-9).unwrap();
+        assert!(split > 0);
+        assert!((0..split).all(|i| bits(&lossy[i]) == bits(&lossless[i])));
+        assert_ne!(bits(&lossy[split]), bits(&lossless[split]));
     }
 
     #[test]

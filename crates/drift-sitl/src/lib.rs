@@ -44,6 +44,7 @@ use drift_io::scenario::{Scenario, Sensors};
 use drift_io::trace::TraceRow;
 use drift_model::{Actuation, Actuators, Rk4, VehicleState, wrap_angle};
 use drift_sim::metrics::Metrics;
+use drift_sim::runner::FrameLosses;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rand_pcg::Pcg64Mcg;
@@ -287,18 +288,20 @@ pub fn run(
     let rk4 = Rk4::new(STEP, 1)?;
     let mut actuators = Actuators::new(scenario.actuators(), STEP, scenario.resting_actuation())?;
     let duration = options.duration.unwrap_or(scenario.duration());
-    let (mocap_rate, mocap_latency, position_noise, yaw_noise, imu_noise, imu_bias) =
+    let (mocap_rate, mocap_latency, position_noise, yaw_noise, drop_fraction, imu_noise, imu_bias) =
         match *scenario.sensors() {
             Sensors::Realistic { mocap, imu } => (
                 mocap.rate,
                 mocap.latency,
                 mocap.position_noise,
                 mocap.yaw_noise,
+                mocap.drop_fraction,
                 imu.noise,
                 imu.bias,
             ),
-            Sensors::Ideal => (120.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+            Sensors::Ideal => (120.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         };
+    let mut losses = FrameLosses::new(scenario.seed, drop_fraction);
     let mut rng = Pcg64Mcg::seed_from_u64(scenario.seed);
     let mut normal = move || -> f64 { StandardNormal.sample(&mut rng) };
 
@@ -414,7 +417,8 @@ pub fn run(
             }
         }
 
-        // Motion capture: capture at the rate, send after the latency, skip the outages.
+        // Motion capture: capture at the rate, lose `sensors.mocap.drop_fraction` of the frames
+        // (the simulator's losses), send after the latency, skip the outages.
         server.poll();
         #[expect(
             clippy::cast_precision_loss,
@@ -448,7 +452,9 @@ pub fn run(
                 precision_timestamp: None,
                 params: 0,
             };
-            in_flight.push_back((wall + mocap_latency, frame));
+            if !losses.next_lost() {
+                in_flight.push_back((wall + mocap_latency, frame));
+            }
         }
         while in_flight.front().is_some_and(|(at, _)| *at <= wall) {
             let Some((_, frame)) = in_flight.pop_front() else {
