@@ -108,8 +108,9 @@ enum Command {
     /// intervals, which parameters the data did not excite, and each window's prediction
     /// error; writes a `[vehicle]` / `[ground]` block that a scenario accepts as it is. The
     /// inputs are the logged applied actuation, or the commands through the preset's
-    /// actuators (--actuators). Exit code 2 for a log that cannot be identified (too short,
-    /// no excitation, gaps, not a drift log), naming the file; then nothing is written.
+    /// actuators (--actuators). Gaps up to --max-gap are spanned and counted. Exit code 2 for
+    /// a log that cannot be identified (too short, no excitation, gaps that leave too few
+    /// windows, not a drift log), naming the file; then nothing is written.
     #[command(after_help = "Examples:\n  \
         drift identify runs/rc10_excite/log.mcap --vehicle rc10 --out runs/rc10_excite/car.toml\n      \
         the log of `drift run scenarios/rc10_excite.toml --out runs/rc10_excite` (3 minutes\n      \
@@ -144,6 +145,10 @@ struct IdentifyArgs {
     /// Prediction window [s].
     #[arg(long, default_value_t = drift::identify::IdentifyParams::default().window)]
     window: f64,
+    /// The longest gap between a log's rows that a window spans [s] (rows lost on the way;
+    /// the prediction steps across it); a longer one cuts the windows.
+    #[arg(long, default_value_t = drift::identify::IdentifyParams::default().max_gap)]
+    max_gap: f64,
     /// Write the `[vehicle]` / `[ground]` TOML block here (else it is printed).
     #[arg(long, value_name = "OUT.toml")]
     out: Option<PathBuf>,
@@ -775,6 +780,7 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         .collect();
     let params = IdentifyParams {
         window: args.window,
+        max_gap: args.max_gap,
         ..IdentifyParams::default()
     };
     let fit: Identification = match identify(&logs, &prior, &params) {
@@ -811,6 +817,10 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
         s,
         "parameter          estimate     95 % interval              prior   sd/prior sd"
     );
+    let _ = writeln!(
+        s,
+        "(intervals from the spread of the windows; blind to a bias every window shares)"
+    );
     for e in &fit.estimates {
         let _ = writeln!(
             s,
@@ -838,6 +848,13 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
     } else {
         let _ = writeln!(s, "not excited (the prior decides): {}", missed.join(", "));
     }
+    #[expect(clippy::cast_precision_loss, reason = "row counts are far below 2^52")]
+    let missing = 100.0 * fit.missing_rows as f64 / (fit.rows + fit.missing_rows) as f64;
+    let _ = writeln!(
+        s,
+        "{} rows, {} missing in gaps ({missing:.1} %), {} gaps too long to span",
+        fit.rows, fit.missing_rows, fit.long_gaps
+    );
     let n = fit.windows.len();
     let worst = (fit.windows.iter()).max_by(|a, b| a.position_rms.total_cmp(&b.position_rms));
     let _ = writeln!(

@@ -20,18 +20,26 @@ const FLOOR_TIRE: &str = "tire = { kind = \"rc_floor\" }";
 /// Runs the excitation manoeuvre on `tire` (a `[ground]` `tire = …` line) with `seed` for
 /// `duration` \[s\] and writes its log into `dir`.
 fn excitation_log(dir: &Path, tire: &str, seed: u64, duration: f64) -> PathBuf {
+    let rows = excitation_rows(&[(FLOOR_TIRE, tire)], seed, duration);
+    write_log(&dir.join(format!("excite_{seed}.mcap")), &rows)
+}
+
+/// The rows of the excitation manoeuvre with `seed` for `duration` \[s\], each `(from, to)`
+/// of `edits` replaced in its file first.
+fn excitation_rows(edits: &[(&str, &str)], seed: u64, duration: f64) -> Vec<TraceRow> {
     let path = scenarios_dir().join("rc10_excite.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.contains(FLOOR_TIRE));
-    let text = text.replace(FLOOR_TIRE, tire);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        text = text.replace(from, to);
+    }
     let mut scenario = ScenarioFile::parse(&text, &path)
         .and_then(|f| f.validate(&text, &path))
         .unwrap()
         .with_duration(duration)
         .unwrap();
     scenario.seed = seed;
-    let run = runner::run(&scenario).unwrap();
-    write_log(&dir.join(format!("excite_{seed}.mcap")), &run.rows)
+    runner::run(&scenario).unwrap().rows
 }
 
 /// Writes `rows` as an MCAP log at `path`.
@@ -249,4 +257,87 @@ fn the_fullsize_car_on_snow_and_ice_from_the_snow_prior() {
         );
         assert!(fit.estimates.iter().all(|e| e.excited), "{tire}: {fit:?}");
     }
+}
+
+/// The shipped manoeuvre's mocap and IMU lines.
+const MOCAP: &str = "position_noise = 0.001, yaw_noise = 0.00349 }";
+const IMU: &str = "imu = { rate = 200.0, noise = 0.01 }";
+
+#[test]
+fn degraded_data_stay_within_ten_percent_and_the_tool_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let fit_rows =
+        |name: &str, rows: &[TraceRow]| fit(&write_log(&dir.path().join(name), rows)).unwrap();
+    let within = |fit: &Identification| {
+        let e = errors(fit, TireParams::RC_FLOOR);
+        assert!(
+            e.iter().all(|e| e.abs() < 0.10) && fit.estimates.iter().all(|e| e.excited),
+            "relative errors B, C, D, I_z {e:?}: {:?}",
+            fit.estimates
+        );
+    };
+    let rows = excitation_rows(&[], 2, 180.0);
+    let base = fit_rows("base.mcap", &rows);
+    assert_eq!((base.missing_rows, base.long_gaps), (0, 0));
+
+    // Twice the sensors' noise: the estimates hold, the residuals grow and the intervals of
+    // B, D and I_z (C is pinned near its bound) widen.
+    let noisy = fit_rows(
+        "noisy.mcap",
+        &excitation_rows(
+            &[
+                (MOCAP, "position_noise = 0.002, yaw_noise = 0.00698 }"),
+                (IMU, "imu = { rate = 200.0, noise = 0.02 }"),
+            ],
+            2,
+            180.0,
+        ),
+    );
+    within(&noisy);
+    assert!(
+        noisy.position_rms > 1.1 * base.position_rms,
+        "{} vs {} m",
+        noisy.position_rms,
+        base.position_rms
+    );
+    for i in [0, 2, 3] {
+        let (a, b) = (&base.estimates[i], &noisy.estimates[i]);
+        assert!(
+            b.log_sd > 1.3 * a.log_sd,
+            "{} {} vs {}",
+            a.name,
+            b.log_sd,
+            a.log_sd
+        );
+    }
+
+    // A tenth of the mocap frames lost before the filter: the estimates hold.
+    let dropped = fit_rows(
+        "dropped.mcap",
+        &excitation_rows(
+            &[(
+                MOCAP,
+                "position_noise = 0.001, yaw_noise = 0.00349, drop_fraction = 0.1 }",
+            )],
+            2,
+            180.0,
+        ),
+    );
+    within(&dropped);
+
+    // A tenth of the log's rows lost (every row with a hash below a tenth): the windows span
+    // the gaps, the estimates hold, and the tool counts what is missing.
+    let mut kept = rows.clone();
+    let mut k = 0u64;
+    kept.retain(|_| {
+        k += 1;
+        !(k.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 40).is_multiple_of(10)
+    });
+    let lost = rows.len() - kept.len();
+    assert!((1700..1900).contains(&lost), "{lost}");
+    let gappy = fit_rows("gappy.mcap", &kept);
+    within(&gappy);
+    assert_eq!((gappy.rows, gappy.missing_rows), (kept.len(), lost));
+    assert_eq!(gappy.long_gaps, 0);
+    assert!(gappy.windows.len() > 150, "{}", gappy.windows.len());
 }

@@ -62,8 +62,14 @@ pub struct IdentifyParams {
     pub min_windows: usize,
     /// Most Levenberg–Marquardt iterations per pass. Default 50.
     pub max_iterations: usize,
-    /// RK4 substeps per logged interval. Default 1 (the simulator's default).
+    /// RK4 substeps per logged interval. Default 1 (the simulator's default). An interval
+    /// longer than the log's period (a gap) takes as many more as it is periods long.
     pub substeps: u32,
+    /// The longest gap between rows a window spans \[s\]: rows lost on the way (a logger
+    /// that fell behind, frames dropped), across which the prediction steps under the last
+    /// row's input. A longer gap cuts the windows. Default 0.1 s (the rc10's servo dead
+    /// time and lag together; the held input is nearly the applied one over it).
+    pub max_gap: f64,
 }
 
 impl Default for IdentifyParams {
@@ -75,6 +81,7 @@ impl Default for IdentifyParams {
             min_windows: 10,
             max_iterations: 50,
             substeps: 1,
+            max_gap: 0.1,
         }
     }
 }
@@ -110,16 +117,23 @@ pub struct Estimate {
     /// The prior's value, in the same unit.
     pub prior: f64,
     /// Standard deviation of the estimate's logarithm [-] ≈ its relative standard deviation,
-    /// from the Gauss–Newton Hessian (the Fisher information, with the residuals' own scale).
-    /// It treats the residuals as independent, which the points of one window are not: read
-    /// it as a lower bound.
+    /// from the spread of the windows' own scores (the sandwich H⁻¹ (Σ_w s_w s_wᵀ + Λ) H⁻¹,
+    /// s_w the window's gradient in θ with its offsets eliminated, Λ the prior's information,
+    /// H the marginal Hessian): the windows are taken as independent and the points within one
+    /// are not, so noise that the estimator smooths into runs of correlated error, or poses
+    /// the filter had to predict across lost frames, widen it. It does not see a bias that
+    /// every window shares (the estimated poses' lag).
     pub log_sd: f64,
+    /// The same from the Gauss–Newton Hessian alone (the Fisher information with the
+    /// residuals' own scale, H⁻¹) [-]: it treats every residual as independent and is
+    /// smaller; the excitation test uses it.
+    pub fisher_log_sd: f64,
     /// The 95 % interval, exp(ln value ± 1.96 `log_sd`) [unit of the value].
     pub interval: (f64, f64),
-    /// Whether the data moved it from the prior (posterior over prior standard deviation below
+    /// Whether the data moved it from the prior (`sd_ratio` below
     /// [`IdentifyParams::excitation_ratio`]).
     pub excited: bool,
-    /// Posterior over prior standard deviation [-].
+    /// Posterior (`fisher_log_sd`) over prior standard deviation [-].
     pub sd_ratio: f64,
     /// Whether it ended on its bound (C = 2).
     pub at_bound: bool,
@@ -158,6 +172,13 @@ pub struct Identification {
     pub iterations: usize,
     /// Names of the logs whose inputs were replayed through the actuator model.
     pub replayed: Vec<String>,
+    /// The logs' rows [-].
+    pub rows: usize,
+    /// Rows missing in their gaps, spanned or not (each gap's length in periods, less one)
+    /// [-]: with `rows`, the fraction of the data lost on the way.
+    pub missing_rows: usize,
+    /// Gaps longer than [`IdentifyParams::max_gap`], which cut the windows [-].
+    pub long_gaps: usize,
 }
 
 /// A window: which log, its first row and its number of steps.
@@ -227,8 +248,16 @@ impl Problem<'_> {
         let mut r = Vec::with_capacity(3 * w.steps);
         for k in w.start..w.start + w.steps {
             let input: &Actuation = &log.inputs[k];
-            // The interval is positive and finite (checked), so the integrator builds.
-            if let Ok(rk4) = Rk4::new(log.t[k + 1] - log.t[k], self.substeps) {
+            // The interval is positive and finite (checked), so the integrator builds; a gap
+            // takes substeps no longer than the log's period.
+            let dt = log.t[k + 1] - log.t[k];
+            #[expect(
+                clippy::cast_possible_truncation,
+                clippy::cast_sign_loss,
+                reason = "a spanned gap is at most max_gap, a few periods"
+            )]
+            let periods = (dt / log.period).ceil().max(1.0) as u32;
+            if let Ok(rk4) = Rk4::new(dt, self.substeps * periods) {
                 state = model.0.step(&state, input, &model.1, &rk4);
             }
             let l = &log.states[k + 1];
@@ -395,6 +424,25 @@ fn solve(
     })
 }
 
+/// Each window's score at the fit, in θ with its offsets eliminated: s_w = g_θ − B C⁻¹ g_z
+/// of its normal equations under `scale2` (the offsets' prior, `z_information`, in C and
+/// g_z), or `None` if a block is singular.
+fn window_scores(
+    systems: &[WindowSystem],
+    zs: &[SVector<f64, Z>],
+    z_information: &SVector<f64, Z>,
+    scale2: f64,
+) -> Option<Vec<SVector<f64, P>>> {
+    (systems.iter().zip(zs))
+        .map(|(s, z)| {
+            let c = s.c / scale2 + SMatrix::from_diagonal(z_information);
+            let gz = s.g_z / scale2 + z_information.component_mul(z);
+            let solved = c.cholesky()?.solve(&gz);
+            Some(s.g_theta / scale2 - s.b / scale2 * solved)
+        })
+        .collect()
+}
+
 /// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`.
 ///
 /// # Errors
@@ -413,6 +461,13 @@ pub fn identify(
     };
     if !(params.window.is_finite() && params.window > 0.0) {
         return Err(invalid("window", params.window, "must be finite and > 0"));
+    }
+    if !(params.max_gap.is_finite() && params.max_gap >= 0.0) {
+        return Err(invalid(
+            "max_gap",
+            params.max_gap,
+            "must be finite and >= 0",
+        ));
     }
     if !(params.prior_log_sd.is_finite() && params.prior_log_sd > 0.0) {
         return Err(invalid(
@@ -434,6 +489,7 @@ pub fn identify(
                 &prior.vehicle,
                 &prior.actuators,
                 params.window,
+                params.max_gap,
                 params.min_windows.max(1),
             )
         })
@@ -547,13 +603,14 @@ pub fn identify(
         }
     }
     // The Fisher information with the final residuals' own scale (weighted RMS 1 per degree
-    // of freedom).
+    // of freedom), and the windows' scores under it.
     let scale2 = dof_scale(&problem, &r);
-    let marginal = problem
+    let prior_covariance = SMatrix::<f64, P, P>::from_diagonal_element(params.prior_log_sd.powi(2));
+    let (covariance, robust) = problem
         .systems(&theta, &zs, &r)
         .and_then(|systems| {
             let gradient = information * (theta - theta_prior);
-            solve(
+            let step = solve(
                 &systems,
                 &information,
                 &gradient,
@@ -561,12 +618,14 @@ pub fn identify(
                 &problem.z_information,
                 scale2,
                 0.0,
-            )
+            )?;
+            let h_inv = step.schur.try_inverse()?;
+            let meat = window_scores(&systems, &zs, &problem.z_information, scale2)?
+                .iter()
+                .fold(information, |m, s| m + s * s.transpose());
+            Some((h_inv, h_inv * meat * h_inv))
         })
-        .map(|step| step.schur);
-    let covariance = marginal.and_then(|h| h.try_inverse()).unwrap_or_else(|| {
-        SMatrix::<f64, P, P>::from_diagonal_element(params.prior_log_sd.powi(2))
-    });
+        .unwrap_or((prior_covariance, prior_covariance));
     let prior_values = [
         prior.tire.b,
         prior.tire.c,
@@ -575,13 +634,15 @@ pub fn identify(
     ];
     let estimates: [Estimate; P] = std::array::from_fn(|i| {
         let value = theta[i].exp();
-        let log_sd = covariance[(i, i)].max(0.0).sqrt();
-        let sd_ratio = log_sd / params.prior_log_sd;
+        let log_sd = robust[(i, i)].max(0.0).sqrt();
+        let fisher_log_sd = covariance[(i, i)].max(0.0).sqrt();
+        let sd_ratio = fisher_log_sd / params.prior_log_sd;
         Estimate {
             name: NAMES[i],
             value,
             prior: prior_values[i],
             log_sd,
+            fisher_log_sd,
             interval: (value * (-Z95 * log_sd).exp(), value * (Z95 * log_sd).exp()),
             excited: sd_ratio < params.excitation_ratio,
             sd_ratio,
@@ -635,5 +696,8 @@ pub fn identify(
             .filter(|l| l.replayed)
             .map(|l| l.name.clone())
             .collect(),
+        rows: problem.logs.iter().map(|l| l.t.len()).sum(),
+        missing_rows: problem.logs.iter().map(|l| l.missing_rows).sum(),
+        long_gaps: problem.logs.iter().map(|l| l.long_gaps).sum(),
     })
 }

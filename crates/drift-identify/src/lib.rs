@@ -21,10 +21,17 @@
 //! with the prior at the preset's values, C held ≤ 2 (the model's bound) and the offsets
 //! eliminated window by window (Schur complement). s_p and s_ψ are the channels' RMS residuals
 //! at the start of each of three passes: each channel counts by its own noise (an estimated
-//! pose lags more in position than in yaw, whose filter has the gyro). The covariance is the
-//! inverse of the Gauss–Newton Hessian of θ with the offsets marginalised; a parameter whose
-//! posterior standard deviation stays above [`IdentifyParams::excitation_ratio`] of the
-//! prior's is reported as not excited.
+//! pose lags more in position than in yaw, whose filter has the gyro). With H the
+//! Gauss–Newton Hessian of θ with the offsets marginalised, a parameter whose posterior
+//! standard deviation √(H⁻¹)ᵢᵢ stays above [`IdentifyParams::excitation_ratio`] of the
+//! prior's is reported as not excited; the intervals take the sandwich H⁻¹ (Σ_w s_w s_wᵀ + Λ)
+//! H⁻¹ over the windows' scores s_w (Λ the prior's information), which counts the windows as
+//! independent rather than every residual, and widens with the residuals the data actually
+//! leave ([`Estimate::log_sd`]).
+//!
+//! Rows lost on the way (gaps up to [`IdentifyParams::max_gap`]) are spanned: the prediction
+//! steps across them under the last row's input, and [`Identification::missing_rows`] counts
+//! them.
 //!
 //! Same logs and settings give the same bits (the windows are predicted in parallel, but
 //! collected and summed in order).

@@ -6,8 +6,8 @@ use drift_model::{Actuation, ActuatorModel, Actuators, VehicleParams, VehicleSta
 
 use crate::error::{Error, Result};
 
-/// An interval longer than this many times the log's median period is a gap: no window spans
-/// it [-].
+/// An interval longer than this many times the log's median period is a gap [-]: rows are
+/// missing there. A window spans it if it is at most [`Prepared`]'s `max_gap` long.
 const GAP_FACTOR: f64 = 1.5;
 
 /// A window is driving when its mean speed is at least this fraction of √(g·L), the car's
@@ -31,16 +31,25 @@ pub(crate) struct Prepared {
     pub replayed: bool,
     /// The windows: first row and number of steps.
     pub windows: Vec<(usize, usize)>,
+    /// The log's median interval between rows \[s\].
+    pub period: f64,
+    /// Rows missing in its gaps: Σ (round(interval / period) − 1) over the gaps [-].
+    pub missing_rows: usize,
+    /// Gaps longer than `max_gap`, which cut the windows [-].
+    pub long_gaps: usize,
 }
 
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
-/// cuts windows of `window` seconds where the car drives, with no gap or non-finite value.
+/// cuts windows of `window` seconds' worth of rows where the car drives, with no non-finite
+/// value and no gap longer than `max_gap` \[s\] (a shorter one, rows lost on the way, the
+/// prediction steps across under the last row's input).
 pub(crate) fn prepare(
     name: &str,
     rows: &[TraceRow],
     vehicle: &VehicleParams,
     actuators: &ActuatorModel,
     window: f64,
+    max_gap: f64,
     min_windows: usize,
 ) -> Result<Prepared> {
     let bad = |row: usize, message: String| Error::BadRows {
@@ -138,13 +147,25 @@ pub(crate) fn prepare(
     let usable_row = |i: usize| {
         states[i].is_finite() && inputs[i].steering.is_finite() && inputs[i].wheel_speed.is_finite()
     };
-    let (mut gaps, mut standing) = (0usize, 0usize);
+    let gap = GAP_FACTOR * period;
+    let long = gap.max(max_gap);
+    let mut missing_rows = 0;
+    for w in t.windows(2).filter(|w| w[1] - w[0] > gap) {
+        #[expect(
+            clippy::cast_possible_truncation,
+            clippy::cast_sign_loss,
+            reason = "interval / period is above 1.5; the cast saturates"
+        )]
+        let lost = ((w[1] - w[0]) / period).round() as usize - 1;
+        missing_rows += lost;
+    }
+    let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
+    let mut standing = 0usize;
     let mut windows = Vec::new();
     let mut i = 0;
     while i + steps < rows.len() {
         let end = i + steps;
-        if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > GAP_FACTOR * period) {
-            gaps += 1;
+        if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
             i = g + 1;
             continue;
         }
@@ -166,8 +187,9 @@ pub(crate) fn prepare(
         return Err(too_short(
             windows.len(),
             format!(
-                "{duration:.1} s of rows every {period} s, {gaps} gaps longer than \
-                 {GAP_FACTOR}× the period, {standing} windows slower than {min_speed:.2} m/s"
+                "{duration:.1} s of rows every {period:.4} s, {long_gaps} gaps longer than \
+                 {long:.3} s, {missing_rows} rows missing, {standing} windows slower than \
+                 {min_speed:.2} m/s"
             ),
         ));
     }
@@ -178,5 +200,8 @@ pub(crate) fn prepare(
         inputs,
         replayed,
         windows,
+        period,
+        missing_rows,
+        long_gaps,
     })
 }
