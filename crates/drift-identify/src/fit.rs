@@ -62,13 +62,14 @@ pub struct IdentifyParams {
     pub min_windows: usize,
     /// Most Levenberg–Marquardt iterations per pass. Default 50.
     pub max_iterations: usize,
-    /// RK4 substeps per logged interval. Default 1 (the simulator's default). An interval
-    /// longer than the log's period (a gap) takes as many more as it is periods long.
+    /// RK4 substeps per logged interval. Default 1 (the simulator's default). A gap is
+    /// stepped period by period, each with these substeps.
     pub substeps: u32,
     /// The longest gap between rows a window spans \[s\]: rows lost on the way (a logger
-    /// that fell behind, frames dropped), across which the prediction steps under the last
-    /// row's input. A longer gap cuts the windows. Default 0.1 s (the rc10's servo dead
-    /// time and lag together; the held input is nearly the applied one over it).
+    /// that fell behind), across which the prediction steps under the input interpolated
+    /// linearly between the rows at its ends. A longer gap cuts the windows. Default 0.1 s
+    /// (the rc10's servo dead time and lag together: over it the applied input is close to
+    /// the line between its ends).
     pub max_gap: f64,
 }
 
@@ -248,17 +249,31 @@ impl Problem<'_> {
         let mut r = Vec::with_capacity(3 * w.steps);
         for k in w.start..w.start + w.steps {
             let input: &Actuation = &log.inputs[k];
-            // The interval is positive and finite (checked), so the integrator builds; a gap
-            // takes substeps no longer than the log's period.
+            // The interval is positive and finite (checked), so the integrator builds. A gap
+            // is stepped period by period, the input interpolated linearly from this row's to
+            // the next's (the actuators moved meanwhile; holding this row's would bias the
+            // fit at every steering step).
             let dt = log.t[k + 1] - log.t[k];
             #[expect(
                 clippy::cast_possible_truncation,
                 clippy::cast_sign_loss,
                 reason = "a spanned gap is at most max_gap, a few periods"
             )]
-            let periods = (dt / log.period).ceil().max(1.0) as u32;
-            if let Ok(rk4) = Rk4::new(dt, self.substeps * periods) {
-                state = model.0.step(&state, input, &model.1, &rk4);
+            let periods = (dt / log.period).round().max(1.0) as u32;
+            if periods == 1 {
+                if let Ok(rk4) = Rk4::new(dt, self.substeps) {
+                    state = model.0.step(&state, input, &model.1, &rk4);
+                }
+            } else if let Ok(rk4) = Rk4::new(dt / f64::from(periods), self.substeps) {
+                let next = &log.inputs[k + 1];
+                for j in 0..periods {
+                    let s = f64::from(j) / f64::from(periods);
+                    let u = Actuation {
+                        steering: input.steering + s * (next.steering - input.steering),
+                        wheel_speed: input.wheel_speed + s * (next.wheel_speed - input.wheel_speed),
+                    };
+                    state = model.0.step(&state, &u, &model.1, &rk4);
+                }
             }
             let l = &log.states[k + 1];
             r.extend([

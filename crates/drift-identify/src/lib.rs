@@ -30,7 +30,7 @@
 //! leave ([`Estimate::log_sd`]).
 //!
 //! Rows lost on the way (gaps up to [`IdentifyParams::max_gap`]) are spanned: the prediction
-//! steps across them under the last row's input, and [`Identification::missing_rows`] counts
+//! steps across them under the input interpolated between the rows at their ends, and [`Identification::missing_rows`] counts
 //! them.
 //!
 //! Same logs and settings give the same bits (the windows are predicted in parallel, but

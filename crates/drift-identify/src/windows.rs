@@ -42,7 +42,7 @@ pub(crate) struct Prepared {
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
 /// cuts windows of `window` seconds' worth of rows where the car drives, with no non-finite
 /// value and no gap longer than `max_gap` \[s\] (a shorter one, rows lost on the way, the
-/// prediction steps across under the last row's input).
+/// prediction steps across under the input interpolated between its ends).
 pub(crate) fn prepare(
     name: &str,
     rows: &[TraceRow],
