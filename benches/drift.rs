@@ -4,6 +4,7 @@
 //! cargo bench --bench drift              # everything
 //! cargo bench --bench drift -- model/    # one group
 //! cargo bench --bench drift -- batch/    # the model on 1000 states at once
+//! cargo bench --bench drift -- identify/ # a 3-minute log identified (minutes: 10 samples)
 //! ```
 
 use std::f64::consts::PI;
@@ -339,6 +340,32 @@ fn learning_env(c: &mut Criterion) {
     group.finish();
 }
 
+/// `drift identify` on a 3-minute log: the rc10 excitation manoeuvre (realistic sensors and
+/// actuators, seed 1), simulated once outside the timing; the fit from the rc10 preset, as the
+/// command line runs it (the budget is 30 s on this machine).
+fn identify(c: &mut Criterion) {
+    use drift::identify::{IdentifyParams, Log, Prior};
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/rc10_excite.toml");
+    let s = scenario::load(&path).expect("the scenario is valid");
+    let rows = runner::run(&s).expect("the scenario runs").rows;
+    let logs = [Log {
+        name: "rc10_excite",
+        rows: &rows,
+    }];
+    let prior = Prior {
+        vehicle: VehicleParams::rc10(),
+        tire: TireParams::RC_FLOOR,
+        actuators: ActuatorModel::Realistic(ActuatorParams::rc10()),
+    };
+    let params = IdentifyParams::default();
+    let mut group = c.benchmark_group("identify");
+    group.sample_size(10);
+    group.bench_function("rc10_excite_180s", |b| {
+        b.iter(|| drift::identify::identify(black_box(&logs), &prior, &params));
+    });
+    group.finish();
+}
+
 criterion_group!(
     benches,
     model,
@@ -346,6 +373,7 @@ criterion_group!(
     controller,
     simulation,
     kalman,
-    learning_env
+    learning_env,
+    identify
 );
 criterion_main!(benches);
