@@ -70,3 +70,15 @@ pub fn scenario(py: Python<'_>, e: &drift_io::scenario::ScenarioError) -> PyErr 
     let _ = instance.setattr("line", e.line);
     err
 }
+
+/// Maps an identification error: a bad setting to `ParameterError`, the rest (a log too
+/// short, out of order, without excitation) to `DriftError` with its message.
+pub fn identify(py: Python<'_>, e: &drift_identify::Error) -> PyErr {
+    match e {
+        drift_identify::Error::InvalidParameter { name, value, .. } => {
+            parameter(py, &e.to_string(), Some(name), Some(*value))
+        }
+        drift_identify::Error::Model(m) => model(py, m),
+        other => DriftError::new_err(other.to_string()),
+    }
+}

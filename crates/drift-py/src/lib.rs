@@ -15,6 +15,7 @@ mod control;
 mod convert;
 mod env;
 mod errors;
+mod identify;
 mod model;
 mod parallel;
 mod sim;
@@ -35,6 +36,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<control::Controller>()?;
     m.add_class::<env::EnvBatch>()?;
     m.add_function(wrap_pyfunction!(env::builtin_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
     m.add_function(wrap_pyfunction!(model::drift_equilibria, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trace_columns, m)?)?;

@@ -289,7 +289,7 @@ impl Tire {
 }
 
 /// A tire from a `Tire` or a preset name (`"snow"`, `"ice"`, `"rc_floor"`).
-fn tire_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<TireModel> {
+pub fn tire_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<TireModel> {
     if let Ok(t) = obj.cast::<Tire>() {
         return Ok(t.get().inner);
     }

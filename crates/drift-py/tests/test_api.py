@@ -20,6 +20,7 @@ PUBLIC = {
     "__version__",
     "builtin_scenario",
     "drift_equilibria",
+    "identify",
     "simulate",
     "trace_columns",
 }

@@ -10,6 +10,8 @@ A counter-clockwise drift has yaw_rate > 0 and sideslip beta < 0.
 - `drift_equilibria`: steady circular drifts and their stability.
 - `Controller`: the hierarchical drift controller (Kalman filter, estimators, loops).
 - `simulate`: the closed-loop simulator on a scenario file; the trace as NumPy arrays.
+- `identify`: the tire (B, C, D) and yaw inertia fitted to a trace of NumPy arrays, the fit of
+  `drift identify`.
 - `DriftError` and its subclasses `ParameterError` (a value out of range; `.field`, `.value`)
   and `ScenarioError` (a scenario that fails to load; `.path`, `.line`).
 - `EnvBatch`: N episodes of a scenario's task (a circle or a path) stepped in one call (the core of
@@ -31,6 +33,7 @@ from ._native import (
     __version__,
     builtin_scenario,
     drift_equilibria,
+    identify,
     simulate,
     trace_columns,
 )
@@ -47,6 +50,7 @@ __all__ = [
     "__version__",
     "builtin_scenario",
     "drift_equilibria",
+    "identify",
     "simulate",
     "trace_columns",
 ]

@@ -23,6 +23,7 @@ __all__ = [
     "__version__",
     "builtin_scenario",
     "drift_equilibria",
+    "identify",
     "simulate",
     "trace_columns",
 ]
@@ -238,6 +239,53 @@ def simulate(
     duration: float | None = None,
 ) -> _Simulation: ...
 def trace_columns() -> list[str]: ...
+
+class _Estimate(TypedDict):
+    """One fitted parameter of `identify` (B, C, D [-]; I_z [kg m^2])."""
+
+    value: float
+    prior: float
+    log_sd: float
+    """Standard deviation of ln(value) from the spread of the windows' scores [-]."""
+    fisher_log_sd: float
+    """The same from the Gauss-Newton Hessian alone [-] (smaller; the excitation test's)."""
+    interval: tuple[float, float]
+    """95 % interval, exp(ln value +- 1.96 log_sd)."""
+    excited: bool
+    sd_ratio: float
+    at_bound: bool
+
+class _Windows(TypedDict):
+    start: _F64Array
+    """Each window's start [s]."""
+    position_rms: _F64Array
+    """Its RMS position error [m]."""
+    yaw_rms: _F64Array
+    """Its RMS yaw error [rad]."""
+
+class _Identification(TypedDict):
+    """What `identify` returns."""
+
+    vehicle: VehicleParams
+    tire: Tire
+    estimates: dict[Literal["b", "c", "d", "yaw_inertia"], _Estimate]
+    position_rms: float
+    yaw_rms: float
+    iterations: int
+    rows: int
+    missing_rows: int
+    long_gaps: int
+    windows: _Windows
+
+def identify(
+    trace: dict[str, _F64Array],
+    *,
+    vehicle: _VehicleLike | None = None,
+    tire: _TireLike | None = None,
+    actuators: Literal["ideal", "fullsize", "rc10", "rc5"] = "ideal",
+    window: float = 1.0,
+    max_gap: float = 0.1,
+) -> _Identification: ...
 
 def builtin_scenario(
     name: Literal["fixed_circle", "moving_center", "loss_of_grip", "figure_eight"],
