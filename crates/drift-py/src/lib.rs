@@ -16,6 +16,7 @@ mod control;
 mod convert;
 mod env;
 mod errors;
+mod identify;
 mod model;
 mod parallel;
 mod sim;
@@ -39,6 +40,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<bench::SuiteReport>()?;
     m.add_function(wrap_pyfunction!(bench::run_suite_case, m)?)?;
     m.add_function(wrap_pyfunction!(env::builtin_scenario, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
     m.add_function(wrap_pyfunction!(model::drift_equilibria, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trace_columns, m)?)?;
