@@ -152,16 +152,19 @@ pub struct SideslipLoop {
     /// `units`), ≥ 0; 0 tracks β_ref at once. It keeps the start of a drift (β from 0 to
     /// β_ref) and the grip-drop recovery's β_ref steps within what the steering can catch.
     pub reference_time: f64,
-    /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8.
+    /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8, the paper's;
+    /// a scenario's or car's default controller takes the car's range instead
+    /// (`drift_io::scenario::within_steering_range`).
     pub steering_min: f64,
-    /// Largest steering command \[rad\]. Default π/8.
+    /// Largest steering command \[rad\]. Default π/8, as `steering_min`.
     pub steering_max: f64,
 }
 
 impl Default for SideslipLoop {
     /// β_ref −3π/8, a P and a filtered D on the measurement in the plant's units (no
-    /// integral: the feedforward carries the steady steering), and a steering range of ±π/8.
-    /// The values and how they were chosen are in `docs/tuning.md`.
+    /// integral: the feedforward carries the steady steering), and a steering range of ±π/8
+    /// where the car's is not known. The values and how they were chosen are in
+    /// `docs/tuning.md`.
     fn default() -> Self {
         Self {
             beta_ref: -3.0 * PI / 8.0,

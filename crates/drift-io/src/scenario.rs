@@ -1103,6 +1103,48 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
     }
 
     #[test]
+    fn the_default_controller_steers_within_the_cars_range() {
+        let range = |text: &str| {
+            let s = load_str(text).unwrap();
+            (
+                s.controller().sideslip.steering_min,
+                s.controller().sideslip.steering_max,
+            )
+        };
+        // Ideal actuators: the preset car's range; realistic ones: theirs.
+        assert_eq!(range(FIXED), (-0.55, 0.55));
+        let rc10 = FIXED.replace("\"fullsize\"", "\"rc10\"");
+        assert_eq!(range(&rc10), (-0.42, 0.42));
+        let realistic =
+            format!("{FIXED}[actuators]\nkind = \"realistic\"\nsteering = {{ range = 0.3 }}\n");
+        assert_eq!(range(&realistic), (-0.3, 0.3));
+        // An override of either limit, or another preset, keeps its own.
+        let own = format!("{FIXED}[controller.overrides]\nsideslip = {{ steering_max = 0.2 }}\n");
+        assert_eq!(range(&own), (-std::f64::consts::FRAC_PI_8, 0.2));
+        let reference = format!("{FIXED}[controller]\npreset = \"reference\"\n");
+        let pi_8 = std::f64::consts::FRAC_PI_8;
+        assert_eq!(range(&reference), (-pi_8, pi_8));
+        // No car's range known: explicit parameters with ideal actuators.
+        let params = VehicleParams::fullsize();
+        let explicit = FIXED.replace(
+            "preset = \"fullsize\"",
+            &format!(
+                "params = {{ mass = {}, yaw_inertia = {}, lf = {}, lr = {}, wheel_radius_front = {}, \
+                 wheel_radius_rear = {}, cg_height = {}, gravity = {} }}",
+                params.mass,
+                params.yaw_inertia,
+                params.lf,
+                params.lr,
+                params.wheel_radius_front,
+                params.wheel_radius_rear,
+                params.cg_height,
+                params.gravity
+            ),
+        );
+        assert_eq!(range(&explicit), (-pi_8, pi_8));
+    }
+
+    #[test]
     fn unknown_keys_name_the_line() {
         let text = FIXED.replace("radius = 10.0", "radius = 10.0\nradiuss = 3.0");
         let err = load_str(&text).unwrap_err();

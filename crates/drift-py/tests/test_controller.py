@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from drift_rc import Controller, ParameterError, Tire, Vehicle
+from drift_rc import Controller, ParameterError, Tire, Vehicle, VehicleParams
 
 
 def test_presets_and_config():
@@ -130,3 +130,20 @@ def test_vehicle_choice():
     Controller(vehicle="fullsize")
     with pytest.raises(ParameterError, match="vehicle"):
         Controller(vehicle="truck")
+
+
+def test_the_default_preset_steers_within_the_cars_range():
+    """As a scenario's controller: the preset car's actuator range, a given range, or the
+    preset's own pi/8 where no car's range is known or `config` sets a limit."""
+
+    def limits(**kwargs):
+        s = Controller(**kwargs).config["sideslip"]
+        return s["steering_min"], s["steering_max"]
+
+    assert limits() == (-0.55, 0.55)
+    assert limits(vehicle="rc10") == (-0.42, 0.42)
+    assert limits(vehicle="fullsize", steering_range=(-0.3, 0.5)) == (-0.3, 0.5)
+    pi_8 = math.pi / 8
+    assert limits(vehicle=VehicleParams.fullsize()) == (-pi_8, pi_8)
+    assert limits(config={"sideslip": {"steering_max": 0.2}}) == (-pi_8, 0.2)
+    assert limits(preset="reference") == (-pi_8, pi_8)

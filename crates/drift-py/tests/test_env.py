@@ -74,7 +74,8 @@ def test_the_controller_holds_the_drift_in_both_modes():
     assert truncated
     assert np.mean(rewards[-500:]) > 0.99
     assert obs[3] == pytest.approx(-3 * math.pi / 8, abs=0.03)
-    assert d_lo == -d_hi == pytest.approx(-math.pi / 8)
+    # The controller's steering range, and so the action's: the full-size car's, 0.55 rad.
+    assert d_lo == -d_hi == pytest.approx(-0.55)
 
 
 def test_truncation_spin_out_and_leaving_the_area(repo_root):

@@ -165,7 +165,9 @@ class Vehicle:
 
 @final
 class Controller:
-    """The hierarchical drift controller."""
+    """The hierarchical drift controller. The default preset steers within the car's
+    `steering_range` (min, max) [rad] (default: the preset car's actuator range when `vehicle`
+    is a preset name or None), unless `config` sets `sideslip.steering_min`/`steering_max`."""
 
     def __new__(
         cls,
@@ -174,6 +176,7 @@ class Controller:
         preset: Literal["default", "reference", "paper"] = "default",
         vehicle: _VehicleLike | None = None,
         task: dict[str, Any] | str | None = None,
+        steering_range: tuple[float, float] | None = None,
     ) -> Controller: ...
     @property
     def config(self) -> dict[str, Any]: ...

@@ -22,9 +22,9 @@ RK4 steps of the bicycle model on the ground's tire under the car; the agent see
   `a[0] * steering_limit` [rad] and wheel speed from `wheel_speed_limits[0]` (a[1] = -1) to
   `wheel_speed_limits[1]` (a[1] = 1) [rad/s]. `mode="residual"`: the drift controller (on the
   true state) commands and `a * residual_scale` is added. Either way the command is clipped to
-  the limits. Defaults: the controller's steering range (pi/8), 0 to twice the wheel speed of
-  the task's drift equilibrium, and a quarter of the steering limit and an eighth of the
-  wheel-speed range for the residual.
+  the limits. Defaults: the controller's steering range (the car's: 0.55 rad for the full-size
+  car), 0 to twice the wheel speed of the task's drift equilibrium, and a quarter of the
+  steering limit and an eighth of the wheel-speed range for the residual.
 - **Observation** (float64, shape (9,)): forward and left body velocity u, v [m/s], yaw rate r
   [rad/s], sideslip beta [rad], the outward error eps [-], the sine and cosine of the bearing
   of the turn's centre from the heading [-], and the applied steering over `steering_limit` and
