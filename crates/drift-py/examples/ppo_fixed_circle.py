@@ -8,15 +8,12 @@ of CI and of the package's extras.
 
 `--mode residual` (default): the action adds to the drift controller's command (a quarter of
 the steering limit and an eighth of the wheel-speed range at |a| = 1), so the policy learns a
-correction; PPO's first, noisy policy spoils the controller's drift, and learning brings the
-reward back up to it and past it. `--mode direct` learns from scratch (much harder: the drift
-is an unstable, narrow corridor; expect it to need far more steps).
+correction. `--mode direct` learns from scratch (the README of crates/drift-py has what each
+reaches).
 
 Each episode starts at 1 m/s on `drift_rc/FixedCircle-v0` (the full-size car on snow) and
 lasts `--episode` seconds; the reward per step is in [0, 1] (1: on the circle at the reference
-sideslip). `--radius` changes the circle (default the paper's 10 m): on 5 m the controller alone
-overshoots its entry into a near spin-out (|beta| 2.5 rad, which ends the episode), and the
-residual policy has something to learn. The vector env runs in Gymnasium's same-step autoreset mode, which
+sideslip). `--radius` changes the circle (default the paper's 10 m). The vector env runs in Gymnasium's same-step autoreset mode, which
 stable-baselines3's `VecEnv` contract expects; `Sb3VecEnv` below is the small adapter.
 
 Writes into `--out`: `curve.csv` (time steps, wall time, mean episode reward per step),
