@@ -142,9 +142,7 @@ impl VehicleChoice {
     /// A message unless exactly one of `preset` and `params` is given.
     pub fn params(&self) -> Result<VehicleParams, String> {
         match (self.preset, self.params) {
-            (Some(VehiclePreset::Fullsize), None) => Ok(VehicleParams::fullsize()),
-            (Some(VehiclePreset::Rc10), None) => Ok(VehicleParams::rc10()),
-            (Some(VehiclePreset::Rc5), None) => Ok(VehicleParams::rc5()),
+            (Some(preset), None) => Ok(preset.params()),
             (None, Some(p)) => Ok(p),
             _ => Err("`vehicle` needs exactly one of `preset` or `params`".into()),
         }
@@ -164,6 +162,27 @@ pub enum VehiclePreset {
 }
 
 impl VehiclePreset {
+    /// The preset named `name` as a scenario writes it (`"fullsize"`, `"rc10"`, `"rc5"`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "fullsize" => Some(Self::Fullsize),
+            "rc10" => Some(Self::Rc10),
+            "rc5" => Some(Self::Rc5),
+            _ => None,
+        }
+    }
+
+    /// The preset car's parameters.
+    #[must_use]
+    pub fn params(self) -> VehicleParams {
+        match self {
+            Self::Fullsize => VehicleParams::fullsize(),
+            Self::Rc10 => VehicleParams::rc10(),
+            Self::Rc5 => VehicleParams::rc5(),
+        }
+    }
+
     /// The preset car's actuators (their sourced defaults).
     #[must_use]
     pub fn actuators(self) -> ActuatorParams {

@@ -53,14 +53,10 @@ impl Controller {
         steering_range: Option<(f64, f64)>,
     ) -> PyResult<Self> {
         let (preset, overrides, config) = config_of(py, config, preset)?;
+        // An unknown preset name is `params_of`'s error below.
         let car = match vehicle.map(|v| v.extract::<String>()) {
             None => Some(VehiclePreset::Fullsize),
-            Some(Ok(name)) => match name.as_str() {
-                "fullsize" => Some(VehiclePreset::Fullsize),
-                "rc10" => Some(VehiclePreset::Rc10),
-                "rc5" => Some(VehiclePreset::Rc5),
-                _ => None, // params_of names the unknown preset below
-            },
+            Some(Ok(name)) => VehiclePreset::from_name(&name),
             Some(Err(_)) => None,
         };
         let range = steering_range.or_else(|| {

@@ -1,5 +1,6 @@
 //! `VehicleParams`, `Tire`, `Vehicle` and `drift_equilibria`: wrappers of `drift_model`.
 
+use drift_io::scenario::VehiclePreset;
 use drift_model::{Actuation, Rk4, TireModel, TireParams, VehicleState};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -173,11 +174,9 @@ pub fn params_of(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<drift_model
         return Ok(p.get().inner);
     }
     if let Ok(name) = obj.extract::<String>() {
-        return match name.as_str() {
-            "fullsize" => Ok(drift_model::VehicleParams::fullsize()),
-            "rc10" => Ok(drift_model::VehicleParams::rc10()),
-            "rc5" => Ok(drift_model::VehicleParams::rc5()),
-            _ => Err(errors::parameter(
+        return match VehiclePreset::from_name(&name) {
+            Some(preset) => Ok(preset.params()),
+            None => Err(errors::parameter(
                 py,
                 &format!(
                     "unknown vehicle preset `{name}`: expected \"fullsize\", \"rc10\" or \"rc5\""

@@ -378,15 +378,19 @@ mod tests {
 
     const RC10: &str = include_str!("../../../scenarios/rc10_fixed_circle.toml");
 
-    /// The rc10 task for `duration` \[s\], with `actuators` appended as its `[actuators]` table.
-    fn rc10(duration: f64, actuators: &str) -> Scenario {
-        let text = format!("{RC10}\n{actuators}");
-        let path = Path::new("rc10.toml");
-        ScenarioFile::parse(&text, path)
-            .and_then(|f| f.validate(&text, path))
+    /// The scenario `text` (named `name` in errors) for `duration` \[s\].
+    fn scenario(text: &str, name: &str, duration: f64) -> Scenario {
+        let path = Path::new(name);
+        ScenarioFile::parse(text, path)
+            .and_then(|f| f.validate(text, path))
             .unwrap()
             .with_duration(duration)
             .unwrap()
+    }
+
+    /// The rc10 task for `duration` \[s\], with `actuators` appended as its `[actuators]` table.
+    fn rc10(duration: f64, actuators: &str) -> Scenario {
+        scenario(&format!("{RC10}\n{actuators}"), "rc10.toml", duration)
     }
 
     const EXCITE: &str = include_str!("../../../scenarios/rc10_excite.toml");
@@ -399,12 +403,7 @@ mod tests {
             declared,
             &format!("yaw_noise = 0.00349, drop_fraction = {drop_fraction:?} }}"),
         );
-        let path = Path::new("rc10_excite.toml");
-        ScenarioFile::parse(&text, path)
-            .and_then(|f| f.validate(&text, path))
-            .unwrap()
-            .with_duration(duration)
-            .unwrap()
+        scenario(&text, "rc10_excite.toml", duration)
     }
 
     /// Every pose observation in flight, as bits.
