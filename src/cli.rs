@@ -809,6 +809,10 @@ fn tire_preset(t: TireArg) -> TireParams {
     }
 }
 
+/// `drift identify` warns that its confidence fell when more than one in this many motion-capture
+/// frames was lost [count].
+const LOST_FRAMES_NOTICE: usize = 100;
+
 /// The estimates, the parameters not excited and (with `windows`) every window's error.
 fn format_identification(fit: &drift::identify::Identification, windows: bool) -> String {
     use std::fmt::Write as _;
@@ -855,6 +859,35 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
         "{} rows, {} missing in gaps ({missing:.1} %), {} gaps too long to span",
         fit.rows, fit.missing_rows, fit.long_gaps
     );
+    match fit.frames {
+        Some(f) if f.lost * LOST_FRAMES_NOTICE > f.expected => {
+            #[expect(
+                clippy::cast_precision_loss,
+                reason = "frame counts are far below 2^52"
+            )]
+            let lost = 100.0 * f.lost as f64 / f.expected as f64;
+            let _ = writeln!(
+                s,
+                "motion capture: {} of {} frames lost ({lost:.1} %): confidence is lower than \
+                 the intervals say (they do not see the lost frames); {} rows predicted across \
+                 a lost frame are left out of the residuals",
+                f.lost, f.expected, f.predicted_rows
+            );
+        }
+        Some(f) => {
+            let _ = writeln!(
+                s,
+                "motion capture: {} of {} frames lost, {} rows predicted across one (left out)",
+                f.lost, f.expected, f.predicted_rows
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "motion capture: no pose times logged (frame losses unknown)"
+            );
+        }
+    }
     let n = fit.windows.len();
     let worst = (fit.windows.iter()).max_by(|a, b| a.position_rms.total_cmp(&b.position_rms));
     let _ = writeln!(

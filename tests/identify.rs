@@ -279,6 +279,10 @@ fn degraded_data_stay_within_ten_percent_and_the_tool_says_so() {
     let rows = excitation_rows(&[], 2, 180.0);
     let base = fit_rows("base.mcap", &rows);
     assert_eq!((base.missing_rows, base.long_gaps), (0, 0));
+    let frames = base.frames.expect("the rows have pose times");
+    assert_eq!((frames.lost, frames.predicted_rows), (0, 0));
+    // 3 min of 120 Hz frames.
+    assert!((21500..21700).contains(&frames.expected), "{frames:?}");
 
     // Twice the sensors' noise: the estimates hold, the residuals grow and the intervals of
     // B, D and I_z (C is pinned near its bound) widen.
@@ -311,7 +315,9 @@ fn degraded_data_stay_within_ten_percent_and_the_tool_says_so() {
         );
     }
 
-    // A tenth of the mocap frames lost before the filter: the estimates hold.
+    // A tenth of the mocap frames lost before the filter: the estimates hold, the tool counts
+    // the lost frames from the log's pose times and counts, and leaves the rows the filter
+    // predicted across them out of the residuals.
     let dropped = fit_rows(
         "dropped.mcap",
         &excitation_rows(
@@ -324,6 +330,11 @@ fn degraded_data_stay_within_ten_percent_and_the_tool_says_so() {
         ),
     );
     within(&dropped);
+    let frames = dropped.frames.expect("the rows have pose times");
+    #[expect(clippy::cast_precision_loss, reason = "frame counts")]
+    let lost = frames.lost as f64 / frames.expected as f64;
+    assert!((0.08..0.12).contains(&lost), "{frames:?}");
+    assert!((500..2000).contains(&frames.predicted_rows), "{frames:?}");
 
     // A tenth of the log's rows lost (every row with a hash below a tenth): the windows span
     // the gaps, the estimates hold, and the tool counts what is missing.

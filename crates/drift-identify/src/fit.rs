@@ -9,7 +9,7 @@ use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::windows::{Prepared, prepare};
+use crate::windows::{FrameCoverage, Prepared, prepare};
 
 /// Number of fitted parameters: B, C, D, I_z.
 const P: usize = 4;
@@ -180,6 +180,10 @@ pub struct Identification {
     pub missing_rows: usize,
     /// Gaps longer than [`IdentifyParams::max_gap`], which cut the windows [-].
     pub long_gaps: usize,
+    /// The motion-capture frames behind the logs' estimates, summed over the logs that have
+    /// their times (`pose_time`); `None` if none has. Rows predicted across a lost frame are
+    /// left out of the residuals, so that the intervals count only measured poses.
+    pub frames: Option<FrameCoverage>,
 }
 
 /// A window: which log, its first row and its number of steps.
@@ -274,6 +278,9 @@ impl Problem<'_> {
                     };
                     state = model.0.step(&state, &u, &model.1, &rk4);
                 }
+            }
+            if log.predicted[k + 1] {
+                continue;
             }
             let l = &log.states[k + 1];
             r.extend([
@@ -678,7 +685,7 @@ pub fn identify(
         .map(|(w, r)| {
             let log = &problem.logs[w.log];
             #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
-            let m = w.steps as f64;
+            let m = (r.len() / 3).max(1) as f64;
             let position: f64 = r.chunks(3).map(|c| c[0] * c[0] + c[1] * c[1]).sum();
             let yaw: f64 = r.chunks(3).map(|c| c[2] * c[2]).sum();
             let [wp, wy] = problem.weights;
@@ -714,5 +721,10 @@ pub fn identify(
         rows: problem.logs.iter().map(|l| l.t.len()).sum(),
         missing_rows: problem.logs.iter().map(|l| l.missing_rows).sum(),
         long_gaps: problem.logs.iter().map(|l| l.long_gaps).sum(),
+        frames: (problem.logs.iter().filter_map(|l| l.frames)).reduce(|a, b| FrameCoverage {
+            expected: a.expected + b.expected,
+            lost: a.lost + b.lost,
+            predicted_rows: a.predicted_rows + b.predicted_rows,
+        }),
     })
 }

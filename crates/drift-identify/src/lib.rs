@@ -60,3 +60,4 @@ pub use error::{Error, Result};
 pub use fit::{
     Estimate, Identification, IdentifyParams, Log, NAMES, Prior, WindowResidual, identify,
 };
+pub use windows::FrameCoverage;

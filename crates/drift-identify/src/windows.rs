@@ -10,6 +10,14 @@ use crate::error::{Error, Result};
 /// missing there. A window spans it if it is at most [`Prepared`]'s `max_gap` long.
 const GAP_FACTOR: f64 = 1.5;
 
+/// A row's state was predicted across a lost frame when its pose is older than the log's usual
+/// age (its [`USUAL_AGE_QUANTILE`] quantile: about the mocap's latency) by more than this many
+/// frame intervals [-]. A row's pose is normally up to one interval older than the usual age.
+const STALE_FRAMES: f64 = 1.25;
+
+/// The quantile of the rows' pose ages taken as the usual age [-].
+const USUAL_AGE_QUANTILE: f64 = 0.1;
+
 /// A window is driving when its mean speed is at least this fraction of √(g·L), the car's
 /// own speed scale (0.17 m/s for the rc10 car, 0.53 m/s for the full-size one) [-].
 const MIN_FROUDE: f64 = 0.1;
@@ -37,6 +45,75 @@ pub(crate) struct Prepared {
     pub missing_rows: usize,
     /// Gaps longer than `max_gap`, which cut the windows [-].
     pub long_gaps: usize,
+    /// Whether each row's state was predicted across a lost motion-capture frame (its
+    /// residual is left out of the fit: it measures the filter, not the car).
+    pub predicted: Vec<bool>,
+    /// The motion-capture frames behind the log's estimates, if it has their times.
+    pub frames: Option<FrameCoverage>,
+}
+
+/// The motion-capture frames behind a log's state estimates, from its `pose_time` and `poses`
+/// columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameCoverage {
+    /// Frames the log's span should hold at the frames' interval [-].
+    pub expected: usize,
+    /// Frames lost: expected, less those that reached the filter [-].
+    pub lost: usize,
+    /// Rows whose state the filter predicted across a lost frame [-].
+    pub predicted_rows: usize,
+}
+
+/// The frame coverage of `rows` and which rows were predicted across a lost frame; `None`
+/// (and no row predicted) for a log without pose times and counts.
+///
+/// The frames' interval is the median, over rows that fused new poses, of the newest pose's
+/// time increment per pose fused (robust to losses of fewer than half the frames); the
+/// frames expected are the span of the pose times over it. A row is predicted when its pose
+/// is older than the rows' usual age by more than [`STALE_FRAMES`] intervals.
+fn frame_coverage(rows: &[TraceRow]) -> (Option<FrameCoverage>, Vec<bool>) {
+    let known: Vec<&TraceRow> = (rows.iter())
+        .filter(|r| r.pose_time.is_finite() && r.poses.is_finite())
+        .collect();
+    // Per-pose time increments, and the poses fused, over consecutive rows (a count that
+    // falls, a filter restarted, starts afresh).
+    let (mut per_pose, mut fused, mut span) = (Vec::new(), 0.0, 0.0);
+    for w in known.windows(2) {
+        let (dt, dn) = (w[1].pose_time - w[0].pose_time, w[1].poses - w[0].poses);
+        if dn >= 1.0 && dt > 0.0 {
+            per_pose.push(dt / dn);
+            fused += dn;
+            span += dt;
+        }
+    }
+    if per_pose.is_empty() {
+        return (None, vec![false; rows.len()]);
+    }
+    per_pose.sort_by(f64::total_cmp);
+    let interval = per_pose[per_pose.len() / 2];
+    let mut ages: Vec<f64> = known.iter().map(|r| r.t - r.pose_time).collect();
+    ages.sort_by(f64::total_cmp);
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        clippy::cast_precision_loss,
+        reason = "a quantile's index into the rows"
+    )]
+    let usual = ages[(USUAL_AGE_QUANTILE * (ages.len() - 1) as f64) as usize];
+    let stale = usual + STALE_FRAMES * interval;
+    let predicted: Vec<bool> = rows.iter().map(|r| r.t - r.pose_time > stale).collect();
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        reason = "frame counts are positive; the casts saturate"
+    )]
+    let (expected, fused) = ((span / interval).round() as usize, fused.round() as usize);
+    let coverage = FrameCoverage {
+        expected,
+        lost: expected.saturating_sub(fused),
+        predicted_rows: predicted.iter().filter(|p| **p).count(),
+    };
+    (Some(coverage), predicted)
 }
 
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
@@ -193,6 +270,7 @@ pub(crate) fn prepare(
             ),
         ));
     }
+    let (frames, predicted) = frame_coverage(rows);
     Ok(Prepared {
         name: name.to_owned(),
         t,
@@ -203,5 +281,68 @@ pub(crate) fn prepare(
         period,
         missing_rows,
         long_gaps,
+        predicted,
+        frames,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows every 10 ms over `frames` frames every `interval` s, each row holding the newest
+    /// frame older than the 10 ms latency, frames `lost` never arriving.
+    fn rows(interval: f64, frames: u32, lost: impl Fn(u32) -> bool) -> Vec<TraceRow> {
+        let arrived: Vec<f64> = (0..frames)
+            .filter(|&k| !lost(k))
+            .map(|k| f64::from(k) * interval)
+            .collect();
+        let end = f64::from(frames) * interval;
+        (0..)
+            .map(|i| 0.02 + f64::from(i) * 0.01)
+            .take_while(|t| *t < end)
+            .map(|t| {
+                let seen = arrived.iter().take_while(|p| **p + 0.01 <= t).count();
+                #[expect(clippy::cast_precision_loss, reason = "a small count")]
+                let poses = seen as f64;
+                TraceRow {
+                    t,
+                    pose_time: arrived[seen - 1],
+                    poses,
+                    ..TraceRow::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lost_frames_are_counted_at_any_frame_rate() {
+        for interval in [1.0 / 120.0, 1.0 / 60.0, 1.0 / 240.0] {
+            let (all, predicted) = frame_coverage(&rows(interval, 2400, |_| false));
+            let all = all.expect("pose times");
+            assert_eq!((all.lost, all.predicted_rows), (0, 0), "{interval}");
+            assert!(predicted.iter().all(|p| !p));
+            let (tenth, predicted) = frame_coverage(&rows(interval, 2400, |k| k % 10 == 5));
+            let tenth = tenth.expect("pose times");
+            #[expect(clippy::cast_precision_loss, reason = "frame counts")]
+            let lost = tenth.lost as f64 / tenth.expected as f64;
+            assert!((lost - 0.1).abs() < 0.005, "{interval}: {tenth:?}");
+            assert!(tenth.predicted_rows > 0, "{interval}: {tenth:?}");
+            assert_eq!(
+                predicted.iter().filter(|p| **p).count(),
+                tenth.predicted_rows
+            );
+        }
+    }
+
+    #[test]
+    fn a_log_without_pose_times_has_no_coverage() {
+        let row = TraceRow {
+            pose_time: f64::NAN,
+            poses: f64::NAN,
+            ..TraceRow::default()
+        };
+        let rows = vec![row; 10];
+        assert_eq!(frame_coverage(&rows), (None, vec![false; 10]));
+    }
 }

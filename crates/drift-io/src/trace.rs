@@ -1,6 +1,7 @@
 //! The record of one simulated run: one row per control step.
 
 use drift_control::Telemetry;
+use drift_control::estimate::kalman::KalmanFilter;
 use drift_control::reference::Guidance;
 use drift_model::{Actuation, VehicleState};
 use serde::{Deserialize, Serialize};
@@ -73,6 +74,18 @@ pub struct TraceRow {
     /// On a path, the arc length travelled along it \[m\], laps included; NaN on a circle.
     #[serde(default = "unknown")]
     pub path_progress: f64,
+    /// Capture time of the newest motion-capture pose the row's state estimate fused \[s\]
+    /// ([`KalmanFilter::newest_pose_time`]);
+    /// NaN without a filter (ideal sensors, the truth) or before its first pose. The row's
+    /// time minus it is the span the filter predicted across: the mocap's latency plus up to
+    /// one frame interval, more where frames were lost.
+    #[serde(default = "unknown")]
+    pub pose_time: f64,
+    /// Motion-capture poses the row's state estimate has fused since its filter started
+    /// \[count\]; NaN without a filter. Over a log, its increase against the span of
+    /// `pose_time` tells the frames lost before the filter.
+    #[serde(default = "unknown")]
+    pub poses: f64,
 }
 
 /// The value of a column a row does not know: NaN.
@@ -106,7 +119,7 @@ impl Column {
 impl TraceRow {
     /// Every column, in the order of `trace.csv`: the one place where the published names meet
     /// the fields (a test checks them against the serde names).
-    pub const COLUMNS: [Column; 23] = [
+    pub const COLUMNS: [Column; 25] = [
         column("t", "time [s]", |r| r.t),
         column("x", "position x [m], world", |r| r.x),
         column("y", "position y [m], world", |r| r.y),
@@ -164,6 +177,18 @@ impl TraceRow {
             "arc length travelled along the path [m], laps included; null on a circle",
             |r| r.path_progress,
         ),
+        column(
+            "pose_time",
+            "capture time of the newest motion-capture pose the state estimate fused [s]; null \
+             without a filter",
+            |r| r.pose_time,
+        ),
+        column(
+            "poses",
+            "motion-capture poses the state estimate has fused since its filter started \
+             [count]; null without a filter",
+            |r| r.poses,
+        ),
     ];
 
     /// The column called `name`, if there is one.
@@ -219,6 +244,27 @@ impl TraceRow {
             applied_wheel_speed: applied.map_or(f64::NAN, |a| a.wheel_speed),
             lateral_error,
             path_progress,
+            pose_time: f64::NAN,
+            poses: f64::NAN,
+        }
+    }
+
+    /// The row with what `filter` says of the motion capture behind the state: the newest
+    /// pose's capture time and the poses fused (NaN before the filter's first pose).
+    #[must_use]
+    pub fn with_poses_of(self, filter: &KalmanFilter) -> Self {
+        let Some(pose_time) = filter.newest_pose_time() else {
+            return self;
+        };
+        #[expect(
+            clippy::cast_precision_loss,
+            reason = "pose counts stay far below 2^52"
+        )]
+        let poses = filter.telemetry().poses as f64;
+        Self {
+            pose_time,
+            poses,
+            ..self
         }
     }
 

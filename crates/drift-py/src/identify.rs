@@ -75,8 +75,11 @@ fn actuators_of(py: Python<'_>, name: &str) -> PyResult<ActuatorModel> {
 /// Returns a dict: `vehicle` (`VehicleParams` with the identified I_z), `tire` (`Tire`),
 /// `estimates` (per name `b`, `c`, `d`, `yaw_inertia`: `value`, `prior`, `log_sd`,
 /// `fisher_log_sd`, `interval`, `excited`, `sd_ratio`, `at_bound`), `position_rms` [m],
-/// `yaw_rms` [rad], `iterations`, `rows`, `missing_rows`, `long_gaps` and `windows` (float64
-/// arrays `start` [s], `position_rms` [m], `yaw_rms` [rad]). The fit holds no GIL.
+/// `yaw_rms` [rad], `iterations`, `rows`, `missing_rows`, `long_gaps`, the motion-capture
+/// frames `frames_expected`, `frames_lost` and `rows_predicted` (rows predicted across a lost
+/// frame, left out of the residuals; all three None without a `pose_time` column) and
+/// `windows` (float64 arrays `start` [s], `position_rms` [m], `yaw_rms` [rad]). The fit holds
+/// no GIL.
 #[pyfunction]
 #[pyo3(signature = (trace, *, vehicle = None, tire = None, actuators = "ideal", window = 1.0,
                     max_gap = 0.1))]
@@ -171,6 +174,10 @@ fn result<'py>(py: Python<'py>, fit: &Identification) -> PyResult<Bound<'py, PyD
     out.set_item("rows", fit.rows)?;
     out.set_item("missing_rows", fit.missing_rows)?;
     out.set_item("long_gaps", fit.long_gaps)?;
+    let frames = fit.frames.map(|f| (f.expected, f.lost, f.predicted_rows));
+    out.set_item("frames_expected", frames.map(|f| f.0))?;
+    out.set_item("frames_lost", frames.map(|f| f.1))?;
+    out.set_item("rows_predicted", frames.map(|f| f.2))?;
     out.set_item("windows", windows)?;
     Ok(out)
 }

@@ -13,7 +13,7 @@ from drift_rc import ParameterError, ScenarioError, simulate
 HEADER = (
     "t,x,y,psi,vx,vy,yaw_rate,beta,delta,omega,kappa_est,kappa_ref,"
     "center_x,center_y,radius_ref,beta_ref,fit_center_x,fit_center_y,mu_est,"
-    "applied_steering,applied_wheel_speed,lateral_error,path_progress"
+    "applied_steering,applied_wheel_speed,lateral_error,path_progress,pose_time,poses"
 )
 
 

@@ -164,6 +164,8 @@ mod tests {
                     applied_wheel_speed: if i == 22 { f64::NAN } else { 16.1 },
                     lateral_error: if i < 5 { f64::NAN } else { -0.25 * t },
                     path_progress: 3.5 * t,
+                    pose_time: t - 0.012,
+                    poses: if i < 2 { f64::NAN } else { f64::from(i) },
                 }
             })
             .collect()
@@ -172,32 +174,9 @@ mod tests {
     /// Bitwise equality, so that NaN == NaN and 0.0 != -0.0.
     fn same_bits(a: &TraceRow, b: &TraceRow) -> bool {
         let fields = |r: &TraceRow| {
-            [
-                r.t,
-                r.x,
-                r.y,
-                r.yaw,
-                r.vx,
-                r.vy,
-                r.yaw_rate,
-                r.beta,
-                r.steering,
-                r.wheel_speed,
-                r.kappa_est,
-                r.kappa_ref,
-                r.center_x,
-                r.center_y,
-                r.radius_ref,
-                r.beta_ref,
-                r.fit_center_x,
-                r.fit_center_y,
-                r.mu_est,
-                r.applied_steering,
-                r.applied_wheel_speed,
-                r.lateral_error,
-                r.path_progress,
-            ]
-            .map(f64::to_bits)
+            (TraceRow::COLUMNS.iter())
+                .map(|c| (c.value)(r).to_bits())
+                .collect::<Vec<_>>()
         };
         fields(a) == fields(b)
     }

@@ -179,14 +179,17 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
         let telemetry = (excitation.is_none())
             .then(|| run.telemetry.last())
             .flatten();
-        run.rows.push(TraceRow::new(
-            t,
-            logged,
-            &command,
-            Some(&applied),
-            telemetry,
-            &task.at(t, logged),
-        ));
+        run.rows.push(
+            TraceRow::new(
+                t,
+                logged,
+                &command,
+                Some(&applied),
+                telemetry,
+                &task.at(t, logged),
+            )
+            .with_poses_of(estimator.filter()),
+        );
 
         for i in 0..scenario.steps_per_control() {
             if i > 0 {

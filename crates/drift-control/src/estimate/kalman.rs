@@ -449,6 +449,8 @@ pub struct KalmanFilter {
     /// entry has been evicted since).
     front_is_origin: bool,
     telemetry: KalmanTelemetry,
+    /// Capture time of the newest pose applied \[s\]; `None` before the first.
+    newest_pose: Option<f64>,
 }
 
 impl KalmanFilter {
@@ -462,6 +464,7 @@ impl KalmanFilter {
             history: VecDeque::with_capacity(params.history),
             front_is_origin: false,
             telemetry: KalmanTelemetry::default(),
+            newest_pose: None,
         })
     }
 
@@ -483,6 +486,14 @@ impl KalmanFilter {
         self.history.back().map(|e| e.time)
     }
 
+    /// Capture time of the newest motion-capture pose the filter has applied \[s\]; `None`
+    /// before the first. An estimate at t predicts across t minus it: longer than the mocap's
+    /// latency plus one frame interval when frames were lost.
+    #[must_use]
+    pub fn newest_pose_time(&self) -> Option<f64> {
+        self.newest_pose
+    }
+
     /// Counts of applied, late, rejected and dropped observations.
     #[must_use]
     pub fn telemetry(&self) -> KalmanTelemetry {
@@ -494,6 +505,7 @@ impl KalmanFilter {
         self.history.clear();
         self.front_is_origin = false;
         self.telemetry = KalmanTelemetry::default();
+        self.newest_pose = None;
     }
 
     /// Applies an observation at its capture time, rolling back for a late one (see the
@@ -517,7 +529,17 @@ impl KalmanFilter {
             self.telemetry.non_finite += 1;
             return Outcome::RejectedNonFinite;
         }
-        self.insert(t, Measurement::Pose { x, y, yaw })
+        let outcome = self.insert(t, Measurement::Pose { x, y, yaw });
+        if matches!(
+            outcome,
+            Outcome::Initialised
+                | Outcome::Applied
+                | Outcome::AppliedLate { .. }
+                | Outcome::Reinitialised { .. }
+        ) {
+            self.newest_pose = Some(self.newest_pose.map_or(t, |newest| newest.max(t)));
+        }
+        outcome
     }
 
     /// Applies an IMU yaw rate `yaw_rate` \[rad/s\] observed at time `t` \[s\].

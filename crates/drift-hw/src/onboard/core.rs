@@ -440,7 +440,8 @@ impl Core {
             None,
             Some(&telemetry),
             &self.task.at(t - self.armed_at, &state),
-        );
+        )
+        .with_poses_of(self.estimator.filter());
         Tick {
             actuators,
             transition,

@@ -282,6 +282,12 @@ class _Identification(TypedDict):
     rows: int
     missing_rows: int
     long_gaps: int
+    frames_expected: int | None
+    """Motion-capture frames the trace's span should hold (None without `pose_time`)."""
+    frames_lost: int | None
+    """Frames that never reached the filter."""
+    rows_predicted: int | None
+    """Rows predicted across a lost frame: left out of the residuals."""
     windows: _Windows
 
 def identify(
