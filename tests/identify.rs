@@ -105,19 +105,7 @@ fn three_minutes_of_excitation_identify_the_rc10_floor_tire_and_inertia() {
     // from 30 s within 0.3 percentage points of the run with the true car.
     let scenario =
         drift::io::scenario::load(&scenarios_dir().join("rc10_fixed_circle.toml")).unwrap();
-    let model = drift::model::Vehicle::new(a.vehicle).unwrap();
-    let from_30 = |run: &runner::Run| {
-        let m = drift::sim::metrics::compute(&run.rows, scenario.metrics(), &run.events);
-        let e = crate::util::from(&m, 30.0);
-        (e.rms.unwrap(), e.max.unwrap())
-    };
-    let truth = from_30(&runner::run(&scenario).unwrap());
-    let identified = from_30(&runner::run_with_model(&scenario, model).unwrap());
-    assert!(
-        (identified.0 - truth.0).abs() < 0.003 && (identified.1 - truth.1).abs() < 0.003,
-        "radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}"
-    );
-    eprintln!("radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}");
+    drives_as_the_true_car(&scenario, a.vehicle);
     // The same log gives the same bits.
     let b = fit(&log).unwrap();
     assert_eq!(a.tire.b.to_bits(), b.tire.b.to_bits());
@@ -125,6 +113,24 @@ fn three_minutes_of_excitation_identify_the_rc10_floor_tire_and_inertia() {
         a.vehicle.yaw_inertia.to_bits(),
         b.vehicle.yaw_inertia.to_bits()
     );
+}
+
+/// `scenario` run with the controller built on the identified `car`: its radius error from
+/// 30 s (RMS and max) within 0.3 percentage points of the run with the true car.
+fn drives_as_the_true_car(scenario: &drift::io::scenario::Scenario, car: VehicleParams) {
+    let model = drift::model::Vehicle::new(car).unwrap();
+    let from_30 = |run: &runner::Run| {
+        let m = drift::sim::metrics::compute(&run.rows, scenario.metrics(), &run.events);
+        let e = crate::util::from(&m, 30.0);
+        (e.rms.unwrap(), e.max.unwrap())
+    };
+    let truth = from_30(&runner::run(scenario).unwrap());
+    let identified = from_30(&runner::run_with_model(scenario, model).unwrap());
+    assert!(
+        (identified.0 - truth.0).abs() < 0.003 && (identified.1 - truth.1).abs() < 0.003,
+        "radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}"
+    );
+    eprintln!("radius error from 30 s (RMS, max): identified {identified:?}, true {truth:?}");
 }
 
 #[test]
@@ -256,6 +262,15 @@ fn the_fullsize_car_on_snow_and_ice_from_the_snow_prior() {
             "{tire}: relative errors B, C, D, I_z {e:?}"
         );
         assert!(fit.estimates.iter().all(|e| e.excited), "{tire}: {fit:?}");
+        // The paper's fixed circle on this ground, driven on the identified car.
+        let circle_path = scenarios_dir().join("fixed_circle.toml");
+        let circle = std::fs::read_to_string(&circle_path).unwrap();
+        assert!(circle.contains(snow));
+        let circle = circle.replace(snow, &format!("tire = {{ kind = \"{tire}\" }}"));
+        let circle = ScenarioFile::parse(&circle, &circle_path)
+            .and_then(|f| f.validate(&circle, &circle_path))
+            .unwrap();
+        drives_as_the_true_car(&circle, fit.vehicle);
     }
 }
 
