@@ -15,6 +15,6 @@ fn every_shipped_suite_validates_every_run() {
         assert!(plan.scenarios().iter().all(|s| s.duration() > 0.0));
         runs.push(plan.scenarios().len());
     }
-    // 89 cases × 8 seeds; the reduced suite: 36 cases × 2 seeds.
-    assert_eq!(runs, [712, 72]);
+    // 97 cases × 8 seeds; the reduced suite: 44 cases × 2 seeds.
+    assert_eq!(runs, [776, 88]);
 }

@@ -687,12 +687,20 @@ pub fn print_table(m: &Metrics) -> String {
     if let Some(p) = &m.path {
         let laps = format!("path ({:.2} laps of {:.1} m)", p.laps, p.lap_length);
         header(w, &laps);
-        error_line(w, "lateral |e|, laps ≥ 2", &p.lateral_error, 1.0, 3, "m");
+        let scored = if p.closed { "laps ≥ 2" } else { "whole path" };
+        error_line(
+            w,
+            &format!("lateral |e|, {scored}"),
+            &p.lateral_error,
+            1.0,
+            3,
+            "m",
+        );
         error_line(w, "  in passages", &p.passage_lateral_error, 1.0, 3, "m");
         let degrees = 180.0 / std::f64::consts::PI;
         error_line(
             w,
-            "|β − β_ref|, laps ≥ 2",
+            &format!("|β − β_ref|, {scored}"),
             &p.sideslip_error,
             degrees,
             2,

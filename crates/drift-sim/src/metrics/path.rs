@@ -1,6 +1,6 @@
-//! Metrics of a path task: the lateral and sideslip errors over the laps after the first and
-//! over the passages alone (where the sideslip passes from one side to the other), lap times
-//! and spin-outs.
+//! Metrics of a path task: the lateral and sideslip errors over the laps after the first (an
+//! open path's: over its one pass, from the start to its end) and over the passages alone
+//! (where the sideslip passes from one side to the other), lap times and spin-outs.
 
 use drift_io::scenario::PathScoring;
 use drift_io::trace::TraceRow;
@@ -19,15 +19,18 @@ pub struct PathMetrics {
     pub lap_length: f64,
     /// Laps driven \[count\]: the progress along the path over the lap length.
     pub laps: f64,
-    /// |e| \[m\] from the end of the first lap on.
+    /// Whether the path is closed (scored from its second lap) or open (over its one pass).
+    pub closed: bool,
+    /// |e| \[m\] from the end of the first lap on (an open path: from its start to its end).
     pub lateral_error: ErrorStats,
-    /// |β − β_ref| \[rad\] from the end of the first lap on.
+    /// |β − β_ref| \[rad\] over the same rows.
     pub sideslip_error: ErrorStats,
-    /// |e| \[m\] over the passages after the first lap.
+    /// |e| \[m\] over the passages of the same rows.
     pub passage_lateral_error: ErrorStats,
-    /// |β − β_ref| \[rad\] over the passages after the first lap.
+    /// |β − β_ref| \[rad\] over the passages of the same rows.
     pub passage_sideslip_error: ErrorStats,
-    /// Time of each completed lap \[s\], the first from the start.
+    /// Time of each completed lap \[s\], the first from the start (an open path: the time
+    /// to its end).
     pub lap_times: Vec<f64>,
     /// Time of the first spin-out \[s\] (|β| past 1.6 rad, or |e| past the task's
     /// `lateral_limit`); `None` without one.
@@ -65,7 +68,14 @@ pub fn compute(rows: &[TraceRow], scoring: &PathScoring) -> Option<PathMetrics> 
         if spin_out.is_none() && (r.beta.abs() > SPIN_SIDESLIP || r.lateral_error.abs() > limit) {
             spin_out = Some(r.t);
         }
-        if laps < 1.0 {
+        // A closed path is scored from its second lap on (the first holds the entry); an open
+        // one over its one pass.
+        let scored = if scoring.path.closed() {
+            laps >= 1.0
+        } else {
+            laps < 1.0
+        };
+        if !scored {
             continue;
         }
         lateral.push(r.t, r.lateral_error.abs());
@@ -78,6 +88,7 @@ pub fn compute(rows: &[TraceRow], scoring: &PathScoring) -> Option<PathMetrics> 
     Some(PathMetrics {
         lap_length: length,
         laps,
+        closed: scoring.path.closed(),
         lateral_error: lateral.stats(),
         sideslip_error: sideslip.stats(),
         passage_lateral_error: passage_lateral.stats(),
@@ -90,7 +101,7 @@ pub fn compute(rows: &[TraceRow], scoring: &PathScoring) -> Option<PathMetrics> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use drift_control::reference::{DEFAULT_SIDESLIP_RAMP, Direction, Path, Pose};
+    use drift_control::reference::{DEFAULT_SIDESLIP_RAMP, Direction, Path, Pose, Segment};
     use std::f64::consts::TAU;
 
     #[test]
@@ -153,5 +164,45 @@ mod tests {
             ..TraceRow::default()
         };
         assert!(compute(&[circle], &scoring).is_none());
+    }
+
+    #[test]
+    fn an_open_path_is_scored_over_its_one_pass() {
+        let path = Path::new(
+            Pose::default(),
+            vec![
+                Segment::Straight { length: 10.0 },
+                Segment::Arc {
+                    radius: 10.0,
+                    angle: 1.0,
+                },
+            ],
+            false,
+            DEFAULT_SIDESLIP_RAMP,
+        )
+        .unwrap();
+        let length = path.length();
+        let scoring = PathScoring {
+            path,
+            lateral_limit: None,
+        };
+        // 1.5 passes' worth of progress in 15 s: 0.2 m off along the path, 5 m from its end on.
+        let rows: Vec<TraceRow> = (0..1500)
+            .map(|k| {
+                let t = f64::from(k) * 0.01;
+                let progress = t / 10.0 * length;
+                TraceRow {
+                    t,
+                    path_progress: progress,
+                    lateral_error: if progress < length { 0.2 } else { 5.0 },
+                    ..TraceRow::default()
+                }
+            })
+            .collect();
+        let m = compute(&rows, &scoring).unwrap();
+        assert_eq!(m.lateral_error.max, Some(0.2));
+        assert_eq!(m.lateral_error.samples, 1000);
+        assert_eq!(m.lap_times.len(), 1);
+        assert!((m.lap_times[0] - 10.0).abs() < 0.011, "{:?}", m.lap_times);
     }
 }
