@@ -388,6 +388,40 @@ impl SharedTables {
     }
 }
 
+/// Validates the `[excite]` table of the file at `path` whose contents are `text`, with the
+/// same messages for a scenario and for the car's configuration: its own checks
+/// ([`ExciteParams::validate`]), then its steering levels ±`steering` within the car's
+/// `steering_range` (min, max) \[rad\] when that is known, so that the script commands only
+/// what the servo reaches.
+///
+/// # Errors
+/// A [`ScenarioError`] naming the key (`excite.margin`, `excite.steering`), its value and line.
+pub fn validate_excite(
+    excite: &ExciteParams,
+    steering_range: Option<(f64, f64)>,
+    text: &str,
+    path: &Path,
+) -> Result<(), ScenarioError> {
+    let at = |e: InvalidValue| ScenarioError::at_value(path, text, e);
+    excite
+        .validate()
+        .map_err(|e| at(InvalidValue::control("excite", e)))?;
+    if let Some((min, max)) = steering_range
+        && (-excite.steering < min || excite.steering > max)
+    {
+        return Err(ScenarioError::at_key(
+            path,
+            text,
+            "excite.steering",
+            format!(
+                "`excite.steering` = {}: beyond the car's steering range [{min:.3}, {max:.3}] rad",
+                excite.steering
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The key of the task's (`radius` or `direction`) that `overrides`, a table of
 /// [`ControllerConfig`] keys, sets under `outer`, if any. The task lives in one place, the
 /// `[task]` table (the controller's reference), so such an override cannot apply; front ends
@@ -976,9 +1010,12 @@ impl ScenarioFile {
             return Err(invalid(&key, self.metrics.from_times[i], "must be finite"));
         }
         if let Some(excite) = &self.excite {
-            excite
-                .validate()
-                .map_err(|e| at(InvalidValue::control("excite", e)))?;
+            validate_excite(
+                excite,
+                steering_range(&actuators, self.vehicle.preset),
+                text,
+                path,
+            )?;
         }
         let name = self.name.clone().unwrap_or_else(|| {
             path.file_stem()
@@ -1161,6 +1198,23 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
             ),
         );
         assert_eq!(range(&explicit), (-pi_8, pi_8));
+    }
+
+    #[test]
+    fn excite_steering_beyond_the_cars_range_is_named_with_its_line() {
+        let excite = "[excite]\nfloor = { x_min = -5.0, x_max = 5.0, y_min = -5.0, y_max = 5.0 }\n\
+                      margin = 2.0\nsteering = 0.5\ngrip_speed = 1.0\ndrift_speed = 5.0\n\
+                      hold = 1.5\nmax_speed = 2.0\n";
+        let rc10 = format!("{}{excite}", FIXED.replace("\"fullsize\"", "\"rc10\""));
+        let e = load_str(&rc10).unwrap_err();
+        assert!(
+            e.message.contains("`excite.steering` = 0.5")
+                && e.message.contains("[-0.420, 0.420] rad"),
+            "{e}"
+        );
+        assert_eq!(e.line, line_starting(&rc10, "steering = 0.5"));
+        // The full-size car reaches 0.55 rad.
+        assert!(load_str(&format!("{FIXED}{excite}")).is_ok());
     }
 
     #[test]
