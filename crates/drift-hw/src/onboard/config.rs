@@ -7,6 +7,13 @@
 //! defaults except `[vehicle]`, `[task]`, `[vesc]` and `[mocap]`; see `config/car.toml` for an
 //! annotated example.
 //!
+//! An `[excite]` table (the scenario's, [`ExciteParams`], with the same keys and messages)
+//! makes the car drive the excitation manoeuvre for `drift identify` instead of the drift
+//! controller; its levels come from the file's top-level `seed`, as a scenario's do. The
+//! `[task]` is then only drawn in the log, and the `[controller]` table still sets the loop's
+//! period and the state estimator. The script's steering levels must lie within what the servo
+//! reaches ([`CarConfig::steering_range`]).
+//!
 //! Errors name the file, the line, the key and its value ([`ConfigError`]), like the
 //! simulator's: the config is parsed, then validated once, and the controller (with its
 //! feedforward table) is built here, so that a file that loads is a file the car can run.
@@ -15,7 +22,8 @@ use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 
 use drift_control::DriftController;
-use drift_io::scenario::{ControllerChoice, SharedTables, Task, VehicleChoice};
+use drift_control::excite::{Excitation, ExciteParams};
+use drift_io::scenario::{ControllerChoice, SharedTables, Task, VehicleChoice, validate_excite};
 use drift_model::Vehicle;
 use serde::{Deserialize, Serialize};
 
@@ -170,9 +178,13 @@ impl Default for LogConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OnboardFile {
+    /// Seed of the excitation script's levels (`[excite]`), as a scenario's `seed`. Default 0.
+    #[serde(default)]
+    pub seed: u64,
     /// The vehicle (a preset or parameters), as in a scenario.
     pub vehicle: VehicleChoice,
-    /// The task: radius, direction and centre, as in a scenario.
+    /// The task: radius, direction and centre, as in a scenario (with `[excite]`, only drawn
+    /// in the log).
     pub task: Task,
     /// The controller preset and overrides, as in a scenario.
     #[serde(default)]
@@ -199,6 +211,10 @@ pub struct OnboardFile {
     /// The log.
     #[serde(default)]
     pub log: LogConfig,
+    /// The excitation manoeuvre, as in a scenario: when given, the car drives this open-loop
+    /// script (through the same estimator, failsafes and log) instead of the controller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub excite: Option<ExciteParams>,
 }
 
 /// A validated configuration: what the onboard loop runs.
@@ -214,6 +230,7 @@ pub struct OnboardConfig {
     text: String,
     vehicle: Vehicle,
     controller: DriftController,
+    excite: Option<Excitation>,
     car: CarConfig,
     vesc: VescLink,
     mocap: MocapConfig,
@@ -248,6 +265,13 @@ impl OnboardConfig {
     #[must_use]
     pub fn controller(&self) -> &DriftController {
         &self.controller
+    }
+
+    /// The excitation script of `[excite]` (cloned afresh at every arm, its clock starting
+    /// there), which then drives instead of the controller; `None` without the table.
+    #[must_use]
+    pub fn excite(&self) -> Option<&Excitation> {
+        self.excite.as_ref()
     }
 
     /// Drive train and steering calibration.
@@ -363,6 +387,14 @@ impl OnboardConfig {
         )?;
         let vehicle = *shared.vehicle();
         let controller = shared.into_controller();
+        let excite = file
+            .excite
+            .map(|params| {
+                validate_excite(&params, Some(file.car.steering_range()), text, path)?;
+                Excitation::new(params, vehicle.params().wheel_radius_rear, file.seed)
+                    .map_err(|e| fail("excite", format!("`excite`: {e}")))
+            })
+            .transpose()?;
         let period = controller.config().period;
         file.mocap.validate().map_err(hw_error("mocap"))?;
         file.failsafe
@@ -440,6 +472,7 @@ impl OnboardConfig {
             text: text.to_owned(),
             vehicle,
             controller,
+            excite,
             car: file.car,
             vesc: file.vesc,
             mocap: file.mocap,
@@ -461,6 +494,49 @@ mod tests {
 
     fn load(text: &str) -> Result<OnboardConfig, ConfigError> {
         OnboardConfig::from_toml_str(text, Path::new("car.toml"))
+    }
+
+    /// An `[excite]` table within the simulated car's servo reach (-0.387 to +0.437 rad).
+    const EXCITE: &str = "\n[excite]\n\
+        floor = { x_min = -5.0, x_max = 5.0, y_min = -5.0, y_max = 5.0 }\n\
+        margin = 2.0\nsteering = 0.35\ngrip_speed = 1.0\ndrift_speed = 5.0\nhold = 1.5\n\
+        max_speed = 2.0\n";
+
+    #[test]
+    fn an_excite_table_drives_the_script_and_is_printed_with_the_seed() {
+        assert!(load(SITL).unwrap().excite().is_none());
+        let text = format!("seed = 3\n{SITL}{EXCITE}");
+        let c = load(&text).unwrap_or_else(|e| panic!("{e}"));
+        let mut script = c.excite().unwrap().clone();
+        let expected = Excitation::new(
+            toml::from_str::<OnboardFile>(&text)
+                .unwrap()
+                .excite
+                .unwrap(),
+            c.vehicle().params().wheel_radius_rear,
+            3,
+        )
+        .unwrap()
+        .command(2.0, Some(&drift_model::VehicleState::default()));
+        let rest = drift_model::VehicleState::default();
+        assert_eq!(script.command(2.0, Some(&rest)), expected);
+        let printed = c.resolved_toml().unwrap();
+        assert!(printed.starts_with("seed = 3\n"), "{printed}");
+        assert!(
+            printed.contains("[excite]") && printed.contains("steering = 0.35"),
+            "{printed}"
+        );
+        // What it prints loads as the same configuration.
+        let again = load(&printed).unwrap();
+        let mut reloaded = again.excite().unwrap().clone();
+        assert_eq!(reloaded.command(2.0, Some(&rest)), expected);
+        assert!(
+            !load(SITL)
+                .unwrap()
+                .resolved_toml()
+                .unwrap()
+                .contains("[excite]")
+        );
     }
 
     #[test]
@@ -538,6 +614,33 @@ mod tests {
                 SITL.replace("[log]\n", "[realtime]\npriority = 120\n[log]\n"),
                 "`realtime.priority` = 120",
                 Some("priority = 120"),
+            ),
+            // The excitation's own checks, with the scenario's messages.
+            (
+                format!("{SITL}{EXCITE}").replace("margin = 2.0", "margin = 6.0"),
+                "`excite.margin` = 6: must be below half the floor's smaller side",
+                Some("margin = 6.0"),
+            ),
+            (
+                format!("{SITL}{EXCITE}").replace("hold = 1.5", "hold = 1.5\nstearing = 0.2"),
+                "stearing",
+                Some("stearing = 0.2"),
+            ),
+            (
+                format!("{SITL}{EXCITE}").replace("hold = 1.5\n", ""),
+                "hold",
+                None,
+            ),
+            // Steering beyond the servo's reach, on either side.
+            (
+                format!("{SITL}{EXCITE}").replace("steering = 0.35", "steering = 0.4"),
+                "`excite.steering` = 0.4: beyond the car's steering range [-0.387, 0.437] rad",
+                Some("steering = 0.4"),
+            ),
+            (
+                format!("{SITL}{EXCITE}").replace("servo_max = 1.0", "servo_max = 0.9"),
+                "`excite.steering` = 0.35: beyond the car's steering range [-0.305, 0.437] rad",
+                Some("steering = 0.35"),
             ),
         ];
         for (text, needle, line_text) in cases {

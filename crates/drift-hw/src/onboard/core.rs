@@ -10,13 +10,21 @@
 //! restart too (what they held was the car standing, pushed or braking, not the drive), while
 //! the filter keeps its converged estimate.
 //!
+//! With an `[excite]` table the excitation script ([`Excitation`]) drives instead of the
+//! controller, on the same estimate and under the same failsafes: every arm starts a fresh
+//! copy with its clock at the arm, so each drive plays the script from its beginning. Its rows
+//! are those of the simulator's excite run: the estimate and the commands, no controller
+//! signals.
+//!
 //! Stop means brake current and the servo centred, every tick, for as long as the car is not
 //! driving: the servo holds its last position without commands (protocols.md §1.9), so the
 //! centre is commanded explicitly.
 
+use drift_control::excite::Excitation;
 use drift_control::reference::Reference;
 use drift_control::{
-    DriftController, Observation, PoseObservation, StateEstimator, Telemetry, YawRateObservation,
+    DriftController, Observation, Output, PoseObservation, StateEstimator, Telemetry,
+    YawRateObservation,
 };
 use drift_io::trace::TraceRow;
 use drift_model::{Actuation, VehicleState};
@@ -162,7 +170,8 @@ pub struct CarTelemetry {
     /// Time this tick took from its wake-up to its commands on the wire (set by the loop)
     /// \[s\].
     pub loop_compute: f64,
-    /// The controller's signals (its estimates NaN and commands 0 while it is not driving).
+    /// The controller's signals (its estimates NaN and commands 0 while it is not driving,
+    /// and always while the excitation script drives).
     pub controller: Telemetry,
 }
 
@@ -179,11 +188,50 @@ pub struct Tick {
     pub telemetry: CarTelemetry,
 }
 
+/// What drives the car while the failsafes allow it.
+#[derive(Debug, Clone)]
+#[expect(
+    clippy::large_enum_variant,
+    reason = "one driver, inside the core as the controller was; boxing would allocate at arm"
+)]
+enum Driver {
+    /// The drift controller, toward the task.
+    Controller(DriftController),
+    /// The excitation script, on its clock from `start` \[s\] (the arm).
+    Excite {
+        /// The script.
+        script: Excitation,
+        /// The arm's time \[s\].
+        start: f64,
+    },
+}
+
+impl Driver {
+    /// One step at `t` \[s\] through `estimator`: its estimate in, the command applied to
+    /// it (the filter's input until the next step) and out.
+    fn step(&mut self, estimator: &mut StateEstimator, t: f64) -> Output {
+        match self {
+            Self::Controller(c) => c.step_through(estimator, t, None),
+            Self::Excite { script, start } => {
+                let estimate = estimator.estimate(t).map(|e| e.state);
+                let command = script.command(t - *start, estimate.as_ref());
+                estimator.apply(&command);
+                Output {
+                    command,
+                    telemetry: idle_telemetry(t),
+                }
+            }
+        }
+    }
+}
+
 /// The onboard loop's state.
 #[derive(Debug, Clone)]
 pub struct Core {
     template: DriftController,
-    controller: Option<DriftController>,
+    /// The excitation script that drives instead of the controller, if configured.
+    excite: Option<Excitation>,
+    driver: Option<Driver>,
     /// The task asked about the estimate, for the log's row (a path tracks its own progress).
     task: Reference,
     estimator: StateEstimator,
@@ -230,7 +278,8 @@ impl Core {
             })?;
         Ok(Self {
             template: config.controller().clone(),
-            controller: None,
+            excite: config.excite().cloned(),
+            driver: None,
             task: config.controller().reference().clone(),
             estimator,
             failsafe: Failsafe::new(*config.failsafe(), period)?,
@@ -329,7 +378,7 @@ impl Core {
 
     /// Stops the car now (serial failure, shutdown). Returns the transition, if any.
     pub fn stop(&mut self, reason: StopReason) -> Option<Transition> {
-        self.controller = None;
+        self.driver = None;
         self.failsafe.stop(reason)
     }
 
@@ -405,11 +454,11 @@ impl Core {
         self.loop_gap = self.previous_tick.map(|p| t - p);
         self.previous_tick = Some(t);
         let mut transition = self.failsafe.update(&inputs);
-        if self.failsafe.mode().drives() && self.controller.is_none() {
-            self.start_controller(t);
+        if self.failsafe.mode().drives() && self.driver.is_none() {
+            self.start_driver(t);
         }
-        let mut output = match (&mut self.controller, self.failsafe.mode().drives()) {
-            (Some(c), true) => Some(c.step_through(&mut self.estimator, t, None)),
+        let mut output = match (&mut self.driver, self.failsafe.mode().drives()) {
+            (Some(d), true) => Some(d.step(&mut self.estimator, t)),
             _ => None,
         };
         let mut actuators = self.neutral();
@@ -426,7 +475,7 @@ impl Core {
             }
         }
         if !self.failsafe.mode().drives() {
-            self.controller = None;
+            self.driver = None;
         }
 
         let telemetry = output.map_or_else(|| idle_telemetry(t), |o| o.telemetry);
@@ -465,13 +514,22 @@ impl Core {
         }
     }
 
-    /// A fresh controller at arm time `t` \[s\], its task starting at `t`, and the
-    /// estimator's curvature and friction windows restarted (its filter runs on).
-    fn start_controller(&mut self, t: f64) {
-        let mut controller = self.template.clone();
-        controller.start_task(t);
-        self.task = controller.reference().clone();
-        self.controller = Some(controller);
+    /// A fresh controller (or excitation script) at arm time `t` \[s\], its task (or
+    /// script) starting at `t`, and the estimator's curvature and friction windows restarted
+    /// (its filter runs on).
+    fn start_driver(&mut self, t: f64) {
+        self.task = self.template.reference().clone();
+        self.driver = Some(match &self.excite {
+            Some(script) => Driver::Excite {
+                script: script.clone(),
+                start: t,
+            },
+            None => {
+                let mut controller = self.template.clone();
+                controller.start_task(t);
+                Driver::Controller(controller)
+            }
+        });
         self.estimator.restart();
         self.armed_at = t;
     }
@@ -540,8 +598,13 @@ mod tests {
     }
 
     /// Feeds `core` fresh inputs at `t`: a pose (unless `pose` is false), telemetry, and a
-    /// heartbeat with sequence `seq`.
+    /// heartbeat of operator session 1 with sequence `seq`.
     fn feed(core: &mut Core, t: f64, pose: bool, seq: u32) -> Tick {
+        feed_as(core, t, pose, 1, seq)
+    }
+
+    /// [`feed`] with a heartbeat of operator session `session`.
+    fn feed_as(core: &mut Core, t: f64, pose: bool, session: u32, seq: u32) -> Tick {
         if pose {
             core.on_pose(
                 t,
@@ -557,7 +620,7 @@ mod tests {
             at: t,
             heartbeat: Heartbeat {
                 enable: true,
-                session: 1,
+                session,
                 sequence: seq,
             },
         });
@@ -743,5 +806,108 @@ mod tests {
         });
         assert_eq!(c.rejections.stale_heartbeats, 1);
         assert!(c.last_enable.is_some());
+    }
+
+    /// The simulated car's configuration with an `[excite]` table, and its script.
+    fn excite_core() -> (Core, Excitation) {
+        let text = format!(
+            "{}\n[excite]\nfloor = {{ x_min = -5.0, x_max = 5.0, y_min = -5.0, y_max = 5.0 }}\n\
+             margin = 2.0\nsteering = 0.35\ngrip_speed = 1.0\ndrift_speed = 5.0\nhold = 0.5\n\
+             max_speed = 2.0\n",
+            include_str!("../../../../config/sitl_car.toml")
+        );
+        let config = OnboardConfig::from_toml_str(&text, std::path::Path::new("sitl_car.toml"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        (
+            Core::new(&config).unwrap(),
+            config.excite().unwrap().clone(),
+        )
+    }
+
+    /// Feeds `core` with operator `session` from tick `k` until it has driven `ticks` ticks:
+    /// each drive command must be a fresh `script`'s on the row's estimate, on the script's
+    /// clock from the arm. Returns the arm's time and the steering commands \[rad\].
+    fn drive_script(
+        core: &mut Core,
+        script: &Excitation,
+        k: &mut u32,
+        session: u32,
+        ticks: usize,
+    ) -> (f64, Vec<f64>) {
+        let mut fresh = script.clone();
+        let (mut armed, mut steering) = (None, Vec::new());
+        while steering.len() < ticks {
+            let t = f64::from(*k) * PERIOD;
+            let tick = feed_as(core, t, true, session, *k);
+            *k += 1;
+            assert!(*k < 10_000, "never armed");
+            let Actuators::Drive { speed_erpm, servo } = tick.actuators else {
+                assert!(armed.is_none(), "stopped at {t} s");
+                continue;
+            };
+            let start = *armed.get_or_insert(t);
+            let r = &tick.row;
+            let state = VehicleState {
+                x: r.x,
+                y: r.y,
+                yaw: r.yaw,
+                vx: r.vx,
+                vy: r.vy,
+                yaw_rate: r.yaw_rate,
+            };
+            let expected = fresh.command(t - start, Some(&state));
+            assert_eq!(
+                speed_erpm,
+                core.car.erpm_command(expected.wheel_speed),
+                "{t} s"
+            );
+            assert_eq!(
+                servo,
+                core.car.steering_to_servo(expected.steering),
+                "{t} s"
+            );
+            // The controller does not run: its columns are the simulator's excite rows'.
+            assert!(r.kappa_est.is_nan() && r.beta_ref.is_nan() && r.mu_est.is_nan());
+            steering.push(r.steering);
+        }
+        (armed.unwrap_or_default(), steering)
+    }
+
+    #[test]
+    fn the_excitation_drives_from_its_beginning_at_every_arm() {
+        let (mut c, script) = excite_core();
+        let mut k = 0;
+        let (first, steering) = drive_script(&mut c, &script, &mut k, 1, 300);
+        let mut levels = steering.clone();
+        levels.sort_by(f64::total_cmp);
+        levels.dedup_by(|a, b| (*a - *b).abs() < 1e-3);
+        assert!(levels.len() > 5, "{levels:?}");
+        assert!(steering.iter().all(|d| d.abs() <= 0.35 + 1e-9));
+        // The deadman released: the neutral command within its timeout.
+        let released = f64::from(k) * PERIOD;
+        while c.mode().drives() {
+            let t = f64::from(k) * PERIOD;
+            c.on_pose(
+                t,
+                Some(Pose2 {
+                    x: 0.0,
+                    y: -1.0,
+                    yaw: 0.0,
+                }),
+            );
+            vesc(&mut c, t);
+            c.tick(t);
+            k += 1;
+            assert!(
+                t - released < 0.21,
+                "still driving {} s after release",
+                t - released
+            );
+        }
+        assert_eq!(c.failsafe.reason(), Some(StopReason::Deadman));
+        // A second operator arms again: the script starts over on its own clock.
+        let (second, again) = drive_script(&mut c, &script, &mut k, 2, 300);
+        assert!(second > first + 3.0, "armed at {first} s and {second} s");
+        assert_eq!(again.len(), 300);
     }
 }
