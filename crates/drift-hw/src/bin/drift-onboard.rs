@@ -24,10 +24,14 @@ const EXIT_INVALID: u8 = 2;
     about = "Drift a real car: the 100 Hz drift controller between motion capture and the VESC, with failsafes and an MCAP log.",
     long_about = "Drift a real car: the 100 Hz drift controller between motion capture and the VESC, \
 with failsafes and an MCAP log.\n\n\
+With an `[excite]` table in the configuration the car drives the excitation manoeuvre instead \
+(scripted steering and wheel-speed steps, turned back at the declared floor's edge), under the \
+same failsafes and into the same log, for `drift identify LOG.mcap`.\n\n\
 The car only drives while an operator holds the deadman (`drift-onboard operator`), after a \
 second of healthy inputs. Ctrl-C stops the car, sends the neutral frames and finishes the log.",
     after_help = "Examples:\n  \
 drift-onboard --config config/car.toml                 # drive (needs `operator` running)\n  \
+drift-onboard --config excite.toml --log excite.mcap   # car.toml with [excite]: record for `drift identify`\n  \
 drift-onboard operator --to 192.168.1.20:51500         # the deadman, from the operator's laptop\n  \
 drift-onboard check config/car.toml                    # validate a configuration\n  \
 drift-onboard recover logs/drift-1765900000.mcap.partial  # the log of a run that died\n\n\
