@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use drift_control::excite::ExciteParams;
 use drift_hw::clock::MonotonicClock;
 use drift_hw::onboard::config::OnboardConfig;
 use drift_hw::onboard::heartbeat::{HeartbeatSender, PERIOD};
@@ -136,6 +137,10 @@ struct Setup {
     onboard_edits: Vec<(&'static str, &'static str)>,
     /// Replacements in the simulated car's configuration only.
     sitl_edits: Vec<(&'static str, &'static str)>,
+    /// The excitation manoeuvre on the rc10 (config/sitl_excite.toml on
+    /// scenarios/rc10_excite.toml's car) instead of the fixed-circle drift (config/sitl_car.toml
+    /// on scenarios/fixed_circle.toml's).
+    excite: bool,
 }
 
 impl Setup {
@@ -168,7 +173,12 @@ impl Rig {
         let heartbeat_port = free_port();
         let command_port = free_port();
         let link = dir.path().join("vesc");
-        let config = std::fs::read_to_string(repo("config/sitl_car.toml"))
+        let (config, scenario) = if setup.excite {
+            ("config/sitl_excite.toml", "scenarios/rc10_excite.toml")
+        } else {
+            ("config/sitl_car.toml", "scenarios/fixed_circle.toml")
+        };
+        let config = std::fs::read_to_string(repo(config))
             .unwrap()
             .replace("/tmp/drift-sitl-vesc", link.to_str().unwrap())
             .replace(
@@ -192,7 +202,7 @@ impl Rig {
         std::fs::write(&onboard_config, edit(&setup.onboard_edits)).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
-        let mut scenario = drift_io::scenario::load(&repo("scenarios/fixed_circle.toml")).unwrap();
+        let mut scenario = drift_io::scenario::load(&repo(scenario)).unwrap();
         if setup.at_rest {
             let at_rest = VehicleState {
                 vx: 0.0,
@@ -679,6 +689,176 @@ fn a_killed_operator_stops_the_car_within_the_deadman_timeout() {
 /// The deadman's promise (0.2 s) less the room kept for a loaded machine (5 ms) \[s\].
 const DEADMAN_BUDGET: f64 = 0.195;
 
+/// How long the excitation drives before the operator lets go \[s\].
+const EXCITE_DRIVE: f64 = 20.0;
+
+/// The excitation manoeuvre (`[excite]`) on the simulated rc10, in real time: the operator
+/// holds the deadman for 20 s, then lets go. The car's log has a `/trace` row every 10 ms,
+/// each command the one a fresh script gives on the row's estimate at the row's time since
+/// the arm (steering at several levels within ± `steering`, the wheel speed between its
+/// levels); the true car stays on the declared floor; the deadman's release stops the car
+/// within its timeout, as in the controller's drive. A drive stopped by a stall of this shared
+/// machine (the watchdog or a timeout) is reported and driven once more.
+#[test]
+fn drives_the_excitation_script_and_stops_when_the_deadman_is_released() {
+    let _rig = crate::serial_pty::pty_lock();
+    let stalls = ["watchdog", "mocap_lost", "vesc_lost"];
+    for attempt in 1..=2 {
+        let mut rig = Rig::start(Setup {
+            excite: true,
+            ..Setup::drive(EXCITE_DRIVE + 2.0)
+        });
+        // The car is released at its first SET_RPM, about a second after the deadman is held.
+        sleep_until(rig.running_at + Duration::from_secs_f64(1.0 + EXCITE_DRIVE));
+        let last_sent = rig.operator.take().unwrap().end();
+        let outcome = rig.wait_sitl(30.0);
+        // The simulated car has ended (its line closed): the onboard program stops on that.
+        wait_child(&mut rig.onboard, 10.0, "drift-onboard");
+        let log = read_log("complete", &rig.path("car.mcap"));
+        let stops = reasons(&log);
+        if stops.iter().any(|r| stalls.contains(&r.as_str())) && attempt == 1 {
+            println!("drive 1 was stopped by {stops:?} (a machine stall): driving again");
+            continue;
+        }
+        assert_eq!(stops.first().map(String::as_str), Some("deadman"), "{log}");
+        let report = &outcome.report;
+        let released = report.released_after.expect("never released");
+        let neutral = report
+            .first_neutral_after_last_drive
+            .unwrap_or_else(|| panic!("no stop: {report:?}\n{}", rig.logs()));
+        let took = released + neutral - last_sent;
+        println!(
+            "deadman: last heartbeat to the first neutral frame {:.1} ms",
+            1e3 * took
+        );
+        assert!(
+            took > 0.15 && took <= DEADMAN_BUDGET,
+            "{took} s\n{}",
+            rig.logs()
+        );
+        check_excitation_log(&rig);
+        return;
+    }
+}
+
+/// The excitation run's car log and true trajectory (see the test above).
+fn check_excitation_log(rig: &Rig) {
+    let config = OnboardConfig::load(&rig.path("onboard.toml")).unwrap();
+    let script = config.excite().expect("an [excite] table").clone();
+    let params: ExciteParams =
+        toml::from_str::<drift_hw::onboard::config::OnboardFile>(config.text())
+            .unwrap()
+            .excite
+            .unwrap();
+    let car = config.car();
+    let radius = config.vehicle().params().wheel_radius_rear;
+    let rows = drift_io::record::read_trace(&rig.path("car.mcap")).unwrap();
+    // A row every 10 ms from the start to the end (on average: the ticks' times are the
+    // clock's at each wake-up, which jitters on this shared machine; no gap reaches the
+    // watchdog's 50 ms).
+    let steps: Vec<f64> = rows.windows(2).map(|w| w[1].t - w[0].t).collect();
+    let late = steps
+        .iter()
+        .filter(|dt| (**dt - 0.01).abs() > 0.002)
+        .count();
+    let span = rows.last().unwrap().t - rows[0].t;
+    println!(
+        "{} rows over {span:.2} s, {late} steps off 10 ms by more than 2 ms",
+        rows.len()
+    );
+    #[expect(clippy::cast_precision_loss, reason = "a few thousand rows")]
+    let rate = (rows.len() - 1) as f64 / span;
+    assert!((rate - 100.0).abs() < 1.0, "{rate} Hz");
+    let longest = steps.iter().copied().fold(0.0, f64::max);
+    assert!(longest < 0.05, "a {longest} s gap between rows");
+    // The drive: the rows with the wheels commanded (the neutral command is a brake, 0 rad/s),
+    // one unbroken run of them.
+    let start = rows.iter().position(|r| r.wheel_speed > 0.0).unwrap();
+    let end = rows.iter().rposition(|r| r.wheel_speed > 0.0).unwrap();
+    let driving = &rows[start..=end];
+    let (first, last) = (driving[0].t, driving[driving.len() - 1].t);
+    println!("driven from {first:.2} s to {last:.2} s of the log");
+    assert!(last - first > EXCITE_DRIVE - 1.5, "{first} to {last} s");
+    assert!(
+        driving.iter().all(|r| r.wheel_speed > 0.0),
+        "a stop in the drive"
+    );
+    // Each command is the script's, started at the arm, on the row's estimate.
+    let mut fresh = script.clone();
+    for r in driving {
+        let state = VehicleState {
+            x: r.x,
+            y: r.y,
+            yaw: r.yaw,
+            vx: r.vx,
+            vy: r.vy,
+            yaw_rate: r.yaw_rate,
+        };
+        let command = fresh.command(r.t - first, Some(&state));
+        let erpm = car.erpm_command(command.wheel_speed);
+        let wheel_speed = car.erpm_to_wheel_speed(f64::from(erpm));
+        let steering = car.servo_to_steering(car.steering_to_servo(command.steering));
+        assert!(
+            (r.steering - steering).abs() < 1e-9 && (r.wheel_speed - wheel_speed).abs() < 1e-9,
+            "at {} s: logged ({}, {}), the script's ({steering}, {wheel_speed})",
+            r.t,
+            r.steering,
+            r.wheel_speed
+        );
+        // The controller does not run: the row is the simulator's excite row.
+        assert!(r.kappa_est.is_nan() && r.beta_ref.is_nan() && r.mu_est.is_nan());
+        assert!(r.applied_steering.is_nan() && r.applied_wheel_speed.is_nan());
+    }
+    // Several steering levels within ± steering, and the wheels' surface speed across its range.
+    let mut levels: Vec<f64> = driving.iter().map(|r| r.steering).collect();
+    levels.sort_by(f64::total_cmp);
+    let (low, high) = (levels[0], *levels.last().unwrap());
+    levels.dedup_by(|a, b| (*a - *b).abs() < 0.02);
+    println!(
+        "steering {low:.3} to {high:.3} rad in {} levels of 0.02 rad",
+        levels.len()
+    );
+    assert!(levels.len() >= 8, "{levels:?}");
+    assert!(low >= -params.steering - 1e-9 && high <= params.steering + 1e-9);
+    assert!(low < -0.5 * params.steering && high > 0.5 * params.steering);
+    let surface: Vec<f64> = driving.iter().map(|r| r.wheel_speed * radius).collect();
+    let (slow, fast) = surface
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(a, b), v| (a.min(*v), b.max(*v)));
+    println!("wheel surface speed {slow:.2} to {fast:.2} m/s");
+    assert!(slow >= params.grip_speed - 0.01 && fast <= params.drift_speed + 0.01);
+    assert!(fast - slow > 0.5 * (params.drift_speed - params.grip_speed));
+    // The true car stayed on the declared floor, give or take the slide past its edge that
+    // an open-loop script cannot stop at a line (up to 1.6 m in the simulator's 3-minute runs,
+    // scenarios/README.md), and inside the failsafe's geofence.
+    let truth = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
+    let f = params.floor;
+    let (x0, x1, y0, y1) = truth.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), r| (a.min(r.x), b.max(r.x), c.min(r.y), d.max(r.y)),
+    );
+    println!("the true car: x {x0:.2} to {x1:.2} m, y {y0:.2} to {y1:.2} m");
+    let past = [f.x_min - x0, x1 - f.x_max, f.y_min - y0, y1 - f.y_max]
+        .into_iter()
+        .fold(0.0, f64::max);
+    println!("at most {past:.2} m past the floor's edge");
+    assert!(past <= SLIDE_PAST_THE_EDGE, "{past} m past the floor {f:?}");
+    let fence = config.failsafe().geofence.expect("a geofence");
+    assert!(
+        x0 > fence.x_min && x1 < fence.x_max && y0 > fence.y_min && y1 < fence.y_max,
+        "outside the geofence {fence:?}"
+    );
+}
+
+/// How far past the declared floor's edge the excitation's car may slide \[m\]: the
+/// simulator's largest (scenarios/README.md).
+const SLIDE_PAST_THE_EDGE: f64 = 1.6;
+
 /// A car at rest that never drove (the operator lets go at once): SIGINT ends the stop sequence after
 /// its 20 neutral frames, as soon as the VESC reports the wheels still (issue 14 item 5).
 #[test]
@@ -934,6 +1114,7 @@ fn check_names_the_bad_key_and_exits_2() {
         .arg("check")
         .arg(repo("config/car.toml"))
         .arg(repo("config/sitl_car.toml"))
+        .arg(repo("config/sitl_excite.toml"))
         .output()
         .unwrap();
     assert!(
@@ -1010,6 +1191,64 @@ fn check_accepts_path_tasks_and_names_a_key_of_another_kind() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("bad.toml:") && stderr.contains("center"),
+        "{stderr}"
+    );
+}
+
+/// `check --print` shows the `[excite]` table and the seed it draws on; an `[excite]` whose
+/// steering is beyond the servo's reach exits 2 naming the file, line, key and value.
+#[test]
+fn check_prints_the_excite_table_and_rejects_steering_beyond_the_servo() {
+    let shipped = repo("config/sitl_excite.toml");
+    let out = Command::new(BIN)
+        .args(["check", "--print"])
+        .arg(&shipped)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let printed = String::from_utf8(out.stdout).unwrap();
+    let (_, excite) = printed
+        .split_once("\n[excite]\n")
+        .unwrap_or_else(|| panic!("no [excite] table: {printed}"));
+    // Every key, the floor's as a sub-table.
+    let (own, floor) = excite
+        .split_once("\n[excite.floor]\n")
+        .unwrap_or_else(|| panic!("no floor: {excite}"));
+    let has = |text: &str, key: &str| text.lines().any(|l| l.starts_with(&format!("{key} = ")));
+    for key in [
+        "margin",
+        "steering",
+        "grip_speed",
+        "drift_speed",
+        "hold",
+        "max_speed",
+    ] {
+        assert!(has(own, key), "{key}: {excite}");
+    }
+    for key in ["x_min", "x_max", "y_min", "y_max"] {
+        assert!(has(floor, key), "floor.{key}: {excite}");
+    }
+    assert!(printed.contains("\nseed = 1\n"), "{printed}");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(&shipped)
+        .unwrap()
+        .replace("steering = 0.35 ", "steering = 0.42 ");
+    std::fs::write(&bad, &text).unwrap();
+    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("steering = 0.42"))
+        .unwrap()
+        + 1;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(&format!("bad.toml:{line}: `excite.steering` = 0.42: beyond the car's steering range [-0.387, 0.437] rad")),
         "{stderr}"
     );
 }
