@@ -491,6 +491,7 @@ mod tests {
 
     const SITL: &str = include_str!("../../../../config/sitl_car.toml");
     const CAR: &str = include_str!("../../../../config/car.toml");
+    const SITL_EXCITE: &str = include_str!("../../../../config/sitl_excite.toml");
 
     fn load(text: &str) -> Result<OnboardConfig, ConfigError> {
         OnboardConfig::from_toml_str(text, Path::new("car.toml"))
@@ -541,10 +542,32 @@ mod tests {
 
     #[test]
     fn the_shipped_configs_load() {
-        for text in [SITL, CAR] {
+        for text in [SITL, CAR, SITL_EXCITE] {
             let c = load(text).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(c.controller().config().period, 0.01);
+            assert_eq!(c.excite().is_some(), text == SITL_EXCITE);
         }
+    }
+
+    /// The commented `[excite]` block of `config/car.toml`, uncommented, loads: within the
+    /// example servo's reach (-0.263 to +0.313 rad) and inside its geofence.
+    #[test]
+    fn the_commented_excite_block_of_car_toml_loads() {
+        let start = CAR.find("# [excite]\n").unwrap();
+        let end = start + CAR[start..].find("\n\n").unwrap();
+        let block: String = CAR[start..end]
+            .lines()
+            .map(|l| format!("{}\n", l.trim_start_matches("# ")))
+            .collect();
+        let text = format!("{}{block}{}", &CAR[..start], &CAR[end..]);
+        let c = load(&text).unwrap_or_else(|e| panic!("{e}"));
+        assert!(c.excite().is_some());
+        let file: OnboardFile = toml::from_str(&text).unwrap();
+        let (excite, fence) = (file.excite.unwrap(), file.failsafe.geofence.unwrap());
+        let (min, max) = c.car().steering_range();
+        assert!(-excite.steering >= min && excite.steering <= max);
+        assert!(excite.floor.x_min > fence.x_min && excite.floor.x_max < fence.x_max);
+        assert!(excite.floor.y_min > fence.y_min && excite.floor.y_max < fence.y_max);
     }
 
     /// `drift-onboard check` and `drift check` say the same of the tables they share.
