@@ -155,6 +155,10 @@ struct IdentifyArgs {
     /// Print every window's prediction error.
     #[arg(long)]
     windows: bool,
+    /// Draw the predicted against the logged trajectory of four windows (the worst, the 90th
+    /// percentile, the median and the best by position error) into this SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<PathBuf>,
 }
 
 /// The vehicle presets.
@@ -796,7 +800,52 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         }
         None => println!("{block}"),
     }
+    if let Some(plot) = &args.plot {
+        plot_predictions(plot, &fit)?;
+        println!("wrote {}", plot.display());
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Draws the windows of `fit` at the best, median, 90th-percentile and worst position error.
+fn plot_predictions(path: &Path, fit: &drift::identify::Identification) -> anyhow::Result<()> {
+    use drift::sim::plot::{PredictionPanel, write_predictions};
+    let mut ranked: Vec<&drift::identify::WindowResidual> = fit.windows.iter().collect();
+    ranked.sort_by(|a, b| b.position_rms.total_cmp(&a.position_rms));
+    let last = ranked.len().saturating_sub(1);
+    let picks = [
+        ("worst", 0),
+        ("90th percentile", last / 10),
+        ("median", last / 2),
+        ("best", last),
+    ];
+    let captions: Vec<String> = (picks.iter())
+        .filter_map(|(name, i)| {
+            let w = ranked.get(*i)?;
+            Some(format!(
+                "{name}: {} at {:.1} s, position RMS {:.1} mm",
+                w.log,
+                w.start,
+                1000.0 * w.position_rms
+            ))
+        })
+        .collect();
+    let panels: Vec<PredictionPanel<'_>> = (picks.iter().zip(&captions))
+        .filter_map(|((_, i), caption)| {
+            let w = ranked.get(*i)?;
+            Some(PredictionPanel {
+                caption,
+                logged: &w.logged,
+                predicted: &w.predicted,
+            })
+        })
+        .collect();
+    write_predictions(
+        path,
+        "drift identify: predicted against logged, at the estimate",
+        &panels,
+    )?;
+    Ok(())
 }
 
 /// The magic-formula coefficients of a tire preset.

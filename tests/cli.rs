@@ -486,13 +486,31 @@ fn identify_writes_a_block_a_scenario_accepts_and_refuses_a_bad_log_writing_noth
     assert!(o.status.success(), "{}", stderr(&o));
     let block = dir.path().join("car.toml");
     let log = run_dir.join("log.mcap");
-    let o = drift(&["identify", s(&log), "--vehicle", "rc10", "--out", s(&block)]);
+    let plot = dir.path().join("predicted.svg");
+    let o = drift(&[
+        "identify",
+        s(&log),
+        "--vehicle",
+        "rc10",
+        "--out",
+        s(&block),
+        "--plot",
+        s(&plot),
+    ]);
     assert!(o.status.success(), "{}{}", stdout(&o), stderr(&o));
     let out = stdout(&o);
     assert!(
         out.contains("95 % interval") && out.contains("windows") && out.contains("wrote "),
         "{out}"
     );
+    assert!(out.contains("motion capture: 0 of "), "{out}");
+    // Four windows, each its logged and predicted trajectory.
+    let svg = std::fs::read_to_string(&plot).unwrap();
+    for caption in ["worst: ", "90th percentile: ", "median: ", "best: "] {
+        assert!(svg.contains(caption), "{caption} missing from the plot");
+    }
+    let legends = (svg.split('>')).filter(|text| text.trim_start().starts_with("predicted"));
+    assert_eq!(legends.count(), 4, "one legend entry per panel");
     // The block takes the place of an rc10 scenario's [vehicle] and [ground] as it is.
     let rc10 = std::fs::read_to_string(scenarios_dir().join("rc10_fixed_circle.toml")).unwrap();
     let (vehicle, ground) = (
@@ -514,10 +532,19 @@ fn identify_writes_a_block_a_scenario_accepts_and_refuses_a_bad_log_writing_noth
     let bad = dir.path().join("bad.mcap");
     std::fs::write(&bad, "not a log").unwrap();
     let refused = dir.path().join("refused.toml");
-    let o = drift(&["identify", s(&log), s(&bad), "--out", s(&refused)]);
+    let unplotted = dir.path().join("refused.svg");
+    let o = drift(&[
+        "identify",
+        s(&log),
+        s(&bad),
+        "--out",
+        s(&refused),
+        "--plot",
+        s(&unplotted),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("bad.mcap"), "{}", stderr(&o));
-    assert!(!refused.exists());
+    assert!(!refused.exists() && !unplotted.exists());
     // A log too short to identify: the same.
     let o = drift(&[
         "run",

@@ -151,6 +151,10 @@ pub struct WindowResidual {
     pub position_rms: f64,
     /// RMS yaw error \[rad\].
     pub yaw_rms: f64,
+    /// The logged positions of the rows the window predicts, after its first (x, y) \[m\].
+    pub logged: Vec<[f64; 2]>,
+    /// The model's positions at those rows from the fitted start, at the estimate \[m\].
+    pub predicted: Vec<[f64; 2]>,
 }
 
 /// The identified car.
@@ -244,13 +248,18 @@ impl Problem<'_> {
         Some((vehicle, tire))
     }
 
-    /// A window's weighted residuals: per predicted row, x, y and the yaw, each times its
-    /// channel's weight [-], the prediction starting at the logged state plus `z`.
-    fn window(&self, w: WindowRef, model: &(Vehicle, TireModel), z: &SVector<f64, Z>) -> Vec<f64> {
+    /// A window's predicted states, one per step (the state at its next row), the prediction
+    /// starting at the logged state plus `z`.
+    fn predict(
+        &self,
+        w: WindowRef,
+        model: &(Vehicle, TireModel),
+        z: &SVector<f64, Z>,
+    ) -> Vec<VehicleState> {
         let log = &self.logs[w.log];
         let logged = log.states[w.start].to_array();
         let mut state = VehicleState::from_array(std::array::from_fn(|i| logged[i] + z[i]));
-        let mut r = Vec::with_capacity(3 * w.steps);
+        let mut states = Vec::with_capacity(w.steps);
         for k in w.start..w.start + w.steps {
             let input: &Actuation = &log.inputs[k];
             // The interval is positive and finite (checked), so the integrator builds. A gap
@@ -279,10 +288,22 @@ impl Problem<'_> {
                     state = model.0.step(&state, &u, &model.1, &rk4);
                 }
             }
-            if log.predicted[k + 1] {
+            states.push(state);
+        }
+        states
+    }
+
+    /// A window's weighted residuals: per predicted row, x, y and the yaw, each times its
+    /// channel's weight [-], the prediction starting at the logged state plus `z`. Rows the
+    /// filter predicted across a lost frame are left out.
+    fn window(&self, w: WindowRef, model: &(Vehicle, TireModel), z: &SVector<f64, Z>) -> Vec<f64> {
+        let log = &self.logs[w.log];
+        let mut r = Vec::with_capacity(3 * w.steps);
+        for (k, state) in (w.start + 1..).zip(self.predict(w, model, z)) {
+            if log.predicted[k] {
                 continue;
             }
-            let l = &log.states[k + 1];
+            let l = &log.states[k];
             r.extend([
                 self.weights[0] * (state.x - l.x),
                 self.weights[0] * (state.y - l.y),
@@ -681,19 +702,29 @@ pub fn identify(
                 .join(", "),
         });
     }
-    let windows = (problem.windows.iter().zip(&r))
-        .map(|(w, r)| {
+    let fitted = problem.model(&theta);
+    let windows = (problem.windows.iter().zip(&r).zip(&zs))
+        .map(|((w, r), z)| {
             let log = &problem.logs[w.log];
             #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
             let m = (r.len() / 3).max(1) as f64;
             let position: f64 = r.chunks(3).map(|c| c[0] * c[0] + c[1] * c[1]).sum();
             let yaw: f64 = r.chunks(3).map(|c| c[2] * c[2]).sum();
             let [wp, wy] = problem.weights;
+            let predicted = fitted.as_ref().map_or_else(Vec::new, |model| {
+                (problem.predict(*w, model, z).iter())
+                    .map(|s| [s.x, s.y])
+                    .collect()
+            });
             WindowResidual {
                 log: log.name.clone(),
                 start: log.t[w.start],
                 position_rms: (position / m).sqrt() / wp,
                 yaw_rms: (yaw / m).sqrt() / wy,
+                logged: (log.states[w.start + 1..=w.start + w.steps].iter())
+                    .map(|s| [s.x, s.y])
+                    .collect(),
+                predicted,
             }
         })
         .collect();

@@ -922,6 +922,85 @@ fn clip_segment(
 }
 
 /// Smallest and largest finite value.
+/// One prediction window of an identification, as [`write_predictions`] draws it.
+#[derive(Debug, Clone, Copy)]
+pub struct PredictionPanel<'a> {
+    /// The panel's caption.
+    pub caption: &'a str,
+    /// The logged positions (x, y) \[m\].
+    pub logged: &'a [[f64; 2]],
+    /// The model's predicted positions at the same rows \[m\].
+    pub predicted: &'a [[f64; 2]],
+}
+
+/// Writes the SVG `path`: each of `panels` (2 × 2, at most four drawn) the logged against the
+/// predicted trajectory of one window, x and y at one scale, under `title`.
+///
+/// # Errors
+/// [`Error::Plot`] if drawing fails and [`Error::Io`] if the file cannot be written; both
+/// name the file.
+pub fn write_predictions(path: &Path, title: &str, panels: &[PredictionPanel<'_>]) -> Result<()> {
+    let svg = render((1400, 1400), path, |root| {
+        let body = root.titled(title, (FONT, 26)).map_err(msg)?;
+        for (area, panel) in body.split_evenly((2, 2)).iter().zip(panels) {
+            prediction_panel(area, panel)?;
+        }
+        Ok(())
+    })?;
+    write_file(path, &svg)
+}
+
+/// One window's logged and predicted trajectories, a metre as many pixels on x as on y.
+fn prediction_panel(area: &Area<'_>, panel: &PredictionPanel<'_>) -> DrawResult<()> {
+    let area = area.titled(panel.caption, (FONT, 18)).map_err(msg)?;
+    let points = || panel.logged.iter().chain(panel.predicted);
+    let x = padded(finite_range(points().map(|p| p[0])), 0.08, (-1.0, 1.0));
+    let y = padded(finite_range(points().map(|p| p[1])), 0.08, (-1.0, 1.0));
+    let (w, h) = ChartBuilder::on(&area)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(msg)?
+        .plotting_area()
+        .dim_in_pixel();
+    let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+    let scale = ((x.1 - x.0) / w).max((y.1 - y.0) / h); // metres per pixel
+    let (xc, yc) = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
+    let x = (xc - 0.5 * scale * w, xc + 0.5 * scale * w);
+    let y = (yc - 0.5 * scale * h, yc + 0.5 * scale * h);
+    let mut chart = ChartBuilder::on(&area)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA)
+        .build_cartesian_2d(x.0..x.1, y.0..y.1)
+        .map_err(msg)?;
+    draw_mesh(&mut chart, "x [m]", "y [m]", x, y)?;
+    let line =
+        |points: &[[f64; 2]]| -> Segments { vec![points.iter().map(|p| (p[0], p[1])).collect()] };
+    let (logged, predicted) = (line(panel.logged), line(panel.predicted));
+    draw_line(&mut chart, &Series::new(&logged, MEASURED, "logged", false))?;
+    draw_line(
+        &mut chart,
+        &Series::new(&predicted, REFERENCE, "predicted", true),
+    )?;
+    if let Some(&[x0, y0]) = panel.logged.first() {
+        chart
+            .draw_series(std::iter::once(Circle::new((x0, y0), 5, START.filled())))
+            .map_err(msg)?
+            .label("start")
+            .legend(|(x, y)| Circle::new((x + 11, y), 5, START.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .draw()
+        .map_err(msg)
+}
+
 fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     values
         .filter(|v| v.is_finite())
