@@ -152,6 +152,11 @@ struct IdentifyArgs {
     /// Write the `[vehicle]` / `[ground]` TOML block here (else it is printed).
     #[arg(long, value_name = "OUT.toml")]
     out: Option<PathBuf>,
+    /// RK4 substeps per logged interval of the prediction (more for a log of a continuous car
+    /// than the simulator's 0.01 s step resolves).
+    #[arg(long, default_value_t = drift::identify::IdentifyParams::default().substeps,
+          value_parser = clap::value_parser!(u32).range(1..=1000))]
+    substeps: u32,
     /// Print every window's prediction error.
     #[arg(long)]
     windows: bool,
@@ -785,6 +790,7 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
     let params = IdentifyParams {
         window: args.window,
         max_gap: args.max_gap,
+        substeps: args.substeps,
         ..IdentifyParams::default()
     };
     let fit: Identification = match identify(&logs, &prior, &params) {

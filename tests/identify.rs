@@ -157,6 +157,33 @@ fn other_tires_are_identified_from_the_floor_tire_prior() {
     }
 }
 
+/// A car nearer a continuous one: physics at 1 ms under the 10 ms control period, whose rows
+/// hold the actuators' mean output over each period. The fit, predicting at the log's step
+/// under that mean, finds the tire and inertia as it does at the simulator's own step.
+#[test]
+fn a_car_simulated_at_one_millisecond_is_identified_from_its_mean_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = TireParams {
+        b: 8.0,
+        c: 1.6,
+        d: 0.55,
+    };
+    let tire = format!(
+        "tire = {{ kind = \"pacejka\", b = {}, c = {}, d = {} }}",
+        truth.b, truth.c, truth.d
+    );
+    let rows = excitation_rows(
+        &[
+            (FLOOR_TIRE, &tire),
+            ("physics_step = 0.01 ", "physics_step = 0.001 "),
+        ],
+        1,
+        180.0,
+    );
+    let log = write_log(&dir.path().join("one_ms.mcap"), &rows);
+    assert_identified(&fit(&log).unwrap(), truth);
+}
+
 #[test]
 fn without_the_applied_input_the_commands_are_replayed_through_the_actuators() {
     let dir = tempfile::tempdir().unwrap();

@@ -62,10 +62,12 @@ pub struct TraceRow {
     pub fit_center_y: f64,
     /// The friction estimator's μ̂ [-].
     pub mu_est: f64,
-    /// Applied steering δ \[rad\]: the actuators' output over the step (NaN where unknown).
+    /// Applied steering δ \[rad\]: the actuators' mean output over the row's control period (NaN
+    /// where unknown).
     #[serde(default = "unknown")]
     pub applied_steering: f64,
-    /// Applied wheel speed ω [rad/s]: the actuators' output over the step (NaN where unknown).
+    /// Applied wheel speed ω [rad/s]: the actuators' mean output over the row's control period
+    /// (NaN where unknown).
     #[serde(default = "unknown")]
     pub applied_wheel_speed: f64,
     /// On a path, the lateral error e \[m\] (> 0 left of it); NaN on a circle.

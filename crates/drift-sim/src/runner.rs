@@ -173,28 +173,20 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
                 (command, Some(estimated.unwrap_or(*scenario.initial())))
             }
         };
-        // The first physics step's input is the row's applied actuation.
-        let mut applied = actuators.step(&command);
+        // The row's applied actuation is the mean of the actuators' output over the control
+        // period (over each physics step it is exact; a control period of several physics
+        // steps averages them), what a model holding it over the period sees.
         let logged = row.as_ref().unwrap_or(&state);
         let telemetry = (excitation.is_none())
             .then(|| run.telemetry.last())
             .flatten();
-        run.rows.push(
-            TraceRow::new(
-                t,
-                logged,
-                &command,
-                Some(&applied),
-                telemetry,
-                &task.at(t, logged),
-            )
-            .with_poses_of(estimator.filter()),
-        );
-
-        for i in 0..scenario.steps_per_control() {
-            if i > 0 {
-                applied = actuators.step(&command);
-            }
+        let mut row = TraceRow::new(t, logged, &command, None, telemetry, &task.at(t, logged))
+            .with_poses_of(estimator.filter());
+        let (mut steering, mut wheel_speed) = (0.0, 0.0);
+        for _ in 0..scenario.steps_per_control() {
+            let applied = actuators.step(&command);
+            steering += applied.steering;
+            wheel_speed += applied.wheel_speed;
             let t0 = time_of(step_index);
             let tire = scenario.ground().tire_at(t0, state.x, state.y);
             let next = vehicle.step(&state, &applied, &tire, &rk4);
@@ -213,6 +205,10 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
             state = next;
             step_index += 1;
         }
+        let steps = f64::from(scenario.steps_per_control());
+        row.applied_steering = steering / steps;
+        row.applied_wheel_speed = wheel_speed / steps;
+        run.rows.push(row);
     }
     Ok(run)
 }
