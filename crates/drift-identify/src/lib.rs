@@ -33,6 +33,10 @@
 //! steps across them under the input interpolated between the rows at their ends, and [`Identification::missing_rows`] counts
 //! them.
 //!
+//! Rows whose estimate the filter predicted across a lost motion-capture frame (from the
+//! log's `pose_time` and `poses` columns) are left out of the residuals: they measure the
+//! filter, not the car. [`Identification::frames`] counts the frames lost.
+//!
 //! Same logs and settings give the same bits (the windows are predicted in parallel, but
 //! collected and summed in order).
 //!
