@@ -6,6 +6,15 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// Prints a line to stdout like `println!`, but a stdout that closed (the reader of a pipe
+/// gone, as with `| head`) is an error for the caller to return, not a panic.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)
+    }};
+}
+
 use anyhow::Context as _;
 use clap::{Parser, Subcommand, ValueEnum};
 use drift::model::{
@@ -298,11 +307,26 @@ pub(crate) fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,
+        // Whoever read stdout has stopped reading: nothing is left to tell them.
+        Err(error) if closed_stdout(&error) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
             ExitCode::FAILURE
         }
     }
+}
+
+/// Writes `text` to stdout as `print!` does, a closed stdout an error (see [`say`]).
+fn emit(text: &str) -> std::io::Result<()> {
+    use std::io::Write as _;
+    std::io::stdout().lock().write_all(text.as_bytes())
+}
+
+/// Whether `error` is a write to a stdout whose reader has gone.
+fn closed_stdout(error: &anyhow::Error) -> bool {
+    error
+        .downcast_ref::<std::io::Error>()
+        .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
@@ -331,14 +355,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let m = metrics::compute(&result.rows, s.metrics(), &result.events);
             let counts = output::write_all(&s, &result, &m, &dir)
                 .with_context(|| format!("writing the outputs to {}", dir.display()))?;
-            println!("{} ({:.0} s simulated)\n", s.name, s.duration());
-            println!("{}", metrics::print_table(&m));
+            say!("{} ({:.0} s simulated)\n", s.name, s.duration())?;
+            say!("{}", metrics::print_table(&m))?;
             let messages: u64 = counts.values().sum();
-            println!(
+            say!(
                 "wrote {}: trace.csv, trace.schema.json, metrics.json, log.mcap ({messages} messages), \
                  plots (*.svg)",
                 dir.display()
-            );
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Equilibria(args) => equilibria(&args),
@@ -349,7 +373,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let mut ok = true;
             for file in &files {
                 if load_or_report(file).is_some() {
-                    println!("{}: ok", file.display());
+                    say!("{}: ok", file.display())?;
                 } else {
                     ok = false;
                 }
@@ -511,10 +535,10 @@ fn equilibria(args: &EquilibriaArgs) -> anyhow::Result<ExitCode> {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
         std::fs::write(out, json + "\n").with_context(|| format!("writing {}", out.display()))?;
-        println!(
+        say!(
             "wrote {} ({vehicle_name}, β {beta:.4} rad, {n_grips} grips × {n_curv} curvatures)",
             out.display()
-        );
+        )?;
         return Ok(ExitCode::SUCCESS);
     }
 
@@ -537,16 +561,19 @@ fn equilibria(args: &EquilibriaArgs) -> anyhow::Result<ExitCode> {
                 })
                 .collect(),
         };
-        println!(
+        say!(
             "{}",
             serde_json::to_string_pretty(&doc).context("serialising")?
-        );
+        )?;
         return Ok(ExitCode::SUCCESS);
     }
-    print!(
-        "{}",
-        format_equilibria(vehicle_name, &tire, radius, beta, &found)
-    );
+    emit(&format_equilibria(
+        vehicle_name,
+        &tire,
+        radius,
+        beta,
+        &found,
+    ))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -657,14 +684,14 @@ fn run_sweep(args: &SweepArgs) -> anyhow::Result<ExitCode> {
     bar.finish_and_clear();
     let summary = sweep::summarise(&variants, &outcomes, args.success_radius_error);
     sweep::write_csv(&summary, &path).with_context(|| format!("writing {}", path.display()))?;
-    println!(
+    say!(
         "{}: {} variants, {:.0} s simulated each, {elapsed:.1} s wall\n",
         base.name,
         scenarios.len(),
         base.duration()
-    );
-    print!("{}", sweep::format_report(&summary));
-    println!("\nwrote {}", path.display());
+    )?;
+    emit(&sweep::format_report(&summary))?;
+    say!("\nwrote {}", path.display())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -725,21 +752,21 @@ fn run_bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         .unwrap_or_else(|| Path::new("runs").join(format!("{}-bench", suite.name)));
     bench::report::write_all(&report, &dir)
         .with_context(|| format!("writing the summary to {}", dir.display()))?;
-    print!("{}", bench::report::format_table(&report));
+    emit(&bench::report::format_table(&report))?;
     let failures = bench::report::format_failures(&report);
     if !failures.is_empty() {
-        print!("\n{failures}");
+        emit(&format!("\n{failures}"))?;
     }
-    println!(
+    say!(
         "\n{} runs in {elapsed:.1} s wall; wrote {}: {}",
         plan.scenarios().len(),
         dir.display(),
         bench::report::FILES.join(", ")
-    );
+    )?;
     Ok(if report.passed() {
         ExitCode::SUCCESS
     } else if args.no_fail {
-        println!("--no-fail: failures reported, exit code 0");
+        say!("--no-fail: failures reported, exit code 0")?;
         ExitCode::SUCCESS
     } else {
         ExitCode::FAILURE
@@ -797,18 +824,18 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         Ok(fit) => fit,
         Err(e) => return Ok(invalid(&e.to_string())),
     };
-    println!("{}", format_identification(&fit, args.windows));
+    say!("{}", format_identification(&fit, args.windows))?;
     let block = identified_toml(&fit);
     match &args.out {
         Some(out) => {
             write_whole(out, &block)?;
-            println!("wrote {}", out.display());
+            say!("wrote {}", out.display())?;
         }
-        None => println!("{block}"),
+        None => say!("{block}")?,
     }
     if let Some(plot) = &args.plot {
         plot_predictions(plot, &fit)?;
-        println!("wrote {}", plot.display());
+        say!("wrote {}", plot.display())?;
     }
     Ok(ExitCode::SUCCESS)
 }

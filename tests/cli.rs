@@ -565,3 +565,18 @@ fn identify_writes_a_block_a_scenario_accepts_and_refuses_a_bad_log_writing_noth
     );
     assert!(!refused.exists());
 }
+
+/// A reader that stops reading (`drift … | head -1`) ends the command quietly: no panic, exit 0.
+#[test]
+fn a_closed_stdout_ends_the_command_without_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_drift"))
+        .args(["equilibria", "--radius", "10"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader goes before the first line is written
+    let o = child.wait_with_output().unwrap();
+    assert!(!stderr(&o).contains("panicked"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
