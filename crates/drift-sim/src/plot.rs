@@ -647,17 +647,8 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
         .unwrap_or(0);
     let legend_width = f64::from(text_width + LEGEND_BOX + LEGEND_GAP);
 
-    // Measure the plotting area (building a chart draws nothing), then widen the narrower
-    // range so that a metre is as many pixels on x as on y.
-    let (w, h) = ChartBuilder::on(area)
-        .margin(MARGIN)
-        .x_label_area_size(X_LABEL_AREA)
-        .y_label_area_size(Y_LABEL_AREA)
-        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
-        .map_err(msg)?
-        .plotting_area()
-        .dim_in_pixel();
-    let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+    // Widen the narrower range so that a metre is as many pixels on x as on y.
+    let (w, h) = plotting_size(area)?;
     // The data keeps the width left of the legend's strip (at least half the panel).
     let data_width = (w - legend_width).max(0.5 * w);
     let scale = ((x1 - x0) / data_width).max((y1 - y0) / h); // metres per pixel
@@ -922,6 +913,20 @@ fn clip_segment(
 }
 
 /// Smallest and largest finite value.
+/// The width and height of a chart's plotting area in `area`, with this module's margins and
+/// label areas \[px\] (building a chart draws nothing).
+fn plotting_size(area: &Area<'_>) -> DrawResult<(f64, f64)> {
+    let (w, h) = ChartBuilder::on(area)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABEL_AREA)
+        .y_label_area_size(Y_LABEL_AREA)
+        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .map_err(msg)?
+        .plotting_area()
+        .dim_in_pixel();
+    Ok((f64::from(w.max(1)), f64::from(h.max(1))))
+}
+
 /// One prediction window of an identification, as [`write_predictions`] draws it.
 #[derive(Debug, Clone, Copy)]
 pub struct PredictionPanel<'a> {
@@ -956,15 +961,7 @@ fn prediction_panel(area: &Area<'_>, panel: &PredictionPanel<'_>) -> DrawResult<
     let points = || panel.logged.iter().chain(panel.predicted);
     let x = padded(finite_range(points().map(|p| p[0])), 0.08, (-1.0, 1.0));
     let y = padded(finite_range(points().map(|p| p[1])), 0.08, (-1.0, 1.0));
-    let (w, h) = ChartBuilder::on(&area)
-        .margin(MARGIN)
-        .x_label_area_size(X_LABEL_AREA)
-        .y_label_area_size(Y_LABEL_AREA)
-        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
-        .map_err(msg)?
-        .plotting_area()
-        .dim_in_pixel();
-    let (w, h) = (f64::from(w.max(1)), f64::from(h.max(1)));
+    let (w, h) = plotting_size(&area)?;
     let scale = ((x.1 - x.0) / w).max((y.1 - y.0) / h); // metres per pixel
     let (xc, yc) = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1));
     let x = (xc - 0.5 * scale * w, xc + 0.5 * scale * w);
