@@ -140,14 +140,7 @@ fn fixed_circle_states() -> Vec<VehicleState> {
     let run = runner::run(&s).expect("it runs");
     run.rows
         .iter()
-        .map(|r| VehicleState {
-            x: r.x,
-            y: r.y,
-            yaw: r.yaw,
-            vx: r.vx,
-            vy: r.vy,
-            yaw_rate: r.yaw_rate,
-        })
+        .map(drift::io::trace::TraceRow::state)
         .collect()
 }
 

@@ -45,6 +45,7 @@ use drift_model::{Actuation, VehicleState, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result, positive};
+use crate::estimate::state::StateEstimator;
 
 /// The golden ratio φ: the wheel's hold over the steering's [-].
 const GOLDEN_RATIO: f64 = 1.618_033_988_749_895;
@@ -193,6 +194,26 @@ impl Excitation {
     #[must_use]
     pub fn returning(&self) -> bool {
         self.returning
+    }
+
+    /// One step at script time `t` \[s\] through `estimator` at its time `at` \[s\]: the command on
+    /// its estimate (on `truth` when given, the simulator's ideal sensors), handed back to it
+    /// as the input until the next step, and the state it was computed on (`None` before the
+    /// first pose). The step of the simulator and the car.
+    pub fn step_through(
+        &mut self,
+        estimator: &mut StateEstimator,
+        t: f64,
+        at: f64,
+        truth: Option<&VehicleState>,
+    ) -> (Actuation, Option<VehicleState>) {
+        let estimated = match truth {
+            Some(state) => Some(estimator.estimate_with_state(at, state).state),
+            None => estimator.estimate(at).map(|e| e.state),
+        };
+        let command = self.command(t, estimated.as_ref());
+        estimator.apply(&command);
+        (command, estimated)
     }
 
     /// The command at time `t` \[s\] on the estimated state (`None` before the first pose: rest).

@@ -786,15 +786,7 @@ fn check_excitation_log(rig: &Rig) {
     // Each command is the script's, started at the arm, on the row's estimate.
     let mut fresh = script.clone();
     for r in driving {
-        let state = VehicleState {
-            x: r.x,
-            y: r.y,
-            yaw: r.yaw,
-            vx: r.vx,
-            vy: r.vy,
-            yaw_rate: r.yaw_rate,
-        };
-        let command = fresh.command(r.t - first, Some(&state));
+        let command = fresh.command(r.t - first, Some(&r.state()));
         let erpm = car.erpm_command(command.wheel_speed);
         let wheel_speed = car.erpm_to_wheel_speed(f64::from(erpm));
         let steering = car.servo_to_steering(car.steering_to_servo(command.steering));
@@ -1122,20 +1114,10 @@ fn check_names_the_bad_key_and_exits_2() {
         "{}",
         String::from_utf8_lossy(&ok.stderr)
     );
-    let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("bad.toml");
     let text = std::fs::read_to_string(repo("config/sitl_car.toml"))
         .unwrap()
         .replace("[failsafe]\n", "[failsafe]\ndeadman_timeout = -0.2\n");
-    std::fs::write(&bad, &text).unwrap();
-    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let line = text
-        .lines()
-        .position(|l| l.starts_with("deadman_timeout"))
-        .unwrap()
-        + 1;
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (line, stderr) = check_refuses(&text, "deadman_timeout");
     assert!(
         stderr.contains(&format!("bad.toml:{line}:")) && stderr.contains("deadman_timeout"),
         "{stderr}"
@@ -1233,22 +1215,24 @@ fn check_prints_the_excite_table_and_rejects_steering_beyond_the_servo() {
         assert!(has(floor, key), "floor.{key}: {excite}");
     }
     assert!(printed.contains("\nseed = 1\n"), "{printed}");
-    let dir = tempfile::tempdir().unwrap();
-    let bad = dir.path().join("bad.toml");
     let text = std::fs::read_to_string(&shipped)
         .unwrap()
         .replace("steering = 0.35 ", "steering = 0.42 ");
-    std::fs::write(&bad, &text).unwrap();
-    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    let line = text
-        .lines()
-        .position(|l| l.starts_with("steering = 0.42"))
-        .unwrap()
-        + 1;
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (line, stderr) = check_refuses(&text, "steering = 0.42");
     assert!(
         stderr.contains(&format!("bad.toml:{line}: `excite.steering` = 0.42: beyond the car's steering range [-0.387, 0.437] rad")),
         "{stderr}"
     );
+}
+
+/// `drift-onboard check` of `text` written as `bad.toml`: exit 2. Returns the 1-based line
+/// that starts with `key_line` and the program's stderr.
+fn check_refuses(text: &str, key_line: &str) -> (usize, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, text).unwrap();
+    let out = Command::new(BIN).arg("check").arg(&bad).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let line = text.lines().position(|l| l.starts_with(key_line)).unwrap() + 1;
+    (line, String::from_utf8_lossy(&out.stderr).into_owned())
 }

@@ -207,17 +207,7 @@ pub(crate) fn prepare(
             })
             .collect()
     };
-    let states: Vec<VehicleState> = rows
-        .iter()
-        .map(|r| VehicleState {
-            x: r.x,
-            y: r.y,
-            yaw: r.yaw,
-            vx: r.vx,
-            vy: r.vy,
-            yaw_rate: r.yaw_rate,
-        })
-        .collect();
+    let states: Vec<VehicleState> = rows.iter().map(TraceRow::state).collect();
     let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
 
     let min_speed = MIN_FROUDE * (vehicle.gravity * vehicle.wheelbase()).sqrt();

@@ -270,6 +270,20 @@ impl TraceRow {
         }
     }
 
+    /// The row's vehicle state (the truth, or the estimate in an excite run's or the car's
+    /// log).
+    #[must_use]
+    pub fn state(&self) -> VehicleState {
+        VehicleState {
+            x: self.x,
+            y: self.y,
+            yaw: self.yaw,
+            vx: self.vx,
+            vy: self.vy,
+            yaw_rate: self.yaw_rate,
+        }
+    }
+
     /// Speed V [m/s].
     #[must_use]
     pub fn speed(&self) -> f64 {

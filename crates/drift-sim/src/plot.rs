@@ -507,14 +507,7 @@ fn time_panel(
         labelled |= draw_line(&mut chart, line)?;
     }
     if labelled {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font((FONT, 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .draw()
-            .map_err(msg)?;
+        draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15)?;
     }
     Ok(())
 }
@@ -746,14 +739,11 @@ fn trajectory_panel(area: &Area<'_>, data: &Data) -> DrawResult<(f64, f64)> {
         reason = "a pixel offset within the panel"
     )]
     let legend_x = (data_width + f64::from(LEGEND_GAP)).round() as i32;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::Coordinate(legend_x, 0))
-        .label_font((FONT, LEGEND_FONT))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK.mix(0.4))
-        .draw()
-        .map_err(msg)?;
+    draw_legend(
+        &mut chart,
+        SeriesLabelPosition::Coordinate(legend_x, 0),
+        LEGEND_FONT,
+    )?;
     // The pixels that the same length spans on x and on y, as the chart maps them.
     let len = 0.4 * (x1 - x0).min(y1 - y0);
     let o = chart.backend_coord(&(xc, yc));
@@ -988,10 +978,19 @@ fn prediction_panel(area: &Area<'_>, panel: &PredictionPanel<'_>) -> DrawResult<
             .label("start")
             .legend(|(x, y)| Circle::new((x + 11, y), 5, START.filled()));
     }
+    draw_legend(&mut chart, SeriesLabelPosition::UpperRight, 15)
+}
+
+/// Draws the legend of `chart`'s labelled series at `position`, its text `font_size` px.
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    position: SeriesLabelPosition,
+    font_size: u32,
+) -> DrawResult<()> {
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 15))
+        .position(position)
+        .label_font((FONT, font_size))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK.mix(0.4))
         .draw()

@@ -160,13 +160,7 @@ pub fn run_with_model(scenario: &Scenario, model: Vehicle) -> Result<Run> {
                 (output.command, None)
             }
             Some(script) => {
-                let estimate = match truth {
-                    Some(s) => Some(estimator.estimate_with_state(t, s)),
-                    None => estimator.estimate(t),
-                };
-                let estimated = estimate.map(|e| e.state);
-                let command = script.command(t, estimated.as_ref());
-                estimator.apply(&command);
+                let (command, estimated) = script.step_through(&mut estimator, t, t, truth);
                 run.telemetry.push(Telemetry::default());
                 // The row's state is what the car would log: the estimate (the truth with
                 // ideal sensors), the initial state before the first pose.

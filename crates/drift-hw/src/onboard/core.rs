@@ -213,9 +213,7 @@ impl Driver {
         match self {
             Self::Controller(c) => c.step_through(estimator, t, None),
             Self::Excite { script, start } => {
-                let estimate = estimator.estimate(t).map(|e| e.state);
-                let command = script.command(t - *start, estimate.as_ref());
-                estimator.apply(&command);
+                let (command, _) = script.step_through(estimator, t - *start, t, None);
                 Output {
                     command,
                     telemetry: idle_telemetry(t),
@@ -848,15 +846,7 @@ mod tests {
             };
             let start = *armed.get_or_insert(t);
             let r = &tick.row;
-            let state = VehicleState {
-                x: r.x,
-                y: r.y,
-                yaw: r.yaw,
-                vx: r.vx,
-                vy: r.vy,
-                yaw_rate: r.yaw_rate,
-            };
-            let expected = fresh.command(t - start, Some(&state));
+            let expected = fresh.command(t - start, Some(&r.state()));
             assert_eq!(
                 speed_erpm,
                 core.car.erpm_command(expected.wheel_speed),
