@@ -152,6 +152,11 @@ pub struct SideslipLoop {
     /// `units`), ≥ 0; 0 tracks β_ref at once. It keeps the start of a drift (β from 0 to
     /// β_ref) and the grip-drop recovery's β_ref steps within what the steering can catch.
     pub reference_time: f64,
+    /// Largest standard deviation of the estimate's sideslip for the loop to act on it
+    /// \[rad\] ([`Estimate::sideslip_std`]); before it is reached the steering is the
+    /// feedforward alone. Default 0.05, the band within which the metrics call β settled;
+    /// `inf` acts from the first step (the authors' presets).
+    pub trusted_std: f64,
     /// Smallest steering command \[rad\] (counter-clockwise frame). Default −π/8, the paper's;
     /// a scenario's or car's default controller takes the car's range instead
     /// (`drift_io::scenario::within_steering_range`).
@@ -176,6 +181,7 @@ impl Default for SideslipLoop {
             measurement_filter: 0.03,
             yaw_rate_crossover: 0.3,
             reference_time: 0.5,
+            trusted_std: 0.05,
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
         }
@@ -716,6 +722,13 @@ impl DriftController {
             });
         }
         non_negative("sideslip.reference_time", s.reference_time)?;
+        if !(s.trusted_std > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "sideslip.trusted_std".into(),
+                value: s.trusted_std,
+                reason: "must be > 0 (inf: act from the first step)",
+            });
+        }
         finite("sideslip.steering_min", s.steering_min)?;
         finite("sideslip.steering_max", s.steering_max)?;
         if s.steering_min > s.steering_max {
@@ -984,64 +997,77 @@ impl DriftController {
                 time_scale * time_scale / point.steering_authority,
             ),
         };
-        let filter = cfg.sideslip.measurement_filter;
-        let beta = self
-            .sideslip_filter
-            .update(estimated_beta, filter, steering_time);
-        // The course turns at V̂κ̂ on the fitted circle; before the first fit and while a loss
-        // of grip slides the car off the circle the fit describes, at the estimate's own
-        // course increments.
-        let course = sign * state.vy.atan2(state.vx);
-        let course_rate = kappa_est
-            .filter(|_| grip.recovery.is_none() && !passage)
-            .map_or_else(
-                || {
-                    self.course
-                        .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
-                },
-                |k| state.speed() * k,
-            );
-        self.course = Some(course);
-        let crossover = cfg.sideslip.yaw_rate_crossover;
-        let damped_beta = if crossover > 0.0 {
-            let blended = self.damping_blend.update(
-                estimated_beta,
-                sign * state.yaw_rate,
-                course_rate,
-                dt,
-                crossover,
-                steering_time,
-            );
-            self.damping_filter.update(blended, filter, steering_time)
+        // The loop acts once the estimate knows the sideslip to within `trusted_std`. Before
+        // that (the filter's start-up, a car near rest) the steering is the feedforward alone,
+        // and the loop's filters, reference model and PID wait.
+        let trusted = estimate
+            .sideslip_std()
+            .is_none_or(|std| std <= cfg.sideslip.trusted_std);
+        let (beta, steering_pid) = if trusted {
+            let filter = cfg.sideslip.measurement_filter;
+            let beta = self
+                .sideslip_filter
+                .update(estimated_beta, filter, steering_time);
+            // The course turns at V̂κ̂ on the fitted circle; before the first fit and while a loss
+            // of grip slides the car off the circle the fit describes, at the estimate's own
+            // course increments.
+            let course = sign * state.vy.atan2(state.vx);
+            let course_rate = kappa_est
+                .filter(|_| grip.recovery.is_none() && !passage)
+                .map_or_else(
+                    || {
+                        self.course
+                            .map_or(sign * state.yaw_rate, |last| wrap_angle(course - last) / dt)
+                    },
+                    |k| state.speed() * k,
+                );
+            self.course = Some(course);
+            let crossover = cfg.sideslip.yaw_rate_crossover;
+            let damped_beta = if crossover > 0.0 {
+                let blended = self.damping_blend.update(
+                    estimated_beta,
+                    sign * state.yaw_rate,
+                    course_rate,
+                    dt,
+                    crossover,
+                    steering_time,
+                );
+                self.damping_filter.update(blended, filter, steering_time)
+            } else {
+                beta
+            };
+            let tau = cfg.sideslip.reference_time;
+            // A path's sideslip profile is smooth already: its change this step passes the
+            // reference model without lag (the model smooths β_ref's steps, not the profile).
+            let profile_step = self
+                .sideslip_scale
+                .map_or(0.0, |last| grip.beta_ref * (scale - last));
+            self.sideslip_scale = Some(scale);
+            let beta_command = match self.beta_command {
+                Some(previous) if tau > 0.0 => {
+                    let moved = previous + profile_step;
+                    moved + steering_time / (tau + steering_time) * (beta_ref - moved)
+                }
+                Some(_) => beta_ref,
+                // A car that starts from (near) rest has no sideslip to start from: it drives straight.
+                None if tau > 0.0 && state.speed() > cfg.outer.min_speed => beta,
+                None if tau > 0.0 => 0.0,
+                None => beta_ref,
+            };
+            self.beta_command = Some(beta_command);
+            let beta_error = wrap_angle(beta - beta_command);
+            // e = β − β_ref is measurement − setpoint: the PID's measurement (which only its
+            // derivative reads) is −β.
+            let steering_pid = self
+                .sideslip_pid
+                .update(beta_error, -damped_beta, steering_time)
+                .scaled(steering_unit);
+            (beta, steering_pid)
         } else {
-            beta
+            self.course = None;
+            self.beta_command = None;
+            (estimated_beta, PidOutput::default())
         };
-        let tau = cfg.sideslip.reference_time;
-        // A path's sideslip profile is smooth already: its change this step passes the
-        // reference model without lag (the model smooths β_ref's steps, not the profile).
-        let profile_step = self
-            .sideslip_scale
-            .map_or(0.0, |last| grip.beta_ref * (scale - last));
-        self.sideslip_scale = Some(scale);
-        let beta_command = match self.beta_command {
-            Some(previous) if tau > 0.0 => {
-                let moved = previous + profile_step;
-                moved + steering_time / (tau + steering_time) * (beta_ref - moved)
-            }
-            Some(_) => beta_ref,
-            // A car that starts from (near) rest has no sideslip to start from: it drives straight.
-            None if tau > 0.0 && state.speed() > cfg.outer.min_speed => beta,
-            None if tau > 0.0 => 0.0,
-            None => beta_ref,
-        };
-        self.beta_command = Some(beta_command);
-        let beta_error = wrap_angle(beta - beta_command);
-        // e = β − β_ref is measurement − setpoint: the PID's measurement (which only its
-        // derivative reads) is −β.
-        let steering_pid = self
-            .sideslip_pid
-            .update(beta_error, -damped_beta, steering_time)
-            .scaled(steering_unit);
         let steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
 
@@ -1312,6 +1338,51 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    /// Until the estimate knows the sideslip to `trusted_std`, the steering is the
+    /// feedforward: a start-up's noisy velocity does not swing it from lock to lock.
+    #[test]
+    fn the_sideslip_loop_waits_for_a_known_sideslip() {
+        use crate::estimate::friction::FrictionEstimate;
+        use crate::estimate::kalman::StateCovariance;
+        // The start of the paper's task, 0.3 rad of sideslip off straight ahead.
+        let state = VehicleState {
+            x: -1.0,
+            y: -11.0,
+            vx: 1.0,
+            vy: 0.3,
+            ..VehicleState::default()
+        };
+        let second_command = |velocity_std: f64| {
+            let mut covariance = StateCovariance::identity() * 1e-8;
+            covariance[(3, 3)] = velocity_std * velocity_std;
+            covariance[(4, 4)] = velocity_std * velocity_std;
+            let estimate = Estimate {
+                t: 0.0,
+                state,
+                covariance: Some(covariance),
+                curvature: None,
+                friction: FrictionEstimate {
+                    mu: 0.12,
+                    ..FrictionEstimate::default()
+                },
+            };
+            // The first trusted step starts the reference model at the car's own sideslip;
+            // the second moves it toward β_ref.
+            let mut controller = built(ControllerConfig::default());
+            controller.step(&estimate);
+            let out = controller.step(&Estimate { t: 0.01, ..estimate });
+            (out.command.steering, out.telemetry.steering_ff, estimate.sideslip_std())
+        };
+        // σ_β ≈ 0.96 rad: the feedforward alone.
+        let (steering, feedforward, std) = second_command(1.0);
+        assert!(std.unwrap() > 0.9, "{std:?}");
+        assert_eq!(steering, feedforward);
+        // σ_β ≈ 0.001 rad: the loop acts on the sideslip.
+        let (steering, feedforward, std) = second_command(0.001);
+        assert!(std.unwrap() < 0.002, "{std:?}");
+        assert!((steering - feedforward).abs() > 0.01, "{steering} {feedforward}");
     }
 
     #[test]

@@ -49,6 +49,7 @@ impl ControllerConfig {
                 measurement_filter: 0.0,
                 yaw_rate_crossover: 0.0,
                 reference_time: 0.0,
+                trusted_std: f64::INFINITY,
                 steering_min: -PI / 8.0,
                 steering_max: PI / 8.0,
             },
@@ -119,6 +120,7 @@ impl ControllerConfig {
                 measurement_filter: 0.0,
                 yaw_rate_crossover: 0.0,
                 reference_time: 0.0,
+                trusted_std: f64::INFINITY,
                 ..SideslipLoop::default()
             },
             curvature: CurvatureLoop {

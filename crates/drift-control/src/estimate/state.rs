@@ -286,10 +286,38 @@ impl StateEstimator {
     }
 }
 
-/// Indices of ẍ and ÿ in the filter's [`StateVector`](crate::estimate::kalman::StateVector).
+/// Indices of ψ, ẋ, ẏ, ẍ and ÿ in the filter's
+/// [`StateVector`](crate::estimate::kalman::StateVector).
+const YAW: usize = 2;
+/// See [`YAW`].
+const VELOCITY_X: usize = 3;
+/// See [`YAW`].
+const VELOCITY_Y: usize = 4;
+/// See [`YAW`].
 const ACCELERATION_X: usize = 6;
-/// See [`ACCELERATION_X`].
+/// See [`YAW`].
 const ACCELERATION_Y: usize = 7;
+
+impl Estimate {
+    /// The standard deviation of the sideslip β = χ − ψ that the covariance gives \[rad\]:
+    /// the course χ's, (n·Σ_v·n)/V² with n the unit normal to the velocity, and the yaw's,
+    /// which the filter keeps uncorrelated (its axes are independent). Unbounded at rest;
+    /// `None` for a state given from elsewhere (known exactly).
+    #[must_use]
+    pub fn sideslip_std(&self) -> Option<f64> {
+        let p = self.covariance?;
+        let s = &self.state;
+        let speed = s.speed();
+        if speed == 0.0 {
+            return Some(f64::INFINITY);
+        }
+        let (nx, ny) = (-s.vy / speed, s.vx / speed);
+        let course = nx * nx * p[(VELOCITY_X, VELOCITY_X)]
+            + 2.0 * nx * ny * p[(VELOCITY_X, VELOCITY_Y)]
+            + ny * ny * p[(VELOCITY_Y, VELOCITY_Y)];
+        Some((course / (speed * speed) + p[(YAW, YAW)]).sqrt())
+    }
+}
 
 /// The friction estimate before the first fit: μ at `grip`'s initial value, not excited.
 fn initial_friction(grip: &GripSource) -> FrictionEstimate {
@@ -539,6 +567,31 @@ mod tests {
         });
         assert!(settled.abs() < 0.03, "{settled}");
         assert!(unsettled < -0.1, "{unsettled}");
+    }
+
+    #[test]
+    fn the_sideslip_deviation_adds_the_courses_and_the_yaws() {
+        let mut covariance = StateCovariance::zeros();
+        // 0.03 m/s across a 2 m/s velocity along x, 0.5 m/s along it (which leaves β alone).
+        covariance[(VELOCITY_Y, VELOCITY_Y)] = 0.03 * 0.03;
+        covariance[(VELOCITY_X, VELOCITY_X)] = 0.5 * 0.5;
+        covariance[(YAW, YAW)] = 0.02 * 0.02;
+        let moving = VehicleState {
+            vx: 2.0,
+            ..VehicleState::default()
+        };
+        let estimate = |state: VehicleState, covariance| Estimate {
+            t: 0.0,
+            state,
+            covariance,
+            curvature: None,
+            friction: FrictionEstimate::default(),
+        };
+        let std = estimate(moving, Some(covariance)).sideslip_std().unwrap();
+        assert!((std - 0.015_f64.hypot(0.02)).abs() < 1e-12, "{std}");
+        let at_rest = estimate(VehicleState::default(), Some(covariance));
+        assert_eq!(at_rest.sideslip_std(), Some(f64::INFINITY));
+        assert_eq!(estimate(moving, None).sideslip_std(), None);
     }
 
     #[test]
