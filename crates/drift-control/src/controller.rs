@@ -722,7 +722,7 @@ impl DriftController {
             });
         }
         non_negative("sideslip.reference_time", s.reference_time)?;
-        if !(s.trusted_std > 0.0) {
+        if s.trusted_std.is_nan() || s.trusted_std <= 0.0 {
             return Err(Error::InvalidParameter {
                 name: "sideslip.trusted_std".into(),
                 value: s.trusted_std,
@@ -1372,8 +1372,15 @@ mod tests {
             // the second moves it toward β_ref.
             let mut controller = built(ControllerConfig::default());
             controller.step(&estimate);
-            let out = controller.step(&Estimate { t: 0.01, ..estimate });
-            (out.command.steering, out.telemetry.steering_ff, estimate.sideslip_std())
+            let out = controller.step(&Estimate {
+                t: 0.01,
+                ..estimate
+            });
+            (
+                out.command.steering,
+                out.telemetry.steering_ff,
+                estimate.sideslip_std(),
+            )
         };
         // σ_β ≈ 0.96 rad: the feedforward alone.
         let (steering, feedforward, std) = second_command(1.0);
@@ -1382,7 +1389,10 @@ mod tests {
         // σ_β ≈ 0.001 rad: the loop acts on the sideslip.
         let (steering, feedforward, std) = second_command(0.001);
         assert!(std.unwrap() < 0.002, "{std:?}");
-        assert!((steering - feedforward).abs() > 0.01, "{steering} {feedforward}");
+        assert!(
+            (steering - feedforward).abs() > 0.01,
+            "{steering} {feedforward}"
+        );
     }
 
     #[test]
