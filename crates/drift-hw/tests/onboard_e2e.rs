@@ -137,11 +137,34 @@ struct Setup {
     onboard_edits: Vec<(&'static str, &'static str)>,
     /// Replacements in the simulated car's configuration only.
     sitl_edits: Vec<(&'static str, &'static str)>,
-    /// The excitation manoeuvre on the rc10 (config/sitl_excite.toml on
-    /// scenarios/rc10_excite.toml's car) instead of the fixed-circle drift (config/sitl_car.toml
-    /// on scenarios/fixed_circle.toml's).
-    excite: bool,
+    /// What the car drives.
+    task: Task,
 }
+
+/// What the simulated car and the onboard program drive.
+#[derive(Default, Clone, Copy, PartialEq)]
+enum Task {
+    /// The fixed-circle drift: config/sitl_car.toml on scenarios/fixed_circle.toml's car.
+    #[default]
+    FixedCircle,
+    /// The excitation manoeuvre on the rc10: config/sitl_excite.toml on
+    /// scenarios/rc10_excite.toml's car.
+    Excite,
+    /// The figure-eight of scenarios/figure_eight.toml (its realistic actuators on the
+    /// simulated car), with config/sitl_car.toml's `[task]` replaced by the scenario's, its
+    /// geofence widened to the figure, and `[actuators]` for the controller to model.
+    FigureEight,
+}
+
+/// The `[task]` of config/sitl_car.toml, and the figure-eight's of scenarios/figure_eight.toml.
+const CIRCLE_TASK: &str = "[task]\nradius = 10.0                                  # [m]\n\
+    center = { kind = \"fixed\", x = 0.0, y = 0.0 }  # [m]\n";
+/// config/sitl_car.toml's geofence, and one about the figure-eight's two circles (x within
+/// ±10 m, y within ±20 m, the start at y 21 m) [m].
+const CIRCLE_FENCE: &str = "y_min = -20.0, y_max = 20.0 }";
+const FIGURE_EIGHT_FENCE: &str = "y_min = -30.0, y_max = 30.0 }";
+const FIGURE_EIGHT_TASK: &str = "[task]\nkind = \"figure_eight\"\nradius = 10.0\n\
+    start = { x = 0.0, y = 0.0, heading = 0.0 }\ndirection = \"counter_clockwise\"\n";
 
 impl Setup {
     fn drive(duration: f64) -> Self {
@@ -173,13 +196,27 @@ impl Rig {
         let heartbeat_port = free_port();
         let command_port = free_port();
         let link = dir.path().join("vesc");
-        let (config, scenario) = if setup.excite {
-            ("config/sitl_excite.toml", "scenarios/rc10_excite.toml")
-        } else {
-            ("config/sitl_car.toml", "scenarios/fixed_circle.toml")
+        let (config, scenario) = match setup.task {
+            Task::FixedCircle => ("config/sitl_car.toml", "scenarios/fixed_circle.toml"),
+            Task::Excite => ("config/sitl_excite.toml", "scenarios/rc10_excite.toml"),
+            Task::FigureEight => ("config/sitl_car.toml", "scenarios/figure_eight.toml"),
         };
-        let config = std::fs::read_to_string(repo(config))
-            .unwrap()
+        let mut config = std::fs::read_to_string(repo(config)).unwrap();
+        if setup.task == Task::FigureEight {
+            for (from, to) in [
+                (CIRCLE_TASK, FIGURE_EIGHT_TASK),
+                (CIRCLE_FENCE, FIGURE_EIGHT_FENCE),
+            ] {
+                assert!(
+                    config.contains(from),
+                    "config/sitl_car.toml has no {from:?}"
+                );
+                config = config.replace(from, to);
+            }
+            // The controller models the actuators the simulated car applies (the scenario's).
+            config.push_str("\n[actuators]\nkind = \"realistic\"\n");
+        }
+        let config = config
             .replace("/tmp/drift-sitl-vesc", link.to_str().unwrap())
             .replace(
                 "command_port = 51510",
@@ -468,6 +505,101 @@ fn holds_the_fixed_circle_drift_and_stops_cleanly_on_sigint() {
     assert_stop_line(&rig, "shutdown: SIGINT");
 }
 
+/// How long the figure-eight is driven: its first lobe, up to the passage \[s\].
+const FIRST_LOBE: f64 = 9.0;
+
+/// The figure-eight over the wire protocols (issue 13): the onboard program reads the path
+/// from car.toml and drives the simulated full-size car (scenarios/figure_eight.toml, its
+/// realistic actuators) through the first lobe as the simulator's own runs of that scenario
+/// do, their controller steering within the car's servo range as the car's does. The passage
+/// that follows is not compared: the controller spins there in the simulator as well
+/// (docs/tuning.md, "Paths").
+#[test]
+fn drives_the_first_lobe_of_the_figure_eight_as_the_simulator_does() {
+    let _rig = crate::serial_pty::pty_lock();
+    let stalls = ["watchdog", "mocap_lost", "vesc_lost"];
+    for attempt in 1..=2 {
+        let mut rig = Rig::start(Setup {
+            task: Task::FigureEight,
+            ..Setup::drive(FIRST_LOBE + 3.0)
+        });
+        // The car is released at its first SET_RPM, about a second after the deadman is held.
+        sleep_until(rig.running_at + Duration::from_secs_f64(1.2 + FIRST_LOBE));
+        rig.signal(&rig.onboard, "INT");
+        let status = wait_child(&mut rig.onboard, 5.0, "drift-onboard after SIGINT");
+        assert!(status.success(), "{status}\n{}", rig.logs());
+        rig.wait_sitl(10.0);
+        let log = read_log("complete", &rig.path("car.mcap"));
+        let stops = reasons(&log);
+        if stops.iter().any(|r| stalls.contains(&r.as_str())) && attempt == 1 {
+            println!("drive 1 was stopped by {stops:?} (a machine stall): driving again");
+            continue;
+        }
+        assert_eq!(stops, ["shutdown"], "{log}");
+        let truth = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
+        let wire = first_lobe(&truth);
+        let (min, max) = OnboardConfig::load(&rig.path("onboard.toml"))
+            .unwrap()
+            .car()
+            .steering_range();
+        // The simulator over its noise seeds 1-8: the drive over the wire is no worse than the
+        // worst of them.
+        let simulated: Vec<(f64, f64)> = (1..=8)
+            .map(|seed| first_lobe(&simulate_figure_eight(min, max, seed)))
+            .collect();
+        let range = |f: fn(&(f64, f64)) -> f64| {
+            let values = simulated.iter().map(f);
+            (
+                values.clone().fold(f64::INFINITY, f64::min),
+                values.fold(0.0, f64::max),
+            )
+        };
+        let (lateral, beta) = (range(|s| s.0), range(|s| s.1));
+        println!(
+            "first lobe: |e| up to {:.2} m, |β − β_ref| up to {:.3} rad over the wire (drive \
+             {attempt}); {:.2}-{:.2} m, {:.3}-{:.3} rad in the simulator (seeds 1-8)",
+            wire.0, wire.1, lateral.0, lateral.1, beta.0, beta.1
+        );
+        assert!(
+            wire.0 <= lateral.1 + 0.3 && wire.1 <= beta.1 + 0.05,
+            "over the wire {wire:?}, in the simulator {simulated:?}\n{}",
+            rig.logs()
+        );
+        return;
+    }
+}
+
+/// The largest lateral error \[m\] and sideslip error \[rad\] of `rows` over the figure-eight's
+/// first lobe (from 4 s, once the drift has built, to 8 s, before the passage).
+fn first_lobe(rows: &[drift_io::trace::TraceRow]) -> (f64, f64) {
+    let lobe: Vec<_> = rows.iter().filter(|r| (4.0..=8.0).contains(&r.t)).collect();
+    assert!(lobe.len() > 300, "{} rows from 4 to 8 s", lobe.len());
+    let largest = |f: &dyn Fn(&drift_io::trace::TraceRow) -> f64| {
+        lobe.iter().map(|r| f(r).abs()).fold(0.0, f64::max)
+    };
+    (
+        largest(&|r| r.lateral_error),
+        largest(&|r| r.beta - r.beta_ref),
+    )
+}
+
+/// The simulator's run of scenarios/figure_eight.toml over the first lobe with noise seed
+/// `seed`, its controller steering within [`min`, `max`] \[rad\].
+fn simulate_figure_eight(min: f64, max: f64, seed: u64) -> Vec<drift_io::trace::TraceRow> {
+    let path = repo("scenarios/figure_eight.toml");
+    let text = format!(
+        "{}\n[controller.overrides.sideslip]\nsteering_min = {min}\nsteering_max = {max}\n",
+        read(&path)
+    );
+    let mut scenario = drift_io::scenario::ScenarioFile::parse(&text, &path)
+        .and_then(|f| f.validate(&text, &path))
+        .unwrap()
+        .with_duration(FIRST_LOBE + 1.0)
+        .unwrap();
+    scenario.seed = seed;
+    drift_sim::runner::run(&scenario).unwrap().rows
+}
+
 /// The program's stderr has the stop line (issue 14 item 6) with `what` (the reason and its
 /// words), the last pose and the VESC's last report.
 fn assert_stop_line(rig: &Rig, what: &str) {
@@ -705,7 +837,7 @@ fn drives_the_excitation_script_and_stops_when_the_deadman_is_released() {
     let stalls = ["watchdog", "mocap_lost", "vesc_lost"];
     for attempt in 1..=2 {
         let mut rig = Rig::start(Setup {
-            excite: true,
+            task: Task::Excite,
             ..Setup::drive(EXCITE_DRIVE + 2.0)
         });
         // The car is released at its first SET_RPM, about a second after the deadman is held.

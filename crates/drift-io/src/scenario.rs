@@ -348,7 +348,8 @@ impl SharedTables {
     /// Validates the shared tables of the file at `path` whose contents are `text`, with the
     /// same messages for a scenario and for the car's configuration; the default controller
     /// steers within the car's `steering_range` (min, max) \[rad\]
-    /// ([`within_steering_range`]).
+    /// ([`within_steering_range`]) and models the car's `actuators` (to predict over their
+    /// delay) unless its overrides set `actuators` themselves.
     ///
     /// # Errors
     /// A [`ScenarioError`] naming the full key path (`vehicle.params.mass`, `task.radius`,
@@ -358,6 +359,7 @@ impl SharedTables {
         task: &Task,
         controller: &ControllerChoice,
         steering_range: Option<(f64, f64)>,
+        actuators: &ActuatorModel,
         text: &str,
         path: &Path,
     ) -> Result<Self, ScenarioError> {
@@ -372,12 +374,15 @@ impl SharedTables {
                 ScenarioError::at_key(path, text, &format!("task.{key}"), message)
             }
         })?;
-        let config = within_steering_range(
+        let mut config = within_steering_range(
             controller.preset,
             &controller.overrides,
             controller.config_in(text, path)?,
             steering_range,
         );
+        if !controller.overrides.contains_key("actuators") {
+            config.actuators = *actuators;
+        }
         let controller = DriftController::new(config, vehicle, reference.clone())
             .map_err(|e| at(InvalidValue::control("controller.overrides", e)))?;
         Ok(Self {
@@ -915,6 +920,7 @@ impl ScenarioFile {
             &self.task,
             &self.controller,
             steering_range(&actuators, self.vehicle.preset),
+            &actuators,
             text,
             path,
         )?;
@@ -1021,13 +1027,9 @@ impl ScenarioFile {
             path.file_stem()
                 .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
         });
-        // The controller models the car's actuators (to predict over their delay) unless its
-        // overrides say otherwise.
         let mut controller = controller;
-        if !self.controller.overrides.contains_key("actuators") {
-            controller.actuators = actuators;
-        }
-        // Its filter is told the sensors' noise, each variance unless the overrides set it.
+        // The controller's filter is told the sensors' noise, each variance unless the
+        // overrides set it.
         if let Sensors::Realistic { mocap, imu } = self.sensors {
             let kalman_overrides = self
                 .controller

@@ -14,6 +14,11 @@
 //! period and the state estimator. The script's steering levels must lie within what the servo
 //! reaches ([`CarConfig::steering_range`]).
 //!
+//! The `[actuators]` table is the scenario's too ([`ActuatorChoice`]): on the car it says what
+//! the controller models of the car's own servo and speed loop (their dead time and lag, over
+//! which it predicts the state it acts on), not what drives the car. Without it the controller
+//! models none (`kind = "ideal"`).
+//!
 //! Errors name the file, the line, the key and its value ([`ConfigError`]), like the
 //! simulator's: the config is parsed, then validated once, and the controller (with its
 //! feedforward table) is built here, so that a file that loads is a file the car can run.
@@ -23,7 +28,9 @@ use std::path::{Path, PathBuf};
 
 use drift_control::DriftController;
 use drift_control::excite::{Excitation, ExciteParams};
-use drift_io::scenario::{ControllerChoice, SharedTables, Task, VehicleChoice, validate_excite};
+use drift_io::scenario::{
+    ActuatorChoice, ControllerChoice, SharedTables, Task, VehicleChoice, validate_excite,
+};
 use drift_model::Vehicle;
 use serde::{Deserialize, Serialize};
 
@@ -189,6 +196,9 @@ pub struct OnboardFile {
     /// The controller preset and overrides, as in a scenario.
     #[serde(default)]
     pub controller: ControllerChoice,
+    /// The car's servo and speed loop as the controller models them, as in a scenario.
+    #[serde(default)]
+    pub actuators: ActuatorChoice,
     /// Drive train and steering calibration.
     #[serde(default)]
     pub car: CarConfig,
@@ -377,11 +387,16 @@ impl OnboardConfig {
         // The scenario's tables, with the scenario's messages; the default controller steers
         // within what the servo reaches.
         file.car.validate().map_err(hw_error("car"))?;
+        let actuators = file
+            .actuators
+            .model(file.vehicle.preset)
+            .map_err(|(key, message)| fail(key, message))?;
         let shared = SharedTables::validate(
             &file.vehicle,
             &file.task,
             &file.controller,
             Some(file.car.steering_range()),
+            &actuators,
             text,
             path,
         )?;
@@ -488,6 +503,7 @@ impl OnboardConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use drift_model::{ActuatorModel, ActuatorParams};
 
     const SITL: &str = include_str!("../../../../config/sitl_car.toml");
     const CAR: &str = include_str!("../../../../config/car.toml");
@@ -547,6 +563,22 @@ mod tests {
             assert_eq!(c.controller().config().period, 0.01);
             assert_eq!(c.excite().is_some(), text == SITL_EXCITE);
         }
+    }
+
+    /// The controller models the actuators of the `[actuators]` table (the preset's figures
+    /// with any replaced), and none without it.
+    #[test]
+    fn the_controller_models_the_actuators_table() {
+        let modelled = |text: &str| load(text).unwrap().controller().config().actuators;
+        assert_eq!(modelled(SITL), ActuatorModel::Ideal);
+        let mut rc10 = ActuatorParams::rc10();
+        assert_eq!(modelled(CAR), ActuatorModel::Realistic(rc10));
+        let slower = CAR.replace(
+            "kind = \"realistic\"",
+            "kind = \"realistic\"\nsteering = { dead_time = 0.08 }",
+        );
+        rc10.steering.dead_time = 0.08;
+        assert_eq!(modelled(&slower), ActuatorModel::Realistic(rc10));
     }
 
     /// The commented `[excite]` block of `config/car.toml`, uncommented, loads: within the
@@ -652,6 +684,19 @@ mod tests {
             (
                 format!("{SITL}{EXCITE}").replace("hold = 1.5\n", ""),
                 "hold",
+                None,
+            ),
+            // The actuators' table, with the scenario's messages.
+            (
+                format!("{SITL}[actuators.steering]\ndead_time = 0.1\n"),
+                "`actuators.steering` does not apply to ideal actuators",
+                None,
+            ),
+            (
+                format!(
+                    "{SITL}[actuators]\nkind = \"realistic\"\nsteering = {{ dead_time = -0.1 }}\n"
+                ),
+                "actuators.steering.dead_time",
                 None,
             ),
             // Steering beyond the servo's reach, on either side.
