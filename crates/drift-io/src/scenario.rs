@@ -107,6 +107,13 @@ pub struct Ground {
 }
 
 impl Ground {
+    /// The tire under every car at every time, if the ground is one tire (no changes, no
+    /// patches): [`tire_at`](Self::tire_at) everywhere.
+    #[must_use]
+    pub fn uniform(&self) -> Option<TireModel> {
+        (self.changes.is_empty() && self.regions.is_empty()).then(|| self.tire.model())
+    }
+
     /// The tire under a car at (`x`, `y`) \[m\] at time `t` \[s\].
     #[must_use]
     pub fn tire_at(&self, t: f64, x: f64, y: f64) -> TireModel {
@@ -1618,5 +1625,29 @@ center = { kind = "fixed", x = 0.0, y = 0.0 }
         // Ideal actuators need nothing.
         let ideal = format!("{explicit}[actuators]\nkind = \"ideal\"\n");
         assert_eq!(*load_str(&ideal).unwrap().actuators(), ActuatorModel::Ideal);
+    }
+
+    #[test]
+    fn a_ground_of_one_tire_is_uniform_and_a_patch_or_a_change_is_not() {
+        let mut ground = Ground {
+            tire: GroundTire::Snow,
+            changes: Vec::new(),
+            regions: Vec::new(),
+        };
+        assert_eq!(ground.uniform(), Some(ground.tire_at(3.0, 40.0, -7.0)));
+        ground.changes.push(TireChange {
+            at: 1.0,
+            tire: GroundTire::Ice,
+        });
+        assert_eq!(ground.uniform(), None);
+        ground.changes.clear();
+        ground.regions.push(Region {
+            x_min: 0.0,
+            x_max: 1.0,
+            y_min: 0.0,
+            y_max: 1.0,
+            tire: GroundTire::Ice,
+        });
+        assert_eq!(ground.uniform(), None);
     }
 }

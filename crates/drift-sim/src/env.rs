@@ -170,6 +170,9 @@ pub struct Env {
     vehicle: Vehicle,
     rk4: Rk4,
     ground: Ground,
+    /// The ground's tire if it is one everywhere and always ([`Ground::uniform`]): the cars
+    /// then need no look-up and go through the model together.
+    uniform_tire: Option<TireModel>,
     /// The task.
     task: Task,
     initial: VehicleState,
@@ -256,6 +259,7 @@ impl Env {
             vehicle,
             rk4,
             ground: scenario.ground().clone(),
+            uniform_tire: scenario.ground().uniform(),
             task,
             initial: *scenario.initial(),
             period,
@@ -544,44 +548,38 @@ impl Env {
             for (i, (car, command)) in cars.iter_mut().zip(&commands).enumerate() {
                 let Some(command) = command else { continue };
                 car.applied = car.actuators.step(command);
-                let step = car.steps * u64::from(self.steps_per_control) + k;
-                #[expect(
-                    clippy::cast_precision_loss,
-                    reason = "step counts stay far below 2^52"
-                )]
-                let t0 = step as f64 * self.rk4.dt;
                 let s = &car.state;
-                tires[m] = self.ground.tire_at(t0, s.x, s.y);
+                if self.uniform_tire.is_none() {
+                    let step = car.steps * u64::from(self.steps_per_control) + k;
+                    #[expect(
+                        clippy::cast_precision_loss,
+                        reason = "step counts stay far below 2^52"
+                    )]
+                    let t0 = step as f64 * self.rk4.dt;
+                    tires[m] = self.ground.tire_at(t0, s.x, s.y);
+                }
                 states[m] = s.to_array();
                 inputs[m] = [car.applied.steering, car.applied.wheel_speed];
                 rows[m] = i;
                 m += 1;
             }
-            let mut start = 0;
-            while start < m {
-                let tire = tires[start];
-                let end = (start + 1..m).find(|&j| tires[j] != tire).unwrap_or(m);
-                if end - start == 1 {
-                    // One car alone: `step`, which `step_batch` equals bit for bit.
-                    let input = Actuation {
-                        steering: inputs[start][0],
-                        wheel_speed: inputs[start][1],
-                    };
-                    let state = VehicleState::from_array(states[start]);
-                    next[start] = self
-                        .vehicle
-                        .step(&state, &input, &tire, &self.rk4)
-                        .to_array();
-                } else {
-                    self.vehicle.step_batch(
-                        &states[start..end],
-                        &inputs[start..end],
-                        &tire,
-                        &self.rk4,
-                        &mut next[start..end],
-                    );
+            match &self.uniform_tire {
+                Some(tire) => self.advance(&states[..m], &inputs[..m], tire, &mut next[..m]),
+                None => {
+                    let mut start = 0;
+                    while start < m {
+                        let tire = tires[start];
+                        let end = (start + 1..m).find(|&j| tires[j] != tire).unwrap_or(m);
+                        let group = start..end;
+                        self.advance(
+                            &states[group.clone()],
+                            &inputs[group.clone()],
+                            &tire,
+                            &mut next[group],
+                        );
+                        start = end;
+                    }
                 }
-                start = end;
             }
             for (row, state) in rows[..m].iter().zip(&next) {
                 cars[*row].state = VehicleState::from_array(*state);
@@ -593,6 +591,32 @@ impl Env {
                 out[i] = self.observe(car, &mut obs[i]);
                 car.done = out[i].terminated || out[i].truncated;
             }
+        }
+    }
+
+    /// One RK4 step of every row of `states` under the same row of `inputs` on `tire`, into
+    /// `next`: [`Vehicle::step_batch`], or for one car alone [`Vehicle::step`], which it equals
+    /// bit for bit.
+    fn advance(
+        &self,
+        states: &[[f64; 6]],
+        inputs: &[[f64; 2]],
+        tire: &TireModel,
+        next: &mut [[f64; 6]],
+    ) {
+        if let ([state], [[steering, wheel_speed]], [one]) = (states, inputs, &mut *next) {
+            let input = Actuation {
+                steering: *steering,
+                wheel_speed: *wheel_speed,
+            };
+            let state = VehicleState::from_array(*state);
+            *one = self
+                .vehicle
+                .step(&state, &input, tire, &self.rk4)
+                .to_array();
+        } else {
+            self.vehicle
+                .step_batch(states, inputs, tire, &self.rk4, next);
         }
     }
 
