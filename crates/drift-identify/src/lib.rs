@@ -4,9 +4,10 @@
 //!
 //! The log's rows (the `/trace` of a `drift run` or `drift-onboard` MCAP log, read with
 //! [`drift_io::record::read_trace`]) are cut into windows of [`IdentifyParams::window`]
-//! seconds where the car drives. From the logged (estimated) state at each window's start the
-//! model's own step ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts
-//! the window under the logged input: the applied actuation where the log has it (the
+//! seconds where the car drives, each starting with the car moving (a standing car's
+//! estimated velocity is the filter's noise, from which no prediction measures the tire).
+//! From the logged (estimated) state at each window's start the model's own step
+//! ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts the window under the logged input: the applied actuation where the log has it (the
 //! simulator's), else the commands through the actuator model ([`Prior::actuators`]). Each
 //! window's initial state is free (an offset z_w from the logged one, weakly held to it): the
 //! logged state is an estimate, and its velocity errors would otherwise bias the fit. The

@@ -18,8 +18,9 @@ const STALE_FRAMES: f64 = 1.25;
 /// The quantile of the rows' pose ages taken as the usual age [-].
 const USUAL_AGE_QUANTILE: f64 = 0.1;
 
-/// A window is driving when its mean speed is at least this fraction of √(g·L), the car's
-/// own speed scale (0.17 m/s for the rc10 car, 0.53 m/s for the full-size one) [-].
+/// A window is driving when its first row's speed and its mean speed are at least this
+/// fraction of √(g·L), the car's own speed scale (0.17 m/s for the rc10 car, 0.53 m/s for
+/// the full-size one) [-].
 const MIN_FROUDE: f64 = 0.1;
 
 /// One log's rows as the fit needs them.
@@ -227,10 +228,19 @@ pub(crate) fn prepare(
         missing_rows += lost;
     }
     let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
-    let mut standing = 0usize;
+    let (mut standing, mut stood) = (0usize, 0usize);
     let mut windows = Vec::new();
     let mut i = 0;
     while i + steps < rows.len() {
+        // A window starts where the car drives. A standing car's estimated velocity is the
+        // filter's noise (centimetres per second), at the tire model's slip-speed floor,
+        // where that noise alone sets the slip angle: a prediction from it measures the noise,
+        // not the tire (a car's log stands from its start to the arm).
+        if states[i].speed() < min_speed {
+            stood += 1;
+            i += 1;
+            continue;
+        }
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
             i = g + 1;
@@ -255,8 +265,8 @@ pub(crate) fn prepare(
             windows.len(),
             format!(
                 "{duration:.1} s of rows every {period:.4} s, {long_gaps} gaps longer than \
-                 {long:.3} s, {missing_rows} rows missing, {standing} windows slower than \
-                 {min_speed:.2} m/s"
+                 {long:.3} s, {missing_rows} rows missing, {stood} rows standing and \
+                 {standing} windows slower than {min_speed:.2} m/s"
             ),
         ));
     }
@@ -323,6 +333,36 @@ mod tests {
                 tenth.predicted_rows
             );
         }
+    }
+
+    /// A car's log: the car stands for 0.5 s (its estimated velocity the filter's noise of
+    /// about 1 cm/s), then drives at 1 m/s.
+    #[test]
+    fn windows_start_where_the_car_drives() {
+        let rows: Vec<TraceRow> = (0..2050)
+            .map(|i| {
+                let t = f64::from(i) * 0.01;
+                let (x, vx, vy) = if i < 50 {
+                    (0.0, 0.01 * f64::from(i).sin(), 0.01 * f64::from(i).cos())
+                } else {
+                    (t - 0.5, 1.0, 0.0)
+                };
+                TraceRow {
+                    t,
+                    x,
+                    vx,
+                    vy,
+                    steering: 0.0,
+                    wheel_speed: 20.0,
+                    ..TraceRow::default()
+                }
+            })
+            .collect();
+        let vehicle = VehicleParams::rc10();
+        let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, 1.0, 0.1, 1).unwrap();
+        assert_eq!(p.windows.first(), Some(&(50, 100)), "{:?}", p.windows);
+        // Then one window per second of driving, the last ending within the log.
+        assert_eq!(p.windows.len(), 19);
     }
 
     #[test]
