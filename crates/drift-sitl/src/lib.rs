@@ -25,6 +25,9 @@
 //! (`drift-sim`) behind the car's wires (`drift-hw`), run as the `drift-sitl` binary or, in
 //! tests, on a thread of its own.
 
+mod noise;
+pub use noise::filter_mismatches;
+
 use std::collections::VecDeque;
 use std::net::SocketAddrV4;
 use std::path::{Path, PathBuf};

@@ -66,6 +66,9 @@ fn main() -> ExitCode {
             return ExitCode::from(EXIT_INVALID);
         }
     };
+    for line in drift_sitl::filter_mismatches(&scenario, &config) {
+        eprintln!("note: {line}");
+    }
     match simulate(&scenario, &config, cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
