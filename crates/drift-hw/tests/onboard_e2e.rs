@@ -137,6 +137,8 @@ struct Setup {
     onboard_edits: Vec<(&'static str, &'static str)>,
     /// Replacements in the simulated car's configuration only.
     sitl_edits: Vec<(&'static str, &'static str)>,
+    /// Replacements in the scenario's file (the simulated car's vehicle, ground, sensors).
+    scenario_edits: Vec<(&'static str, &'static str)>,
     /// The excitation manoeuvre on the rc10 (config/sitl_excite.toml on
     /// scenarios/rc10_excite.toml's car) instead of the fixed-circle drift (config/sitl_car.toml
     /// on scenarios/fixed_circle.toml's).
@@ -202,7 +204,17 @@ impl Rig {
         std::fs::write(&onboard_config, edit(&setup.onboard_edits)).unwrap();
         let log = |name: &str| std::fs::File::create(dir.path().join(name)).unwrap();
 
-        let mut scenario = drift_io::scenario::load(&repo(scenario)).unwrap();
+        let scenario_path = repo(scenario);
+        let text = (setup.scenario_edits.iter()).fold(
+            std::fs::read_to_string(&scenario_path).unwrap(),
+            |text, (from, to)| {
+                assert!(text.contains(from), "{from:?} is not in the scenario");
+                text.replace(from, to)
+            },
+        );
+        let mut scenario = drift_io::scenario::ScenarioFile::parse(&text, &scenario_path)
+            .and_then(|f| f.validate(&text, &scenario_path))
+            .unwrap();
         if setup.at_rest {
             let at_rest = VehicleState {
                 vx: 0.0,
@@ -850,6 +862,93 @@ fn check_excitation_log(rig: &Rig) {
 /// How far past the declared floor's edge the excitation's car may slide \[m\]: the
 /// simulator's largest (scenarios/README.md).
 const SLIDE_PAST_THE_EDGE: f64 = 1.6;
+
+/// How long the excitation drives for the identification from the car's log \[s\].
+const IDENTIFY_DRIVE: f64 = 40.0;
+
+/// The car identified from its own log (issue 16): 40 s of the excitation on a tire other
+/// than the prior's (B 8, C 1.6, D 0.55; the prior is the floor tire), the car standing for
+/// its first second as a car does until the arm. `drift_identify` on the car's log (no
+/// applied input: the commands replayed through the rc10's actuators) starts no window on
+/// the standing car and finds B, C, D and I_z within 10 % (-3.1 % to +2.1 % in the runs
+/// measured). With the car's filter told the filter's default variances instead of its
+/// sensors' noise (`config/sitl_excite.toml` without `[controller.overrides.kalman]`), B was
+/// 35 % off; a window started on the standing car held a fit of 60 s at the prior (B 26 %
+/// off) when the arm fell some tens of milliseconds into it. A drive stopped by a stall of
+/// this shared machine is driven once more.
+#[test]
+fn the_car_log_of_the_excitation_identifies_another_tire() {
+    use drift_identify::{IdentifyParams, Log, Prior, identify};
+    use drift_model::{ActuatorModel, ActuatorParams, TireParams, VehicleParams};
+    let _rig = crate::serial_pty::pty_lock();
+    let truth = TireParams {
+        b: 8.0,
+        c: 1.6,
+        d: 0.55,
+    };
+    for attempt in 1..=2 {
+        let mut rig = Rig::start(Setup {
+            excite: true,
+            scenario_edits: vec![(
+                "tire = { kind = \"rc_floor\" }",
+                "tire = { kind = \"pacejka\", b = 8.0, c = 1.6, d = 0.55 }",
+            )],
+            ..Setup::drive(IDENTIFY_DRIVE)
+        });
+        rig.wait_sitl(IDENTIFY_DRIVE + 30.0);
+        wait_child(&mut rig.onboard, 10.0, "drift-onboard");
+        let rows = drift_io::record::read_trace(&rig.path("car.mcap")).unwrap();
+        let driving: Vec<f64> = (rows.iter())
+            .filter(|r| r.wheel_speed > 0.0)
+            .map(|r| r.t)
+            .collect();
+        let driven = driving.last().unwrap() - driving[0];
+        if driven < IDENTIFY_DRIVE - 1.0 && attempt == 1 {
+            println!("drive 1 stopped after {driven:.1} s (a machine stall): driving again");
+            continue;
+        }
+        let stood = driving[0] - rows[0].t;
+        println!("the car stood {stood:.2} s, then drove {driven:.1} s");
+        assert!(stood > 0.5, "{stood} s");
+        let prior = Prior {
+            vehicle: VehicleParams::rc10(),
+            tire: TireParams::RC_FLOOR,
+            actuators: ActuatorModel::Realistic(ActuatorParams::rc10()),
+        };
+        let log = [Log {
+            name: "car.mcap",
+            rows: &rows,
+        }];
+        let fit = identify(&log, &prior, &IdentifyParams::default()).unwrap();
+        assert_eq!(fit.replayed, ["car.mcap"]);
+        let first = (fit.windows.iter()).fold(f64::INFINITY, |t, w| t.min(w.start));
+        println!(
+            "the first window starts {:.2} s after the arm",
+            first - driving[0]
+        );
+        assert!(first > driving[0], "a window starts on the standing car");
+        let e = [
+            fit.tire.b / truth.b - 1.0,
+            fit.tire.c / truth.c - 1.0,
+            fit.tire.d / truth.d - 1.0,
+            fit.vehicle.yaw_inertia / prior.vehicle.yaw_inertia - 1.0,
+        ];
+        println!(
+            "B, C, D, I_z off by {:+.1} %, {:+.1} %, {:+.1} %, {:+.1} % ({} windows)",
+            100.0 * e[0],
+            100.0 * e[1],
+            100.0 * e[2],
+            100.0 * e[3],
+            fit.windows.len()
+        );
+        assert!(
+            e.iter().all(|e| e.abs() < 0.10),
+            "relative errors B, C, D, I_z {e:?}: {fit:?}\n{}",
+            rig.logs()
+        );
+        return;
+    }
+}
 
 /// A car at rest that never drove (the operator lets go at once): SIGINT ends the stop sequence after
 /// its 20 neutral frames, as soon as the VESC reports the wheels still (issue 14 item 5).
