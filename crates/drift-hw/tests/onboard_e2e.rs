@@ -870,8 +870,8 @@ const IDENTIFY_DRIVE: f64 = 40.0;
 /// than the prior's (B 8, C 1.6, D 0.55; the prior is the floor tire), the car standing for
 /// its first second as a car does until the arm. `drift_identify` on the car's log (no
 /// applied input: the commands replayed through the rc10's actuators) starts no window on
-/// the standing car and finds B, C, D and I_z within 10 % (-3.1 % to +2.1 % in the runs
-/// measured). With the car's filter told the filter's default variances instead of its
+/// the standing car under the neutral command (none before its last row at rest before the
+/// arm) and finds B, C, D and I_z within 10 %. With the car's filter told the filter's default variances instead of its
 /// sensors' noise (`config/sitl_excite.toml` without `[controller.overrides.kalman]`), B was
 /// 35 % off; a window started on the standing car held a fit of 60 s at the prior (B 26 %
 /// off) when the arm fell some tens of milliseconds into it. A drive stopped by a stall of
@@ -921,12 +921,17 @@ fn the_car_log_of_the_excitation_identifies_another_tire() {
         }];
         let fit = identify(&log, &prior, &IdentifyParams::default()).unwrap();
         assert_eq!(fit.replayed, ["car.mcap"]);
+        // The windows start from the last row at rest before the arm on.
+        let arm = rows.iter().position(|r| r.wheel_speed > 0.0).unwrap();
         let first = (fit.windows.iter()).fold(f64::INFINITY, |t, w| t.min(w.start));
         println!(
             "the first window starts {:.2} s after the arm",
-            first - driving[0]
+            first - rows[arm].t
         );
-        assert!(first > driving[0], "a window starts on the standing car");
+        assert!(
+            first >= rows[arm - 1].t,
+            "a window starts on the standing car"
+        );
         let e = [
             fit.tire.b / truth.b - 1.0,
             fit.tire.c / truth.c - 1.0,

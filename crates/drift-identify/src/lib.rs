@@ -4,15 +4,16 @@
 //!
 //! The log's rows (the `/trace` of a `drift run` or `drift-onboard` MCAP log, read with
 //! [`drift_io::record::read_trace`]) are cut into windows of [`IdentifyParams::window`]
-//! seconds where the car drives, each starting with the car moving (a standing car's
-//! estimated velocity is the filter's noise, from which no prediction measures the tire).
-//! From the logged (estimated) state at each window's start the model's own step
-//! ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts the window under the logged input: the applied actuation where the log has it (the
-//! simulator's), else the commands through the actuator model ([`Prior::actuators`]). Each
-//! window's initial state is free (an offset z_w from the logged one, weakly held to it): the
-//! logged state is an estimate, and its velocity errors would otherwise bias the fit. The
-//! residuals are the predicted minus the logged poses, x and y \[m\] weighted by 1/s_p and
-//! the yaw \[rad\] by 1/s_ψ. Levenberg–Marquardt minimises
+//! seconds where the car is driven (its wheels commanded: a car's log stands under the
+//! neutral command until the arm, its estimated velocity the filter's noise) and drives. From
+//! the logged (estimated) state at each window's start the model's own step
+//! ([`drift_model::Vehicle::step`], RK4 over each logged interval) predicts the window under
+//! the logged input: the applied actuation where the log has it (the simulator's), else the
+//! commands through the actuator model ([`Prior::actuators`]). Each window's initial state
+//! is free (an offset z_w from the logged one, weakly held to it): the logged state is an
+//! estimate, and its velocity errors would otherwise bias the fit. The residuals are the
+//! predicted minus the logged poses, x and y \[m\] weighted by 1/s_p and the yaw \[rad\] by
+//! 1/s_ψ. Levenberg–Marquardt minimises
 //!
 //! ```text
 //! J(θ, z) = Σ |r(θ, z_w)|² + Σ_i ((θ_i − θ_prior,i) / σ_prior)² + Σ_w |z_w|²_Z,

@@ -15,12 +15,15 @@ const GAP_FACTOR: f64 = 1.5;
 /// frame intervals [-]. A row's pose is normally up to one interval older than the usual age.
 const STALE_FRAMES: f64 = 1.25;
 
+/// A per-pose increment below this many times their median spans no lost frame [-] (one
+/// lost frame makes it at least 4/3 of the interval where up to three poses were fused).
+const ONE_FRAME: f64 = 1.25;
+
 /// The quantile of the rows' pose ages taken as the usual age [-].
 const USUAL_AGE_QUANTILE: f64 = 0.1;
 
-/// A window is driving when its first row's speed and its mean speed are at least this
-/// fraction of √(g·L), the car's own speed scale (0.17 m/s for the rc10 car, 0.53 m/s for
-/// the full-size one) [-].
+/// A window is driving when its mean speed is at least this fraction of √(g·L), the car's
+/// own speed scale (0.17 m/s for the rc10 car, 0.53 m/s for the full-size one) [-].
 const MIN_FROUDE: f64 = 0.1;
 
 /// One log's rows as the fit needs them.
@@ -65,33 +68,43 @@ pub struct FrameCoverage {
     pub predicted_rows: usize,
 }
 
+/// The sums of the time increments \[s\] and of the poses fused [-] of `increments`.
+fn sum(increments: impl Iterator<Item = (f64, f64)>) -> (f64, f64) {
+    increments.fold((0.0, 0.0), |(t, n), (dt, dn)| (t + dt, n + dn))
+}
+
 /// The frame coverage of `rows` and which rows were predicted across a lost frame; `None`
 /// (and no row predicted) for a log without pose times and counts.
 ///
-/// The frames' interval is the median, over rows that fused new poses, of the newest pose's
-/// time increment per pose fused (robust to losses of fewer than half the frames); the
-/// frames expected are the span of the pose times over it. A row is predicted when its pose
-/// is older than the rows' usual age by more than [`STALE_FRAMES`] intervals.
+/// The frames' interval is the newest pose's time increment per pose fused, over the rows
+/// that fused new poses with an increment per pose below [`ONE_FRAME`] times the median
+/// (robust to losses of fewer than half the frames, and to capture times on a coarser clock:
+/// `drift-sitl` captures on its 1 ms physics steps, 8 or 9 ms apart at 120 Hz, whose median
+/// alone would count 4 % of the frames lost); the frames expected are the span of the pose
+/// times over it. A row is predicted when its pose is older than the rows' usual age by more
+/// than [`STALE_FRAMES`] intervals.
 fn frame_coverage(rows: &[TraceRow]) -> (Option<FrameCoverage>, Vec<bool>) {
     let known: Vec<&TraceRow> = (rows.iter())
         .filter(|r| r.pose_time.is_finite() && r.poses.is_finite())
         .collect();
-    // Per-pose time increments, and the poses fused, over consecutive rows (a count that
-    // falls, a filter restarted, starts afresh).
-    let (mut per_pose, mut fused, mut span) = (Vec::new(), 0.0, 0.0);
-    for w in known.windows(2) {
-        let (dt, dn) = (w[1].pose_time - w[0].pose_time, w[1].poses - w[0].poses);
-        if dn >= 1.0 && dt > 0.0 {
-            per_pose.push(dt / dn);
-            fused += dn;
-            span += dt;
-        }
-    }
-    if per_pose.is_empty() {
+    // Time increments of the newest pose and the poses fused, over consecutive rows (a count
+    // that falls, a filter restarted, starts afresh).
+    let increments: Vec<(f64, f64)> = (known.windows(2))
+        .map(|w| (w[1].pose_time - w[0].pose_time, w[1].poses - w[0].poses))
+        .filter(|&(dt, dn)| dn >= 1.0 && dt > 0.0)
+        .collect();
+    if increments.is_empty() {
         return (None, vec![false; rows.len()]);
     }
+    let (span, fused) = sum(increments.iter().copied());
+    let mut per_pose: Vec<f64> = increments.iter().map(|(dt, dn)| dt / dn).collect();
     per_pose.sort_by(f64::total_cmp);
-    let interval = per_pose[per_pose.len() / 2];
+    let one_frame = ONE_FRAME * per_pose[per_pose.len() / 2];
+    let (within, poses) = sum(increments
+        .iter()
+        .copied()
+        .filter(|(dt, dn)| dt / dn < one_frame));
+    let interval = within / poses;
     let mut ages: Vec<f64> = known.iter().map(|r| r.t - r.pose_time).collect();
     ages.sort_by(f64::total_cmp);
     #[expect(
@@ -212,8 +225,20 @@ pub(crate) fn prepare(
     let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
 
     let min_speed = MIN_FROUDE * (vehicle.gravity * vehicle.wheelbase()).sqrt();
+    // A row is usable where the car is driven: its state and input finite, its wheels
+    // commanded (the car's neutral command, a brake, logs 0 rad/s), or the last row before
+    // they are (the rest a launch starts from, as a simulator's log starts). A car's log
+    // stands under the neutral command from its start to the arm and after each stop: there
+    // its estimated velocity is the filter's noise (about 1 cm/s), at the tire model's
+    // slip-speed floor where that noise alone sets the slip angle, and a brake current is no
+    // wheel speed.
+    let commanded = |i: usize| rows.get(i).is_some_and(|r| r.wheel_speed != 0.0);
+    let driven = |i: usize| commanded(i) || commanded(i + 1);
     let usable_row = |i: usize| {
-        states[i].is_finite() && inputs[i].steering.is_finite() && inputs[i].wheel_speed.is_finite()
+        states[i].is_finite()
+            && inputs[i].steering.is_finite()
+            && inputs[i].wheel_speed.is_finite()
+            && driven(i)
     };
     let gap = GAP_FACTOR * period;
     let long = gap.max(max_gap);
@@ -228,19 +253,10 @@ pub(crate) fn prepare(
         missing_rows += lost;
     }
     let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
-    let (mut standing, mut stood) = (0usize, 0usize);
+    let mut standing = 0usize;
     let mut windows = Vec::new();
     let mut i = 0;
     while i + steps < rows.len() {
-        // A window starts where the car drives. A standing car's estimated velocity is the
-        // filter's noise (centimetres per second), at the tire model's slip-speed floor,
-        // where that noise alone sets the slip angle: a prediction from it measures the noise,
-        // not the tire (a car's log stands from its start to the arm).
-        if states[i].speed() < min_speed {
-            stood += 1;
-            i += 1;
-            continue;
-        }
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
             i = g + 1;
@@ -261,12 +277,13 @@ pub(crate) fn prepare(
     }
     if windows.len() < min_windows {
         let duration = t[t.len() - 1] - t[0];
+        let neutral = (0..rows.len()).filter(|&i| !driven(i)).count();
         return Err(too_short(
             windows.len(),
             format!(
                 "{duration:.1} s of rows every {period:.4} s, {long_gaps} gaps longer than \
-                 {long:.3} s, {missing_rows} rows missing, {stood} rows standing and \
-                 {standing} windows slower than {min_speed:.2} m/s"
+                 {long:.3} s, {missing_rows} rows missing, {neutral} rows under the neutral \
+                 command (0 rad/s), {standing} windows slower than {min_speed:.2} m/s"
             ),
         ));
     }
@@ -290,12 +307,18 @@ pub(crate) fn prepare(
 mod tests {
     use super::*;
 
-    /// Rows every 10 ms over `frames` frames every `interval` s, each row holding the newest
-    /// frame older than the 10 ms latency, frames `lost` never arriving.
-    fn rows(interval: f64, frames: u32, lost: impl Fn(u32) -> bool) -> Vec<TraceRow> {
+    /// Rows every 10 ms over `frames` frames every `interval` s, captured at `clock` of
+    /// their time, each row holding the newest frame older than the 10 ms latency, frames
+    /// `lost` never arriving.
+    fn rows(
+        interval: f64,
+        frames: u32,
+        clock: impl Fn(f64) -> f64,
+        lost: impl Fn(u32) -> bool,
+    ) -> Vec<TraceRow> {
         let arrived: Vec<f64> = (0..frames)
             .filter(|&k| !lost(k))
-            .map(|k| f64::from(k) * interval)
+            .map(|k| clock(f64::from(k) * interval))
             .collect();
         let end = f64::from(frames) * interval;
         (0..)
@@ -318,11 +341,11 @@ mod tests {
     #[test]
     fn lost_frames_are_counted_at_any_frame_rate() {
         for interval in [1.0 / 120.0, 1.0 / 60.0, 1.0 / 240.0] {
-            let (all, predicted) = frame_coverage(&rows(interval, 2400, |_| false));
+            let (all, predicted) = frame_coverage(&rows(interval, 2400, |t| t, |_| false));
             let all = all.expect("pose times");
             assert_eq!((all.lost, all.predicted_rows), (0, 0), "{interval}");
             assert!(predicted.iter().all(|p| !p));
-            let (tenth, predicted) = frame_coverage(&rows(interval, 2400, |k| k % 10 == 5));
+            let (tenth, predicted) = frame_coverage(&rows(interval, 2400, |t| t, |k| k % 10 == 5));
             let tenth = tenth.expect("pose times");
             #[expect(clippy::cast_precision_loss, reason = "frame counts")]
             let lost = tenth.lost as f64 / tenth.expected as f64;
@@ -335,17 +358,38 @@ mod tests {
         }
     }
 
-    /// A car's log: the car stands for 0.5 s (its estimated velocity the filter's noise of
-    /// about 1 cm/s), then drives at 1 m/s.
+    /// 120 Hz frames captured on a 1 ms clock (the next millisecond after each frame's time,
+    /// as `drift-sitl` does): 8 or 9 ms apart, none lost, and a tenth lost counted as such.
     #[test]
-    fn windows_start_where_the_car_drives() {
+    fn frames_captured_on_a_millisecond_clock_are_not_lost() {
+        let clock = |t: f64| (t * 1e3).ceil() / 1e3;
+        let (all, _) = frame_coverage(&rows(1.0 / 120.0, 2400, clock, |_| false));
+        let all = all.expect("pose times");
+        assert!(all.lost <= 1, "{all:?}");
+        let (tenth, _) = frame_coverage(&rows(1.0 / 120.0, 2400, clock, |k| k % 10 == 5));
+        let tenth = tenth.expect("pose times");
+        #[expect(clippy::cast_precision_loss, reason = "frame counts")]
+        let lost = tenth.lost as f64 / tenth.expected as f64;
+        assert!((lost - 0.1).abs() < 0.005, "{tenth:?}");
+    }
+
+    /// A car's log: the car stands for 0.5 s under the neutral command (0 rad/s; its
+    /// estimated velocity the filter's noise of about 1 cm/s), then drives at 1 m/s. The
+    /// windows start at its last row at rest.
+    #[test]
+    fn windows_start_where_the_car_is_driven() {
         let rows: Vec<TraceRow> = (0..2050)
             .map(|i| {
                 let t = f64::from(i) * 0.01;
-                let (x, vx, vy) = if i < 50 {
-                    (0.0, 0.01 * f64::from(i).sin(), 0.01 * f64::from(i).cos())
+                let (x, vx, vy, wheel_speed) = if i < 50 {
+                    (
+                        0.0,
+                        0.01 * f64::from(i).sin(),
+                        0.01 * f64::from(i).cos(),
+                        0.0,
+                    )
                 } else {
-                    (t - 0.5, 1.0, 0.0)
+                    (t - 0.5, 1.0, 0.0, 20.0)
                 };
                 TraceRow {
                     t,
@@ -353,16 +397,27 @@ mod tests {
                     vx,
                     vy,
                     steering: 0.0,
-                    wheel_speed: 20.0,
+                    wheel_speed,
                     ..TraceRow::default()
                 }
             })
             .collect();
         let vehicle = VehicleParams::rc10();
         let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, 1.0, 0.1, 1).unwrap();
-        assert_eq!(p.windows.first(), Some(&(50, 100)), "{:?}", p.windows);
-        // Then one window per second of driving, the last ending within the log.
-        assert_eq!(p.windows.len(), 19);
+        // From the last row at rest before the drive, one window per second of driving.
+        assert_eq!(p.windows.first(), Some(&(49, 100)), "{:?}", p.windows);
+        assert_eq!(p.windows.len(), 20);
+        let standing = prepare(
+            "log",
+            &rows[..59],
+            &vehicle,
+            &ActuatorModel::Ideal,
+            0.1,
+            0.1,
+            1,
+        );
+        let e = standing.unwrap_err().to_string();
+        assert!(e.contains("49 rows under the neutral command"), "{e}");
     }
 
     #[test]
