@@ -2,8 +2,8 @@
 //! tells its own (a scenario's `[sensors]` set its filter's variances). A filter told other
 //! variances estimates another state than the simulator's does: with the filter's defaults
 //! (yaw 1 mrad, gyro 0.04 rad/s) on the default sensors (0.2° and 0.01 rad/s) the car's
-//! estimated yaw rate lags by about 70 ms, and a tire identified from its log is off by a
-//! quarter.
+//! estimated yaw rate lags by about 70 ms, and the B of a tire identified from its log is off
+//! by 14-35 % (the onboard end-to-end test and README, "A car's log").
 
 use drift_hw::onboard::config::OnboardConfig;
 use drift_io::scenario::{Scenario, Sensors};
