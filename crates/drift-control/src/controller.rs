@@ -1345,7 +1345,7 @@ mod tests {
     #[test]
     fn the_sideslip_loop_waits_for_a_known_sideslip() {
         use crate::estimate::friction::FrictionEstimate;
-        use crate::estimate::kalman::StateCovariance;
+        use crate::estimate::kalman::{StateCovariance, VELOCITY_X, VELOCITY_Y};
         // The start of the paper's task, 0.3 rad of sideslip off straight ahead.
         let state = VehicleState {
             x: -1.0,
@@ -1356,8 +1356,8 @@ mod tests {
         };
         let second_command = |velocity_std: f64| {
             let mut covariance = StateCovariance::identity() * 1e-8;
-            covariance[(3, 3)] = velocity_std * velocity_std;
-            covariance[(4, 4)] = velocity_std * velocity_std;
+            covariance[(VELOCITY_X, VELOCITY_X)] = velocity_std * velocity_std;
+            covariance[(VELOCITY_Y, VELOCITY_Y)] = velocity_std * velocity_std;
             let estimate = Estimate {
                 t: 0.0,
                 state,

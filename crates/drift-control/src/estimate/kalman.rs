@@ -57,9 +57,17 @@ pub type StateVector = SVector<f64, STATE_DIM>;
 pub type StateCovariance = SMatrix<f64, STATE_DIM, STATE_DIM>;
 
 /// Index of the yaw ψ in [`StateVector`].
-const YAW: usize = 2;
+pub(crate) const YAW: usize = 2;
+/// Index of ẋ in [`StateVector`].
+pub(crate) const VELOCITY_X: usize = 3;
+/// Index of ẏ in [`StateVector`].
+pub(crate) const VELOCITY_Y: usize = 4;
 /// Index of the yaw rate ψ̇ in [`StateVector`].
 const YAW_RATE: usize = 5;
+/// Index of ẍ in [`StateVector`].
+pub(crate) const ACCELERATION_X: usize = 6;
+/// Index of ÿ in [`StateVector`].
+pub(crate) const ACCELERATION_Y: usize = 7;
 
 /// The process-noise model Q(Δt) of one axis, applied to x, y (with the `position` value) and
 /// ψ (with the `yaw` value) independently.

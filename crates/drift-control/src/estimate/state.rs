@@ -27,7 +27,10 @@ use crate::estimate::curvature::{
     CurvatureEstimate, CurvatureEstimator, CurvatureParams, CurvatureSample,
 };
 use crate::estimate::friction::{FrictionEstimate, FrictionEstimator, FrictionParams};
-use crate::estimate::kalman::{KalmanFilter, KalmanParams, Observation, Outcome, StateCovariance};
+use crate::estimate::kalman::{
+    ACCELERATION_X, ACCELERATION_Y, KalmanFilter, KalmanParams, Observation, Outcome,
+    StateCovariance, VELOCITY_X, VELOCITY_Y, YAW,
+};
 
 /// Where the grip μ comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -285,18 +288,6 @@ impl StateEstimator {
         }
     }
 }
-
-/// Indices of ψ, ẋ, ẏ, ẍ and ÿ in the filter's
-/// [`StateVector`](crate::estimate::kalman::StateVector).
-const YAW: usize = 2;
-/// See [`YAW`].
-const VELOCITY_X: usize = 3;
-/// See [`YAW`].
-const VELOCITY_Y: usize = 4;
-/// See [`YAW`].
-const ACCELERATION_X: usize = 6;
-/// See [`YAW`].
-const ACCELERATION_Y: usize = 7;
 
 impl Estimate {
     /// The standard deviation of the sideslip β = χ − ψ that the covariance gives \[rad\]:
