@@ -586,6 +586,10 @@ impl Telemetry {
 pub struct Output {
     /// The commands to send.
     pub command: Command,
+    /// What the controller's model of the actuators applies over the coming control period
+    /// under `command` (its mean \[rad\], [rad/s]): the command itself with ideal actuators.
+    /// The input of the estimator's next friction transition.
+    pub applied: Command,
     /// The step's signals.
     pub telemetry: Telemetry,
 }
@@ -597,6 +601,7 @@ impl Output {
     pub fn stopped(t: f64) -> Self {
         Self {
             command: Command::default(),
+            applied: Command::default(),
             telemetry: Telemetry {
                 t,
                 ..Telemetry::default()
@@ -868,7 +873,7 @@ impl DriftController {
     /// One control step at `t` \[s\] through `estimator`: its estimate at `t` (from the
     /// Kalman filter, or from `truth`, a state given from elsewhere such as the simulator's
     /// true state) into [`step`](Self::step), and the command handed back to the estimator as
-    /// the input of its next friction transition. Before the filter's first pose the output is
+    /// the input of its next friction transition (as the modelled actuators apply it). Before the filter's first pose the output is
     /// [`Output::stopped`]. This is the step of the simulator, the car and the Python
     /// `Controller`.
     pub fn step_through(
@@ -882,7 +887,7 @@ impl DriftController {
             None => estimator.estimate(t),
         };
         let output = estimate.map_or_else(|| Output::stopped(t), |e| self.step(&e));
-        estimator.apply(&output.command);
+        estimator.apply(&output.applied);
         output
     }
 
@@ -1162,17 +1167,17 @@ impl DriftController {
         }
 
         self.steps += 1;
-
         let command = Command {
             steering: sign * steering,
             wheel_speed: self.wheel_speed,
         };
-        self.actuators.step(&command);
+        let applied = self.actuators.step(&command);
         self.last_command = command;
         let state = &estimate.state;
         let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);
         Output {
             command,
+            applied,
             telemetry: Telemetry {
                 t,
                 state_valid: true,
@@ -1338,6 +1343,40 @@ mod tests {
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    /// The estimator's friction transition takes what the actuators apply, not what was
+    /// commanded: the wheels' ramp holds them far below a start's command.
+    #[test]
+    fn the_friction_transition_takes_what_the_actuators_apply() {
+        use drift_model::ActuatorParams;
+        let model = ActuatorModel::Realistic(ActuatorParams::rc10());
+        let config = ControllerConfig {
+            actuators: model,
+            ..ControllerConfig::default()
+        };
+        let vehicle = Vehicle::new(drift_model::VehicleParams::rc10()).expect("valid");
+        let period = config.period;
+        let mut controller =
+            DriftController::new(config, vehicle, Reference::default()).expect("valid");
+        let mut estimator = StateEstimator::new(controller.estimator(), vehicle).expect("valid");
+        let rest = Command::default();
+        let mut actuators = Actuators::new(&model, period, rest).expect("valid");
+        let state = VehicleState {
+            y: -11.0,
+            vx: 0.3,
+            ..VehicleState::default()
+        };
+        let mut ramped = false;
+        for step in 0..20 {
+            let t = f64::from(step) * period;
+            let out = controller.step_through(&mut estimator, t, Some(&state));
+            let applied = actuators.step(&out.command);
+            assert_eq!(out.applied, applied, "step {step}");
+            assert_eq!(estimator.input(), Some(applied), "step {step}");
+            ramped |= out.command.wheel_speed - applied.wheel_speed > 10.0;
+        }
+        assert!(ramped, "the command outran the ramp at some step");
     }
 
     /// Until the estimate knows the sideslip to `trusted_std`, the steering is the

@@ -214,6 +214,12 @@ impl StateEstimator {
         self.input = Some(*command);
     }
 
+    /// The input of the next friction transition, as [`apply`](Self::apply) left it.
+    #[cfg(test)]
+    pub(crate) fn input(&self) -> Option<Actuation> {
+        self.input
+    }
+
     /// The estimate at time `t` \[s\] from the Kalman filter predicted to `t`, with its
     /// covariance, after the curvature and friction estimators have taken it; `None` (and no
     /// estimator runs) before the first pose.

@@ -216,6 +216,7 @@ impl Driver {
                 let (command, _) = script.step_through(estimator, t - *start, t, None);
                 Output {
                     command,
+                    applied: command,
                     telemetry: idle_telemetry(t),
                 }
             }
