@@ -30,7 +30,7 @@
 use std::fmt::Write as _;
 
 mod path;
-pub use path::{PathMetrics, SPIN_SIDESLIP};
+pub use path::{PATH_EVENT_LATE_DELAY, PathEventMetrics, PathMetrics, SPIN_SIDESLIP};
 
 use drift_model::wrap_angle;
 use serde::{Deserialize, Serialize};
@@ -147,6 +147,8 @@ pub struct EventMetrics {
     /// Time after the event from which the radius error stays within
     /// [`EVENT_RECOVERY_BAND`] until the end of the window \[s\]; `None` if it never does.
     pub radius_recovery_time: Option<f64>,
+    /// On a path task, its lateral and sideslip errors after the event; `None` on a circle.
+    pub path: Option<PathEventMetrics>,
 }
 
 /// The metrics of one run; serialised as `metrics.json`.
@@ -229,7 +231,8 @@ pub const UNITS: [(&str, &str); 16] = [
     (
         "events",
         "t, until [s]; radius_error, radius_error_late: as radius_error; beta_settling_time, \
-         radius_recovery_time: after t [s]",
+         radius_recovery_time: after t [s]; path: lateral_error, lateral_error_late |e| [m], \
+         sideslip_error_late |beta - beta_ref| [rad] (as path's)",
     ),
     (
         "smoothness",
@@ -476,6 +479,7 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                     radius_error_late: ErrorStats::default(),
                     beta_settling_time: None,
                     radius_recovery_time: None,
+                    path: None,
                 })
                 .collect(),
             smoothness: Smoothness {
@@ -572,6 +576,11 @@ pub fn compute(rows: &[TraceRow], params: &MetricsParams, events: &[f64]) -> Met
                 radius_recovery_time: window
                     .and_then(|w| stays_from(w, |r| r.radius_error() <= EVENT_RECOVERY_BAND))
                     .map(|s| s - t),
+                path: params
+                    .path
+                    .as_ref()
+                    .and(window)
+                    .map(|w| path::event(w, t, until)),
             }
         })
         .collect();
@@ -801,6 +810,15 @@ pub fn print_table(m: &Metrics) -> String {
             .until
             .map_or_else(String::new, |u| format!(" until {u} s"));
         header(w, &format!("event at {} s{until}", ev.t));
+        if let Some(p) = &ev.path {
+            error_line(w, "lateral |e| after", &p.lateral_error, 1.0, 3, "m");
+            let late = format!("lateral |e| from +{PATH_EVENT_LATE_DELAY} s");
+            error_line(w, &late, &p.lateral_error_late, 1.0, 3, "m");
+            let degrees = 180.0 / std::f64::consts::PI;
+            let late = format!("|β − β_ref| from +{PATH_EVENT_LATE_DELAY} s");
+            error_line(w, &late, &p.sideslip_error_late, degrees, 2, "°");
+            continue;
+        }
         error_line(w, "radius error after", &ev.radius_error, 100.0, 2, "%");
         let label = format!("radius error from +{EVENT_LATE_DELAY} s");
         error_line(w, &label, &ev.radius_error_late, 100.0, 2, "%");

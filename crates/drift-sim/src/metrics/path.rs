@@ -12,6 +12,47 @@ use super::{Acc, ErrorStats};
 /// |β| past which a run is a spin-out \[rad\].
 pub const SPIN_SIDESLIP: f64 = 1.6;
 
+/// How long after an event (a loss of grip) a path's "late" errors start \[s\]: issue 13's
+/// "back within the figure-eight targets within 30 s".
+pub const PATH_EVENT_LATE_DELAY: f64 = 30.0;
+
+/// A path's response to one event, over the rows from the event to the next event (or the
+/// end of the run), laps of the first included.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PathEventMetrics {
+    /// |e| \[m\] from the event on.
+    pub lateral_error: ErrorStats,
+    /// |e| \[m\] from [`PATH_EVENT_LATE_DELAY`] after the event on.
+    pub lateral_error_late: ErrorStats,
+    /// |β − β_ref| \[rad\] from [`PATH_EVENT_LATE_DELAY`] after the event on.
+    pub sideslip_error_late: ErrorStats,
+}
+
+/// The response of `rows` (a path task's) to the event at `t` \[s\], up to `until` \[s\]
+/// (the next event; `None`: the end of the run). The late window is empty when the next event
+/// comes before it starts.
+#[must_use]
+pub fn event(rows: &[TraceRow], t: f64, until: Option<f64>) -> PathEventMetrics {
+    let late = t + PATH_EVENT_LATE_DELAY;
+    let (mut lateral, mut lateral_late, mut sideslip_late) =
+        (Acc::default(), Acc::default(), Acc::default());
+    for r in rows
+        .iter()
+        .filter(|r| r.t >= t && until.is_none_or(|u| r.t < u))
+    {
+        lateral.push(r.t, r.lateral_error.abs());
+        if r.t >= late {
+            lateral_late.push(r.t, r.lateral_error.abs());
+            sideslip_late.push(r.t, wrap_angle(r.beta - r.beta_ref).abs());
+        }
+    }
+    PathEventMetrics {
+        lateral_error: lateral.stats(),
+        lateral_error_late: lateral_late.stats(),
+        sideslip_error_late: sideslip_late.stats(),
+    }
+}
+
 /// The metrics of a path task.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PathMetrics {
@@ -164,6 +205,47 @@ mod tests {
             ..TraceRow::default()
         };
         assert!(compute(&[circle], &scoring).is_none());
+    }
+
+    /// An event's window runs to the next event; its late errors start 30 s after it.
+    #[test]
+    fn an_events_late_errors_start_thirty_seconds_after_it() {
+        // 1 m off until 40 s after the event at 100 s, then 0.1 m; β 0.2 rad off until 120 s.
+        let rows: Vec<TraceRow> = (0..20_000)
+            .map(|k| {
+                let t = f64::from(k) * 0.01;
+                TraceRow {
+                    t,
+                    path_progress: t,
+                    lateral_error: if (100.0..140.0).contains(&t) {
+                        -1.0
+                    } else {
+                        0.1
+                    },
+                    beta: if (100.0..120.0).contains(&t) {
+                        -1.2
+                    } else {
+                        -1.0
+                    },
+                    beta_ref: -1.0,
+                    ..TraceRow::default()
+                }
+            })
+            .collect();
+        let e = event(&rows, 100.0, None);
+        assert_eq!(e.lateral_error.max, Some(1.0));
+        assert_eq!(e.lateral_error.max_at, Some(100.0));
+        assert_eq!(e.lateral_error.samples, 10_000);
+        // 130–140 s at 1 m, 140–200 s at 0.1 m.
+        assert_eq!(e.lateral_error_late.samples, 7000);
+        let rms = ((1000.0 * 1.0 + 6000.0 * 0.01) / 7000.0_f64).sqrt();
+        assert!((e.lateral_error_late.rms.unwrap() - rms).abs() < 1e-9);
+        assert!(e.sideslip_error_late.max.unwrap() < 1e-12);
+        // A next event at 125 s leaves the late window empty.
+        let cut = event(&rows, 100.0, Some(125.0));
+        assert_eq!(cut.lateral_error.samples, 2500);
+        assert_eq!(cut.lateral_error_late.samples, 0);
+        assert_eq!(cut.lateral_error_late.rms, None);
     }
 
     #[test]
