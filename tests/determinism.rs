@@ -5,7 +5,7 @@ use std::path::Path;
 use drift::io::scenario;
 use drift::sim::runner;
 
-use crate::util::scenarios_dir;
+use crate::util::{scenarios_dir, with_actuators};
 
 fn bits(name: &str, seed: Option<u64>) -> Vec<u64> {
     let mut s = scenario::load(&scenarios_dir().join(Path::new(name))).unwrap();
@@ -13,15 +13,6 @@ fn bits(name: &str, seed: Option<u64>) -> Vec<u64> {
         s.seed = seed;
     }
     run_bits(s)
-}
-
-/// `name` with `[actuators] kind = "realistic"` appended.
-fn with_realistic_actuators(name: &str) -> scenario::Scenario {
-    let path = scenarios_dir().join(Path::new(name));
-    let text = std::fs::read_to_string(&path).unwrap() + "\n[actuators]\nkind = \"realistic\"\n";
-    scenario::ScenarioFile::parse(&text, &path)
-        .and_then(|f| f.validate(&text, &path))
-        .unwrap()
 }
 
 fn run_bits(s: scenario::Scenario) -> Vec<u64> {
@@ -64,11 +55,11 @@ fn the_same_scenario_gives_the_same_bits() {
 
 #[test]
 fn realistic_actuators_give_the_same_bits() {
-    for name in ["fixed_circle.toml", "rc10_fixed_circle.toml"] {
-        let a = run_bits(with_realistic_actuators(name));
-        assert_eq!(a, run_bits(with_realistic_actuators(name)), "{name}");
+    for name in ["fixed_circle", "rc10_fixed_circle"] {
+        let a = run_bits(with_actuators(name, "realistic"));
+        assert_eq!(a, run_bits(with_actuators(name, "realistic")), "{name}");
         // And they are not the ideal run.
-        assert_ne!(a, bits(name, None), "{name}");
+        assert_ne!(a, run_bits(with_actuators(name, "ideal")), "{name}");
     }
 }
 

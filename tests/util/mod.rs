@@ -19,6 +19,21 @@ pub fn scenarios_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
 }
 
+/// `scenarios/<name>.toml` with its `[actuators]` table's kind set to `kind` ("ideal" or
+/// "realistic"); the file must have the table.
+pub fn with_actuators(name: &str, kind: &str) -> scenario::Scenario {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(&path).unwrap();
+    let table = "[actuators]\nkind = \"";
+    let start = text.find(table).map(|i| i + table.len());
+    let start = start.unwrap_or_else(|| panic!("{name}.toml has no [actuators] kind"));
+    let end = start + text[start..].find('"').unwrap();
+    let text = format!("{}{kind}{}", &text[..start], &text[end..]);
+    scenario::ScenarioFile::parse(&text, &path)
+        .and_then(|f| f.validate(&text, &path))
+        .unwrap()
+}
+
 /// Every scenario name, sorted.
 pub fn scenario_names() -> Vec<String> {
     let mut names: Vec<String> = std::fs::read_dir(scenarios_dir())

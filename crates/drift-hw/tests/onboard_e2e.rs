@@ -215,8 +215,6 @@ impl Rig {
                 );
                 config = config.replace(from, to);
             }
-            // The controller models the actuators the simulated car applies (the scenario's).
-            config.push_str("\n[actuators]\nkind = \"realistic\"\n");
         }
         let config = config
             .replace("/tmp/drift-sitl-vesc", link.to_str().unwrap())
@@ -438,10 +436,11 @@ fn drive_and_interrupt() -> (Rig, Value, f64, f64) {
     let log = read_log("complete", &rig.path("car.mcap"));
     // The radius error of the true trajectory from 30 s to the interrupt (at about 42 s).
     let rows = drift_sim::csv_trace::read_csv(&rig.path("sitl/trace.csv")).unwrap();
-    // The scenario's actuators are ideal: the car applies what the VESC was told.
+    // The scenario's actuators are realistic: the car's servo and drive lag what the VESC was
+    // told.
     assert!(
         rows.iter()
-            .all(|r| r.applied_steering == r.steering && r.applied_wheel_speed == r.wheel_speed)
+            .any(|r| r.applied_steering != r.steering && r.applied_wheel_speed != r.wheel_speed)
     );
     let window: Vec<f64> = rows
         .iter()

@@ -381,9 +381,14 @@ mod tests {
             .unwrap()
     }
 
-    /// The rc10 task for `duration` \[s\], with `actuators` appended as its `[actuators]` table.
+    /// The rc10 task for `duration` \[s\], with `actuators` as its `[actuators]` table.
     fn rc10(duration: f64, actuators: &str) -> Scenario {
-        scenario(&format!("{RC10}\n{actuators}"), "rc10.toml", duration)
+        let own = "[actuators]\nkind = \"ideal\"\n";
+        assert!(
+            RC10.contains(own),
+            "the rc10 scenario's actuators are not {own:?}"
+        );
+        scenario(&RC10.replace(own, actuators), "rc10.toml", duration)
     }
 
     const EXCITE: &str = include_str!("../../../scenarios/rc10_excite.toml");

@@ -508,6 +508,8 @@ mod tests {
     const SITL: &str = include_str!("../../../../config/sitl_car.toml");
     const CAR: &str = include_str!("../../../../config/car.toml");
     const SITL_EXCITE: &str = include_str!("../../../../config/sitl_excite.toml");
+    /// `config/sitl_car.toml`'s actuators table.
+    const SITL_ACTUATORS: &str = "[actuators]\nkind = \"realistic\"\n";
 
     fn load(text: &str) -> Result<OnboardConfig, ConfigError> {
         OnboardConfig::from_toml_str(text, Path::new("car.toml"))
@@ -570,7 +572,13 @@ mod tests {
     #[test]
     fn the_controller_models_the_actuators_table() {
         let modelled = |text: &str| load(text).unwrap().controller().config().actuators;
-        assert_eq!(modelled(SITL), ActuatorModel::Ideal);
+        assert!(SITL.contains(SITL_ACTUATORS));
+        let fullsize = ActuatorModel::Realistic(ActuatorParams::fullsize());
+        assert_eq!(modelled(SITL), fullsize);
+        assert_eq!(
+            modelled(&SITL.replace(SITL_ACTUATORS, "")),
+            ActuatorModel::Ideal
+        );
         let mut rc10 = ActuatorParams::rc10();
         assert_eq!(modelled(CAR), ActuatorModel::Realistic(rc10));
         let slower = CAR.replace(
@@ -688,13 +696,17 @@ mod tests {
             ),
             // The actuators' table, with the scenario's messages.
             (
-                format!("{SITL}[actuators.steering]\ndead_time = 0.1\n"),
+                SITL.replace(
+                    SITL_ACTUATORS,
+                    "[actuators]\nkind = \"ideal\"\nsteering = { dead_time = 0.1 }\n",
+                ),
                 "`actuators.steering` does not apply to ideal actuators",
                 None,
             ),
             (
-                format!(
-                    "{SITL}[actuators]\nkind = \"realistic\"\nsteering = {{ dead_time = -0.1 }}\n"
+                SITL.replace(
+                    SITL_ACTUATORS,
+                    "[actuators]\nkind = \"realistic\"\nsteering = { dead_time = -0.1 }\n",
                 ),
                 "actuators.steering.dead_time",
                 None,
