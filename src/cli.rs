@@ -158,6 +158,11 @@ struct IdentifyArgs {
     /// the prediction steps across it); a longer one cuts the windows.
     #[arg(long, default_value_t = drift::identify::IdentifyParams::default().max_gap)]
     max_gap: f64,
+    /// Start the windows this many rows later (at the log's start and after each gap that
+    /// cuts them): the same log cut at another placement, to see how much the fit depends
+    /// on where its windows fall.
+    #[arg(long, value_name = "ROWS", default_value_t = drift::identify::IdentifyParams::default().window_offset)]
+    window_offset: usize,
     /// Write the `[vehicle]` / `[ground]` TOML block here (else it is printed).
     #[arg(long, value_name = "OUT.toml")]
     out: Option<PathBuf>,
@@ -818,6 +823,7 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         window: args.window,
         max_gap: args.max_gap,
         substeps: args.substeps,
+        window_offset: args.window_offset,
         ..IdentifyParams::default()
     };
     let fit: Identification = match identify(&logs, &prior, &params) {

@@ -9,7 +9,7 @@ use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::windows::{FrameCoverage, Prepared, prepare};
+use crate::windows::{Cut, FrameCoverage, Prepared, prepare};
 
 /// Number of fitted parameters: B, C, D, I_z.
 const P: usize = 4;
@@ -41,6 +41,18 @@ const COST_TOLERANCE: f64 = 1e-7;
 /// [-].
 const STEP_TOLERANCE: f64 = 1e-5;
 
+/// The model's bound on C [-], which the fit holds.
+const UPPER_C: f64 = 2.0;
+
+/// The pieces each window is cut into for the continuation's first stage [-] (two: 0.5 s of
+/// the default 1 s). Measured on the B 8 / C 1.6 / D 0.55 tire, seed 2: from the prior, LM
+/// on the whole windows reached B −64 % with them started one row later (a basin with C at
+/// its bound and I_z −66 %), B −1.5 % as cut; on halves first, −1.5 % both.
+const CONTINUATION_PIECES: usize = 2;
+
+/// Why a fit could not start.
+const NOT_FINITE: &str = "the prediction from the prior is not finite";
+
 /// z of a two-sided 95 % normal interval [-].
 const Z95: f64 = 1.959_963_984_540_054;
 
@@ -71,6 +83,9 @@ pub struct IdentifyParams {
     /// (the rc10's servo dead time and lag together: over it the applied input is close to
     /// the line between its ends).
     pub max_gap: f64,
+    /// Rows skipped before the first window of each run of them (a log's start, after a gap
+    /// that cuts the windows) [-]: the same log cut at another placement. Default 0.
+    pub window_offset: usize,
 }
 
 impl Default for IdentifyParams {
@@ -83,6 +98,7 @@ impl Default for IdentifyParams {
             max_iterations: 50,
             substeps: 1,
             max_gap: 0.1,
+            window_offset: 0,
         }
     }
 }
@@ -486,6 +502,132 @@ fn window_scores(
         .collect()
 }
 
+/// The Gaussian prior on θ: its mean and information (inverse covariance) [-].
+struct LogPrior {
+    mean: SVector<f64, P>,
+    information: SMatrix<f64, P, P>,
+}
+
+/// Where Levenberg–Marquardt stopped.
+struct Minimum {
+    /// θ = ln [B, C, D, I_z] [-].
+    theta: SVector<f64, P>,
+    /// Each window's initial-state offsets.
+    zs: Vec<SVector<f64, Z>>,
+    /// Each window's weighted residuals there.
+    r: Vec<Vec<f64>>,
+    /// Iterations taken over the passes.
+    iterations: usize,
+}
+
+/// `windows` cut into `pieces` consecutive windows each (the last piece takes the rest), and
+/// the index of each window's first piece.
+fn pieces_of(windows: &[WindowRef], pieces: usize) -> (Vec<WindowRef>, Vec<usize>) {
+    let mut cut = Vec::with_capacity(windows.len() * pieces);
+    let mut firsts = Vec::with_capacity(windows.len());
+    for w in windows {
+        let steps = (w.steps / pieces.max(1)).max(1);
+        firsts.push(cut.len());
+        let mut done = 0;
+        while done < w.steps {
+            let n = steps.min(w.steps - done);
+            cut.push(WindowRef {
+                log: w.log,
+                start: w.start + done,
+                steps: n,
+            });
+            done += n;
+        }
+    }
+    (cut, firsts)
+}
+
+/// Levenberg–Marquardt on `problem` from `theta` and offsets `zs`, [`PASSES`] passes of at
+/// most `max_iterations` each, every pass with each channel's weight the reciprocal of its
+/// RMS residual at its start (the data's noise, estimated, against the priors); `None` if
+/// the prediction from the start is not finite.
+fn minimise(
+    problem: &mut Problem<'_>,
+    prior: &LogPrior,
+    mut theta: SVector<f64, P>,
+    mut zs: Vec<SVector<f64, Z>>,
+    max_iterations: usize,
+) -> Option<Minimum> {
+    let upper_c = UPPER_C.ln();
+    let cost_of =
+        |problem: &Problem<'_>, theta: &SVector<f64, P>, zs: &[SVector<f64, Z>], r: &[Vec<f64>]| {
+            let d = theta - prior.mean;
+            let z_cost: f64 = zs
+                .iter()
+                .map(|z| z.component_mul(z).dot(&problem.z_information))
+                .sum();
+            sum_squares(r) + (d.transpose() * prior.information * d)[0] + z_cost
+        };
+    let mut iterations = 0;
+    let mut r = Vec::new();
+    for _pass in 0..PASSES {
+        let unit = problem.residuals(&theta, &zs)?;
+        problem.weights = channel_weights(problem, &unit);
+        r = problem.residuals(&theta, &zs).unwrap_or(unit);
+        let mut cost = cost_of(problem, &theta, &zs, &r);
+        let mut lambda = 1e-3;
+        for _ in 0..max_iterations {
+            iterations += 1;
+            let Some(systems) = problem.systems(&theta, &zs, &r) else {
+                break;
+            };
+            let gradient = prior.information * (theta - prior.mean);
+            let mut improved = false;
+            while lambda < 1e12 {
+                let Some(Step {
+                    theta: dtheta,
+                    z: dz,
+                    ..
+                }) = solve(
+                    &systems,
+                    &prior.information,
+                    &gradient,
+                    &zs,
+                    &problem.z_information,
+                    1.0,
+                    lambda,
+                )
+                else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                let mut trial = theta + dtheta;
+                trial[1] = trial[1].min(upper_c);
+                let trial_zs: Vec<SVector<f64, Z>> =
+                    zs.iter().zip(&dz).map(|(z, d)| z + d).collect();
+                if let Some(rt) = problem.residuals(&trial, &trial_zs) {
+                    let ct = cost_of(problem, &trial, &trial_zs, &rt);
+                    if ct < cost {
+                        let gain = (cost - ct) / cost;
+                        theta = trial;
+                        zs = trial_zs;
+                        r = rt;
+                        cost = ct;
+                        lambda = (lambda / 3.0).max(1e-9);
+                        improved = gain > COST_TOLERANCE && dtheta.amax() > STEP_TOLERANCE;
+                        break;
+                    }
+                }
+                lambda *= 4.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+    }
+    Some(Minimum {
+        theta,
+        zs,
+        r,
+        iterations,
+    })
+}
+
 /// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`.
 ///
 /// # Errors
@@ -531,9 +673,12 @@ pub fn identify(
                 log.rows,
                 &prior.vehicle,
                 &prior.actuators,
-                params.window,
-                params.max_gap,
-                params.min_windows.max(1),
+                &Cut {
+                    window: params.window,
+                    max_gap: params.max_gap,
+                    min_windows: params.min_windows.max(1),
+                    offset: params.window_offset,
+                },
             )
         })
         .collect::<Result<Vec<_>>>()?;
@@ -566,85 +711,43 @@ pub fn identify(
         prior.tire.d.ln(),
         prior.vehicle.yaw_inertia.ln(),
     ]);
-    let upper_c = 2f64.ln();
+    let upper_c = UPPER_C.ln();
     let information = SMatrix::<f64, P, P>::identity() / params.prior_log_sd.powi(2);
+    let prior_fit = LogPrior {
+        mean: theta_prior,
+        information,
+    };
 
-    // Each channel's weight is the reciprocal of its RMS residual at the start, then at each
-    // pass's estimate (PASSES passes): the data's noise, estimated, against the priors.
-    let mut zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
-    let mut theta = theta_prior;
-    let mut iterations = 0;
-    let cost_of =
-        |problem: &Problem<'_>, theta: &SVector<f64, P>, zs: &[SVector<f64, Z>], r: &[Vec<f64>]| {
-            let d = theta - theta_prior;
-            let z_cost: f64 = zs
-                .iter()
-                .map(|z| z.component_mul(z).dot(&problem.z_information))
-                .sum();
-            sum_squares(r) + (d.transpose() * information * d)[0] + z_cost
-        };
-    let mut r = Vec::new();
-    for _pass in 0..PASSES {
-        let Some(unit) = problem.residuals(&theta, &zs) else {
-            return Err(invalid(
-                "prior",
-                prior.tire.d,
-                "the prediction from the prior is not finite",
-            ));
-        };
-        problem.weights = channel_weights(&problem, &unit);
-        r = problem.residuals(&theta, &zs).unwrap_or(unit);
-        let mut cost = cost_of(&problem, &theta, &zs, &r);
-        let mut lambda = 1e-3;
-        for _ in 0..params.max_iterations {
-            iterations += 1;
-            let Some(systems) = problem.systems(&theta, &zs, &r) else {
-                break;
-            };
-            let gradient = information * (theta - theta_prior);
-            let mut improved = false;
-            while lambda < 1e12 {
-                let Some(Step {
-                    theta: dtheta,
-                    z: dz,
-                    ..
-                }) = solve(
-                    &systems,
-                    &information,
-                    &gradient,
-                    &zs,
-                    &problem.z_information,
-                    1.0,
-                    lambda,
-                )
-                else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let mut trial = theta + dtheta;
-                trial[1] = trial[1].min(upper_c);
-                let trial_zs: Vec<SVector<f64, Z>> =
-                    zs.iter().zip(&dz).map(|(z, d)| z + d).collect();
-                if let Some(rt) = problem.residuals(&trial, &trial_zs) {
-                    let ct = cost_of(&problem, &trial, &trial_zs, &rt);
-                    if ct < cost {
-                        let gain = (cost - ct) / cost;
-                        theta = trial;
-                        zs = trial_zs;
-                        r = rt;
-                        cost = ct;
-                        lambda = (lambda / 3.0).max(1e-9);
-                        improved = gain > COST_TOLERANCE && dtheta.amax() > STEP_TOLERANCE;
-                        break;
-                    }
-                }
-                lambda *= 4.0;
-            }
-            if !improved {
-                break;
-            }
-        }
-    }
+    // Continuation: first the windows cut into shorter pieces, whose predictions are less
+    // nonlinear in θ, from the prior; then the whole windows from there.
+    let whole = std::mem::take(&mut problem.windows);
+    let (pieces, firsts) = pieces_of(&whole, CONTINUATION_PIECES);
+    problem.windows = pieces;
+    let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
+    let short = minimise(
+        &mut problem,
+        &prior_fit,
+        theta_prior,
+        zs,
+        params.max_iterations,
+    )
+    .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
+    problem.windows = whole;
+    let zs = firsts.iter().map(|&i| short.zs[i]).collect();
+    let Minimum {
+        theta,
+        zs,
+        r,
+        iterations,
+    } = minimise(
+        &mut problem,
+        &prior_fit,
+        short.theta,
+        zs,
+        params.max_iterations,
+    )
+    .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
+    let iterations = iterations + short.iterations;
     // The Fisher information with the final residuals' own scale (weighted RMS 1 per degree
     // of freedom), and the windows' scores under it.
     let scale2 = dof_scale(&problem, &r);

@@ -130,19 +130,38 @@ fn frame_coverage(rows: &[TraceRow]) -> (Option<FrameCoverage>, Vec<bool>) {
     (Some(coverage), predicted)
 }
 
+/// How a log is cut into windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Cut {
+    /// A window's length \[s\].
+    pub window: f64,
+    /// The longest gap a window spans \[s\].
+    pub max_gap: f64,
+    /// Fewest windows the log must give [-].
+    pub min_windows: usize,
+    /// Rows skipped before each run of windows (the log's start, and after each gap or
+    /// unusable row that cuts them) [-]: the same log cut at another placement.
+    pub offset: usize,
+}
+
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
-/// cuts windows of `window` seconds' worth of rows where the car drives, with no non-finite
-/// value and no gap longer than `max_gap` \[s\] (a shorter one, rows lost on the way, the
-/// prediction steps across under the input interpolated between its ends).
+/// cuts windows of `cut.window` seconds' worth of rows where the car drives, with no
+/// non-finite value and no gap longer than `cut.max_gap` (a shorter one, rows lost on the
+/// way, the prediction steps across under the input interpolated between its ends), each run
+/// of them starting `cut.offset` rows after the first row it could.
 pub(crate) fn prepare(
     name: &str,
     rows: &[TraceRow],
     vehicle: &VehicleParams,
     actuators: &ActuatorModel,
-    window: f64,
-    max_gap: f64,
-    min_windows: usize,
+    cut: &Cut,
 ) -> Result<Prepared> {
+    let Cut {
+        window,
+        max_gap,
+        min_windows,
+        offset,
+    } = *cut;
     let bad = |row: usize, message: String| Error::BadRows {
         log: name.to_owned(),
         row,
@@ -255,15 +274,15 @@ pub(crate) fn prepare(
     let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
     let mut standing = 0usize;
     let mut windows = Vec::new();
-    let mut i = 0;
+    let mut i = offset;
     while i + steps < rows.len() {
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
-            i = g + 1;
+            i = g + 1 + offset;
             continue;
         }
         if let Some(k) = (i..=end).rev().find(|&k| !usable_row(k)) {
-            i = k + 1;
+            i = k + 1 + offset;
             continue;
         }
         #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
@@ -403,18 +422,26 @@ mod tests {
             })
             .collect();
         let vehicle = VehicleParams::rc10();
-        let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, 1.0, 0.1, 1).unwrap();
+        let cut = |window: f64, offset: usize| Cut {
+            window,
+            max_gap: 0.1,
+            min_windows: 1,
+            offset,
+        };
+        let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, &cut(1.0, 0)).unwrap();
         // From the last row at rest before the drive, one window per second of driving.
         assert_eq!(p.windows.first(), Some(&(49, 100)), "{:?}", p.windows);
         assert_eq!(p.windows.len(), 20);
+        // Cut 3 rows later, each window starts 3 rows later.
+        let later = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, &cut(1.0, 3)).unwrap();
+        assert_eq!(later.windows.first(), Some(&(52, 100)));
+        assert_eq!(later.windows.len(), 19);
         let standing = prepare(
             "log",
             &rows[..59],
             &vehicle,
             &ActuatorModel::Ideal,
-            0.1,
-            0.1,
-            1,
+            &cut(0.1, 0),
         );
         let e = standing.unwrap_err().to_string();
         assert!(e.contains("49 rows under the neutral command"), "{e}");
