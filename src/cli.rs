@@ -163,6 +163,11 @@ struct IdentifyArgs {
     /// on where its windows fall.
     #[arg(long, value_name = "ROWS", default_value_t = drift::identify::IdentifyParams::default().window_offset)]
     window_offset: usize,
+    /// Fit the windows at N placements (shifted by 1/N of a window each) and report how far
+    /// the estimates spread over them; the first placement's fit is the one reported.
+    #[arg(long, value_name = "N", default_value_t = drift::identify::IdentifyParams::default().placements,
+          value_parser = placement_count)]
+    placements: usize,
     /// Write the `[vehicle]` / `[ground]` TOML block here (else it is printed).
     #[arg(long, value_name = "OUT.toml")]
     out: Option<PathBuf>,
@@ -824,6 +829,7 @@ fn run_identify(args: &IdentifyArgs) -> anyhow::Result<ExitCode> {
         max_gap: args.max_gap,
         substeps: args.substeps,
         window_offset: args.window_offset,
+        placements: args.placements,
         ..IdentifyParams::default()
     };
     let fit: Identification = match identify(&logs, &prior, &params) {
@@ -887,6 +893,14 @@ fn plot_predictions(path: &Path, fit: &drift::identify::Identification) -> anyho
     Ok(())
 }
 
+/// `--placements`: a count of 1 to 16.
+fn placement_count(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(n) if (1..=16).contains(&n) => Ok(n),
+        _ => Err(format!("`{s}` is not a count of 1 to 16")),
+    }
+}
+
 /// The magic-formula coefficients of a tire preset.
 fn tire_preset(t: TireArg) -> TireParams {
     match t {
@@ -907,7 +921,8 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "parameter          estimate     95 % interval              prior   sd/prior sd"
+        "parameter          estimate     95 % interval              prior   sd/prior sd   \
+         placement spread"
     );
     let _ = writeln!(
         s,
@@ -916,13 +931,19 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
     for e in &fit.estimates {
         let _ = writeln!(
             s,
-            "{:<12} {:>14.6}   [{:>10.6}, {:>10.6}]   {:>10.6}   {:>6.3}{}{}",
+            "{:<12} {:>14.6}   [{:>10.6}, {:>10.6}]   {:>10.6}   {:>6.3}   {:>8.2} %{}{}{}",
             e.name,
             e.value,
             e.interval.0,
             e.interval.1,
             e.prior,
             e.sd_ratio,
+            100.0 * e.placement_spread,
+            if e.placement_dependent() {
+                "  wider than its interval"
+            } else {
+                ""
+            },
             if e.excited { "" } else { "  not excited" },
             if e.at_bound {
                 "  (at its bound C = 2)"
@@ -931,6 +952,7 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
             },
         );
     }
+    let _ = write!(s, "{}", placement_notice(fit));
     let missed: Vec<&str> = (fit.estimates.iter())
         .filter(|e| !e.excited)
         .map(|e| e.name)
@@ -1012,18 +1034,80 @@ fn format_identification(fit: &drift::identify::Identification, windows: bool) -
     s
 }
 
+/// What the fits at the other window placements say: the shifts fitted, any that failed, and
+/// whether an estimate depends on the placement more than its interval says.
+fn placement_notice(fit: &drift::identify::Identification) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let shifts: Vec<String> = (fit.placements.iter())
+        .map(|p| format!("{}", p.shift))
+        .collect();
+    let _ = writeln!(
+        s,
+        "placement spread: over the windows fitted at {} placements (shifted by {} of a window)",
+        fit.placements.len(),
+        shifts.join(", ")
+    );
+    for p in &fit.placements {
+        if let Err(e) = &p.fit {
+            let _ = writeln!(
+                s,
+                "windows shifted by {} of a window: not fitted: {e}",
+                p.shift
+            );
+        }
+    }
+    let dependent: Vec<String> = (fit.estimates.iter())
+        .filter(|e| e.placement_dependent())
+        .map(|e| {
+            format!(
+                "{} spreads {:.2} % against its interval's ±{:.2} %",
+                e.name,
+                100.0 * e.placement_spread,
+                100.0 * (e.interval.1 / e.value).ln()
+            )
+        })
+        .collect();
+    if !dependent.is_empty() {
+        let _ = writeln!(
+            s,
+            "window placement: confidence is lower than the intervals say: the estimates depend \
+             on where the windows fall ({})",
+            dependent.join("; ")
+        );
+    }
+    s
+}
+
 /// The `[vehicle]` and `[ground]` tables of the identified car, as a scenario takes them.
 fn identified_toml(fit: &drift::identify::Identification) -> String {
     let v = &fit.vehicle;
     let t = &fit.tire;
+    let spread: Vec<String> = (fit.estimates.iter())
+        .map(|e| {
+            format!(
+                "{} {:.2} %{}",
+                e.name,
+                100.0 * e.placement_spread,
+                if e.placement_dependent() {
+                    " (wider than its interval)"
+                } else {
+                    ""
+                }
+            )
+        })
+        .collect();
     format!(
         "# identified by `drift identify` (mass and geometry as given)\n\
+         # spread over {} window placements: {}\n\
          [vehicle.params]\n\
          mass = {}\nyaw_inertia = {}\nlf = {}\nlr = {}\n\
          wheel_radius_front = {}\nwheel_radius_rear = {}\ncg_height = {}\n\
          gravity = {}\nslip_speed_floor = {}\n\n\
          [ground]\n\
          tire = {{ kind = \"pacejka\", b = {}, c = {}, d = {} }}\n",
+        fit.placements.len(),
+        spread.join(", "),
         v.mass,
         v.yaw_inertia,
         v.lf,

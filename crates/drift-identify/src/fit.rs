@@ -86,6 +86,10 @@ pub struct IdentifyParams {
     /// Rows skipped before the first window of each run of them (a log's start, after a gap
     /// that cuts the windows) [-]: the same log cut at another placement. Default 0.
     pub window_offset: usize,
+    /// Window placements fitted [-]: the windows from `window_offset`, then shifted by 1/n,
+    /// 2/n, … of a window; the first is reported, the others measure how much it depends
+    /// on where the windows fall ([`Estimate::placement_spread`]). Default 2; 1 fits once.
+    pub placements: usize,
 }
 
 impl Default for IdentifyParams {
@@ -99,6 +103,7 @@ impl Default for IdentifyParams {
             substeps: 1,
             max_gap: 0.1,
             window_offset: 0,
+            placements: 2,
         }
     }
 }
@@ -154,6 +159,18 @@ pub struct Estimate {
     pub sd_ratio: f64,
     /// Whether it ended on its bound (C = 2).
     pub at_bound: bool,
+    /// The largest less the smallest logarithm of the estimate over the window placements
+    /// fitted ([`Identification::placements`]) [-] ≈ its relative spread; 0 with one.
+    pub placement_spread: f64,
+}
+
+impl Estimate {
+    /// Whether the estimate depends on where the windows fall more than its interval says:
+    /// its placement spread is wider than the interval's half-width (1.96 `log_sd`).
+    #[must_use]
+    pub fn placement_dependent(&self) -> bool {
+        self.placement_spread > Z95 * self.log_sd
+    }
 }
 
 /// The prediction error of one window.
@@ -204,6 +221,21 @@ pub struct Identification {
     /// their times (`pose_time`); `None` if none has. Rows predicted across a lost frame are
     /// left out of the residuals, so that the intervals count only measured poses.
     pub frames: Option<FrameCoverage>,
+    /// The fits with the windows placed elsewhere in the same logs, the reported one first
+    /// (its values are `estimates`): how much the estimate depends on where the windows
+    /// fall, which the intervals do not see.
+    pub placements: Vec<Placement>,
+}
+
+/// The fit with the windows at one placement.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Placement {
+    /// How far the windows were shifted from `IdentifyParams::window_offset`, as a fraction
+    /// of a window [-].
+    pub shift: f64,
+    /// B, C, D [-] and I_z [kg·m²] there, and its windows [-]; or why that placement could not
+    /// be fitted.
+    pub fit: Result<([f64; P], usize)>,
 }
 
 /// A window: which log, its first row and its number of steps.
@@ -628,16 +660,17 @@ fn minimise(
     })
 }
 
-/// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`.
+/// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`, with the
+/// windows shifted `shift` of a window from where `params` places them; the result's
+/// `placements` are empty and its estimates' `placement_spread` 0 (one placement).
 ///
 /// # Errors
-/// [`Error::TooShort`] or [`Error::BadRows`] naming the log; [`Error::NoExcitation`] if no
-/// parameter was excited; [`Error::InvalidParameter`] for a bad setting; [`Error::Model`] for
-/// an invalid vehicle or prior tire.
-pub fn identify(
+/// As [`crate::identify`].
+pub(crate) fn fit_placed(
     logs: &[Log<'_>],
     prior: &Prior,
     params: &IdentifyParams,
+    shift: f64,
 ) -> Result<Identification> {
     let invalid = |name: &str, value: f64, reason: &'static str| Error::InvalidParameter {
         name: name.to_owned(),
@@ -678,6 +711,7 @@ pub fn identify(
                     max_gap: params.max_gap,
                     min_windows: params.min_windows.max(1),
                     offset: params.window_offset,
+                    shift,
                 },
             )
         })
@@ -793,6 +827,7 @@ pub fn identify(
             excited: sd_ratio < params.excitation_ratio,
             sd_ratio,
             at_bound: i == 1 && theta[1] >= upper_c,
+            placement_spread: 0.0,
         }
     });
     if estimates.iter().all(|e| !e.excited) {
@@ -860,5 +895,6 @@ pub fn identify(
             lost: a.lost + b.lost,
             predicted_rows: a.predicted_rows + b.predicted_rows,
         }),
+        placements: Vec::new(),
     })
 }

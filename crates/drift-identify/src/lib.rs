@@ -60,10 +60,12 @@
 
 mod error;
 mod fit;
+mod placement;
 mod windows;
 
 pub use error::{Error, Result};
 pub use fit::{
-    Estimate, Identification, IdentifyParams, Log, NAMES, Prior, WindowResidual, identify,
+    Estimate, Identification, IdentifyParams, Log, NAMES, Placement, Prior, WindowResidual,
 };
+pub use placement::identify;
 pub use windows::FrameCoverage;

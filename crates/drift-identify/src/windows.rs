@@ -142,13 +142,17 @@ pub(crate) struct Cut {
     /// Rows skipped before each run of windows (the log's start, and after each gap or
     /// unusable row that cuts them) [-]: the same log cut at another placement.
     pub offset: usize,
+    /// A further shift of each run's start, as a fraction of a window [-] (0.5: half a
+    /// window's rows more).
+    pub shift: f64,
 }
 
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
 /// cuts windows of `cut.window` seconds' worth of rows where the car drives, with no
 /// non-finite value and no gap longer than `cut.max_gap` (a shorter one, rows lost on the
 /// way, the prediction steps across under the input interpolated between its ends), each run
-/// of them starting `cut.offset` rows after the first row it could.
+/// of them starting `cut.offset` rows and `cut.shift` of a window after the first row it
+/// could.
 pub(crate) fn prepare(
     name: &str,
     rows: &[TraceRow],
@@ -161,6 +165,7 @@ pub(crate) fn prepare(
         max_gap,
         min_windows,
         offset,
+        shift,
     } = *cut;
     let bad = |row: usize, message: String| Error::BadRows {
         log: name.to_owned(),
@@ -201,6 +206,13 @@ pub(crate) fn prepare(
         reason = "window / period is positive; the cast saturates, the clamp bounds it"
     )]
     let steps = ((window / period).round() as usize).clamp(1, rows.len());
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        clippy::cast_precision_loss,
+        reason = "a fraction of a window's rows; the cast saturates"
+    )]
+    let skip = offset.saturating_add((shift * steps as f64).round() as usize);
 
     let replayed = !rows
         .iter()
@@ -274,15 +286,15 @@ pub(crate) fn prepare(
     let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
     let mut standing = 0usize;
     let mut windows = Vec::new();
-    let mut i = offset;
+    let mut i = skip;
     while i + steps < rows.len() {
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
-            i = g + 1 + offset;
+            i = g + 1 + skip;
             continue;
         }
         if let Some(k) = (i..=end).rev().find(|&k| !usable_row(k)) {
-            i = k + 1 + offset;
+            i = k + 1 + skip;
             continue;
         }
         #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
@@ -422,26 +434,41 @@ mod tests {
             })
             .collect();
         let vehicle = VehicleParams::rc10();
-        let cut = |window: f64, offset: usize| Cut {
+        let cut = |window: f64, offset: usize, shift: f64| Cut {
             window,
             max_gap: 0.1,
             min_windows: 1,
             offset,
+            shift,
         };
-        let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, &cut(1.0, 0)).unwrap();
+        let p = prepare(
+            "log",
+            &rows,
+            &vehicle,
+            &ActuatorModel::Ideal,
+            &cut(1.0, 0, 0.0),
+        )
+        .unwrap();
         // From the last row at rest before the drive, one window per second of driving.
         assert_eq!(p.windows.first(), Some(&(49, 100)), "{:?}", p.windows);
         assert_eq!(p.windows.len(), 20);
-        // Cut 3 rows later, each window starts 3 rows later.
-        let later = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, &cut(1.0, 3)).unwrap();
-        assert_eq!(later.windows.first(), Some(&(52, 100)));
+        // Cut 3 rows and half a window later, each window starts 53 rows later.
+        let later = prepare(
+            "log",
+            &rows,
+            &vehicle,
+            &ActuatorModel::Ideal,
+            &cut(1.0, 3, 0.5),
+        );
+        let later = later.unwrap();
+        assert_eq!(later.windows.first(), Some(&(102, 100)));
         assert_eq!(later.windows.len(), 19);
         let standing = prepare(
             "log",
             &rows[..59],
             &vehicle,
             &ActuatorModel::Ideal,
-            &cut(0.1, 0),
+            &cut(0.1, 0, 0.0),
         );
         let e = standing.unwrap_err().to_string();
         assert!(e.contains("49 rows under the neutral command"), "{e}");
