@@ -504,6 +504,16 @@ fn identify_writes_a_block_a_scenario_accepts_and_refuses_a_bad_log_writing_noth
         "{out}"
     );
     assert!(out.contains("motion capture: 0 of "), "{out}");
+    // The spread over two placements of the windows, beside the intervals and in the block.
+    assert!(
+        out.contains("placement spread: over the windows fitted at 2 placements"),
+        "{out}"
+    );
+    let written = std::fs::read_to_string(&block).unwrap();
+    assert!(
+        written.contains("# spread over 2 window placements: b "),
+        "{written}"
+    );
     // Four windows, each its logged and predicted trajectory.
     let svg = std::fs::read_to_string(&plot).unwrap();
     for caption in ["worst: ", "90th percentile: ", "median: ", "best: "] {

@@ -60,7 +60,18 @@ fn prior() -> Prior {
     }
 }
 
+/// The fit of the log at `path` at one window placement (the placement test fits at more).
 fn fit(path: &Path) -> Result<Identification, Error> {
+    fit_with(
+        path,
+        &IdentifyParams {
+            placements: 1,
+            ..IdentifyParams::default()
+        },
+    )
+}
+
+fn fit_with(path: &Path, params: &IdentifyParams) -> Result<Identification, Error> {
     let rows = read_trace(path).unwrap();
     let name = path.display().to_string();
     identify(
@@ -69,7 +80,7 @@ fn fit(path: &Path) -> Result<Identification, Error> {
             rows: &rows,
         }],
         &prior(),
-        &IdentifyParams::default(),
+        params,
     )
 }
 
@@ -154,6 +165,73 @@ fn other_tires_are_identified_from_the_floor_tire_prior() {
         );
         let log = excitation_log(dir.path(), &tire, 2, 180.0);
         assert_identified(&fit(&log).unwrap(), truth);
+    }
+}
+
+/// The two fits that went wrong with their windows started a few rows later (before the
+/// fit began on the windows' halves): the B 8 tire, seed 2, one row later (B −64 %, C at its
+/// bound, I_z −66 %), and the floor tire, seed 4, with a tenth of the mocap frames lost,
+/// three rows later (I_z −47 %). Each is fitted at that offset and half a window further;
+/// every placement is within the issue's tolerances and the spread over them is reported.
+#[test]
+fn the_fit_does_not_depend_on_where_its_windows_fall() {
+    let dir = tempfile::tempdir().unwrap();
+    let b8 = TireParams {
+        b: 8.0,
+        c: 1.6,
+        d: 0.55,
+    };
+    let tire = format!(
+        "tire = {{ kind = \"pacejka\", b = {}, c = {}, d = {} }}",
+        b8.b, b8.c, b8.d
+    );
+    let dropped = (
+        MOCAP,
+        "position_noise = 0.001, yaw_noise = 0.00349, drop_fraction = 0.1 }",
+    );
+    // (tire, edits, seed, rows later, tolerance on B, C, D, tolerance on I_z)
+    let cases = [
+        (b8, vec![(FLOOR_TIRE, tire.as_str())], 2, 1, 0.05, 0.10),
+        (TireParams::RC_FLOOR, vec![dropped], 4, 3, 0.10, 0.10),
+    ];
+    for (truth, edits, seed, offset, tire_tolerance, inertia_tolerance) in cases {
+        let rows = excitation_rows(&edits, seed, 180.0);
+        let log = write_log(&dir.path().join(format!("placed_{seed}.mcap")), &rows);
+        let params = IdentifyParams {
+            window_offset: offset,
+            placements: 2,
+            ..IdentifyParams::default()
+        };
+        let fit = fit_with(&log, &params).unwrap();
+        assert_eq!(fit.placements.len(), 2);
+        let iz = VehicleParams::rc10().yaw_inertia;
+        let truths = [truth.b, truth.c, truth.d, iz];
+        for p in &fit.placements {
+            let (values, windows) = p.fit.as_ref().unwrap();
+            assert!(*windows > 170, "{p:?}");
+            let e: Vec<f64> = values
+                .iter()
+                .zip(truths)
+                .map(|(v, t)| v / t - 1.0)
+                .collect();
+            assert!(
+                e[..3].iter().all(|e| e.abs() < tire_tolerance) && e[3].abs() < inertia_tolerance,
+                "seed {seed}, {offset} rows later, shifted {} of a window: relative errors B, \
+                 C, D, I_z {e:?}",
+                p.shift
+            );
+        }
+        // The spread reported is the placements' own, and not nothing: the same log cut
+        // elsewhere gives other digits.
+        for (i, e) in fit.estimates.iter().enumerate() {
+            let [a, b] = [0, 1].map(|k| fit.placements[k].fit.as_ref().unwrap().0[i].ln());
+            assert!((e.placement_spread - (a - b).abs()).abs() < 1e-12, "{e:?}");
+            assert!(e.placement_spread > 0.0, "{e:?}");
+        }
+        assert_eq!(
+            fit.estimates.map(|e| e.value),
+            fit.placements[0].fit.as_ref().unwrap().0
+        );
     }
 }
 

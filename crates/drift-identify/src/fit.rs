@@ -83,8 +83,9 @@ pub struct IdentifyParams {
     /// (the rc10's servo dead time and lag together: over it the applied input is close to
     /// the line between its ends).
     pub max_gap: f64,
-    /// Rows skipped before the first window of each run of them (a log's start, after a gap
-    /// that cuts the windows) [-]: the same log cut at another placement. Default 0.
+    /// Rows skipped before the first window of each run of them (from the log's first usable
+    /// row, and after each gap that cuts the windows) [-]: the same log cut at another
+    /// placement. Default 0.
     pub window_offset: usize,
     /// Window placements fitted [-]: the windows from `window_offset`, then shifted by 1/n,
     /// 2/n, … of a window; the first is reported, the others measure how much it depends

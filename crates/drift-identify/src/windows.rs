@@ -139,8 +139,9 @@ pub(crate) struct Cut {
     pub max_gap: f64,
     /// Fewest windows the log must give [-].
     pub min_windows: usize,
-    /// Rows skipped before each run of windows (the log's start, and after each gap or
-    /// unusable row that cuts them) [-]: the same log cut at another placement.
+    /// Rows skipped from the first row of each run of windows (the first usable row of the
+    /// log, and after each gap or unusable row that cuts them) [-]: the same log cut at
+    /// another placement.
     pub offset: usize,
     /// A further shift of each run's start, as a fraction of a window [-] (0.5: half a
     /// window's rows more).
@@ -286,15 +287,21 @@ pub(crate) fn prepare(
     let long_gaps = t.windows(2).filter(|w| w[1] - w[0] > long).count();
     let mut standing = 0usize;
     let mut windows = Vec::new();
-    let mut i = skip;
+    let mut i = 0;
+    // Whether the run of windows at `i` has been shifted by `skip` from its first row.
+    let mut placed = false;
     while i + steps < rows.len() {
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
-            i = g + 1 + skip;
+            (i, placed) = (g + 1, false);
             continue;
         }
         if let Some(k) = (i..=end).rev().find(|&k| !usable_row(k)) {
-            i = k + 1 + skip;
+            (i, placed) = (k + 1, false);
+            continue;
+        }
+        if !placed {
+            (i, placed) = (i + skip, true);
             continue;
         }
         #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
