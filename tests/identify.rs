@@ -168,11 +168,12 @@ fn other_tires_are_identified_from_the_floor_tire_prior() {
     }
 }
 
-/// The two fits that went wrong with their windows started a few rows later (before the
-/// fit began on the windows' halves): the B 8 tire, seed 2, one row later (B −64 %, C at its
-/// bound, I_z −66 %), and the floor tire, seed 4, with a tenth of the mocap frames lost,
-/// three rows later (I_z −47 %). Each is fitted at that offset and half a window further;
-/// every placement is within the tolerances and the spread over them is reported.
+/// Fits that went wrong with their windows at one placement (before the fit began on the
+/// windows' halves): the B 8 tire, seed 2, one row later (B −64 %, C at its bound, I_z
+/// −66 %); the floor tire, seed 4, with a tenth of the mocap frames lost, three rows later
+/// (I_z −47 %); the B 8 tire, seed 4, with a tenth of the frames lost, as cut (B −55 %, I_z
+/// −72 %). Each is fitted at that offset and half a window further; every placement is
+/// within the tolerances and the spread over them is reported.
 #[test]
 fn the_fit_does_not_depend_on_where_its_windows_fall() {
     let dir = tempfile::tempdir().unwrap();
@@ -193,10 +194,19 @@ fn the_fit_does_not_depend_on_where_its_windows_fall() {
     let cases = [
         (b8, vec![(FLOOR_TIRE, tire.as_str())], 2, 1, 0.05, 0.10),
         (TireParams::RC_FLOOR, vec![dropped], 4, 3, 0.10, 0.10),
+        (
+            b8,
+            vec![(FLOOR_TIRE, tire.as_str()), dropped],
+            4,
+            0,
+            0.10,
+            0.10,
+        ),
     ];
     for (truth, edits, seed, offset, tire_tolerance, inertia_tolerance) in cases {
         let rows = excitation_rows(&edits, seed, 180.0);
-        let log = write_log(&dir.path().join(format!("placed_{seed}.mcap")), &rows);
+        let name = format!("placed_{seed}_{offset}.mcap");
+        let log = write_log(&dir.path().join(name), &rows);
         let params = IdentifyParams {
             window_offset: offset,
             placements: 2,

@@ -23,7 +23,24 @@
 //! with the prior at the preset's values, C held ≤ 2 (the model's bound) and the offsets
 //! eliminated window by window (Schur complement). s_p and s_ψ are the channels' RMS residuals
 //! at the start of each of three passes: each channel counts by its own noise (an estimated
-//! pose lags more in position than in yaw, whose filter has the gyro). With H the
+//! pose lags more in position than in yaw, whose filter has the gyro).
+//!
+//! The fit is a continuation: its first three passes predict the windows' halves, from the
+//! prior, and the last three the whole windows from there. From a prior far from the car a
+//! 1 s open-loop prediction is so nonlinear in θ that where LM ends depended on where the
+//! windows fell: started one row later, the B 8 / C 1.6 / D 0.55 tire's seed 2 went to B
+//! −64 %, C at its bound, I_z −66 %, and three rows later the floor tire's seed 4 with a tenth
+//! of the frames lost to I_z −47 %. In both a window or two then predicted the car spinning
+//! otherwise than it did (yaw RMS up to 1.3 rad), the yaw channel's RMS grew a hundredfold,
+//! its weight fell as much, and the fit stayed there. Half-window predictions are close
+//! enough to linear that the first stage finds the car's basin from the prior (both cases
+//! within 0.1 % of the fit as cut).
+//!
+//! [`identify`] fits the windows at [`IdentifyParams::placements`] placements (by default
+//! two: as cut, and shifted by half a window) and reports the first; each estimate's
+//! [`Estimate::placement_spread`] is how far the placements' estimates lie apart, and
+//! [`Estimate::placement_dependent`] says when that is wider than its interval (which sees
+//! only the windows it was fitted on). With H the
 //! Gauss–Newton Hessian of θ with the offsets marginalised, a parameter whose posterior
 //! standard deviation √(H⁻¹)ᵢᵢ stays above [`IdentifyParams::excitation_ratio`] of the
 //! prior's is reported as not excited; the intervals take the sandwich H⁻¹ (Σ_w s_w s_wᵀ + Λ)
