@@ -661,9 +661,11 @@ fn minimise(
     })
 }
 
-/// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`, with the
-/// windows shifted `shift` of a window from where `params` places them; the result's
-/// `placements` are empty and its estimates' `placement_spread` 0 (one placement).
+/// Fits B, C, D and I_z to `logs`, regularised toward `prior`, with the windows shifted
+/// `shift` of a window from where `params` places them: from the prior by the continuation,
+/// or from `start` (B, C, D [-], I_z [kg·m²]; another placement's estimate) on the whole
+/// windows alone. The result's `placements` are empty and its estimates' `placement_spread`
+/// 0 (one placement).
 ///
 /// # Errors
 /// As [`crate::identify`].
@@ -672,6 +674,7 @@ pub(crate) fn fit_placed(
     prior: &Prior,
     params: &IdentifyParams,
     shift: f64,
+    start: Option<[f64; P]>,
 ) -> Result<Identification> {
     let invalid = |name: &str, value: f64, reason: &'static str| Error::InvalidParameter {
         name: name.to_owned(),
@@ -754,35 +757,36 @@ pub(crate) fn fit_placed(
     };
 
     // Continuation: first the windows cut into shorter pieces, whose predictions are less
-    // nonlinear in θ, from the prior; then the whole windows from there.
-    let whole = std::mem::take(&mut problem.windows);
-    let (pieces, firsts) = pieces_of(&whole, CONTINUATION_PIECES);
-    problem.windows = pieces;
-    let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
-    let short = minimise(
-        &mut problem,
-        &prior_fit,
-        theta_prior,
-        zs,
-        params.max_iterations,
-    )
-    .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
-    problem.windows = whole;
-    let zs = firsts.iter().map(|&i| short.zs[i]).collect();
+    // nonlinear in θ, from the prior; then the whole windows from there. From a given start
+    // (another placement's estimate), the whole windows alone.
+    let (start, zs, short_iterations) = if let Some(values) = start {
+        let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
+        (SVector::from(values.map(f64::ln)), zs, 0)
+    } else {
+        let whole = std::mem::take(&mut problem.windows);
+        let (pieces, firsts) = pieces_of(&whole, CONTINUATION_PIECES);
+        problem.windows = pieces;
+        let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
+        let short = minimise(
+            &mut problem,
+            &prior_fit,
+            theta_prior,
+            zs,
+            params.max_iterations,
+        )
+        .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
+        problem.windows = whole;
+        let zs = firsts.iter().map(|&i| short.zs[i]).collect();
+        (short.theta, zs, short.iterations)
+    };
     let Minimum {
         theta,
         zs,
         r,
         iterations,
-    } = minimise(
-        &mut problem,
-        &prior_fit,
-        short.theta,
-        zs,
-        params.max_iterations,
-    )
-    .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
-    let iterations = iterations + short.iterations;
+    } = minimise(&mut problem, &prior_fit, start, zs, params.max_iterations)
+        .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
+    let iterations = iterations + short_iterations;
     // The Fisher information with the final residuals' own scale (weighted RMS 1 per degree
     // of freedom), and the windows' scores under it.
     let scale2 = dof_scale(&problem, &r);

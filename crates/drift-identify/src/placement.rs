@@ -8,7 +8,9 @@ use crate::fit::{Identification, IdentifyParams, Log, Placement, Prior, fit_plac
 /// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`, at
 /// [`IdentifyParams::placements`] placements of the windows: the first, from
 /// [`IdentifyParams::window_offset`], is reported; the others (shifted by 1/n, 2/n, … of a
-/// window) give each estimate's [`placement_spread`](crate::Estimate::placement_spread).
+/// window), each started from the first's estimate on its whole windows (the continuation
+/// found the basin; this measures how far the minimum moves with the windows), give each
+/// estimate's [`placement_spread`](crate::Estimate::placement_spread).
 /// A placement that cannot be fitted is recorded with its error.
 ///
 /// # Errors
@@ -27,17 +29,18 @@ pub fn identify(
             reason: "must be at least 1",
         });
     }
-    let mut fit = fit_placed(logs, prior, params, 0.0)?;
+    let mut fit = fit_placed(logs, prior, params, 0.0, None)?;
+    let values = fit.estimates.map(|e| e.value);
     #[expect(clippy::cast_precision_loss, reason = "a few placements")]
     let shift = |k: usize| k as f64 / params.placements as f64;
     let others = (1..params.placements).map(|k| Placement {
         shift: shift(k),
-        fit: fit_placed(logs, prior, params, shift(k))
+        fit: fit_placed(logs, prior, params, shift(k), Some(values))
             .map(|f| (f.estimates.map(|e| e.value), f.windows.len())),
     });
     let first = Placement {
         shift: 0.0,
-        fit: Ok((fit.estimates.map(|e| e.value), fit.windows.len())),
+        fit: Ok((values, fit.windows.len())),
     };
     fit.placements = std::iter::once(first).chain(others).collect();
     for (i, e) in fit.estimates.iter_mut().enumerate() {
