@@ -662,9 +662,8 @@ fn minimise(
 }
 
 /// Fits B, C, D and I_z to `logs`, regularised toward `prior`, with the windows shifted
-/// `shift` of a window from where `params` places them: from the prior by the continuation,
-/// or from `start` (B, C, D [-], I_z [kg·m²]; another placement's estimate) on the whole
-/// windows alone. The result's `placements` are empty and its estimates' `placement_spread`
+/// `shift` of a window from where `params` places them, by the continuation from the prior
+/// or from `start` (B, C, D [-], I_z [kg·m²]; another placement's estimate). The result's `placements` are empty and its estimates' `placement_spread`
 /// 0 (one placement).
 ///
 /// # Errors
@@ -757,28 +756,20 @@ pub(crate) fn fit_placed(
     };
 
     // Continuation: first the windows cut into shorter pieces, whose predictions are less
-    // nonlinear in θ, from the prior; then the whole windows from there. From a given start
-    // (another placement's estimate), the whole windows alone.
-    let (start, zs, short_iterations) = if let Some(values) = start {
-        let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
-        (SVector::from(values.map(f64::ln)), zs, 0)
-    } else {
-        let whole = std::mem::take(&mut problem.windows);
-        let (pieces, firsts) = pieces_of(&whole, CONTINUATION_PIECES);
-        problem.windows = pieces;
-        let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
-        let short = minimise(
-            &mut problem,
-            &prior_fit,
-            theta_prior,
-            zs,
-            params.max_iterations,
-        )
+    // nonlinear in θ, from the prior (or `start`); then the whole windows from there, their
+    // initial-state offsets those of their first pieces. (The whole windows straight from
+    // another placement's estimate, their offsets zero, went to I_z −70 % on the floor tire's
+    // seed 4 with a tenth of the frames lost, 53 rows later.)
+    let whole = std::mem::take(&mut problem.windows);
+    let (pieces, firsts) = pieces_of(&whole, CONTINUATION_PIECES);
+    problem.windows = pieces;
+    let zs = vec![SVector::<f64, Z>::zeros(); problem.windows.len()];
+    let from = start.map_or(theta_prior, |values| SVector::from(values.map(f64::ln)));
+    let short = minimise(&mut problem, &prior_fit, from, zs, params.max_iterations)
         .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
-        problem.windows = whole;
-        let zs = firsts.iter().map(|&i| short.zs[i]).collect();
-        (short.theta, zs, short.iterations)
-    };
+    problem.windows = whole;
+    let zs = firsts.iter().map(|&i| short.zs[i]).collect();
+    let (start, short_iterations) = (short.theta, short.iterations);
     let Minimum {
         theta,
         zs,

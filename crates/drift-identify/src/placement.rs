@@ -8,9 +8,8 @@ use crate::fit::{Identification, IdentifyParams, Log, Placement, Prior, fit_plac
 /// Fits B, C, D and I_z to `logs`, starting from and regularised toward `prior`, at
 /// [`IdentifyParams::placements`] placements of the windows: the first, from
 /// [`IdentifyParams::window_offset`], is reported; the others (shifted by 1/n, 2/n, … of a
-/// window), each started from the first's estimate on its whole windows (the continuation
-/// found the basin; this measures how far the minimum moves with the windows), give each
-/// estimate's [`placement_spread`](crate::Estimate::placement_spread).
+/// window), each by the continuation from the first's estimate (fewer iterations than from
+/// the prior), give each estimate's [`placement_spread`](crate::Estimate::placement_spread).
 /// A placement that cannot be fitted is recorded with its error.
 ///
 /// # Errors
