@@ -130,19 +130,44 @@ fn frame_coverage(rows: &[TraceRow]) -> (Option<FrameCoverage>, Vec<bool>) {
     (Some(coverage), predicted)
 }
 
+/// How a log is cut into windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Cut {
+    /// A window's length \[s\].
+    pub window: f64,
+    /// The longest gap a window spans \[s\].
+    pub max_gap: f64,
+    /// Fewest windows the log must give [-].
+    pub min_windows: usize,
+    /// Rows skipped from the first row of each run of windows (the first usable row of the
+    /// log, and after each gap or unusable row that cuts them) [-]: the same log cut at
+    /// another placement.
+    pub offset: usize,
+    /// A further shift of each run's start, as a fraction of a window [-] (0.5: half a
+    /// window's rows more).
+    pub shift: f64,
+}
+
 /// Makes `rows`, the log `name`, ready: checks the times, takes or replays the inputs, and
-/// cuts windows of `window` seconds' worth of rows where the car drives, with no non-finite
-/// value and no gap longer than `max_gap` \[s\] (a shorter one, rows lost on the way, the
-/// prediction steps across under the input interpolated between its ends).
+/// cuts windows of `cut.window` seconds' worth of rows where the car drives, with no
+/// non-finite value and no gap longer than `cut.max_gap` (a shorter one, rows lost on the
+/// way, the prediction steps across under the input interpolated between its ends), each run
+/// of them starting `cut.offset` rows and `cut.shift` of a window after the first row it
+/// could.
 pub(crate) fn prepare(
     name: &str,
     rows: &[TraceRow],
     vehicle: &VehicleParams,
     actuators: &ActuatorModel,
-    window: f64,
-    max_gap: f64,
-    min_windows: usize,
+    cut: &Cut,
 ) -> Result<Prepared> {
+    let Cut {
+        window,
+        max_gap,
+        min_windows,
+        offset,
+        shift,
+    } = *cut;
     let bad = |row: usize, message: String| Error::BadRows {
         log: name.to_owned(),
         row,
@@ -182,6 +207,13 @@ pub(crate) fn prepare(
         reason = "window / period is positive; the cast saturates, the clamp bounds it"
     )]
     let steps = ((window / period).round() as usize).clamp(1, rows.len());
+    #[expect(
+        clippy::cast_possible_truncation,
+        clippy::cast_sign_loss,
+        clippy::cast_precision_loss,
+        reason = "a fraction of a window's rows; the cast saturates"
+    )]
+    let skip = offset.saturating_add((shift * steps as f64).round() as usize);
 
     let replayed = !rows
         .iter()
@@ -256,14 +288,20 @@ pub(crate) fn prepare(
     let mut standing = 0usize;
     let mut windows = Vec::new();
     let mut i = 0;
+    // Whether the run of windows at `i` has been shifted by `skip` from its first row.
+    let mut placed = false;
     while i + steps < rows.len() {
         let end = i + steps;
         if let Some(g) = (i..end).find(|&k| t[k + 1] - t[k] > long) {
-            i = g + 1;
+            (i, placed) = (g + 1, false);
             continue;
         }
         if let Some(k) = (i..=end).rev().find(|&k| !usable_row(k)) {
-            i = k + 1;
+            (i, placed) = (k + 1, false);
+            continue;
+        }
+        if !placed {
+            (i, placed) = (i + skip, true);
             continue;
         }
         #[expect(clippy::cast_precision_loss, reason = "a window's row count is small")]
@@ -403,18 +441,41 @@ mod tests {
             })
             .collect();
         let vehicle = VehicleParams::rc10();
-        let p = prepare("log", &rows, &vehicle, &ActuatorModel::Ideal, 1.0, 0.1, 1).unwrap();
+        let cut = |window: f64, offset: usize, shift: f64| Cut {
+            window,
+            max_gap: 0.1,
+            min_windows: 1,
+            offset,
+            shift,
+        };
+        let p = prepare(
+            "log",
+            &rows,
+            &vehicle,
+            &ActuatorModel::Ideal,
+            &cut(1.0, 0, 0.0),
+        )
+        .unwrap();
         // From the last row at rest before the drive, one window per second of driving.
         assert_eq!(p.windows.first(), Some(&(49, 100)), "{:?}", p.windows);
         assert_eq!(p.windows.len(), 20);
+        // Cut 3 rows and half a window later, each window starts 53 rows later.
+        let later = prepare(
+            "log",
+            &rows,
+            &vehicle,
+            &ActuatorModel::Ideal,
+            &cut(1.0, 3, 0.5),
+        );
+        let later = later.unwrap();
+        assert_eq!(later.windows.first(), Some(&(102, 100)));
+        assert_eq!(later.windows.len(), 19);
         let standing = prepare(
             "log",
             &rows[..59],
             &vehicle,
             &ActuatorModel::Ideal,
-            0.1,
-            0.1,
-            1,
+            &cut(0.1, 0, 0.0),
         );
         let e = standing.unwrap_err().to_string();
         assert!(e.contains("49 rows under the neutral command"), "{e}");
