@@ -135,23 +135,27 @@ def test_simulate_is_deterministic(repo_root):
     assert json.dumps(a["metrics"]) == json.dumps(b["metrics"])
 
 
-def test_actuators_pass_through(fixed_circle, repo_root):
-    # Ideal actuators (the scenario has no [actuators] table) apply the command as it is.
-    tr = fixed_circle["trace"]
+def test_actuators_pass_through(repo_root):
+    # The scenario runs with the car's realistic actuators; with ideal ones (its table's kind
+    # set to "ideal") the command is applied as it is.
+    text = (repo_root / "scenarios/fixed_circle.toml").read_text()
+    table = '[actuators]\nkind = "realistic"\n'
+    assert table in text
+    ideal = simulate(text.replace(table, '[actuators]\nkind = "ideal"\n'), duration=40.0)
+    tr = ideal["trace"]
     np.testing.assert_array_equal(tr["applied_steering"], tr["delta"])
     np.testing.assert_array_equal(tr["applied_wheel_speed"], tr["omega"])
-    s = fixed_circle["metrics"]["smoothness"]
+    s = ideal["metrics"]["smoothness"]
     assert s["from"] == 30.0
     assert s["steering"]["applied"] == s["steering"]["commanded"]
     # Realistic ones lag: nothing is applied in the full-size steering's 0.12 s dead time.
-    text = (repo_root / "scenarios/fixed_circle.toml").read_text()
-    real = simulate(text + '\n[actuators]\nkind = "realistic"\n', duration=5.0)
+    real = simulate(text, duration=5.0)
     steering = real["trace"]["applied_steering"]
     assert np.all(steering[:12] == 0.0) and np.any(real["trace"]["delta"][:12] != 0.0)
     rate = real["metrics"]["smoothness"]
     assert rate["from"] == 30.0 and rate["steering"]["applied"]["rate_rms"] is None
     with pytest.raises(ScenarioError, match="actuators.steering.rate_limit"):
-        simulate(text + '\n[actuators]\nkind = "realistic"\nsteering = { rate_limit = -1.0 }\n')
+        simulate(text.replace(table, table + "steering = { rate_limit = -1.0 }\n"))
 
 
 def test_overrides_and_toml_text(repo_root):
