@@ -872,10 +872,10 @@ impl DriftController {
 
     /// One control step at `t` \[s\] through `estimator`: its estimate at `t` (from the
     /// Kalman filter, or from `truth`, a state given from elsewhere such as the simulator's
-    /// true state) into [`step`](Self::step), and the command handed back to the estimator as
-    /// the input of its next friction transition (as the modelled actuators apply it). Before the filter's first pose the output is
-    /// [`Output::stopped`]. This is the step of the simulator, the car and the Python
-    /// `Controller`.
+    /// true state) into [`step`](Self::step), and what the modelled actuators apply of its
+    /// command handed back to the estimator as the input of its next friction transition.
+    /// Before the filter's first pose the output is [`Output::stopped`]. This is the step of
+    /// the simulator, the car and the Python `Controller`.
     pub fn step_through(
         &mut self,
         estimator: &mut StateEstimator,
@@ -1167,6 +1167,7 @@ impl DriftController {
         }
 
         self.steps += 1;
+
         let command = Command {
             steering: sign * steering,
             wheel_speed: self.wheel_speed,

@@ -44,6 +44,9 @@ pub const EVENT_LATE_DELAY: f64 = 15.0;
 /// The band of the radius error an event's recovery time waits for [-] (2.5 %).
 pub const EVENT_RECOVERY_BAND: f64 = 0.025;
 
+/// Degrees per radian, the printed table's unit of sideslip errors.
+const DEGREES_PER_RADIAN: f64 = 180.0 / std::f64::consts::PI;
+
 /// The smallest movement of the task centre that counts as a moving centre \[m\].
 const CENTER_MOVE_TOLERANCE: f64 = 1e-9;
 
@@ -706,12 +709,11 @@ pub fn print_table(m: &Metrics) -> String {
             "m",
         );
         error_line(w, "  in passages", &p.passage_lateral_error, 1.0, 3, "m");
-        let degrees = 180.0 / std::f64::consts::PI;
         error_line(
             w,
             &format!("|β − β_ref|, {scored}"),
             &p.sideslip_error,
-            degrees,
+            DEGREES_PER_RADIAN,
             2,
             "°",
         );
@@ -719,7 +721,7 @@ pub fn print_table(m: &Metrics) -> String {
             w,
             "  in passages",
             &p.passage_sideslip_error,
-            degrees,
+            DEGREES_PER_RADIAN,
             2,
             "°",
         );
@@ -814,9 +816,8 @@ pub fn print_table(m: &Metrics) -> String {
             error_line(w, "lateral |e| after", &p.lateral_error, 1.0, 3, "m");
             let late = format!("lateral |e| from +{PATH_EVENT_LATE_DELAY} s");
             error_line(w, &late, &p.lateral_error_late, 1.0, 3, "m");
-            let degrees = 180.0 / std::f64::consts::PI;
             let late = format!("|β − β_ref| from +{PATH_EVENT_LATE_DELAY} s");
-            error_line(w, &late, &p.sideslip_error_late, degrees, 2, "°");
+            error_line(w, &late, &p.sideslip_error_late, DEGREES_PER_RADIAN, 2, "°");
             continue;
         }
         error_line(w, "radius error after", &ev.radius_error, 100.0, 2, "%");
