@@ -1,12 +1,12 @@
 //! `identify`: `drift_identify`'s fit on a trace of NumPy arrays.
 
-use drift_identify::{Identification, IdentifyParams, Log, Prior};
+use drift_identify::{Identification, IdentifyParams, Log, NAMES, Prior};
 use drift_io::trace::TraceRow;
 use drift_model::{ActuatorModel, ActuatorParams, TireModel};
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 use serde::Deserialize as _;
 use serde::de::value::{Error as ValueError, MapDeserializer};
 
@@ -70,11 +70,18 @@ fn actuators_of(py: Python<'_>, name: &str) -> PyResult<ActuatorModel> {
 /// geometry of `vehicle` held and its I_z and `tire` (a Pacejka tire) as the prior: the fit
 /// of `drift identify`. `actuators` turn the commands into the model's input where the trace
 /// has no applied input (`applied_steering`, `applied_wheel_speed`; a car's log). `window`
-/// [s] is the prediction window, `max_gap` [s] the longest gap between rows a window spans.
+/// [s] is the prediction window, `max_gap` [s] the longest gap between rows a window spans;
+/// `placements` is how many placements of the windows are fitted (the first from
+/// `window_offset` rows on, the others shifted by 1/n, 2/n, … of a window), as
+/// `drift identify --placements --window-offset`.
 ///
 /// Returns a dict: `vehicle` (`VehicleParams` with the identified I_z), `tire` (`Tire`),
 /// `estimates` (per name `b`, `c`, `d`, `yaw_inertia`: `value`, `prior`, `log_sd`,
-/// `fisher_log_sd`, `interval`, `excited`, `sd_ratio`, `at_bound`), `position_rms` [m],
+/// `fisher_log_sd`, `interval`, `excited`, `sd_ratio`, `at_bound`, `placement_spread` (the
+/// largest less the smallest ln value over the placements) and `placement_dependent` (that
+/// spread wider than the interval's half-width)), `placements` (per placement, the reported
+/// one first: `shift` [-], `values` (per name, or None), `windows` (or None) and `error` (why
+/// it could not be fitted, or None)), `position_rms` [m],
 /// `yaw_rms` [rad], `iterations`, `rows`, `missing_rows`, `long_gaps`, the motion-capture
 /// frames `frames_expected`, `frames_lost` and `rows_predicted` (rows predicted across a lost
 /// frame, left out of the residuals; all three None without a `pose_time` column) and
@@ -82,7 +89,7 @@ fn actuators_of(py: Python<'_>, name: &str) -> PyResult<ActuatorModel> {
 /// no GIL.
 #[pyfunction]
 #[pyo3(signature = (trace, *, vehicle = None, tire = None, actuators = "ideal", window = 1.0,
-                    max_gap = 0.1))]
+                    max_gap = 0.1, placements = 2, window_offset = 0))]
 pub fn identify<'py>(
     py: Python<'py>,
     trace: &Bound<'py, PyDict>,
@@ -91,6 +98,8 @@ pub fn identify<'py>(
     actuators: &str,
     window: f64,
     max_gap: f64,
+    placements: usize,
+    window_offset: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
     let vehicle = match vehicle {
         Some(v) => params_of(py, v)?,
@@ -116,6 +125,8 @@ pub fn identify<'py>(
     let params = IdentifyParams {
         window,
         max_gap,
+        placements,
+        window_offset,
         ..IdentifyParams::default()
     };
     let rows = rows_of(py, trace)?;
@@ -144,7 +155,31 @@ fn result<'py>(py: Python<'py>, fit: &Identification) -> PyResult<Bound<'py, PyD
         d.set_item("excited", e.excited)?;
         d.set_item("sd_ratio", e.sd_ratio)?;
         d.set_item("at_bound", e.at_bound)?;
+        d.set_item("placement_spread", e.placement_spread)?;
+        d.set_item("placement_dependent", e.placement_dependent())?;
         estimates.set_item(e.name, d)?;
+    }
+    let placements = PyList::empty(py);
+    for placement in &fit.placements {
+        let d = PyDict::new(py);
+        d.set_item("shift", placement.shift)?;
+        match &placement.fit {
+            Ok((values, windows)) => {
+                let named = PyDict::new(py);
+                for (name, value) in NAMES.iter().zip(values) {
+                    named.set_item(*name, value)?;
+                }
+                d.set_item("values", named)?;
+                d.set_item("windows", windows)?;
+                d.set_item("error", py.None())?;
+            }
+            Err(error) => {
+                d.set_item("values", py.None())?;
+                d.set_item("windows", py.None())?;
+                d.set_item("error", error.to_string())?;
+            }
+        }
+        placements.append(d)?;
     }
     let windows = PyDict::new(py);
     let column = |f: fn(&drift_identify::WindowResidual) -> f64| {
@@ -168,6 +203,7 @@ fn result<'py>(py: Python<'py>, fit: &Identification) -> PyResult<Bound<'py, PyD
         )?,
     )?;
     out.set_item("estimates", estimates)?;
+    out.set_item("placements", placements)?;
     out.set_item("position_rms", fit.position_rms)?;
     out.set_item("yaw_rms", fit.yaw_rms)?;
     out.set_item("iterations", fit.iterations)?;

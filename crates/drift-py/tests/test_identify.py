@@ -82,3 +82,26 @@ def test_bad_traces_and_settings_raise_naming_what(excitation):
     with pytest.raises(ParameterError) as info:
         identify(excitation, vehicle="truck")
     assert info.value.field == "vehicle"
+
+
+def test_the_fit_reports_how_much_it_depends_on_where_the_windows_fall(excitation):
+    fit = identify(excitation, vehicle="rc10", actuators="rc10", placements=3)
+    placements = fit["placements"]
+    assert [p["shift"] for p in placements] == pytest.approx([0.0, 1 / 3, 2 / 3])
+    assert placements[0]["values"] == {n: e["value"] for n, e in fit["estimates"].items()}
+    for name, e in fit["estimates"].items():
+        logs = [np.log(p["values"][name]) for p in placements]
+        assert e["placement_spread"] == pytest.approx(max(logs) - min(logs), rel=1e-12)
+        assert e["placement_spread"] > 0.0
+        assert e["placement_dependent"] == (e["placement_spread"] > 1.96 * e["log_sd"])
+    assert all(p["error"] is None and p["windows"] >= 50 for p in placements)
+    # One placement fits once; an offset moves the windows, and so the estimate.
+    once = identify(excitation, vehicle="rc10", actuators="rc10", placements=1)
+    assert len(once["placements"]) == 1
+    assert all(e["placement_spread"] == 0.0 for e in once["estimates"].values())
+    assert once["estimates"]["b"]["value"] == fit["estimates"]["b"]["value"]
+    moved = identify(excitation, vehicle="rc10", actuators="rc10", placements=1, window_offset=37)
+    assert moved["estimates"]["b"]["value"] != once["estimates"]["b"]["value"]
+    with pytest.raises(ParameterError) as info:
+        identify(excitation, placements=0)
+    assert info.value.field == "placements"

@@ -261,6 +261,21 @@ class _Estimate(TypedDict):
     excited: bool
     sd_ratio: float
     at_bound: bool
+    placement_spread: float
+    """The largest less the smallest ln(value) over the window placements fitted [-]."""
+    placement_dependent: bool
+    """The placement spread is wider than the interval's half-width (1.96 log_sd)."""
+
+class _Placement(TypedDict):
+    """The fit with the windows at one placement."""
+
+    shift: float
+    """How far its windows lie from the first placement's, in windows [-]."""
+    values: dict[Literal["b", "c", "d", "yaw_inertia"], float] | None
+    """Its estimates, or None if it could not be fitted."""
+    windows: int | None
+    error: str | None
+    """Why it could not be fitted, or None."""
 
 class _Windows(TypedDict):
     start: _F64Array
@@ -276,6 +291,8 @@ class _Identification(TypedDict):
     vehicle: VehicleParams
     tire: Tire
     estimates: dict[Literal["b", "c", "d", "yaw_inertia"], _Estimate]
+    placements: list[_Placement]
+    """The reported placement first (its values are `estimates`)."""
     position_rms: float
     yaw_rms: float
     iterations: int
@@ -298,6 +315,8 @@ def identify(
     actuators: Literal["ideal", "fullsize", "rc10", "rc5"] = "ideal",
     window: float = 1.0,
     max_gap: float = 0.1,
+    placements: int = 2,
+    window_offset: int = 0,
 ) -> _Identification: ...
 
 def builtin_scenario(
