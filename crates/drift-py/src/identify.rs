@@ -90,6 +90,7 @@ fn actuators_of(py: Python<'_>, name: &str) -> PyResult<ActuatorModel> {
 #[pyfunction]
 #[pyo3(signature = (trace, *, vehicle = None, tire = None, actuators = "ideal", window = 1.0,
                     max_gap = 0.1, placements = 2, window_offset = 0))]
+#[expect(clippy::too_many_arguments, reason = "one keyword per setting")]
 pub fn identify<'py>(
     py: Python<'py>,
     trace: &Bound<'py, PyDict>,
