@@ -318,6 +318,14 @@ pub struct CurvatureLoop {
     pub speed_guard: SpeedGuard,
     /// The wheel-speed command's limits.
     pub limits: WheelSpeedLimits,
+    /// How fast the wheels must be able to follow the loop for its full gain, in the drift's
+    /// own units [-], ≥ 0; 0 is off. With realistic actuators whose wheels accelerate at
+    /// most α [rad/s²] the PID's output is scaled by min(1, α / (`wheel_slew_ratio` ω_ff Ω)),
+    /// ω_ff [rad/s] and Ω [rad/s] the drift's wheel speed and yaw rate at the estimated grip:
+    /// a loop that asks for swings of ω_ff within one radian of the drift's yaw travel faster
+    /// than the wheels can slew through them turns into a limit cycle between the
+    /// wheel-speed limits. Ideal actuators keep the full gain.
+    pub wheel_slew_ratio: f64,
 }
 
 impl Default for CurvatureLoop {
@@ -342,6 +350,7 @@ impl Default for CurvatureLoop {
                 max: 1.39,
                 initial: 1.0,
             },
+            wheel_slew_ratio: 2.0,
         }
     }
 }
@@ -706,6 +715,7 @@ impl DriftController {
             .validate()
             .map_err(|e| e.within("curvature.limits"))?;
         non_negative("curvature.speed_guard.band", c.speed_guard.band)?;
+        non_negative("curvature.wheel_slew_ratio", c.wheel_slew_ratio)?;
         finite("curvature.speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
@@ -1159,8 +1169,9 @@ impl DriftController {
             };
             let speed_error = (point.feedforward.speed - state.speed()) / point.feedforward.speed;
             let guarded = guard.gain * ff.wheel_speed * speed_error;
+            let slew = self.wheel_slew(&point);
             let unclamped = blend(ff.wheel_speed)
-                + (1.0 - w) * gain * scale * self.wheel_speed_pid.output
+                + (1.0 - w) * gain * slew * scale * self.wheel_speed_pid.output
                 + w * guarded;
             self.wheel_speed = unclamped.clamp(low, high);
             self.wheel_speed_saturated = self.wheel_speed != unclamped;
@@ -1222,6 +1233,22 @@ impl DriftController {
         self.sideslip_pid.mirror();
         self.course = self.course.map(|c| -c);
         self.beta_command = self.beta_command.map(|b| -b);
+    }
+
+    /// The factor on the curvature PID's output that the wheels can follow [-], in (0, 1]:
+    /// min(1, α / (`wheel_slew_ratio` ω_ff Ω)) with realistic actuators (α their wheels'
+    /// acceleration limit [rad/s²]; ω_ff [rad/s] and Ω [rad/s] at `point`), 1 with ideal ones
+    /// or the ratio 0.
+    fn wheel_slew(&self, point: &OperatingPoint) -> f64 {
+        let ratio = self.config.curvature.wheel_slew_ratio;
+        match self.config.actuators {
+            ActuatorModel::Realistic(p) if ratio > 0.0 => {
+                let needed = ratio * point.feedforward.wheel_speed * point.time_scale;
+                // A drift with no wheel speed or yaw rate asks nothing: NaN or ∞ give 1.
+                (p.wheel_speed.acceleration_limit / needed).min(1.0)
+            }
+            ActuatorModel::Realistic(_) | ActuatorModel::Ideal => 1.0,
+        }
     }
 
     /// The state `horizon` control periods after `state`: the vehicle model at grip `mu` (the
@@ -1343,6 +1370,57 @@ mod tests {
             ..ControllerConfig::default()
         };
         let vehicle = Vehicle::new(drift_model::VehicleParams::fullsize()).expect("valid");
+        assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
+    }
+
+    /// The curvature loop asks only for what the wheels can follow: the small cars' wheel
+    /// ramp (the VESC's default) is slow for their drifts, the full-size car's drive is not,
+    /// and ideal actuators (or the ratio 0) keep the full gain.
+    #[test]
+    fn the_curvature_loop_asks_only_what_the_wheels_can_follow() {
+        use crate::reference::Circle;
+        use drift_model::{ActuatorParams, VehicleParams};
+        let slew = |params: VehicleParams, radius: f64, actuators: ActuatorModel, ratio: f64| {
+            let mut config = ControllerConfig {
+                actuators,
+                ..ControllerConfig::default()
+            };
+            config.curvature.wheel_slew_ratio = ratio;
+            let vehicle = Vehicle::new(params).expect("valid");
+            let circle = Circle {
+                radius,
+                ..Circle::default()
+            };
+            let c = DriftController::new(config, vehicle, circle.into()).expect("valid");
+            (c.wheel_slew(&c.point), c.point)
+        };
+        let rc10 = ActuatorModel::Realistic(ActuatorParams::rc10());
+        let (factor, point) = slew(VehicleParams::rc10(), 1.0, rc10, 2.0);
+        let ramp = ActuatorParams::rc10().wheel_speed.acceleration_limit;
+        let expected = ramp / (2.0 * point.feedforward.wheel_speed * point.time_scale);
+        assert!(factor < 0.8, "{factor}");
+        assert!((factor - expected).abs() < 1e-12, "{factor} {expected}");
+        assert_eq!(slew(VehicleParams::rc10(), 1.0, rc10, 0.0).0, 1.0);
+        assert_eq!(
+            slew(VehicleParams::rc10(), 1.0, ActuatorModel::Ideal, 2.0).0,
+            1.0
+        );
+        let fullsize = ActuatorModel::Realistic(ActuatorParams::fullsize());
+        for radius in [5.0, 10.0, 20.0] {
+            assert_eq!(
+                slew(VehicleParams::fullsize(), radius, fullsize, 2.0).0,
+                1.0,
+                "R {radius}"
+            );
+        }
+        let bad = ControllerConfig {
+            curvature: CurvatureLoop {
+                wheel_slew_ratio: -1.0,
+                ..CurvatureLoop::default()
+            },
+            ..ControllerConfig::default()
+        };
+        let vehicle = Vehicle::new(VehicleParams::fullsize()).expect("valid");
         assert!(DriftController::new(bad, vehicle, Reference::default()).is_err());
     }
 

@@ -59,6 +59,7 @@ impl ControllerConfig {
                 pid: PidParams::per_sample(30.0, 0.001, 5.0),
                 every: 10,
                 speed_guard: SpeedGuard::default(),
+                wheel_slew_ratio: 0.0,
                 limits: WheelSpeedLimits::Absolute {
                     min: 15.0,
                     max: 45.0,
@@ -128,6 +129,7 @@ impl ControllerConfig {
                 units: GainUnits::Si,
                 every: 2,
                 speed_guard: SpeedGuard::default(),
+                wheel_slew_ratio: 0.0,
                 pid: PidParams {
                     derivative_filter: 0.05,
                     ..PidParams::continuous(308.7, 0.0, 80.0)
