@@ -65,6 +65,31 @@ fn fixed_circle_from_rest() {
     }
 }
 
+/// A car from rest on a large circle builds its sideslip under power, not by a tight grip
+/// turn (`control/entry.rs`): R 20 m on snow, the largest radius error of the first 12 s.
+#[test]
+fn a_car_from_rest_turns_in_only_as_far_as_the_circle() {
+    let path = util::scenarios_dir().join("fixed_circle_from_rest.toml");
+    let base = std::fs::read_to_string(&path).unwrap();
+    let text = base
+        .replace("duration = 150.0", "duration = 12.0")
+        .replace("y = -11.0", "y = -21.0")
+        .replace("radius = 10.0", "radius = 20.0");
+    assert_ne!(text, base);
+    let peak = |text: &str| {
+        let scenario = util::parse(text, &path);
+        let run = runner::run(&scenario).unwrap();
+        let m = metrics::compute(&run.rows, scenario.metrics(), &run.events);
+        m.radius_error.max.unwrap()
+    };
+    let limited = peak(&text);
+    let free = peak(&format!(
+        "{text}\n[controller.overrides]\nsideslip = {{ entry = {{ curvature_ratio = 0.0 }} }}\n"
+    ));
+    assert!(limited <= 0.1, "with the entry's limit: {limited}");
+    assert!(free >= 0.3, "without it: {free}");
+}
+
 #[test]
 fn moving_center() {
     // Reference: RMS 15.4 %, max 22 % from 100 s.

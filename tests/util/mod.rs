@@ -29,8 +29,13 @@ pub fn with_actuators(name: &str, kind: &str) -> scenario::Scenario {
     let start = start.unwrap_or_else(|| panic!("{name}.toml has no [actuators] kind"));
     let end = start + text[start..].find('"').unwrap();
     let text = format!("{}{kind}{}", &text[..start], &text[end..]);
-    scenario::ScenarioFile::parse(&text, &path)
-        .and_then(|f| f.validate(&text, &path))
+    parse(&text, &path)
+}
+
+/// The scenario of TOML `text`, as if read from `path`.
+pub fn parse(text: &str, path: &Path) -> scenario::Scenario {
+    scenario::ScenarioFile::parse(text, path)
+        .and_then(|f| f.validate(text, path))
         .unwrap()
 }
 

@@ -35,6 +35,7 @@ use drift_model::{
 use serde::{Deserialize, Serialize};
 
 use crate::control::curvature_lead::CurvatureLead;
+use crate::control::entry::{Entry, EntryInputs, EntryParams};
 use crate::control::grip_drop::{GripDrop, GripDropRecovery};
 use crate::control::l1::{L1Adaptive, L1Params};
 use crate::control::low_pass::AngleLowPass;
@@ -163,6 +164,8 @@ pub struct SideslipLoop {
     pub steering_min: f64,
     /// Largest steering command \[rad\]. Default π/8, as `steering_min`.
     pub steering_max: f64,
+    /// The first entry's turn-in limit ([`EntryParams`]).
+    pub entry: EntryParams,
 }
 
 impl Default for SideslipLoop {
@@ -184,6 +187,7 @@ impl Default for SideslipLoop {
             trusted_std: 0.05,
             steering_min: -PI / 8.0,
             steering_max: PI / 8.0,
+            entry: EntryParams::default(),
         }
     }
 }
@@ -682,6 +686,10 @@ pub struct DriftController {
     horizon: usize,
     /// The last command \[rad\], [rad/s], held over the prediction.
     last_command: Command,
+    /// Whether the first entry into the drift is over (its turn-in limit).
+    entry: Entry,
+    /// What the modelled actuators apply since the last step.
+    applied: Command,
 }
 
 impl DriftController {
@@ -744,6 +752,7 @@ impl DriftController {
                 reason: "must be > 0 (inf: act from the first step)",
             });
         }
+        s.entry.validate().map_err(|e| e.within("sideslip.entry"))?;
         finite("sideslip.steering_min", s.steering_min)?;
         finite("sideslip.steering_max", s.steering_max)?;
         if s.steering_min > s.steering_max {
@@ -815,6 +824,8 @@ impl DriftController {
             integrator: Rk4::new(config.period, 1)?,
             horizon,
             last_command: resting,
+            entry: Entry::default(),
+            applied: resting,
             estimator,
             grip_drop,
             radius_trim: RadiusTrim::default(),
@@ -1083,8 +1094,22 @@ impl DriftController {
             self.beta_command = None;
             (estimated_beta, PidOutput::default())
         };
-        let steering = (steering_ff + steering_pid.output)
+        let mut steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
+        let params = self.vehicle.params();
+        let entry = EntryInputs {
+            trusted,
+            beta: estimated_beta,
+            beta_ref,
+            kappa_ref,
+            speed: state.speed(),
+            wheel_speed: self.applied.wheel_speed,
+            drift_slip: point.feedforward.wheel_speed / point.feedforward.speed,
+            wheelbase: params.lf + params.lr,
+        };
+        if let Some(limit) = self.entry.limit(&cfg.sideslip.entry, &entry) {
+            steering = steering.min(limit);
+        }
 
         // Curvature loop.
         if let Some(k) = kappa_est.filter(|_| self.steps.is_multiple_of(every)) {
@@ -1184,6 +1209,7 @@ impl DriftController {
             wheel_speed: self.wheel_speed,
         };
         let applied = self.actuators.step(&command);
+        self.applied = applied;
         self.last_command = command;
         let state = &estimate.state;
         let nan_or = |v: Option<f64>| v.unwrap_or(f64::NAN);

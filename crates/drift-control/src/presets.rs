@@ -2,6 +2,7 @@
 
 use std::f64::consts::PI;
 
+use crate::control::entry::EntryParams;
 use crate::control::grip_drop::GripDropRecovery;
 use crate::control::l1::L1Params;
 use crate::control::outer::{OuterLaw, OuterParams};
@@ -52,6 +53,7 @@ impl ControllerConfig {
                 trusted_std: f64::INFINITY,
                 steering_min: -PI / 8.0,
                 steering_max: PI / 8.0,
+                entry: EntryParams::disabled(),
             },
             curvature: CurvatureLoop {
                 form: CurvatureForm::Radius,
@@ -122,6 +124,7 @@ impl ControllerConfig {
                 yaw_rate_crossover: 0.0,
                 reference_time: 0.0,
                 trusted_std: f64::INFINITY,
+                entry: EntryParams::disabled(),
                 ..SideslipLoop::default()
             },
             curvature: CurvatureLoop {

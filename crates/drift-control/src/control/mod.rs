@@ -2,6 +2,7 @@
 //! outer (centre) loop.
 
 pub mod curvature_lead;
+pub mod entry;
 pub mod grip_drop;
 pub mod l1;
 pub mod low_pass;
