@@ -86,8 +86,8 @@ fn a_car_from_rest_turns_in_only_as_far_as_the_circle() {
     let free = peak(&format!(
         "{text}\n[controller.overrides]\nsideslip = {{ entry = {{ curvature_ratio = 0.0 }} }}\n"
     ));
-    assert!(limited <= 0.1, "with the entry's limit: {limited}");
-    assert!(free >= 0.3, "without it: {free}");
+    assert!(limited <= 0.2, "with the entry's limit: {limited}");
+    assert!(free >= 0.4, "without it: {free}");
 }
 
 #[test]

@@ -1106,6 +1106,8 @@ impl DriftController {
             wheel_speed: self.applied.wheel_speed,
             drift_slip: point.feedforward.wheel_speed / point.feedforward.speed,
             wheelbase: params.lf + params.lr,
+            lateral_acceleration: point.feedforward.speed * point.time_scale,
+            lock_curvature: cfg.sideslip.steering_max.tan() / (params.lf + params.lr),
         };
         if let Some(limit) = self.entry.limit(&cfg.sideslip.entry, &entry) {
             steering = steering.min(limit);

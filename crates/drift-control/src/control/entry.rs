@@ -9,9 +9,11 @@
 //! far as the drift's do (driven at least at the drift's wheel-to-car speed ratio ω_ff/V_ff)
 //! does not need that grip turn: the driven axle has lost its lateral hold, and the car
 //! rotates into the sideslip under power while the front steers only as far as the circle's
-//! own curvature. So until |β̂| first reaches `until` × |β_ref|, and while the rear slides so,
-//! the turn-in steering is limited to the kinematic steer of `curvature_ratio` × κ_ref,
-//! atan(L · ratio · |κ_ref|). A car whose wheels cannot yet outrun it (a small car on its
+//! own curvature. So until |β̂| first reaches `until` × |β_ref|, while the rear slides so and
+//! the car is slow enough to follow the steering's kinematic circle (full lock asks less
+//! lateral acceleration, V̂² tan(δ_max)/L, than the drift's sliding rear holds, V_ff Ω; faster,
+//! the turn rotates the car instead of tightening its path), the turn-in steering is limited
+//! to the kinematic steer of `curvature_ratio` × κ_ref, atan(L · ratio · |κ_ref|). A car whose wheels cannot yet outrun it (a small car on its
 //! motor controller's speed ramp) keeps its grip turn, which is then the only way into the
 //! drift. The countersteer is never limited. Measured in `docs/tuning.md` (session 14).
 
@@ -88,6 +90,11 @@ pub struct EntryInputs {
     pub drift_slip: f64,
     /// The wheelbase L [m].
     pub wheelbase: f64,
+    /// The drift's lateral acceleration V_ff Ω [m/s²]: what its sliding rear holds.
+    pub lateral_acceleration: f64,
+    /// The kinematic curvature of the steering's full lock toward the turn, tan(δ_max)/L
+    /// [1/m].
+    pub lock_curvature: f64,
 }
 
 /// Whether the first entry is over, latched.
@@ -99,14 +106,19 @@ pub struct Entry {
 impl Entry {
     /// The largest steering toward the turn this step \[rad\] (counter-clockwise frame), or
     /// `None` when the turn-in is free: the entry is over (|β̂| has reached `until` × |β_ref|
-    /// on a trusted estimate, once), the limit is off, or the rear does not slide as far as
-    /// the drift's.
+    /// on a trusted estimate, once), the limit is off, the rear does not slide as far as the
+    /// drift's, or the car is fast enough that full lock asks more lateral acceleration than
+    /// the drift's (V̂² tan(δ_max)/L ≥ V_ff Ω: the car then rotates rather than tightening
+    /// its path).
     pub fn limit(&mut self, params: &EntryParams, inputs: &EntryInputs) -> Option<f64> {
         if inputs.trusted && inputs.beta.abs() >= params.until * inputs.beta_ref.abs() {
             self.done = true;
         }
         let sliding = inputs.wheel_speed >= inputs.drift_slip * inputs.speed;
-        (!self.done && params.curvature_ratio > 0.0 && sliding)
+        // Below this speed the full-lock turn asks less lateral acceleration than the drift's
+        // sliding rear holds, so the car follows the steering's kinematic circle [m/s].
+        let kinematic = (inputs.lateral_acceleration / inputs.lock_curvature).sqrt();
+        (!self.done && params.curvature_ratio > 0.0 && sliding && inputs.speed < kinematic)
             .then(|| (inputs.wheelbase * params.curvature_ratio * inputs.kappa_ref.abs()).atan())
     }
 }
@@ -125,6 +137,8 @@ mod tests {
             wheel_speed: 60.0,
             drift_slip: 9.0,
             wheelbase: 2.5,
+            lateral_acceleration: 1.2,
+            lock_curvature: 0.24,
         }
     }
 
@@ -141,6 +155,15 @@ mod tests {
         };
         assert_eq!(entry.limit(&params, &gripping), None);
         assert_eq!(entry.limit(&EntryParams::disabled(), &inputs()), None);
+        // Above √(V_ff Ω / κ_lock) (√5 m/s here) full lock rotates the car: free.
+        let fast = EntryInputs {
+            speed: 2.3,
+            wheel_speed: 60.0,
+            ..inputs()
+        };
+        assert_eq!(entry.limit(&params, &fast), None);
+        let slow = EntryInputs { speed: 2.2, ..fast };
+        assert!(entry.limit(&params, &slow).is_some());
     }
 
     #[test]
