@@ -13,9 +13,10 @@
 //! the car is slow enough to follow the steering's kinematic circle (full lock asks less
 //! lateral acceleration, V̂² tan(δ_max)/L, than the drift's sliding rear holds, V_ff Ω; faster,
 //! the turn rotates the car instead of tightening its path), the turn-in steering is limited
-//! to the kinematic steer of `curvature_ratio` × κ_ref, atan(L · ratio · |κ_ref|). A car whose wheels cannot yet outrun it (a small car on its
-//! motor controller's speed ramp) keeps its grip turn, which is then the only way into the
-//! drift. The countersteer is never limited. Measured in `docs/tuning.md` (session 14).
+//! to the kinematic steer of `curvature_ratio` × κ_ref, atan(L · ratio · |κ_ref|). A car whose
+//! wheels cannot yet outrun it (a small car on its motor controller's speed ramp) keeps its
+//! grip turn, which is then the only way into the drift. The countersteer is never limited.
+//! Measured in `docs/tuning.md` (session 14).
 
 use serde::{Deserialize, Serialize};
 
