@@ -89,7 +89,7 @@ pub struct EntryInputs {
     pub wheel_speed: f64,
     /// The drift's wheel-to-car speed ratio ω_ff/V_ff [rad/m].
     pub drift_slip: f64,
-    /// The wheelbase L [m].
+    /// The wheelbase L \[m\].
     pub wheelbase: f64,
     /// The drift's lateral acceleration V_ff Ω [m/s²]: what its sliding rear holds.
     pub lateral_acceleration: f64,
