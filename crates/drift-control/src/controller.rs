@@ -1096,7 +1096,7 @@ impl DriftController {
         };
         let mut steering = (steering_ff + steering_pid.output)
             .clamp(cfg.sideslip.steering_min, cfg.sideslip.steering_max);
-        let params = self.vehicle.params();
+        let wheelbase = self.vehicle.params().wheelbase();
         let entry = EntryInputs {
             trusted,
             beta: estimated_beta,
@@ -1105,9 +1105,9 @@ impl DriftController {
             speed: state.speed(),
             wheel_speed: self.applied.wheel_speed,
             drift_slip: point.feedforward.wheel_speed / point.feedforward.speed,
-            wheelbase: params.lf + params.lr,
+            wheelbase,
             lateral_acceleration: point.feedforward.speed * point.time_scale,
-            lock_curvature: cfg.sideslip.steering_max.tan() / (params.lf + params.lr),
+            lock_curvature: cfg.sideslip.steering_max.tan() / wheelbase,
         };
         if let Some(limit) = self.entry.limit(&cfg.sideslip.entry, &entry) {
             steering = steering.min(limit);
