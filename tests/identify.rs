@@ -245,6 +245,35 @@ fn the_fit_does_not_depend_on_where_its_windows_fall() {
     }
 }
 
+/// Levenberg–Marquardt stops in a local minimum, and where the windows fall moves the basins.
+/// Forty seconds of the excitation on the B 8 / C 1.6 / D 0.55 tire, seed 14: the first
+/// placement fitted from the prior alone ends in one (B −16 %, C +15 %); refitted from the
+/// second placement's estimate it does not, that minimum's objective is the lower, and
+/// `identify` reports it (B, C, D, I_z within 10 %).
+#[test]
+fn of_the_first_placements_minima_the_better_is_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = TireParams {
+        b: 8.0,
+        c: 1.6,
+        d: 0.55,
+    };
+    let tire = "tire = { kind = \"pacejka\", b = 8.0, c = 1.6, d = 0.55 }";
+    let log = excitation_log(dir.path(), tire, 14, 40.0);
+    let alone = fit(&log).unwrap();
+    let e = errors(&alone, truth);
+    assert!(e[0] < -0.10 && e[1] > 0.10, "the basin moved: {e:?}");
+    let reported = fit_with(&log, &IdentifyParams::default()).unwrap();
+    assert!(
+        reported.objective < alone.objective,
+        "{} against {}",
+        reported.objective,
+        alone.objective
+    );
+    let e = errors(&reported, truth);
+    assert!(e.iter().all(|e| e.abs() < 0.10), "{e:?}");
+}
+
 /// A car nearer a continuous one: physics at 1 ms under the 10 ms control period, whose rows
 /// hold the actuators' mean output over each period. The fit, predicting at the log's step
 /// under that mean, finds the tire and inertia as it does at the simulator's own step.

@@ -37,6 +37,17 @@ pub enum Error {
         /// Each parameter's posterior over prior standard deviation.
         detail: String,
     },
+    /// The information at the estimate could not be computed, so neither could its
+    /// intervals: a prediction near it is not finite with either step, or a window's
+    /// Hessian is singular.
+    #[error(
+        "{logs}: no intervals: the fit's information at its estimate could not be computed \
+         (a prediction near the estimate is not finite)"
+    )]
+    NoInformation {
+        /// The logs' names.
+        logs: String,
+    },
     /// An invalid setting, vehicle or prior.
     #[error("invalid `{name}` = {value}: {reason}")]
     InvalidParameter {

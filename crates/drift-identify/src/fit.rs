@@ -209,6 +209,11 @@ pub struct Identification {
     pub yaw_rms: f64,
     /// Levenberg–Marquardt iterations taken (over both passes).
     pub iterations: usize,
+    /// The objective at the estimate [-]: the residuals' Gaussian negative log-likelihood,
+    /// each channel's noise profiled out, plus half the prior's and the window offsets'
+    /// penalties. Lower is a better fit of the same windows; fits of other windows do not
+    /// compare by it.
+    pub objective: f64,
     /// Names of the logs whose inputs were replayed through the actuator model.
     pub replayed: Vec<String>,
     /// The logs' rows [-].
@@ -373,47 +378,58 @@ impl Problem<'_> {
     }
 
     /// Each window's normal equations at `theta`, `zs`, whose residuals are `r` (forward
-    /// differences; a parameter whose step the model rejects takes a backward one).
+    /// differences; a step that the model rejects or whose prediction is not finite takes a
+    /// backward one); `None` if neither is usable.
     fn systems(
         &self,
         theta: &SVector<f64, P>,
         zs: &[SVector<f64, Z>],
         r: &[Vec<f64>],
     ) -> Option<Vec<WindowSystem>> {
-        let shifted: Vec<((Vehicle, TireModel), f64)> = (0..P)
+        let both = [1.0, -1.0];
+        let shifted: Vec<Vec<((Vehicle, TireModel), f64)>> = (0..P)
             .map(|i| {
-                let at = |h: f64| {
-                    let mut t = *theta;
-                    t[i] += h;
-                    self.model(&t).map(|m| (m, h))
-                };
-                at(JACOBIAN_STEP).or_else(|| at(-JACOBIAN_STEP))
+                (both.iter())
+                    .filter_map(|sign| {
+                        let mut t = *theta;
+                        t[i] += sign * JACOBIAN_STEP;
+                        self.model(&t).map(|m| (m, sign * JACOBIAN_STEP))
+                    })
+                    .collect()
             })
-            .collect::<Option<_>>()?;
+            .collect();
         let model = self.model(theta)?;
-        let systems = (self.windows.par_iter().zip(zs).zip(r))
+        let finite = |d: &Vec<f64>| d.iter().all(|v| v.is_finite());
+        (self.windows.par_iter().zip(zs).zip(r))
             .map(|((w, z), r)| {
                 let theta_columns: Vec<Vec<f64>> = (shifted.iter())
-                    .map(|(m, h)| difference(&self.window(*w, m, z), r, *h))
-                    .collect();
+                    .map(|steps| {
+                        (steps.iter())
+                            .map(|(m, h)| difference(&self.window(*w, m, z), r, *h))
+                            .find(finite)
+                    })
+                    .collect::<Option<_>>()?;
                 let z_columns: Vec<Vec<f64>> = (0..Z)
                     .map(|j| {
-                        let mut zj = *z;
-                        zj[j] += STATE_STEP;
-                        difference(&self.window(*w, &model, &zj), r, STATE_STEP)
+                        (both.iter())
+                            .map(|sign| {
+                                let mut zj = *z;
+                                zj[j] += sign * STATE_STEP;
+                                difference(&self.window(*w, &model, &zj), r, sign * STATE_STEP)
+                            })
+                            .find(finite)
                     })
-                    .collect();
+                    .collect::<Option<_>>()?;
                 let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-                WindowSystem {
+                Some(WindowSystem {
                     a: SMatrix::from_fn(|i, j| dot(&theta_columns[i], &theta_columns[j])),
                     b: SMatrix::from_fn(|i, j| dot(&theta_columns[i], &z_columns[j])),
                     c: SMatrix::from_fn(|i, j| dot(&z_columns[i], &z_columns[j])),
                     g_theta: SVector::from_fn(|i, _| dot(&theta_columns[i], r)),
                     g_z: SVector::from_fn(|i, _| dot(&z_columns[i], r)),
-                }
+                })
             })
-            .collect();
-        Some(systems)
+            .collect()
     }
 }
 
@@ -435,6 +451,46 @@ fn channel_weights(problem: &Problem<'_>, r: &[Vec<f64>]) -> [f64; 2] {
     // The unweighted RMS of a channel [m], [rad].
     let rms = |squares: f64, weight: f64| ((squares / n).sqrt() / weight).max(MIN_RMS);
     [1.0 / rms(position, wp), 1.0 / rms(yaw, wy)]
+}
+
+/// The fit's objective at `theta`, `zs` with weighted residuals `r` [-]: the Gaussian
+/// negative log-likelihood of the residuals with each channel's noise variance profiled out
+/// (n/2 · ln(SSR/n) per channel, the raw residuals), plus half the prior's and the offsets'
+/// penalties. Unlike the weighted cost that Levenberg–Marquardt lowers, it does not depend on
+/// the channel weights, so that fits of the same windows from different starts compare by it.
+fn objective(
+    problem: &Problem<'_>,
+    prior: &LogPrior,
+    theta: &SVector<f64, P>,
+    zs: &[SVector<f64, Z>],
+    r: &[Vec<f64>],
+) -> f64 {
+    let (mut position, mut yaw, mut n) = (0.0, 0.0, 0usize);
+    for c in r.iter().flat_map(|w| w.chunks(3)) {
+        position += c[0] * c[0] + c[1] * c[1];
+        yaw += c[2] * c[2];
+        n += 1;
+    }
+    #[expect(
+        clippy::cast_precision_loss,
+        reason = "residual counts are far below 2^52"
+    )]
+    let n = n.max(1) as f64;
+    let [wp, wy] = problem.weights;
+    let profiled = |count: f64, squares: f64, weight: f64| {
+        0.5 * count
+            * (squares / (weight * weight) / count)
+                .max(MIN_RMS * MIN_RMS)
+                .ln()
+    };
+    let d = theta - prior.mean;
+    let z_penalty: f64 = zs
+        .iter()
+        .map(|z| z.component_mul(z).dot(&problem.z_information))
+        .sum();
+    profiled(2.0 * n, position, wp)
+        + profiled(n, yaw, wy)
+        + 0.5 * ((d.transpose() * prior.information * d)[0] + z_penalty)
 }
 
 /// The weighted residuals' mean square per degree of freedom (1 when the weights are the
@@ -778,10 +834,12 @@ pub(crate) fn fit_placed(
     } = minimise(&mut problem, &prior_fit, start, zs, params.max_iterations)
         .ok_or_else(|| invalid("prior", prior.tire.d, NOT_FINITE))?;
     let iterations = iterations + short_iterations;
+    let objective = objective(&problem, &prior_fit, &theta, &zs, &r);
     // The Fisher information with the final residuals' own scale (weighted RMS 1 per degree
-    // of freedom), and the windows' scores under it.
-    let scale2 = dof_scale(&problem, &r);
-    let prior_covariance = SMatrix::<f64, P, P>::from_diagonal_element(params.prior_log_sd.powi(2));
+    // of freedom), and the windows' scores under it. Residuals that vanish to the last bit
+    // (a noiseless log the model reproduces) leave the scale at the floating-point
+    // resolution, not zero.
+    let scale2 = dof_scale(&problem, &r).max(f64::EPSILON);
     let (covariance, robust) = problem
         .systems(&theta, &zs, &r)
         .and_then(|systems| {
@@ -801,7 +859,9 @@ pub(crate) fn fit_placed(
                 .fold(information, |m, s| m + s * s.transpose());
             Some((h_inv, h_inv * meat * h_inv))
         })
-        .unwrap_or((prior_covariance, prior_covariance));
+        .ok_or_else(|| Error::NoInformation {
+            logs: logs.iter().map(|l| l.name).collect::<Vec<_>>().join(", "),
+        })?;
     let prior_values = [
         prior.tire.b,
         prior.tire.c,
@@ -877,6 +937,7 @@ pub(crate) fn fit_placed(
         position_rms: 1.0 / problem.weights[0],
         yaw_rms: 1.0 / problem.weights[1],
         iterations,
+        objective,
         replayed: problem
             .logs
             .iter()

@@ -37,7 +37,10 @@
 //! within 0.1 % of the fit as cut).
 //!
 //! [`identify`] fits the windows at [`IdentifyParams::placements`] placements (by default
-//! two: as cut, and shifted by half a window) and reports the first; each estimate's
+//! two: as cut, and shifted by half a window) and reports the first, fitted from the prior
+//! and again from each other placement's estimate, whichever of its minima has the lower
+//! [`Identification::objective`] (40 s of excitation on the B 8 / C 1.6 tire, seed 14: from
+//! the prior alone B −16 % and C +15 %, reported B −5.5 % and C +4.4 %); each estimate's
 //! [`Estimate::placement_spread`] is how far the placements' estimates lie apart, and
 //! [`Estimate::placement_dependent`] says when that is wider than its interval (which sees
 //! only the windows it was fitted on). With H the

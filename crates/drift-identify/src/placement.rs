@@ -10,6 +10,9 @@ use crate::fit::{Identification, IdentifyParams, Log, Placement, Prior, fit_plac
 /// [`IdentifyParams::window_offset`], is reported; the others (shifted by 1/n, 2/n, … of a
 /// window), each by the continuation from the first's estimate (fewer iterations than from
 /// the prior), give each estimate's [`placement_spread`](crate::Estimate::placement_spread).
+/// The first placement is also fitted from each other one's estimate, and the fit with the
+/// lower [`objective`](Identification::objective) is reported: a local minimum that one
+/// start falls into, another may not.
 /// A placement that cannot be fitted is recorded with its error.
 ///
 /// # Errors
@@ -32,11 +35,25 @@ pub fn identify(
     let values = fit.estimates.map(|e| e.value);
     #[expect(clippy::cast_precision_loss, reason = "a few placements")]
     let shift = |k: usize| k as f64 / params.placements as f64;
-    let others = (1..params.placements).map(|k| Placement {
-        shift: shift(k),
-        fit: fit_placed(logs, prior, params, shift(k), Some(values))
-            .map(|f| (f.estimates.map(|e| e.value), f.windows.len())),
-    });
+    let others: Vec<Placement> = (1..params.placements)
+        .map(|k| Placement {
+            shift: shift(k),
+            fit: fit_placed(logs, prior, params, shift(k), Some(values))
+                .map(|f| (f.estimates.map(|e| e.value), f.windows.len())),
+        })
+        .collect();
+    // Levenberg–Marquardt finds a local minimum, and where the windows fall moves the basins:
+    // the first placement is fitted again from each other one's estimate, and the better of
+    // its minima by the objective is reported.
+    for other in &others {
+        if let Ok((start, _)) = &other.fit
+            && let Ok(restart) = fit_placed(logs, prior, params, 0.0, Some(*start))
+            && restart.objective < fit.objective
+        {
+            fit = restart;
+        }
+    }
+    let values = fit.estimates.map(|e| e.value);
     let first = Placement {
         shift: 0.0,
         fit: Ok((values, fit.windows.len())),

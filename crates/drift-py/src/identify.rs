@@ -82,7 +82,7 @@ fn actuators_of(py: Python<'_>, name: &str) -> PyResult<ActuatorModel> {
 /// spread wider than the interval's half-width)), `placements` (per placement, the reported
 /// one first: `shift` [-], `values` (per name, or None), `windows` (or None) and `error` (why
 /// it could not be fitted, or None)), `position_rms` [m],
-/// `yaw_rms` [rad], `iterations`, `rows`, `missing_rows`, `long_gaps`, the motion-capture
+/// `yaw_rms` [rad], `iterations`, `objective` (lower is a better fit of the same windows), `rows`, `missing_rows`, `long_gaps`, the motion-capture
 /// frames `frames_expected`, `frames_lost` and `rows_predicted` (rows predicted across a lost
 /// frame, left out of the residuals; all three None without a `pose_time` column) and
 /// `windows` (float64 arrays `start` [s], `position_rms` [m], `yaw_rms` [rad]). The fit holds
@@ -208,6 +208,7 @@ fn result<'py>(py: Python<'py>, fit: &Identification) -> PyResult<Bound<'py, PyD
     out.set_item("position_rms", fit.position_rms)?;
     out.set_item("yaw_rms", fit.yaw_rms)?;
     out.set_item("iterations", fit.iterations)?;
+    out.set_item("objective", fit.objective)?;
     out.set_item("rows", fit.rows)?;
     out.set_item("missing_rows", fit.missing_rows)?;
     out.set_item("long_gaps", fit.long_gaps)?;

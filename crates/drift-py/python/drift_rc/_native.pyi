@@ -296,6 +296,9 @@ class _Identification(TypedDict):
     position_rms: float
     yaw_rms: float
     iterations: int
+    objective: float
+    """The residuals' negative log-likelihood, each channel's noise profiled out, plus the
+    priors' penalties [-]: lower is a better fit of the same windows."""
     rows: int
     missing_rows: int
     long_gaps: int
