@@ -90,6 +90,37 @@ fn a_car_from_rest_turns_in_only_as_far_as_the_circle() {
     assert!(free >= 0.4, "without it: {free}");
 }
 
+/// Through a loss of grip to a D 0.1 tire (−67 %) on the 10 m circle, the over-rotated car at
+/// full countersteer keeps its wheels' surface at 1.3 times its speed: no spin-out (|β| past
+/// 2 rad) after the loss, where without that floor the wheels slow to 0.5 ω_ff and the car
+/// spins (docs/tuning.md, session 15).
+#[test]
+fn full_countersteer_keeps_its_authority_through_a_deep_loss_of_grip() {
+    let path = util::scenarios_dir().join("varying_interaction.toml");
+    let base = std::fs::read_to_string(&path).unwrap();
+    let text = base
+        .replace("duration = 400.0", "duration = 230.0")
+        .replace(
+            "changes = [{ at = 200.0, tire = { kind = \"ice\" } }]",
+            "changes = [{ at = 200.0, tire = { kind = \"pacejka\", b = 5.0, c = 2.0, d = 0.1 } }]",
+        );
+    assert_ne!(text, base);
+    let deepest = |text: &str| {
+        let scenario = util::parse(text, &path);
+        let run = runner::run(&scenario).unwrap();
+        (run.rows.iter())
+            .filter(|r| r.t >= 200.0)
+            .map(|r| r.beta.abs())
+            .fold(0.0, f64::max)
+    };
+    let floored = deepest(&text);
+    let free = deepest(&format!(
+        "{text}\n[controller.overrides]\ncurvature = {{ speed_guard = {{ countersteer_slip = 0.0 }} }}\n"
+    ));
+    assert!(floored < 2.0, "with the floor: |β| {floored}");
+    assert!(free > 2.0, "without it: |β| {free}");
+}
+
 #[test]
 fn moving_center() {
     // Reference: RMS 15.4 %, max 22 % from 100 s.

@@ -289,6 +289,11 @@ pub struct SpeedGuard {
     pub band: f64,
     /// Gain of the speed loop [-]: the fraction of ω_ff per unit of relative speed excess.
     pub gain: f64,
+    /// While over-rotated with the steering at its countersteer limit, the wheels' surface
+    /// turns at least this many times the car's speed [-] (ω ≥ ratio · V̂ / r_rear), ≥ 0; 0 is
+    /// off. Wheels slowed toward the car's speed in a deep drift slide at slips past their
+    /// tire's peak, where full countersteer turns the car further in instead of out.
+    pub countersteer_slip: f64,
 }
 
 impl Default for SpeedGuard {
@@ -297,6 +302,7 @@ impl Default for SpeedGuard {
         Self {
             band: 0.0,
             gain: 0.0,
+            countersteer_slip: 0.0,
         }
     }
 }
@@ -348,6 +354,7 @@ impl Default for CurvatureLoop {
             speed_guard: SpeedGuard {
                 band: 0.3,
                 gain: 3.0,
+                countersteer_slip: 1.3,
             },
             limits: WheelSpeedLimits::Relative {
                 min: 0.46,
@@ -724,6 +731,10 @@ impl DriftController {
             .map_err(|e| e.within("curvature.limits"))?;
         non_negative("curvature.speed_guard.band", c.speed_guard.band)?;
         non_negative("curvature.wheel_slew_ratio", c.wheel_slew_ratio)?;
+        non_negative(
+            "curvature.speed_guard.countersteer_slip",
+            c.speed_guard.countersteer_slip,
+        )?;
         finite("curvature.speed_guard.gain", c.speed_guard.gain)?;
         if c.units == GainUnits::Plant && c.form == CurvatureForm::Radius {
             return Err(Error::InvalidParameter {
@@ -1200,7 +1211,14 @@ impl DriftController {
             let unclamped = blend(ff.wheel_speed)
                 + (1.0 - w) * gain * slew * scale * self.wheel_speed_pid.output
                 + w * guarded;
-            self.wheel_speed = unclamped.clamp(low, high);
+            // Over-rotated with the countersteer at its limit, the wheels keep the steering's
+            // authority (docs/tuning.md, session 15).
+            let floor = if over > 0.0 && steering <= cfg.sideslip.steering_min {
+                guard.countersteer_slip * state.speed() / self.vehicle.params().wheel_radius_rear
+            } else {
+                0.0
+            };
+            self.wheel_speed = unclamped.clamp(low.max(floor), high.max(floor));
             self.wheel_speed_saturated = self.wheel_speed != unclamped;
         }
 
