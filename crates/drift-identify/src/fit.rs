@@ -433,12 +433,12 @@ impl Problem<'_> {
     }
 }
 
-/// The weights that give each channel (position, yaw) of `r`, residuals under
-/// `problem.weights`, an RMS of 1.
-fn channel_weights(problem: &Problem<'_>, r: &[Vec<f64>]) -> [f64; 2] {
+/// The sums of squares of the weighted residuals `r` per channel, position (x and y) and yaw,
+/// and their rows (at least 1) [-].
+fn channel_squares(r: &[Vec<f64>]) -> (f64, f64, f64) {
     let (mut position, mut yaw, mut n) = (0.0, 0.0, 0usize);
     for c in r.iter().flat_map(|w| w.chunks(3)) {
-        position += 0.5 * (c[0] * c[0] + c[1] * c[1]);
+        position += c[0] * c[0] + c[1] * c[1];
         yaw += c[2] * c[2];
         n += 1;
     }
@@ -447,6 +447,14 @@ fn channel_weights(problem: &Problem<'_>, r: &[Vec<f64>]) -> [f64; 2] {
         reason = "residual counts are far below 2^52"
     )]
     let n = n.max(1) as f64;
+    (position, yaw, n)
+}
+
+/// The weights that give each channel (position, yaw) of `r`, residuals under
+/// `problem.weights`, an RMS of 1.
+fn channel_weights(problem: &Problem<'_>, r: &[Vec<f64>]) -> [f64; 2] {
+    let (position, yaw, n) = channel_squares(r);
+    let position = 0.5 * position;
     let [wp, wy] = problem.weights;
     // The unweighted RMS of a channel [m], [rad].
     let rms = |squares: f64, weight: f64| ((squares / n).sqrt() / weight).max(MIN_RMS);
@@ -465,17 +473,7 @@ fn objective(
     zs: &[SVector<f64, Z>],
     r: &[Vec<f64>],
 ) -> f64 {
-    let (mut position, mut yaw, mut n) = (0.0, 0.0, 0usize);
-    for c in r.iter().flat_map(|w| w.chunks(3)) {
-        position += c[0] * c[0] + c[1] * c[1];
-        yaw += c[2] * c[2];
-        n += 1;
-    }
-    #[expect(
-        clippy::cast_precision_loss,
-        reason = "residual counts are far below 2^52"
-    )]
-    let n = n.max(1) as f64;
+    let (position, yaw, n) = channel_squares(r);
     let [wp, wy] = problem.weights;
     let profiled = |count: f64, squares: f64, weight: f64| {
         0.5 * count
