@@ -150,28 +150,31 @@ fn fixed_circle_with_ideal_actuators() {
 }
 
 /// The 1/5-scale car no default was tuned on, on a 2.5 m circle whose drift is open-loop
-/// unstable: held with no override but its β_ref.
+/// unstable: held with no override but its β_ref, with its servo and drive train (the
+/// scenario) and with ideal actuators.
 #[test]
 fn rc5_holds_an_open_loop_unstable_drift() {
     let car = drift::model::Vehicle::new(drift::model::VehicleParams::rc5()).unwrap();
     let tire = drift::model::TireParams::ASPHALT.into();
     let eq = car.drift_equilibria(2.5, -1.1, &tire).unwrap();
     assert!(eq.iter().all(|e| !e.is_stable()), "{eq:?}");
-    small_car_targets("rc5_fixed_circle", 15.0);
+    let name = "rc5_fixed_circle";
+    small_car_targets(name, &outcome(name).metrics, 15.0);
+    small_car_targets("rc5_fixed_circle, ideal actuators", &with_actuators(name, "ideal"), 15.0);
 }
 
 /// The 1/10 car on a 1 m circle: issue 12's rc10 targets, β settled within 8 s, within 1 %
 /// of the radius from 30 s on, the steering at most 2 rad/s in steady drift.
 #[test]
 fn rc10_fixed_circle() {
-    small_car_targets("rc10_fixed_circle", 8.0);
+    let name = "rc10_fixed_circle";
+    small_car_targets(name, &outcome(name).metrics, 8.0);
 }
 
-/// Issue 12's fixed-circle targets for a small car's scenario `name`: β settled within
-/// `settle` \[s\], within 1 % of the radius from 30 s on, the steering at most 2 rad/s in
-/// steady drift.
-fn small_car_targets(name: &str, settle: f64) {
-    let m = &outcome(name).metrics;
+/// Issue 12's fixed-circle targets for a small car's run `name` with metrics `m`: β settled
+/// within `settle` \[s\], within 1 % of the radius from 30 s on, the steering at most 2 rad/s
+/// in steady drift.
+fn small_car_targets(name: &str, m: &Metrics, settle: f64) {
     assert!(
         m.beta_settling_time.is_some_and(|t| t <= settle),
         "{name}: {:?}",
