@@ -160,7 +160,11 @@ fn rc5_holds_an_open_loop_unstable_drift() {
     assert!(eq.iter().all(|e| !e.is_stable()), "{eq:?}");
     let name = "rc5_fixed_circle";
     small_car_targets(name, &outcome(name).metrics, 15.0);
-    small_car_targets("rc5_fixed_circle, ideal actuators", &with_actuators(name, "ideal"), 15.0);
+    small_car_targets(
+        "rc5_fixed_circle, ideal actuators",
+        &with_actuators(name, "ideal"),
+        15.0,
+    );
 }
 
 /// The 1/10 car on a 1 m circle: issue 12's rc10 targets, β settled within 8 s, within 1 %
