@@ -1,28 +1,37 @@
-//! How low an oracle gets the peak radius error through a loss of grip (run by hand;
-//! docs/tuning.md, session 16).
+//! What an oracle reaches where the controller falls short: the commands from a time on,
+//! searched directly (run by hand; docs/tuning.md, session 16).
 //!
-//! The oracle knows when the grip drops and to which tire, and it sees the true state without
-//! noise. It chooses the steering and wheel-speed commands after the drop directly, as
-//! piecewise-linear profiles, and runs them through the scenario's own model, ground and
-//! actuators (`--ideal`: the commands applied at once). The search is the cross-entropy method
-//! from the commands a closed-loop run gave, so it is local: a peak it finds is reachable with
-//! these actuators, a lower one it misses may still be.
+//! The oracle knows the scenario's future (when the grip drops and to which tire) and sees the
+//! true state without noise. It chooses the steering and wheel-speed commands from `--from` on
+//! directly, as piecewise-linear profiles, and runs them through the scenario's own model,
+//! ground and actuators (`--ideal`: the commands applied at once). The search is the
+//! cross-entropy method from the commands a closed-loop run gave, so it is local: what it finds
+//! is reachable with these actuators, something better that it misses may still be.
 //!
 //! ```text
-//! # the closed loop first: its state 2 s before the drop starts the search, its commands
-//! # after the drop are the first guess, and its sideslip at the end is the drift to reach
+//! # the closed loop first: its state 2 s before `--from` starts the search (or its first row),
+//! # its commands from then on are the first guess, and its last β_ref is the drift to reach
 //! cargo run --release -- run scenarios/varying_interaction.toml --duration 230 --out runs/drop
-//! cargo run --release --example grip_drop_search -- scenarios/varying_interaction.toml runs/drop/trace.csv
-//! cargo run --release --example grip_drop_search -- scenarios/varying_interaction.toml runs/drop/trace.csv --ideal
+//! # the peak radius error through the loss of grip at 200 s (`--from`: the first change of
+//! # `ground.changes`)
+//! cargo run --release --example oracle_search -- scenarios/varying_interaction.toml runs/drop/trace.csv
+//! cargo run --release --example oracle_search -- scenarios/varying_interaction.toml runs/drop/trace.csv --ideal
+//! # an entry from the scenario's start: on the circle and in the drift from 5 s to 8 s
+//! cargo run --release -- run scenarios/rc10_fixed_circle.toml --duration 10 --out runs/rc10
+//! cargo run --release --example oracle_search -- scenarios/rc10_fixed_circle.toml runs/rc10/trace.csv \
+//!     --from 0 --horizon 8 --peak-from 5 --knot 0.1
 //! ```
 //!
-//! Options: `--ideal`, `--seed N` (1), `--iterations N` (300), `--knot S` (the profiles' knot
-//! spacing, 0.3 s), `--horizon S` (16 s after the drop). Prints the best profile's peak every
-//! 50 iterations, then its run every 0.5 s.
+//! Options: `--ideal`; `--from T` (the search's start [s]: the first ground change, or 0);
+//! `--horizon S` (its length, 16 s); `--peak-from S` (where the peak starts to count, 0 s after
+//! `--from`); `--knot S` (the profiles' knot spacing, 0.3 s); `--seed N` (1); `--iterations N`
+//! (300); `--spread-steering R` and `--spread-wheel W` (the first spreads about the guess, 0.05 rad
+//! and 2 rad/s). Prints the best profile's score every 50 iterations, then its run every 0.5 s.
 //!
-//! The cost is the peak of |d − R|/R after the drop, plus the mean radius error and a tenth of
-//! the mean sideslip error over the horizon's last 3 s (the car must end in the drift, or the
-//! peak would only come later), plus 100 for a run whose |β| passes 1.6 rad.
+//! The cost is the peak of |d − R|/R from `--peak-from`, plus the mean radius error and a tenth
+//! of the mean sideslip error (against the trace's last β_ref) over the horizon's last 3 s (the
+//! car must end in the drift, or the peak would only come later), plus 100 for a run whose |β|
+//! passes 1.6 rad.
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -39,7 +48,7 @@ const SAMPLES: usize = 384;
 const ELITE: usize = 24;
 /// How much of the previous mean and spread an iteration keeps [-].
 const MEMORY: f64 = 0.3;
-/// The trace's state this long before the drop starts each run \[s\].
+/// The trace's state this long before `--from` starts each run \[s\].
 const LEAD: f64 = 2.0;
 /// The sideslip of a spin-out, as the metrics count one \[rad\].
 const SPIN: f64 = 1.6;
@@ -54,7 +63,7 @@ struct Row {
     vx: f64,
     vy: f64,
     yaw_rate: f64,
-    beta: f64,
+    beta_ref: f64,
     delta: f64,
     omega: f64,
     applied_steering: f64,
@@ -69,15 +78,17 @@ struct Problem {
     /// The circle's centre \[m\] and radius \[m\].
     center: [f64; 2],
     radius: f64,
-    /// The start (the trace's row `LEAD` before the drop) and the trace's commands until the
-    /// drop.
+    /// The start (the trace's row `LEAD` before `from`, or its first) and the trace's
+    /// commands until `from`.
     start: Row,
     lead: Vec<Actuation>,
-    /// The drop's time \[s\], the horizon after it \[s\] and the knot spacing \[s\].
-    drop: f64,
+    /// The search's start \[s\], its horizon \[s\], where the peak starts to count (after
+    /// `from`) \[s\] and the knot spacing \[s\].
+    from: f64,
     horizon: f64,
+    peak_from: f64,
     knot: f64,
-    /// The drift to end in: the trace's last sideslip \[rad\].
+    /// The drift to end in: the trace's last β_ref \[rad\].
     beta_end: f64,
     /// The first guess: the closed loop's commands at the knots.
     guess: Vec<Actuation>,
@@ -87,7 +98,7 @@ struct Problem {
 #[derive(Debug, Clone, Copy)]
 struct Score {
     cost: f64,
-    /// The peak radius error after the drop [-].
+    /// The peak radius error from `peak_from` [-].
     peak: f64,
     /// The mean radius error [-] and sideslip error \[rad\] over the last 3 s.
     late: f64,
@@ -103,7 +114,7 @@ impl Problem {
         n + 1
     }
 
-    /// The profile's command at `t` \[s\] after the drop: steering knots, then wheel-speed knots.
+    /// The profile's command at `t` \[s\] after `from`: steering knots, then wheel-speed knots.
     fn command(&self, profile: &[f64], t: f64) -> Actuation {
         let (steering, wheel_speed) = profile.split_at(self.knots());
         let at = |k: &[f64]| {
@@ -154,14 +165,16 @@ impl Problem {
         while elapsed < self.horizon && !spun {
             let command = self.command(profile, elapsed);
             let applied = actuators.step(&command);
-            let tire = ground.tire_at(self.drop + elapsed, state.x, state.y);
+            let tire = ground.tire_at(self.from + elapsed, state.x, state.y);
             state = self.vehicle.step(&state, &applied, &tire, &rk4);
             elapsed += dt;
             let distance = (state.x - self.center[0]).hypot(state.y - self.center[1]);
             let error = (distance - self.radius).abs() / self.radius;
             let beta = state.sideslip();
             spun = beta.abs() > SPIN || !error.is_finite();
-            peak = peak.max(error);
+            if elapsed >= self.peak_from {
+                peak = peak.max(error);
+            }
             if elapsed > self.horizon - 3.0 {
                 late += error;
                 late_beta += wrap(beta - self.beta_end).abs();
@@ -210,9 +223,11 @@ fn value<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
 }
 
 fn fail(message: &str) -> ! {
-    eprintln!("grip_drop_search: {message}");
+    eprintln!("oracle_search: {message}");
     eprintln!(
-        "usage: grip_drop_search SCENARIO TRACE.csv [--ideal] [--seed N] [--iterations N] [--knot S] [--horizon S]"
+        "usage: oracle_search SCENARIO TRACE.csv [--ideal] [--from T] [--horizon S] \
+         [--peak-from S] [--knot S] [--seed N] [--iterations N] [--spread-steering R] \
+         [--spread-wheel W]"
     );
     std::process::exit(2)
 }
@@ -230,22 +245,19 @@ fn problem(args: &[String]) -> Problem {
     if circle.center.moves() {
         fail(&format!("{scenario_path}: the search needs a fixed centre"));
     }
-    let Some(drop) = scenario.ground().changes.first().map(|c| c.at) else {
-        fail(&format!(
-            "{scenario_path}: `ground.changes` is empty: no loss of grip to search through"
-        ))
-    };
+    let change = scenario.ground().changes.first().map_or(0.0, |c| c.at);
+    let from = value(args, "--from", change);
     let rows: Vec<Row> = csv::Reader::from_path(trace_path)
         .and_then(|mut r| r.deserialize().collect())
         .unwrap_or_else(|e| fail(&format!("{trace_path}: {e}")));
     let start = rows
         .iter()
-        .position(|r| r.t >= drop - LEAD - 1e-9)
-        .unwrap_or_else(|| fail(&format!("{trace_path}: no row from {} s", drop - LEAD)));
+        .position(|r| r.t >= from - LEAD - 1e-9)
+        .unwrap_or_else(|| fail(&format!("{trace_path}: no row from {} s", from - LEAD)));
     let first = rows
         .iter()
-        .position(|r| r.t >= drop - 1e-9)
-        .unwrap_or_else(|| fail(&format!("{trace_path}: no row from the drop at {drop} s")));
+        .position(|r| r.t >= from - 1e-9)
+        .unwrap_or_else(|| fail(&format!("{trace_path}: no row from --from {from} s")));
     let lead = rows[start..first]
         .iter()
         .map(|r| Actuation {
@@ -259,7 +271,7 @@ fn problem(args: &[String]) -> Problem {
     } else {
         *scenario.actuators()
     };
-    let beta_end = rows.last().map_or(0.0, |r| r.beta);
+    let beta_end = rows.last().map_or(0.0, |r| r.beta_ref);
     let mut problem = Problem {
         vehicle: *scenario.vehicle(),
         actuators,
@@ -267,8 +279,9 @@ fn problem(args: &[String]) -> Problem {
         radius: circle.radius,
         start: rows[start],
         lead,
-        drop,
+        from,
         horizon: value(args, "--horizon", 16.0),
+        peak_from: value(args, "--peak-from", 0.0),
         knot: value(args, "--knot", 0.3),
         beta_end,
         guess: Vec::new(),
@@ -280,7 +293,7 @@ fn problem(args: &[String]) -> Problem {
     let (rest, last) = (&rows[first..], rows[rows.len() - 1]);
     #[expect(clippy::cast_precision_loss)]
     let guess = (0..problem.knots()).map(|k| {
-        let t = drop + k as f64 * problem.knot;
+        let t = from + k as f64 * problem.knot;
         let row = rest.iter().find(|r| r.t >= t - 1e-9).unwrap_or(&last);
         Actuation {
             steering: row.delta,
@@ -300,10 +313,12 @@ fn main() {
     let mut mean: Vec<f64> = (p.guess.iter().map(|a| a.steering))
         .chain(p.guess.iter().map(|a| a.wheel_speed))
         .collect();
-    // Spreads: a fifth of a radian of steering, 2 rad/s of wheel speed.
+    // The first spreads about the guess [rad], [rad/s].
+    let steering_spread = value(&args, "--spread-steering", 0.05);
+    let wheel_spread = value(&args, "--spread-wheel", 2.0);
     let mut spread: Vec<f64> = (0..knots)
-        .map(|_| 0.05)
-        .chain((0..knots).map(|_| 2.0))
+        .map(|_| steering_spread)
+        .chain((0..knots).map(|_| wheel_spread))
         .collect();
     let first = p.run(&mean, false);
     println!(
