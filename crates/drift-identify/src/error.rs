@@ -42,7 +42,7 @@ pub enum Error {
     /// Hessian is singular.
     #[error(
         "{logs}: no intervals: the fit's information at its estimate could not be computed \
-         (a prediction near the estimate is not finite)"
+         (a prediction near the estimate is not finite, or a window's Hessian is singular)"
     )]
     NoInformation {
         /// The logs' names.
