@@ -4,7 +4,8 @@
 //! The oracle knows the scenario's future (when the grip drops and to which tire) and sees the
 //! true state without noise. It chooses the steering and wheel-speed commands from `--from` on
 //! directly, as piecewise-linear profiles, and runs them through the scenario's own model,
-//! ground and actuators (`--ideal`: the commands applied at once). The search is the
+//! ground and actuators (`--ideal`: the commands applied at once), the steering within the
+//! controller's own limits. The search is the
 //! cross-entropy method from the commands a closed-loop run gave, so it is local: what it finds
 //! is reachable with these actuators, something better that it misses may still be.
 //!
@@ -33,12 +34,13 @@
 //! car must end in the drift, or the peak would only come later), plus 100 for a run whose |β|
 //! passes 1.6 rad.
 
-use std::f64::consts::PI;
 use std::path::Path;
 
 use drift::control::reference::Reference;
 use drift::io::scenario::{self, Scenario};
-use drift::model::{Actuation, ActuatorModel, Actuators, Rk4, Vehicle, VehicleState};
+use drift::io::trace::TraceRow;
+use drift::model::{Actuation, ActuatorModel, Actuators, Rk4, wrap_angle};
+use drift::sim::csv_trace;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
@@ -53,26 +55,16 @@ const LEAD: f64 = 2.0;
 /// The sideslip of a spin-out, as the metrics count one \[rad\].
 const SPIN: f64 = 1.6;
 
-/// One row of a `drift run` trace: the true state and the command.
-#[derive(Debug, Clone, Copy, serde::Deserialize)]
-struct Row {
-    t: f64,
-    x: f64,
-    y: f64,
-    psi: f64,
-    vx: f64,
-    vy: f64,
-    yaw_rate: f64,
-    beta_ref: f64,
-    delta: f64,
-    omega: f64,
-    applied_steering: f64,
-    applied_wheel_speed: f64,
+/// The command of a trace's row.
+fn command_of(row: &TraceRow) -> Actuation {
+    Actuation {
+        steering: row.steering,
+        wheel_speed: row.wheel_speed,
+    }
 }
 
 /// Everything a run of one profile needs.
 struct Problem {
-    vehicle: Vehicle,
     scenario: Scenario,
     actuators: ActuatorModel,
     /// The circle's centre \[m\] and radius \[m\].
@@ -80,7 +72,7 @@ struct Problem {
     radius: f64,
     /// The start (the trace's row `LEAD` before `from`, or its first) and the trace's
     /// commands until `from`.
-    start: Row,
+    start: TraceRow,
     lead: Vec<Actuation>,
     /// The search's start \[s\], its horizon \[s\], where the peak starts to count (after
     /// `from`) \[s\] and the knot spacing \[s\].
@@ -88,6 +80,10 @@ struct Problem {
     horizon: f64,
     peak_from: f64,
     knot: f64,
+    /// Knots per profile, `horizon / knot` rounded up, plus one.
+    knots: usize,
+    /// The controller's steering limits (min, max) \[rad\]: the profiles' too.
+    steering_range: (f64, f64),
     /// The drift to end in: the trace's last β_ref \[rad\].
     beta_end: f64,
     /// The first guess: the closed loop's commands at the knots.
@@ -107,16 +103,9 @@ struct Score {
 }
 
 impl Problem {
-    fn knots(&self) -> usize {
-        // Whole knots: the horizon and spacing are short user inputs.
-        #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        let n = (self.horizon / self.knot).ceil() as usize;
-        n + 1
-    }
-
     /// The profile's command at `t` \[s\] after `from`: steering knots, then wheel-speed knots.
     fn command(&self, profile: &[f64], t: f64) -> Actuation {
-        let (steering, wheel_speed) = profile.split_at(self.knots());
+        let (steering, wheel_speed) = profile.split_at(self.knots);
         let at = |k: &[f64]| {
             let u = t / self.knot;
             #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
@@ -126,8 +115,9 @@ impl Problem {
             let f = (u - i as f64).clamp(0.0, 1.0);
             k[i] + f * (next - k[i])
         };
+        let (min, max) = self.steering_range;
         Actuation {
-            steering: at(steering),
+            steering: at(steering).clamp(min, max),
             wheel_speed: at(wheel_speed).max(0.0),
         }
     }
@@ -142,21 +132,13 @@ impl Problem {
             wheel_speed: s.applied_wheel_speed,
         };
         let mut actuators = Actuators::new(&self.actuators, dt, initial).expect("valid actuators");
-        let mut state = VehicleState {
-            x: s.x,
-            y: s.y,
-            yaw: s.psi,
-            vx: s.vx,
-            vy: s.vy,
-            yaw_rate: s.yaw_rate,
-        };
+        let mut state = s.state();
+        let vehicle = self.scenario.vehicle();
         let ground = self.scenario.ground();
         let mut t = s.t;
         for command in &self.lead {
             let applied = actuators.step(command);
-            state = self
-                .vehicle
-                .step(&state, &applied, &ground.tire_at(t, state.x, state.y), &rk4);
+            state = vehicle.step(&state, &applied, &ground.tire_at(t, state.x, state.y), &rk4);
             t += dt;
         }
         let (mut peak, mut late, mut late_beta, mut n_late, mut spun) =
@@ -166,7 +148,7 @@ impl Problem {
             let command = self.command(profile, elapsed);
             let applied = actuators.step(&command);
             let tire = ground.tire_at(self.from + elapsed, state.x, state.y);
-            state = self.vehicle.step(&state, &applied, &tire, &rk4);
+            state = vehicle.step(&state, &applied, &tire, &rk4);
             elapsed += dt;
             let distance = (state.x - self.center[0]).hypot(state.y - self.center[1]);
             let error = (distance - self.radius).abs() / self.radius;
@@ -177,7 +159,7 @@ impl Problem {
             }
             if elapsed > self.horizon - 3.0 {
                 late += error;
-                late_beta += wrap(beta - self.beta_end).abs();
+                late_beta += wrap_angle(beta - self.beta_end).abs();
                 n_late += 1.0;
             }
             // Every 0.5 s, on the step's grid.
@@ -205,10 +187,6 @@ impl Problem {
             spun,
         }
     }
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
 fn value<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
@@ -247,9 +225,7 @@ fn problem(args: &[String]) -> Problem {
     }
     let change = scenario.ground().changes.first().map_or(0.0, |c| c.at);
     let from = value(args, "--from", change);
-    let rows: Vec<Row> = csv::Reader::from_path(trace_path)
-        .and_then(|mut r| r.deserialize().collect())
-        .unwrap_or_else(|e| fail(&format!("{trace_path}: {e}")));
+    let rows = csv_trace::read_csv(Path::new(trace_path)).unwrap_or_else(|e| fail(&e.to_string()));
     let start = rows
         .iter()
         .position(|r| r.t >= from - LEAD - 1e-9)
@@ -258,13 +234,7 @@ fn problem(args: &[String]) -> Problem {
         .iter()
         .position(|r| r.t >= from - 1e-9)
         .unwrap_or_else(|| fail(&format!("{trace_path}: no row from --from {from} s")));
-    let lead = rows[start..first]
-        .iter()
-        .map(|r| Actuation {
-            steering: r.delta,
-            wheel_speed: r.omega,
-        })
-        .collect();
+    let lead = rows[start..first].iter().map(command_of).collect();
     let ideal = args.iter().any(|a| a == "--ideal");
     let actuators = if ideal {
         ActuatorModel::Ideal
@@ -272,36 +242,39 @@ fn problem(args: &[String]) -> Problem {
         *scenario.actuators()
     };
     let beta_end = rows.last().map_or(0.0, |r| r.beta_ref);
-    let mut problem = Problem {
-        vehicle: *scenario.vehicle(),
+    let sideslip = &scenario.controller().sideslip;
+    let steering_range = (sideslip.steering_min, sideslip.steering_max);
+    let (horizon, knot): (f64, f64) = (value(args, "--horizon", 16.0), value(args, "--knot", 0.3));
+    if !(knot > 0.0 && horizon > 3.0) {
+        fail("--knot must be > 0 and --horizon > 3 s");
+    }
+    // Whole knots: the horizon and spacing are short user inputs.
+    #[expect(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let knots = (horizon / knot).ceil() as usize + 1;
+    let (rest, last) = (&rows[first..], rows[rows.len() - 1]);
+    #[expect(clippy::cast_precision_loss)]
+    let guess = (0..knots)
+        .map(|k| {
+            let t = from + k as f64 * knot;
+            command_of(rest.iter().find(|r| r.t >= t - 1e-9).unwrap_or(&last))
+        })
+        .collect();
+    Problem {
         actuators,
         center,
         radius: circle.radius,
         start: rows[start],
         lead,
         from,
-        horizon: value(args, "--horizon", 16.0),
+        horizon,
         peak_from: value(args, "--peak-from", 0.0),
-        knot: value(args, "--knot", 0.3),
+        knot,
+        knots,
+        steering_range,
         beta_end,
-        guess: Vec::new(),
+        guess,
         scenario,
-    };
-    if !(problem.knot > 0.0 && problem.horizon > 3.0) {
-        fail("--knot must be > 0 and --horizon > 3 s");
     }
-    let (rest, last) = (&rows[first..], rows[rows.len() - 1]);
-    #[expect(clippy::cast_precision_loss)]
-    let guess = (0..problem.knots()).map(|k| {
-        let t = from + k as f64 * problem.knot;
-        let row = rest.iter().find(|r| r.t >= t - 1e-9).unwrap_or(&last);
-        Actuation {
-            steering: row.delta,
-            wheel_speed: row.omega,
-        }
-    });
-    problem.guess = guess.collect();
-    problem
 }
 
 fn main() {
@@ -309,7 +282,7 @@ fn main() {
     let p = problem(&args);
     let seed = value(&args, "--seed", 1_u64);
     let iterations = value(&args, "--iterations", 300_usize);
-    let knots = p.knots();
+    let knots = p.knots;
     let mut mean: Vec<f64> = (p.guess.iter().map(|a| a.steering))
         .chain(p.guess.iter().map(|a| a.wheel_speed))
         .collect();

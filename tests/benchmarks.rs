@@ -4,6 +4,7 @@
 
 use drift::sim::metrics::{self, Metrics};
 use drift::sim::runner;
+use std::path::PathBuf;
 
 use crate::util::{self, from, outcome};
 
@@ -12,6 +13,18 @@ fn with_actuators(name: &str, kind: &str) -> Metrics {
     let scenario = util::with_actuators(name, kind);
     let run = runner::run(&scenario).unwrap();
     metrics::compute(&run.rows, scenario.metrics(), &run.events)
+}
+
+/// The scenario file `name`'s path and its text with each `(from, to)` replaced, every `from`
+/// present in it.
+fn edited(name: &str, replacements: &[(&str, &str)]) -> (PathBuf, String) {
+    let path = util::scenarios_dir().join(name);
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    for (from, to) in replacements {
+        assert!(text.contains(from), "{name}: no `{from}`");
+        text = text.replace(from, to);
+    }
+    (path, text)
 }
 
 fn both(task: &str) -> [String; 2] {
@@ -69,13 +82,14 @@ fn fixed_circle_from_rest() {
 /// turn (`control/entry.rs`): R 20 m on snow, the largest radius error of the first 12 s.
 #[test]
 fn a_car_from_rest_turns_in_only_as_far_as_the_circle() {
-    let path = util::scenarios_dir().join("fixed_circle_from_rest.toml");
-    let base = std::fs::read_to_string(&path).unwrap();
-    let text = base
-        .replace("duration = 150.0", "duration = 12.0")
-        .replace("y = -11.0", "y = -21.0")
-        .replace("radius = 10.0", "radius = 20.0");
-    assert_ne!(text, base);
+    let (path, text) = edited(
+        "fixed_circle_from_rest.toml",
+        &[
+            ("duration = 150.0", "duration = 12.0"),
+            ("y = -11.0", "y = -21.0"),
+            ("radius = 10.0", "radius = 20.0"),
+        ],
+    );
     let peak = |text: &str| {
         let scenario = util::parse(text, &path);
         let run = runner::run(&scenario).unwrap();
@@ -96,15 +110,16 @@ fn a_car_from_rest_turns_in_only_as_far_as_the_circle() {
 /// spins (docs/tuning.md, session 15).
 #[test]
 fn full_countersteer_keeps_its_authority_through_a_deep_loss_of_grip() {
-    let path = util::scenarios_dir().join("varying_interaction.toml");
-    let base = std::fs::read_to_string(&path).unwrap();
-    let text = base
-        .replace("duration = 400.0", "duration = 230.0")
-        .replace(
-            "changes = [{ at = 200.0, tire = { kind = \"ice\" } }]",
-            "changes = [{ at = 200.0, tire = { kind = \"pacejka\", b = 5.0, c = 2.0, d = 0.1 } }]",
-        );
-    assert_ne!(text, base);
+    let (path, text) = edited(
+        "varying_interaction.toml",
+        &[
+            ("duration = 400.0", "duration = 230.0"),
+            (
+                "changes = [{ at = 200.0, tire = { kind = \"ice\" } }]",
+                "changes = [{ at = 200.0, tire = { kind = \"pacejka\", b = 5.0, c = 2.0, d = 0.1 } }]",
+            ),
+        ],
+    );
     let deepest = |text: &str| {
         let scenario = util::parse(text, &path);
         let run = runner::run(&scenario).unwrap();
